@@ -1,0 +1,101 @@
+"""The package's exceptions: one base, specific subclasses that carry their evidence.
+
+Every exception subclasses :class:`Par4Error` and, where it makes sense, the builtin a
+user would catch (``ValueError``, ``RuntimeError``), so ``except ValueError`` keeps working.
+The CLI turns any :class:`Par4Error` into one line on stderr and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+
+class Par4Error(Exception):
+    """Base class of every par4_pino error."""
+
+
+class ParameterError(Par4Error, ValueError):
+    """A robot parameter file or value is invalid.
+
+    Attributes:
+        field: dotted name of the offending field (``"arms.rod_mass"``).
+        reason: why it was rejected.
+    """
+
+    def __init__(self, field: str, reason: str, source: str | None = None):
+        self.field = field
+        self.reason = reason
+        self.source = source
+        where = f" in {source}" if source else ""
+        super().__init__(f"parameter '{field}'{where}: {reason}")
+
+
+class WorkspaceError(Par4Error, ValueError):
+    """A pose is outside the workspace: limb ``limb`` (1-based) cannot reach it.
+
+    Attributes:
+        limb: 1-based limb number.
+        pose: the pose χ = (x, y, z, φ) [m, m, m, rad] that was asked for.
+        time: the trajectory time [s] if the pose came from a trajectory, else None.
+    """
+
+    def __init__(self, limb: int, pose, time: float | None = None, detail: str = ""):
+        self.limb = int(limb)
+        self.pose = tuple(float(v) for v in pose)
+        self.time = time
+        at = f" at t = {time:.6g} s" if time is not None else ""
+        pose_txt = "(" + ", ".join(f"{v:.6g}" for v in self.pose) + ")"
+        extra = f": {detail}" if detail else ""
+        super().__init__(f"limb {self.limb} cannot reach pose chi = {pose_txt}{at}{extra}")
+
+
+class SingularityError(Par4Error, ValueError):
+    """A configuration is (near) singular.
+
+    Attributes:
+        which: ``"J_chi"`` (forward/parallel singularity) or ``"J_theta"`` (serial).
+        condition: the condition number found.
+        limit: the largest condition number accepted.
+        limb: 1-based limb responsible for a serial singularity, if known.
+        time: trajectory time [s], if known.
+    """
+
+    def __init__(
+        self,
+        which: str,
+        condition: float,
+        limit: float,
+        limb: int | None = None,
+        time: float | None = None,
+        pose=None,
+    ):
+        self.which = which
+        self.condition = float(condition)
+        self.limit = float(limit)
+        self.limb = limb
+        self.time = time
+        self.pose = None if pose is None else tuple(float(v) for v in pose)
+        parts = [f"singular configuration: cond({which}) = {self.condition:.3g} > {limit:.3g}"]
+        if limb is not None:
+            parts.append(f"limb {limb}")
+        if time is not None:
+            parts.append(f"t = {time:.6g} s")
+        if self.pose is not None:
+            parts.append("chi = (" + ", ".join(f"{v:.6g}" for v in self.pose) + ")")
+        super().__init__(", ".join(parts))
+
+
+class ConvergenceError(Par4Error, RuntimeError):
+    """An iterative solver (forward kinematics, assembly) did not converge.
+
+    Attributes:
+        residual: the final residual norm.
+        iterations: iterations spent.
+    """
+
+    def __init__(self, what: str, residual: float, iterations: int, detail: str = ""):
+        self.residual = float(residual)
+        self.iterations = int(iterations)
+        extra = f"; {detail}" if detail else ""
+        super().__init__(
+            f"{what} did not converge: residual {self.residual:.3g} after {iterations} iterations"
+            f"{extra}"
+        )

@@ -1,0 +1,19 @@
+"""Robot parameters: the one source of truth, loaded from TOML into frozen dataclasses."""
+
+from .robot import (
+    DEFAULT_ROBOT_FILE,
+    ArmParameters,
+    BaseParameters,
+    PlatformParameters,
+    RobotParameters,
+    load_robot,
+)
+
+__all__ = [
+    "DEFAULT_ROBOT_FILE",
+    "ArmParameters",
+    "BaseParameters",
+    "PlatformParameters",
+    "RobotParameters",
+    "load_robot",
+]

@@ -1,0 +1,332 @@
+"""Frozen, validated robot parameters loaded from one TOML file.
+
+Units: SI (m, kg, kg m², m/s²); angles are stored in radians (the file gives degrees in
+keys ending ``_deg``). Limb order is 1..4 everywhere; arrays over limbs are ``(4, ...)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+
+DEFAULT_ROBOT_FILE = Path(__file__).with_name("default_robot.toml")
+N_LIMBS = 4
+PLATFORMS = ("upper", "lower")
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The fixed base.
+
+    Attributes:
+        joint_centres: centres A_i of the actuated joints [m], shape (4, 3).
+        alpha: rotation about z of the actuated axis frames R_i = Rz(α_i) Ry(β_i) [rad], (4,).
+        beta: rotation about y of the actuated axis frames [rad], (4,).
+    """
+
+    joint_centres: tuple[tuple[float, float, float], ...]
+    alpha: tuple[float, ...]
+    beta: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class ArmParameters:
+    """Inner arms and parallelogram outer arms.
+
+    Attributes:
+        inner_length: b, from A_i to the elbow B_i [m].
+        inner_mass: m_b, mass of one inner arm [kg] (Table I).
+        inner_radius: radius of the inner arm's cross-section [m] (complete model only).
+        rod_length: l, length of a parallelogram rod, B_i to C_i [m].
+        rod_mass: m_l, mass of one rod [kg] (Table I); a parallelogram has two.
+        rod_spacing: w, distance between a parallelogram's two rods along u_i [m].
+        rod_radius: radius of a rod's cross-section [m] (complete model only).
+    """
+
+    inner_length: float
+    inner_mass: float
+    inner_radius: float
+    rod_length: float
+    rod_mass: float
+    rod_spacing: float
+    rod_radius: float
+
+
+@dataclass(frozen=True)
+class PlatformParameters:
+    """The two sub-platforms, the helical pair and the end-effector shaft.
+
+    Attributes:
+        attachment_radius: r in c_i = r (cos γ_i, sin γ_i, 0) [m].
+        attachment_angle: γ_i [rad], (4,).
+        limb_platform: ``"upper"`` or ``"lower"`` for each limb.
+        screw_lead: h, rise of the helical pair per revolution [m].
+        height_offset: Δz0, height of the upper sub-platform's centre above the lower's at φ = 0 [m].
+        upper_mass: m_up [kg] (Table I).
+        lower_mass: m_low [kg] (Table I), shaft included.
+        disc_radius: radius of each sub-platform modelled as a thin disc [m] (complete model).
+        shaft_mass: part of ``lower_mass`` that rotates with the end-effector [kg].
+        shaft_inertia: I_zz of the shaft about its axis [kg m²].
+        shaft_length: length of the shaft below the lower sub-platform [m].
+    """
+
+    attachment_radius: float
+    attachment_angle: tuple[float, ...]
+    limb_platform: tuple[str, ...]
+    screw_lead: float
+    height_offset: float
+    upper_mass: float
+    lower_mass: float
+    disc_radius: float
+    shaft_mass: float
+    shaft_inertia: float
+    shaft_length: float
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Everything that describes one robot. Build with :func:`load_robot`.
+
+    Attributes:
+        name: a label.
+        base, arms, platform: the parts, see their classes.
+        gravity: g [m/s²], acting along −z.
+        source: the file it was read from (not part of the robot's identity).
+    """
+
+    name: str
+    base: BaseParameters
+    arms: ArmParameters
+    platform: PlatformParameters
+    gravity: float
+    source: str | None = field(default=None, compare=False)
+
+    # ----- derived geometry (numpy, read-only views recomputed on demand) -----
+    @property
+    def a(self) -> np.ndarray:
+        """A_i, actuated joint centres [m], (4, 3)."""
+        return np.array(self.base.joint_centres, dtype=float)
+
+    @property
+    def R(self) -> np.ndarray:
+        """R_i = Rz(α_i) Ry(β_i), actuated axis frames, (4, 3, 3)."""
+        return np.array([_rz(al) @ _ry(be) for al, be in zip(self.base.alpha, self.base.beta)])
+
+    @property
+    def u(self) -> np.ndarray:
+        """u_i = R_i e_z, unit actuated axes, (4, 3)."""
+        return self.R[:, :, 2].copy()
+
+    @property
+    def c(self) -> np.ndarray:
+        """c_i, attachment points relative to their sub-platform's centre [m], (4, 3)."""
+        r = self.platform.attachment_radius
+        g = np.array(self.platform.attachment_angle)
+        return np.stack([r * np.cos(g), r * np.sin(g), np.zeros(4)], axis=1)
+
+    @property
+    def on_upper(self) -> np.ndarray:
+        """σ_i = 1.0 if limb i is on the upper sub-platform, else 0.0, (4,)."""
+        return np.array([1.0 if p == "upper" else 0.0 for p in self.platform.limb_platform])
+
+    @property
+    def pitch(self) -> float:
+        """h / 2π [m/rad]: rise of the upper sub-platform per radian of φ."""
+        return self.platform.screw_lead / (2.0 * math.pi)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as plain data (angles in radians), for saving beside results."""
+        d = asdict(self)
+        d.pop("source")
+        return d
+
+    def fingerprint(self) -> str:
+        """A short hash of the robot's identity (used in cache keys)."""
+        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+# --------------------------------------------------------------------------------------
+# Loading and validation
+# --------------------------------------------------------------------------------------
+
+# key -> kind: "pos" (> 0), "nonneg" (>= 0), "real" (finite), "limbs" (4 finite),
+# "points" (4 x 3 finite), "platforms" (4 of upper/lower), "str"
+_SCHEMA: dict[str, dict[str, str]] = {
+    "": {"name": "str"},
+    "base": {"joint_centres": "points", "alpha_deg": "limbs", "beta_deg": "limbs"},
+    "arms": {
+        "inner_length": "pos",
+        "inner_mass": "pos",
+        "inner_radius": "nonneg",
+        "rod_length": "pos",
+        "rod_mass": "pos",
+        "rod_spacing": "nonneg",
+        "rod_radius": "nonneg",
+    },
+    "platform": {
+        "attachment_radius": "nonneg",
+        "attachment_angle_deg": "limbs",
+        "limb_platform": "platforms",
+        "screw_lead": "pos",
+        "height_offset": "real",
+        "upper_mass": "pos",
+        "lower_mass": "pos",
+        "disc_radius": "nonneg",
+        "shaft_mass": "nonneg",
+        "shaft_inertia": "nonneg",
+        "shaft_length": "nonneg",
+    },
+    "environment": {"gravity": "nonneg"},
+}
+
+
+def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
+    def num(v: Any, what: str = "") -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ParameterError(name, f"expected a number{what}, got {v!r}", src)
+        if not math.isfinite(v):
+            raise ParameterError(name, f"must be finite{what}, got {v!r}", src)
+        return float(v)
+
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ParameterError(name, f"expected a string, got {value!r}", src)
+        return value
+    if kind in ("pos", "nonneg", "real"):
+        v = num(value)
+        if kind == "pos" and v <= 0:
+            raise ParameterError(name, f"must be positive, got {v!r}", src)
+        if kind == "nonneg" and v < 0:
+            raise ParameterError(name, f"must not be negative, got {v!r}", src)
+        return v
+    if not isinstance(value, list):
+        raise ParameterError(name, f"expected a list of {N_LIMBS} entries, got {value!r}", src)
+    if len(value) != N_LIMBS:
+        raise ParameterError(name, f"expected {N_LIMBS} entries (one per limb), got {len(value)}", src)
+    if kind == "limbs":
+        return tuple(num(v, f" (limb {k + 1})") for k, v in enumerate(value))
+    if kind == "points":
+        out = []
+        for k, p in enumerate(value):
+            if not isinstance(p, list) or len(p) != 3:
+                raise ParameterError(name, f"limb {k + 1}: expected [x, y, z], got {p!r}", src)
+            out.append(tuple(num(v, f" (limb {k + 1})") for v in p))
+        return tuple(out)
+    if kind == "platforms":
+        for k, p in enumerate(value):
+            if p not in PLATFORMS:
+                raise ParameterError(
+                    name, f"limb {k + 1}: expected 'upper' or 'lower', got {p!r}", src
+                )
+        return tuple(value)
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> RobotParameters:
+    """Validate a nested dict (the TOML's structure) and build :class:`RobotParameters`.
+
+    Raises:
+        ParameterError: naming the field and the reason (missing, unknown, non-finite,
+            negative, wrong count of limbs, inconsistent).
+    """
+    if not isinstance(data, dict):
+        raise ParameterError("<root>", "expected a table", source)
+    for key in data:
+        if key not in _SCHEMA:
+            raise ParameterError(key, "unknown field", source)
+    vals: dict[str, Any] = {}
+    for section, keys in _SCHEMA.items():
+        table = data if section == "" else data.get(section)
+        if section and table is None:
+            raise ParameterError(section, "missing section", source)
+        if section and not isinstance(table, dict):
+            raise ParameterError(section, "expected a table", source)
+        for key in table:
+            if section and key not in keys:
+                raise ParameterError(f"{section}.{key}", "unknown field", source)
+        for key, kind in keys.items():
+            name = f"{section}.{key}" if section else key
+            if key not in table:
+                raise ParameterError(name, "missing", source)
+            vals[name] = _check_value(name, kind, table[key], source)
+
+    deg = math.pi / 180.0
+    base = BaseParameters(
+        joint_centres=vals["base.joint_centres"],
+        alpha=tuple(v * deg for v in vals["base.alpha_deg"]),
+        beta=tuple(v * deg for v in vals["base.beta_deg"]),
+    )
+    arms = ArmParameters(**{k: vals[f"arms.{k}"] for k in _SCHEMA["arms"]})
+    plat_vals = {k: vals[f"platform.{k}"] for k in _SCHEMA["platform"]}
+    plat_vals["attachment_angle"] = tuple(v * deg for v in plat_vals.pop("attachment_angle_deg"))
+    platform = PlatformParameters(**plat_vals)
+
+    if platform.shaft_mass >= platform.lower_mass:
+        raise ParameterError(
+            "platform.shaft_mass",
+            f"must be less than platform.lower_mass ({platform.lower_mass}), got {platform.shaft_mass}",
+            source,
+        )
+    if not ("upper" in platform.limb_platform and "lower" in platform.limb_platform):
+        raise ParameterError(
+            "platform.limb_platform",
+            "each sub-platform needs at least one limb, or φ is not controllable",
+            source,
+        )
+    for k, p in enumerate(base.joint_centres):
+        if p[2] != 0.0:
+            raise ParameterError(
+                "base.joint_centres", f"limb {k + 1}: A_i must lie in the base plane z = 0", source
+            )
+    return RobotParameters(
+        name=vals["name"],
+        base=base,
+        arms=arms,
+        platform=platform,
+        gravity=vals["environment.gravity"],
+        source=source,
+    )
+
+
+def load_robot(path: str | Path | None = None) -> RobotParameters:
+    """Load and validate a robot parameter file (TOML); the default robot if ``path`` is None.
+
+    Raises:
+        ParameterError: if the file is missing, not TOML, or any field is invalid.
+    """
+    p = DEFAULT_ROBOT_FILE if path is None else Path(path)
+    src = str(p)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError("<file>", f"cannot read: {exc.strerror or exc}", src) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("<file>", f"not valid TOML: {exc}", src) from None
+    return parameters_from_dict(data, source=src)
+
+
+def dataclass_field_names(cls: type) -> list[str]:
+    """Names of a parameter dataclass's fields (for documentation and tests)."""
+    return [f.name for f in fields(cls)]
