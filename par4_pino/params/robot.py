@@ -252,7 +252,7 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
     if not isinstance(data, dict):
         raise ParameterError("<root>", "expected a table", source)
     for key in data:
-        if key not in _SCHEMA:
+        if key not in _SCHEMA and key not in _SCHEMA[""]:
             raise ParameterError(key, "unknown field", source)
     vals: dict[str, Any] = {}
     for section, keys in _SCHEMA.items():
@@ -261,8 +261,8 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
             raise ParameterError(section, "missing section", source)
         if section and not isinstance(table, dict):
             raise ParameterError(section, "expected a table", source)
-        for key in table:
-            if section and key not in keys:
+        for key in table if section else ():
+            if key not in keys:
                 raise ParameterError(f"{section}.{key}", "unknown field", source)
         for key, kind in keys.items():
             name = f"{section}.{key}" if section else key
