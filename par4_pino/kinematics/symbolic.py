@@ -247,6 +247,18 @@ class KinematicModel:
         err = ca.mmax(ca.fabs(self.constraints(x, theta))) / (2 * self.l_len)
         return x, err
 
+    def joint_motion(self, chi, dchi, ddchi) -> tuple:
+        """Joint-space motion of a task-space motion: θ = IK(χ), θ̇ = J⁻¹χ̇, θ̈ = J⁻¹(χ̈ − J̇θ̇).
+
+        Returns:
+            (θ, θ̇, θ̈, margin) with margin from :meth:`inverse_kinematics`.
+        """
+        theta, margin = self.inverse_kinematics(chi)
+        Jc, Jt = self.jac_chi(chi, theta), self.jac_theta(chi, theta)
+        dtheta = ca.solve(Jt, Jc @ dchi)
+        ddtheta = ca.solve(Jt, Jc @ (ddchi - self.jdot_dtheta(chi, theta, dtheta)))
+        return theta, dtheta, ddtheta, margin
+
     # ------------------------------------------------------------------ Functions
     def functions(self) -> dict[str, ca.Function]:
         """The named single-sample kinematic Functions.
@@ -255,7 +267,7 @@ class KinematicModel:
         name                      inputs                                 outputs
         ========================  =====================================  =====================
         ``ik``                    chi (4)                                theta (4), margin (4)
-        ``points``                chi (4), theta (4)                     a, b, c (3×4 each)
+        ``points``                chi (4), theta (4)                     a, b, c (4×3, row = limb)
         ``constraints``           chi, theta                             r (4) [m²]
         ``jac_chi``/``jac_theta`` chi, theta                             4×4
         ``jacobian``              chi, theta                             J (4×4)
@@ -264,6 +276,8 @@ class KinematicModel:
         ``normalized_jac``        chi, theta                             J̃_χ (4×4), w̃ (4)
         ``fk_guess``              theta                                  chi0 (4)
         ``fk_newton``             chi, theta                             chi_next (4), err (1)
+        ``joint_motion``          chi, dchi, ddchi                       theta, dtheta, ddtheta,
+                                                                         margin (4 each)
         ========================  =====================================  =====================
         """
         x, t, dt = self.chi, self.theta, self.dtheta
@@ -271,10 +285,12 @@ class KinematicModel:
         pts = self.points(x, t)
         jc, jt = self.normalized_jacobians(x, t)
         x_next, err = self.fk_newton(x, t)
+        dx, ddx = ca.SX.sym("dchi", 4), ca.SX.sym("ddchi", 4)
+        motion = self.joint_motion(x, dx, ddx)
         ct = ["chi", "theta"]
         fns = [
             make_function("ik", [x], [ik_theta, margin], ["chi"], ["theta", "margin"]),
-            make_function("points", [x, t], [pts.a, pts.b, pts.c], ct, ["a", "b", "c"]),
+            make_function("points", [x, t], [pts.a.T, pts.b.T, pts.c.T], ct, ["a", "b", "c"]),
             make_function("constraints", [x, t], [self.constraints(x, t)], ct, ["r"]),
             make_function("jac_chi", [x, t], [self.jac_chi(x, t)], ct, ["J_chi"]),
             make_function("jac_theta", [x, t], [self.jac_theta(x, t)], ct, ["J_theta"]),
@@ -282,11 +298,21 @@ class KinematicModel:
             make_function("jac_up", [x, t], [self.jac_sub(x, t, "up")], ct, ["J_up"]),
             make_function("jac_low", [x, t], [self.jac_sub(x, t, "low")], ct, ["J_low"]),
             make_function(
-                "jdot_dtheta", [x, t, dt], [self.jdot_dtheta(x, t, dt)], [*ct, "dtheta"],
+                "jdot_dtheta",
+                [x, t, dt],
+                [self.jdot_dtheta(x, t, dt)],
+                [*ct, "dtheta"],
                 ["Jdot_dtheta"],
             ),
             make_function("normalized_jac", [x, t], [jc, jt], ct, ["J_chi_n", "w_n"]),
             make_function("fk_guess", [t], [self.fk_guess(t)], ["theta"], ["chi0"]),
             make_function("fk_newton", [x, t], [x_next, err], ct, ["chi_next", "err"]),
+            make_function(
+                "joint_motion",
+                [x, dx, ddx],
+                list(motion),
+                ["chi", "dchi", "ddchi"],
+                ["theta", "dtheta", "ddtheta", "margin"],
+            ),
         ]
         return {f.name(): f for f in fns}

@@ -70,7 +70,8 @@ class PlatformParameters:
         attachment_angle: γ_i [rad], (4,).
         limb_platform: ``"upper"`` or ``"lower"`` for each limb.
         screw_lead: h, rise of the helical pair per revolution [m].
-        height_offset: Δz0, height of the upper sub-platform's centre above the lower's at φ = 0 [m].
+        height_offset: Δz0, height of the upper sub-platform's centre above the lower's
+            at φ = 0 [m].
         upper_mass: m_up [kg] (Table I).
         lower_mass: m_low [kg] (Table I), shaft included.
         disc_radius: radius of each sub-platform modelled as a thin disc [m] (complete model).
@@ -222,7 +223,9 @@ def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
     if not isinstance(value, list):
         raise ParameterError(name, f"expected a list of {N_LIMBS} entries, got {value!r}", src)
     if len(value) != N_LIMBS:
-        raise ParameterError(name, f"expected {N_LIMBS} entries (one per limb), got {len(value)}", src)
+        raise ParameterError(
+            name, f"expected {N_LIMBS} entries (one per limb), got {len(value)}", src
+        )
     if kind == "limbs":
         return tuple(num(v, f" (limb {k + 1})") for k, v in enumerate(value))
     if kind == "points":
@@ -284,7 +287,8 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
     if platform.shaft_mass >= platform.lower_mass:
         raise ParameterError(
             "platform.shaft_mass",
-            f"must be less than platform.lower_mass ({platform.lower_mass}), got {platform.shaft_mass}",
+            f"must be less than platform.lower_mass ({platform.lower_mass}), "
+            f"got {platform.shaft_mass}",
             source,
         )
     if not ("upper" in platform.limb_platform and "lower" in platform.limb_platform):

@@ -162,13 +162,18 @@ class SimplifiedModel:
             make_function("gravity", [x, t], [self.gravity(x, t)], ct, ["G"]),
             make_function("potential", [x, t], [self.potential(x, t)], ct, ["V"]),
             make_function(
-                "inverse_dynamics", [x, t, dt, ddt], [self.inverse_dynamics(x, t, dt, ddt)],
-                [*ctd, "ddtheta"], ["tau"],
+                "inverse_dynamics",
+                [x, t, dt, ddt],
+                [self.inverse_dynamics(x, t, dt, ddt)],
+                [*ctd, "ddtheta"],
+                ["tau"],
             ),
             make_function(
-                "forward_dynamics", [x, t, dt, tau], [self.forward_dynamics(x, t, dt, tau)],
-                [*ctd, "tau"], ["ddtheta"],
+                "forward_dynamics",
+                [x, t, dt, tau],
+                [self.forward_dynamics(x, t, dt, tau)],
+                [*ctd, "tau"],
+                ["ddtheta"],
             ),
         ]
         return {f.name(): f for f in fns}
-

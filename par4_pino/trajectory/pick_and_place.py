@@ -1,0 +1,141 @@
+r"""The pick-and-place test cycle of the paper (§III-C, Figs 4–5), in task space.
+
+The 4-5-6-7 polynomial s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷ (τ = t/T) has zero velocity,
+acceleration and jerk at both ends. The cycle moves the lower sub-platform's centre from
+``start`` to ``end`` along s(τ), lifts it by ``lift`` with the bump s(2τ) for τ ≤ ½ and
+s(2 − 2τ) after, and turns the end-effector by ``rotation`` along s(τ):
+
+.. math::
+    p(t) = p_0 + (p_1 − p_0) s(τ) + \text{lift}\, b(τ) e_z,\qquad φ(t) = φ_0 + Δφ\, s(τ).
+
+Times are sampled at ``t_k = k·dt``, k = 0 … round(T/dt), both ends included. Arrays are
+time-first: ``(N, 4)`` for χ = (x, y, z, φ) and its derivatives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+
+def poly4567(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """s(τ) and its first three derivatives with respect to τ."""
+    t = np.asarray(tau, dtype=float)
+    s = t**4 * (35 - 84 * t + 70 * t**2 - 20 * t**3)
+    ds = t**3 * (140 - 420 * t + 420 * t**2 - 140 * t**3)
+    dds = t**2 * (420 - 1680 * t + 2100 * t**2 - 840 * t**3)
+    ddds = t * (840 - 5040 * t + 8400 * t**2 - 4200 * t**3)
+    return s, ds, dds, ddds
+
+
+@dataclass(frozen=True)
+class PickAndPlaceSpec:
+    """Parameters of a pick-and-place cycle (defaults: the paper's cycle, Figs 4–5).
+
+    Attributes:
+        start: (x, y, z) of the lower sub-platform's centre at t = 0 [m].
+        end: (x, y, z) at t = T [m].
+        lift: height of the vertical bump at mid-cycle [m].
+        rotation: end-effector rotation Δφ over the cycle [rad].
+        phi0: end-effector angle at t = 0 [rad].
+        duration: T [s].
+        dt: sample time [s].
+    """
+
+    start: tuple[float, float, float] = (-0.1525, 0.0, -0.45)
+    end: tuple[float, float, float] = (0.1525, 0.0, -0.45)
+    lift: float = 0.025
+    rotation: float = 2.0 * math.pi
+    phi0: float = 0.0
+    duration: float = 0.5
+    dt: float = 1e-4
+
+    def __post_init__(self):
+        for name in ("start", "end"):
+            v = getattr(self, name)
+            if len(v) != 3 or not all(math.isfinite(float(x)) for x in v):
+                raise ValueError(
+                    f"trajectory {name} must be 3 finite numbers (x, y, z) [m], got {v!r}"
+                )
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        for name in ("lift", "rotation", "phi0", "duration", "dt"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise ValueError(f"trajectory {name} must be finite, got {v!r}")
+            object.__setattr__(self, name, v)
+        if self.duration <= 0:
+            raise ValueError(f"trajectory duration must be positive [s], got {self.duration!r}")
+        if self.dt <= 0 or self.dt > self.duration:
+            raise ValueError(
+                f"trajectory dt must be in (0, duration = {self.duration}] [s], got {self.dt!r}"
+            )
+
+    @property
+    def n_samples(self) -> int:
+        """N = round(T / dt) + 1 samples, both ends included."""
+        return int(round(self.duration / self.dt)) + 1
+
+    def times(self) -> np.ndarray:
+        """Sample times t_k = k·dt, (N,) [s]."""
+        return np.arange(self.n_samples) * self.dt
+
+    def task_motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """χ, χ̇, χ̈ and the jerk at times ``t`` [s], each (N, 4); analytic."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        T = self.duration
+        tau = np.clip(t / T, 0.0, 1.0)
+        s = np.stack(poly4567(tau))  # (4, N): s, s', s'', s''' w.r.t. tau
+        scale = np.array([1.0, 1 / T, 1 / T**2, 1 / T**3])[:, None]
+        s_t = s * scale  # derivatives w.r.t. time
+        first = tau <= 0.5
+        arg = np.where(first, 2 * tau, 2 - 2 * tau)
+        bs = np.stack(poly4567(arg))
+        sign = np.where(first, 1.0, -1.0)
+        b_t = bs * np.stack(
+            [np.ones_like(tau), 2 * sign / T, 4 / T**2 * np.ones_like(tau), 8 * sign / T**3]
+        )
+        p0, p1 = np.array(self.start), np.array(self.end)
+        out = []
+        for k in range(4):
+            chi = np.empty((t.size, 4))
+            chi[:, 0:3] = (p0 if k == 0 else 0.0) + np.outer(s_t[k], p1 - p0)
+            chi[:, 2] += self.lift * b_t[k]
+            chi[:, 3] = (self.phi0 if k == 0 else 0.0) + self.rotation * s_t[k]
+            out.append(chi)
+        return out[0], out[1], out[2], out[3]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A sampled motion in task and joint space; every array time-first.
+
+    Attributes:
+        t: sample times (N,) [s].
+        chi, dchi, ddchi, jerk: χ and its derivatives (N, 4) [m, rad, /s, /s², /s³].
+        theta, dtheta, ddtheta: joint angles and derivatives (N, 4) [rad, rad/s, rad/s²].
+        spec: what produced it.
+    """
+
+    t: np.ndarray
+    chi: np.ndarray
+    dchi: np.ndarray
+    ddchi: np.ndarray
+    jerk: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    spec: PickAndPlaceSpec = field(default_factory=PickAndPlaceSpec)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    def to_dict(self) -> dict:
+        """Plain data (lists), for JSON."""
+        d = {
+            k: getattr(self, k).tolist()
+            for k in ("t", "chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
+        }
+        d["spec"] = asdict(self.spec)
+        return d

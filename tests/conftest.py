@@ -1,0 +1,39 @@
+"""Shared fixtures: one robot per session, seeded workspace samples."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from par4_pino.robot import Robot
+
+
+@pytest.fixture(scope="session")
+def robot() -> Robot:
+    """The default robot, compiled (cached under a per-session directory)."""
+    return Robot.default()
+
+
+@pytest.fixture(scope="session")
+def symbolic_robot() -> Robot:
+    """The default robot evaluated in CasADi's virtual machine (no compilation)."""
+    return Robot.default(compiled=False)
+
+
+def workspace_sample(robot: Robot, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """n reachable, well-conditioned poses χ (n, 4) and their θ, from a seeded box.
+
+    The box spans the paper's cycle (|x| ≤ 0.16 m, |y| ≤ 0.1 m, z ∈ [−0.50, −0.40] m,
+    φ ∈ [−2π, 2π]); poses a limb cannot reach or with cond > 100 are dropped.
+    """
+    rng = np.random.default_rng(seed)
+    lo = np.array([-0.16, -0.10, -0.50, -2 * np.pi])
+    hi = np.array([0.16, 0.10, -0.40, 2 * np.pi])
+    chi = lo + (hi - lo) * rng.random((4 * n, 4))
+    theta, margin = robot._eval("ik", chi)
+    ok = np.all(margin > 1e-3, axis=1)
+    chi, theta = chi[ok], theta[ok]
+    s = robot.singularity(theta, chi)
+    ok = (s.cond_chi < 100) & (s.cond_theta < 100)
+    assert ok.sum() >= n, "workspace sample too small"
+    return chi[ok][:n], theta[ok][:n]
