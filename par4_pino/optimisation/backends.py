@@ -1,0 +1,291 @@
+"""Evaluation backends: where a population of candidate vectors is evaluated.
+
+An *objective* is a picklable callable (a module-level class instance) that evaluates a
+whole population in one call::
+
+    objective(X: np.ndarray  # (P, d) float64
+              ) -> np.ndarray  # (P,) float64, smaller is better
+
+Two contracts make every backend give bit-identical results for the same seed:
+
+* **Determinism** — the objective draws no random numbers of its own (the optimiser owns the
+  only RNG and never sends one to a worker).
+* **Batch invariance** — the value of a row depends on that row only, never on which other
+  rows share the call. Row-wise numpy reductions (``np.sum(..., axis=1)``) satisfy it;
+  a BLAS product across the batch may not.
+
+An objective may provide ``fingerprint() -> str`` naming everything that changes its values;
+the checkpoints use it to refuse a resume against a different objective.
+
+Backends (one interface, :class:`Backend`; make them with :func:`make_backend`):
+
+========== =============================================================================
+``serial``  each row in its own objective call, in-process, via an inline executor
+``batched`` the whole population in one objective call, in-process (no copies, no IPC)
+``process`` :class:`concurrent.futures.ProcessPoolExecutor`; the population is split into
+            ``workers`` contiguous chunks, one task per chunk (bats travel in groups)
+``dask``    ``dask.distributed.Client(scheduler).get_executor()``, same chunking; without a
+            scheduler address a ``LocalCluster(processes=True, threads_per_worker=1)``
+========== =============================================================================
+"""
+
+from __future__ import annotations
+
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+BACKEND_NAMES: tuple[str, ...] = ("serial", "batched", "process", "dask")
+
+
+@runtime_checkable
+class Objective(Protocol):
+    """A batched objective: ``(P, d)`` candidates in, ``(P,)`` values out (minimised)."""
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:  # pragma: no cover - protocol
+        ...
+
+
+class Pointwise:
+    """Adapter turning a per-vector function ``fn(x: (d,)) -> float`` into a batched objective.
+
+    Picklable whenever ``fn`` is (a module-level function or class instance).
+
+    Args:
+        fn: the per-vector function.
+    """
+
+    def __init__(self, fn: Callable[[np.ndarray], float]):
+        if not callable(fn):
+            raise ValueError(f"Pointwise: fn must be callable, got {type(fn).__name__}")
+        self.fn = fn
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        return np.array([float(self.fn(x)) for x in X], dtype=float).reshape(len(X))
+
+    def fingerprint(self) -> str:
+        """Identity of the wrapped function (its own fingerprint if it has one)."""
+        return "Pointwise(" + objective_identity(self.fn) + ")"
+
+    def __repr__(self) -> str:
+        return f"Pointwise({self.fn!r})"
+
+
+def objective_identity(objective: Any) -> str:
+    """A string naming the objective: ``objective.fingerprint()`` if provided, else its type.
+
+    The fallback (``module.QualName``) catches a resume against a different kind of objective
+    but not against the same class with different parameters; objectives with parameters
+    should define ``fingerprint()``.
+    """
+    fp = None if isinstance(objective, type) else getattr(objective, "fingerprint", None)
+    if callable(fp):
+        return str(fp())
+    named = objective if hasattr(objective, "__qualname__") else type(objective)
+    return f"{named.__module__}.{named.__qualname__}"
+
+
+def check_values(values: Any, n_rows: int, objective: Any) -> np.ndarray:
+    """Validate what an objective returned: a float array of shape ``(n_rows,)``.
+
+    Raises:
+        ValueError: wrong shape or not convertible to float; names the objective.
+    """
+    try:
+        out = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"objective {objective_identity(objective)} returned non-numeric values: {exc}"
+        ) from exc
+    if out.shape != (n_rows,):
+        raise ValueError(
+            f"objective {objective_identity(objective)} returned shape {out.shape} for "
+            f"{n_rows} candidates; expected ({n_rows},)"
+        )
+    return out
+
+
+def evaluate_chunk(objective: Objective, X: np.ndarray) -> np.ndarray:
+    """Evaluate one chunk (runs in the worker); module-level so that it pickles."""
+    return check_values(objective(X), len(X), objective)
+
+
+class InlineExecutor(Executor):
+    """A trivial :class:`concurrent.futures.Executor` that runs each task at submission."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # noqa: D102
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - re-raised by future.result()
+            future.set_exception(exc)
+        return future
+
+
+class Backend(ABC):
+    """Evaluates a population, preserving row order. Use as a context manager or ``close()``.
+
+    Attributes:
+        name: the backend's name (one of :data:`BACKEND_NAMES`).
+    """
+
+    name: str = "?"
+
+    @abstractmethod
+    def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray: ...
+
+    def evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
+        """Evaluate the population ``X`` ``(P, d)``; returns ``(P,)`` in the order of ``X``."""
+        X = np.ascontiguousarray(X, dtype=float)
+        if X.ndim != 2:
+            raise ValueError(f"population must have shape (P, d), got {X.shape}")
+        if len(X) == 0:
+            return np.empty(0, dtype=float)
+        return self._evaluate(objective, X)
+
+    def close(self) -> None:  # noqa: B027 - in-process backends hold nothing to release
+        """Release workers; idempotent."""
+
+    def __enter__(self) -> Backend:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}>"
+
+
+class BatchedBackend(Backend):
+    """The whole population in one in-process call."""
+
+    name = "batched"
+
+    def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
+        return evaluate_chunk(objective, X)
+
+
+class ExecutorBackend(Backend):
+    """Population split into ``n_chunks`` contiguous chunks, one executor task per chunk.
+
+    Args:
+        executor: any :class:`concurrent.futures.Executor`.
+        name: the backend's name.
+        n_chunks: number of chunks (tasks) per population; ``None``: one per row.
+        on_close: callables run by :meth:`close` (shut the executor, cluster, client down).
+    """
+
+    def __init__(
+        self,
+        executor: Executor,
+        name: str,
+        n_chunks: int | None,
+        on_close: Sequence[Callable[[], Any]] = (),
+    ):
+        self.executor = executor
+        self.name = name
+        self.n_chunks = n_chunks
+        self._on_close = list(on_close)
+        self._closed = False
+
+    def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
+        if self._closed:
+            raise RuntimeError(f"backend {self.name!r} is closed")
+        n = len(X) if self.n_chunks is None else max(1, min(self.n_chunks, len(X)))
+        chunks = np.array_split(X, n)
+        futures = [self.executor.submit(evaluate_chunk, objective, c) for c in chunks]
+        parts = [f.result() for f in futures]  # in submission order: row order preserved
+        return check_values(np.concatenate(parts), len(X), objective)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for fn in self._on_close:
+            fn()
+
+
+def _default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _check_workers(workers: int | None) -> int | None:
+    if workers is None:
+        return None
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
+    return int(workers)
+
+
+def make_backend(name: str, *, workers: int | None = None, scheduler: str | None = None) -> Backend:
+    """Create an evaluation backend.
+
+    Args:
+        name: ``"serial"``, ``"batched"``, ``"process"`` or ``"dask"``.
+        workers: ``process``: pool size and chunks per population (default: usable CPUs);
+            ``dask``: chunks per population (default: the cluster's total threads) and, without
+            ``scheduler``, the LocalCluster's worker count (default 2). Not accepted by
+            ``serial``/``batched``.
+        scheduler: ``dask`` only: scheduler address (``"tcp://host:port"``); ``None`` starts a
+            local cluster that :meth:`Backend.close` shuts down (a remote one is left running).
+
+    Raises:
+        ValueError: unknown name (the message lists the allowed ones), or an argument the
+            backend does not take.
+    """
+    if name not in BACKEND_NAMES:
+        raise ValueError(f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}")
+    workers = _check_workers(workers)
+    if scheduler is not None and name != "dask":
+        raise ValueError(f"scheduler applies to the 'dask' backend only, not {name!r}")
+    if name in ("serial", "batched") and workers is not None:
+        raise ValueError(f"workers applies to 'process' and 'dask' only, not {name!r}")
+    if name == "serial":
+        return ExecutorBackend(InlineExecutor(), "serial", n_chunks=None)
+    if name == "batched":
+        return BatchedBackend()
+    if name == "process":
+        n = workers or _default_workers()
+        pool = ProcessPoolExecutor(max_workers=n)
+        # Start every worker now (before progress bars or other threads exist): with the
+        # fork start method the pool would otherwise fork lazily at the first submission.
+        for f in [pool.submit(int) for _ in range(n)]:
+            f.result()
+        return ExecutorBackend(
+            pool, "process", n_chunks=n, on_close=[lambda: pool.shutdown(wait=True)]
+        )
+    return _make_dask_backend(workers, scheduler)
+
+
+def _make_dask_backend(workers: int | None, scheduler: str | None) -> Backend:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - optional dependency
+        raise ImportError(
+            "the 'dask' backend needs dask[distributed]: pip install 'par4_pino[distributed]'"
+        ) from exc
+    on_close: list[Callable[[], Any]] = []
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers or 2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+        on_close = [client.close, cluster.close]
+    else:
+        client = Client(scheduler)
+        on_close = [client.close]
+    n_chunks = workers or max(1, sum(client.nthreads().values()))
+    # pure=False: every chunk is a fresh task (no key deduplication across iterations).
+    executor = client.get_executor(pure=False)
+    return ExecutorBackend(executor, "dask", n_chunks=n_chunks, on_close=on_close)

@@ -1,0 +1,290 @@
+"""Baselines for the bat algorithm under the same evaluation budget and the same backends.
+
+* :func:`random_search` — uniform sampling of the box (the floor any optimiser must beat).
+* :func:`nevergrad_optimize` — an established optimiser from nevergrad (default ``"CMA"``,
+  CMA-ES) through ask/tell in batches, so one backend call evaluates one batch.
+* :func:`differential_evolution` — ``scipy.optimize.differential_evolution`` with a population
+  of ``batch`` rows, ``vectorized=True`` and deferred updating (one backend call per
+  generation), no polishing (it would spend evaluations outside the budget).
+
+Conventions shared with :func:`~par4_pino.optimisation.bat.bat_optimize`: the box is validated
+by :func:`~par4_pino.optimisation.bat.check_box`; every evaluated point is clipped into it; NaN
+counts as ``+inf`` (``values`` keep the NaN); the result is an
+:class:`~par4_pino.optimisation.bat.OptimisationResult` whose ``history_best`` has one entry
+per backend call (``history_evaluations`` gives the evaluations spent at each). A bat run of
+``n_bats`` and ``n_iterations`` spends ``n_bats * (n_iterations + 1)`` evaluations: pass that
+as ``budget`` and ``batch=n_bats`` for a like-for-like comparison.
+
+nevergrad and scipy draw their own random numbers from the seed given here, in the main
+process only, so the result is reproducible and backend-independent.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .backends import Backend, Objective, objective_identity
+from .bat import (
+    OptimisationResult,
+    Progress,
+    check_box,
+    check_int,
+    evaluate_population,
+    resolved_backend,
+    versions,
+)
+
+# What nevergrad is told for a NaN/inf evaluation: it clips losses >= 5e20 itself, with a
+# warning; a large finite value keeps CMA's ranking meaningful without the warning.
+_FAILED_LOSS = 1.0e20
+
+
+class _Recorder:
+    """Evaluates batches on a backend and records points, raw values and best-so-far."""
+
+    def __init__(self, backend: Backend, objective: Objective, lo, hi, progress: Progress):
+        self.backend, self.objective, self.lo, self.hi = backend, objective, lo, hi
+        self.points: list[np.ndarray] = []
+        self.raw: list[np.ndarray] = []
+        self.history: list[float] = []
+        self.counts: list[int] = []
+        self.best_x = np.full(lo.shape, np.nan)
+        self.best_f = np.inf
+        self.n = 0
+        self.progress = progress
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.clip(np.asarray(X, dtype=float), self.lo, self.hi)
+        raw, fit = evaluate_population(self.backend, self.objective, X)
+        j = int(np.argmin(fit))
+        if not self.points or fit[j] < self.best_f:  # greedy; first batch sets x even if inf
+            self.best_x, self.best_f = X[j].copy(), float(fit[j])
+        self.points.append(X)
+        self.raw.append(raw)
+        self.n += len(X)
+        self.history.append(self.best_f)
+        self.counts.append(self.n)
+        self.progress.update(self.best_f, self.n)
+        return fit
+
+    def result(self, settings: dict[str, Any], wall: float, extra_versions=None):
+        values = np.concatenate(self.raw) if self.raw else np.empty(0)
+        d = self.lo.size
+        return OptimisationResult(
+            x=np.asarray(self.best_x, dtype=float),
+            f=float(self.best_f),
+            history_best=np.asarray(self.history, dtype=float),
+            history_evaluations=np.asarray(self.counts, dtype=float),
+            evaluations=np.vstack(self.points) if self.points else np.empty((0, d)),
+            values=values,
+            settings=settings,
+            backend=self.backend.name,
+            versions={**versions(), **(extra_versions or {})},
+            wall_time=wall,
+            n_evaluations=int(values.size),
+            n_nan=int(np.count_nonzero(np.isnan(values))),
+        )
+
+
+def _common(objective, lower, upper, budget, seed, batch):
+    lo, hi = check_box(lower, upper)
+    budget = check_int("budget", budget, 1)
+    seed = check_int("seed", seed, 0)
+    batch = check_int("batch", batch, 1)
+    if not callable(objective):
+        raise ValueError(f"objective must be callable, got {type(objective).__name__}")
+    settings = {
+        "dimension": lo.size,
+        "lower": lo.tolist(),
+        "upper": hi.tolist(),
+        "budget": budget,
+        "batch": batch,
+        "seed": seed,
+        "bounds": "clip",
+        "nan_policy": "NaN counts as +inf",
+        "objective": objective_identity(objective),
+    }
+    return lo, hi, budget, seed, batch, settings
+
+
+def random_search(
+    objective: Objective,
+    lower: Any,
+    upper: Any,
+    budget: int,
+    seed: int = 0,
+    backend: str | Backend = "batched",
+    *,
+    batch: int = 20,
+    progress: bool = False,
+) -> OptimisationResult:
+    """Uniform random search: ``budget`` points ``l + U[0,1)^d (u - l)``, in batches.
+
+    Args:
+        objective: batched objective ``(P, d) -> (P,)``.
+        lower: lower bounds ``(d,)``.
+        upper: upper bounds ``(d,)``.
+        budget: number of evaluations.
+        seed: seed of ``Generator(PCG64(seed))``.
+        backend: backend or backend name.
+        batch: points per backend call.
+        progress: tqdm bar on stderr.
+    """
+    lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
+    settings = {"algorithm": "random_search", **settings}
+    rng = np.random.Generator(np.random.PCG64(seed))
+    t0 = time.perf_counter()
+    bar = Progress(progress, budget, 0, "random")
+    try:
+        with resolved_backend(backend) as be:
+            rec = _Recorder(be, objective, lo, hi, bar)
+            done = 0
+            while done < budget:
+                k = min(batch, budget - done)
+                rec(lo + rng.random((k, lo.size)) * (hi - lo))
+                done += k
+    finally:
+        bar.close()
+    return rec.result(settings, time.perf_counter() - t0)
+
+
+def nevergrad_optimize(
+    objective: Objective,
+    lower: Any,
+    upper: Any,
+    budget: int,
+    seed: int = 0,
+    optimizer: str = "CMA",
+    backend: str | Backend = "batched",
+    batch: int = 20,
+    *,
+    progress: bool = False,
+) -> OptimisationResult:
+    """A nevergrad optimiser (default CMA-ES) by ask/tell in batches of ``batch``.
+
+    The search runs in the unit cube ``z ∈ [0, 1]^d`` (``x = l + z (u - l)``), so nevergrad's
+    step sizes are relative to each coordinate's range, like the bat algorithm's local walk.
+
+    Args:
+        objective: batched objective ``(P, d) -> (P,)``.
+        lower: lower bounds ``(d,)``.
+        upper: upper bounds ``(d,)``.
+        budget: number of evaluations.
+        seed: seeds the parametrization's ``RandomState`` (nevergrad's only RNG).
+        optimizer: a name in ``nevergrad.optimizers.registry`` (``"CMA"``, ``"DE"``, ...).
+        backend: backend or backend name.
+        batch: candidates asked per backend call (nevergrad's ``num_workers``).
+        progress: tqdm bar on stderr.
+
+    Raises:
+        ValueError: unknown optimizer name, or a bad argument.
+        ImportError: nevergrad is not installed (extra ``optim``).
+    """
+    lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
+    try:
+        import nevergrad as ng
+    except ImportError as exc:  # pragma: no cover - optional dependency
+        raise ImportError("nevergrad_optimize needs pip install 'par4_pino[optim]'") from exc
+    if optimizer not in ng.optimizers.registry:
+        raise ValueError(f"unknown nevergrad optimizer {optimizer!r}")
+    settings = {
+        "algorithm": f"nevergrad.{optimizer}",
+        **settings,
+        "parametrization": "unit cube [0, 1]^d, init 0.5, nevergrad's default sigma",
+        "failed_loss_told": _FAILED_LOSS,
+    }
+    d = lo.size
+    param = ng.p.Array(shape=(d,), lower=0.0, upper=1.0)  # init 0.5, sigma 1/6
+    param.random_state = np.random.RandomState(seed)
+    opt = ng.optimizers.registry[optimizer](parametrization=param, budget=budget, num_workers=batch)
+    t0 = time.perf_counter()
+    bar = Progress(progress, budget, 0, optimizer)
+    try:
+        with resolved_backend(backend) as be:
+            rec = _Recorder(be, objective, lo, hi, bar)
+            done = 0
+            while done < budget:
+                k = min(batch, budget - done)
+                cands = [opt.ask() for _ in range(k)]
+                Z = np.array([c.value for c in cands], dtype=float).reshape(k, d)
+                fit = rec(lo + np.clip(Z, 0.0, 1.0) * (hi - lo))
+                for c, fv in zip(cands, fit, strict=True):
+                    opt.tell(c, float(fv) if np.isfinite(fv) else _FAILED_LOSS)
+                done += k
+    finally:
+        bar.close()
+    return rec.result(settings, time.perf_counter() - t0, {"nevergrad": ng.__version__})
+
+
+def differential_evolution(
+    objective: Objective,
+    lower: Any,
+    upper: Any,
+    budget: int,
+    seed: int = 0,
+    backend: str | Backend = "batched",
+    batch: int = 20,
+    *,
+    strategy: str = "best1bin",
+    progress: bool = False,
+) -> OptimisationResult:
+    """scipy's differential evolution with a population of ``batch`` and at most ``budget``
+    evaluations (``batch * (1 + (budget - batch) // batch)``; no polishing, no early stop).
+
+    Args:
+        objective: batched objective ``(P, d) -> (P,)``.
+        lower: lower bounds ``(d,)``.
+        upper: upper bounds ``(d,)``.
+        budget: maximum number of evaluations (≥ ``batch``).
+        seed: seed of the ``Generator(PCG64(seed))`` passed to scipy (initial population too).
+        backend: backend or backend name.
+        batch: population size (≥ 5, scipy's minimum).
+        strategy: scipy's mutation strategy.
+        progress: tqdm bar on stderr.
+    """
+    lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
+    if batch < 5:
+        raise ValueError(f"batch (the DE population) must be >= 5, got {batch}")
+    if budget < batch:
+        raise ValueError(f"budget must be >= batch for differential evolution, got {budget}")
+    import scipy
+    from scipy.optimize import differential_evolution as _de
+
+    generations = (budget - batch) // batch
+    settings = {
+        "algorithm": "scipy.differential_evolution",
+        **settings,
+        "strategy": strategy,
+        "generations": generations,
+        "updating": "deferred",
+        "polish": False,
+    }
+    rng = np.random.Generator(np.random.PCG64(seed))
+    init = lo + rng.random((batch, lo.size)) * (hi - lo)
+    t0 = time.perf_counter()
+    bar = Progress(progress, batch * (1 + generations), 0, "DE")
+    try:
+        with resolved_backend(backend) as be:
+            rec = _Recorder(be, objective, lo, hi, bar)
+            if generations > 0:
+                _de(
+                    lambda xt: rec(np.atleast_2d(xt.T)),
+                    bounds=list(zip(lo, hi, strict=True)),
+                    strategy=strategy,
+                    maxiter=generations,
+                    init=init,
+                    tol=0.0,
+                    atol=0.0,
+                    polish=False,
+                    updating="deferred",
+                    vectorized=True,
+                    rng=rng,
+                )
+            else:
+                rec(init)
+    finally:
+        bar.close()
+    return rec.result(settings, time.perf_counter() - t0, {"scipy": scipy.__version__})

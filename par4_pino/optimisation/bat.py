@@ -1,0 +1,661 @@
+"""The bat algorithm (BA) of §IV-C, eqs (41)-(46) and Fig. 11, vectorised over the population.
+
+One iteration ``n = 1, 2, …`` for all bats ``i`` at once (``x_*``/``g_*``: best so far):
+
+.. math::
+
+    f_i &= f_{min} + (f_{max} - f_{min})\\,\\beta_i                         && (41)\\\\
+    v_i &\\leftarrow v_i + (x_i - x_*)\\,f_i                               && (42)\\\\
+    c_i &= x_i - v_i                                                     && (43)\\\\
+    c_i &= x_* + \\varepsilon_i\\,\\bar A\\,s\\,(u - l)
+          \\quad\\text{if } \\rho_i > r_i                                  && (44)\\\\
+    \\text{accept } c_i &\\text{ if } \\lambda_i < A_i \\text{ and } g(c_i) < g_{ref,i}:\\;
+          x_i \\leftarrow c_i,\\; A_i \\leftarrow \\alpha A_i,\\;
+          r_i \\leftarrow r_i^0 (1 - e^{-\\gamma n})                       && (45, 46)
+
+with ``β_i, ρ_i, λ_i ~ U[0, 1)``, ``ε_i ~ U[-1, 1)^d`` (per coordinate), ``Ā`` the mean
+loudness before the iteration, ``s = local_scale`` and ``(u - l)`` the box widths. Then
+``x_*, g_*`` take the best candidate of the iteration if it beats ``g_*`` (greedy: the best
+ever evaluated point). Choices (also in ``BatResult.settings`` and docs/paper-notes-bat.md):
+
+* **(42) uses the previous position** ``x_i^{n-1}``: the paper prints ``x_i^n``, which is the
+  quantity being computed; Yang's reference code uses the current (previous-step) solution.
+* **(43) keeps the paper's minus sign.** With ``e = x - x_*`` and ``v`` from (42), a first
+  step from rest is ``c - x_* = (1 - f) e``: towards the best for ``f`` in (0, 2). More
+  generally ``e^n = (2 - f) e^{n-1} - e^{n-2}``, whose roots have modulus 1 for ``f`` in
+  [0, 4] — an undamped oscillation around ``x_*``. Yang's ``x + v`` with the same (42) gives
+  ``e^n = (2 + f) e^{n-1} - e^{n-2}``: exponential flight *away* from ``x_*``.
+* **(44) is scaled by the box width** ``(u - l)`` times ``local_scale`` (default 0.1): the
+  paper's ``ε A^n`` is in the objective's units, meaningless when coordinates have ranges
+  as different as the paper's membership-function widths. The walk is centred on ``x_*``
+  ("a local solution around the selected best", Fig. 11) and replaces the global move.
+* **Acceptance** compares with the bat's own fitness (``acceptance="own"``, default; Yang's
+  reference implementation and most BA literature) or with the global best
+  (``"global"``, the literal Fig. 11 ``g(e) < g(e_*)``, also Yang's 2010 pseudo-code). The
+  comparison is strict (``<``). Velocities are updated every iteration, positions only on
+  acceptance.
+* **One evaluation per bat per iteration**: (43) and (44) produce one candidate per bat,
+  evaluated for the whole population in one backend call. Fig. 11's two "Run the simulation"
+  boxes are the fitness of the current positions (known from the previous iteration) and of
+  the candidates. Budget: ``n_bats * (n_iterations + 1)`` evaluations.
+* **Synchronous update**: ``x_*`` is updated once per iteration, after the population is
+  evaluated (Yang's code updates it bat by bat, which forbids batching).
+* **Bounds**: every candidate is clipped (``bounds="clip"``, default) or reflected
+  (``"reflect"``) into ``[l, u]`` before evaluation, so no evaluated point violates them;
+  velocities are left as (42) makes them.
+* **Pulse rate**: ``r_i`` starts at ``r_i^0`` (Fig. 11, "initialise pulse rates"); (46)'s
+  ``n`` is the 1-based iteration in which the bat accepts.
+* **NaN** from the objective (a failed simulation) counts as ``+inf``: never accepted, never
+  best. ``values`` keep the NaN; ``n_nan`` counts them.
+* **RNG**: ``Generator(PCG64(seed))``; initial positions ``l + U[0,1)^{P×d} (u - l)``,
+  velocities 0; then per iteration, in this order, ``β (P,)``, ``ρ (P,)``, ``ε (P, d)``,
+  ``λ (P,)``, all drawn whether used or not. Only the optimiser draws, so every backend gives
+  bit-identical results, and a resumed run equals an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .backends import Backend, Objective, check_values, make_backend, objective_identity
+from .checkpoint import (
+    CheckpointError,
+    atomic_write_text,
+    compare_settings,
+    fingerprint_digest,
+    prepare_checkpoint,
+    settings_digest,
+    write_checkpoint,
+)
+
+ACCEPTANCE_RULES = ("own", "global")
+BOUND_RULES = ("clip", "reflect")
+_CHECKPOINT_ARRAYS = (
+    "positions",
+    "velocities",
+    "fitness",
+    "loudness",
+    "pulse_rate",
+    "best_x",
+    "best_f",
+    "history_best",
+    "evaluations",
+    "values",
+)
+
+
+# --------------------------------------------------------------------------- results
+
+
+def _encode_array(a: np.ndarray) -> dict[str, Any]:
+    a = np.asarray(a, dtype=float)
+    flat = [v if math.isfinite(v) else repr(v) for v in a.ravel().tolist()]
+    return {"shape": list(a.shape), "data": flat}
+
+
+def _decode_array(doc: dict[str, Any]) -> np.ndarray:
+    return np.array([float(v) for v in doc["data"]], dtype=float).reshape(doc["shape"])
+
+
+def _encode_float(v: float) -> float | str:
+    v = float(v)
+    return v if math.isfinite(v) else repr(v)
+
+
+def versions() -> dict[str, str]:
+    """Versions of python, numpy and par4_pino (recorded in every result)."""
+    from .. import __version__
+
+    return {"python": platform.python_version(), "numpy": np.__version__, "par4_pino": __version__}
+
+
+@dataclass
+class OptimisationResult:
+    """The outcome of an optimisation run, with what produced it.
+
+    Attributes:
+        x: best point found, ``(d,)``.
+        f: its value (``inf`` if every evaluation failed).
+        history_best: best value so far after each population evaluation, ``(K,)``; for the
+            bat algorithm ``K = n_iterations + 1`` (entry 0: the initial population).
+        history_evaluations: evaluations spent at each ``history_best`` entry, ``(K,)``.
+        evaluations: every evaluated point in evaluation order, ``(n_evaluations, d)``.
+        values: the objective's raw value for each, ``(n_evaluations,)`` (NaN kept).
+        settings: every setting and modelling choice (algorithm, bounds, seed, …).
+        backend: name of the evaluation backend.
+        versions: python/numpy/par4_pino (and optimiser library) versions.
+        wall_time: wall-clock time [s], summed over resumed segments.
+        n_evaluations: number of objective evaluations (rows).
+        n_nan: evaluations that returned NaN (treated as ``+inf``).
+    """
+
+    x: np.ndarray
+    f: float
+    history_best: np.ndarray
+    history_evaluations: np.ndarray
+    evaluations: np.ndarray
+    values: np.ndarray
+    settings: dict[str, Any]
+    backend: str
+    versions: dict[str, str]
+    wall_time: float
+    n_evaluations: int
+    n_nan: int = 0
+    kind: str = field(default="OptimisationResult", repr=False)
+
+    _ARRAYS = ("x", "history_best", "history_evaluations", "evaluations", "values")
+
+    def __post_init__(self) -> None:
+        self.kind = type(self).__name__
+
+    def to_json(self, path: str | os.PathLike) -> None:
+        """Write the result as strict JSON (non-finite floats as strings), atomically."""
+        doc: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name in self._ARRAYS:
+                doc[f.name] = _encode_array(value)
+            elif f.name == "f":
+                doc[f.name] = _encode_float(value)
+            else:
+                doc[f.name] = value
+        atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+
+    @classmethod
+    def from_json(cls, path: str | os.PathLike) -> OptimisationResult:
+        """Read a result written by :meth:`to_json`.
+
+        Raises:
+            ValueError: not such a file (names the file and the problem).
+        """
+        try:
+            doc = json.loads(Path(path).read_text(encoding="utf-8"))
+            kwargs = {}
+            for f in dataclasses.fields(cls):
+                if f.name == "kind":
+                    continue
+                value = doc[f.name] if f.default is dataclasses.MISSING else doc.get(f.name, 0)
+                if f.name in cls._ARRAYS:
+                    value = _decode_array(value)
+                elif f.name == "f":
+                    value = float(value)
+                kwargs[f.name] = value
+        except (OSError, KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: not an optimisation result ({exc})") from exc
+        return cls(**kwargs)
+
+    def same_as(self, other: OptimisationResult) -> bool:
+        """True if both runs evaluated the same points and found the same values, bit for bit
+        (ignores wall time, backend and versions)."""
+        return (
+            self.settings == other.settings
+            and self.f == other.f
+            and self.n_evaluations == other.n_evaluations
+            and all(
+                np.array_equal(getattr(self, a), getattr(other, a), equal_nan=True)
+                for a in self._ARRAYS
+            )
+        )
+
+
+@dataclass
+class BatResult(OptimisationResult):
+    """Result of :func:`bat_optimize` (fields as :class:`OptimisationResult`)."""
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a search box.
+
+    Returns:
+        ``(lower, upper)`` as float arrays of shape ``(d,)``.
+
+    Raises:
+        ValueError: not 1-D, different shapes, empty, non-finite, or ``upper <= lower``
+            somewhere (the message names the coordinate).
+    """
+    lo = np.array(lower, dtype=float, ndmin=1)
+    hi = np.array(upper, dtype=float, ndmin=1)
+    if lo.ndim != 1 or hi.ndim != 1:
+        raise ValueError(f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}")
+    if lo.shape != hi.shape:
+        raise ValueError(f"lower and upper have different shapes: {lo.shape} vs {hi.shape}")
+    if lo.size == 0:
+        raise ValueError("lower and upper are empty (dimension 0)")
+    for name, a in (("lower", lo), ("upper", hi)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ValueError(f"{name} bound is not finite at index {int(bad[0])}: {a[bad[0]]}")
+    bad = np.flatnonzero(~(hi > lo))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"bounds inverted or equal at index {k}: lower={lo[k]!r} >= upper={hi[k]!r}"
+        )
+    return lo, hi
+
+
+def check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _check_real(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def fitness_from_values(values: np.ndarray) -> np.ndarray:
+    """Values as used for comparisons: NaN -> ``+inf``."""
+    return np.where(np.isnan(values), np.inf, values)
+
+
+def apply_bounds(X: np.ndarray, lower: np.ndarray, upper: np.ndarray, rule: str) -> np.ndarray:
+    """Bring ``X`` into ``[lower, upper]`` by clipping or by reflection at the faces.
+
+    Reflection folds any distance (``x = l - 3w`` lands on ``l + w``... as a mirror would).
+    """
+    if rule == "clip":
+        return np.clip(X, lower, upper)
+    width = upper - lower
+    y = np.mod(X - lower, 2.0 * width)
+    y = np.where(y > width, 2.0 * width - y, y)
+    return np.clip(lower + y, lower, upper)  # clip guards the last-ulp rounding
+
+
+@contextmanager
+def resolved_backend(backend: str | Backend) -> Iterator[Backend]:
+    """Yield a backend; one made from a name here is closed on exit, one passed in is not."""
+    if isinstance(backend, Backend):
+        yield backend
+        return
+    if not isinstance(backend, str):
+        raise ValueError(f"backend must be a name or a Backend, got {type(backend).__name__}")
+    made = make_backend(backend)
+    try:
+        yield made
+    finally:
+        made.close()
+
+
+def evaluate_population(
+    backend: Backend, objective: Objective, X: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One backend call. Returns ``(raw values, fitness)`` with NaN -> inf in the fitness."""
+    raw = check_values(backend.evaluate(objective, X), len(X), objective)
+    return raw, fitness_from_values(raw)
+
+
+class Progress:
+    """A tqdm bar on stderr (iteration, best value, evaluations/s); a no-op when disabled."""
+
+    def __init__(self, enabled: bool, total: int, initial: int, desc: str):
+        self._bar = None
+        self._t0 = time.perf_counter()
+        self._n0 = 0
+        if enabled:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(
+                total=total, initial=initial, desc=desc, unit="it", file=sys.stderr, leave=True
+            )
+
+    def update(self, best: float, n_evals_segment: int, steps: int = 1) -> None:
+        if self._bar is None:
+            return
+        rate = n_evals_segment / max(time.perf_counter() - self._t0, 1e-9)
+        self._bar.set_postfix_str(f"best={best:.6g}, evals/s={rate:.3g}", refresh=False)
+        self._bar.update(steps)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+# --------------------------------------------------------------------------- algorithm
+
+
+def bat_optimize(
+    objective: Objective,
+    lower: Any,
+    upper: Any,
+    *,
+    n_bats: int = 20,
+    n_iterations: int = 50,
+    alpha: float = 0.9,
+    gamma: float = 0.9,
+    loudness0: float = 0.25,
+    pulse_rate0: float = 0.5,
+    f_min: float = 0.0,
+    f_max: float = 2.0,
+    local_scale: float = 0.1,
+    acceptance: str = "own",
+    bounds: str = "clip",
+    seed: int = 0,
+    backend: str | Backend = "batched",
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> BatResult:
+    """Minimise ``objective`` over the box ``[lower, upper]`` with the bat algorithm.
+
+    Defaults are the paper's §V settings (20 bats, α = γ = 0.9, A⁰ = 0.25, r⁰ = 0.5,
+    f ∈ [0, 2]); see the module docstring for the equations and every interpretation made.
+
+    Args:
+        objective: batched objective ``(P, d) -> (P,)``, deterministic and batch-invariant
+            (:mod:`par4_pino.optimisation.backends`); may define ``fingerprint()``.
+        lower: lower bounds ``(d,)``.
+        upper: upper bounds ``(d,)``, strictly above ``lower``.
+        n_bats: population size m (≥ 1).
+        n_iterations: iterations after the initial population (≥ 0).
+        alpha: loudness decay α of (45), in (0, 1).
+        gamma: pulse-rate growth γ of (46), > 0.
+        loudness0: initial loudness A_i⁰ (> 0); also the acceptance probability (Fig. 11).
+        pulse_rate0: initial and limiting pulse rate r_i⁰ of (46), in [0, 1].
+        f_min: lowest frequency of (41).
+        f_max: highest frequency of (41), ≥ ``f_min``.
+        local_scale: s in (44): the walk is ``ε Ā s (upper - lower)`` (> 0).
+        acceptance: ``"own"`` (compare with the bat's own fitness) or ``"global"``
+            (with the best so far, the literal Fig. 11).
+        bounds: ``"clip"`` or ``"reflect"`` candidates into the box.
+        seed: seed of ``numpy.random.Generator(PCG64(seed))`` (integer ≥ 0).
+        backend: a :class:`~par4_pino.optimisation.backends.Backend` (left open) or a name
+            for :func:`~par4_pino.optimisation.backends.make_backend` (closed at the end).
+        checkpoint: ``.npz`` file written atomically after the initial population and after
+            every iteration (:mod:`par4_pino.optimisation.checkpoint`).
+        resume: continue from ``checkpoint`` if it exists. ``n_iterations`` may be larger
+            than the checkpointed run's (the run is extended); every other setting and the
+            objective's fingerprint must match.
+        overwrite: replace an existing ``checkpoint`` instead of refusing.
+        progress: show a tqdm bar on stderr.
+
+    Returns:
+        A :class:`BatResult`; bit-identical for equal settings and seed on every backend,
+        resumed or not.
+
+    Raises:
+        ValueError: a bad argument (named), or an objective returning the wrong shape.
+        CheckpointError: corrupt/incompatible checkpoint, or one that would be overwritten.
+    """
+    lo, hi = check_box(lower, upper)
+    d = lo.size
+    P = check_int("n_bats", n_bats, 1)
+    N = check_int("n_iterations", n_iterations, 0)
+    alpha = _check_real("alpha", alpha)
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must lie in (0, 1), got {alpha!r}")
+    gamma = _check_real("gamma", gamma)
+    if gamma <= 0.0:
+        raise ValueError(f"gamma must be > 0, got {gamma!r}")
+    loudness0 = _check_real("loudness0", loudness0)
+    if loudness0 <= 0.0:
+        raise ValueError(f"loudness0 must be > 0, got {loudness0!r}")
+    pulse_rate0 = _check_real("pulse_rate0", pulse_rate0)
+    if not 0.0 <= pulse_rate0 <= 1.0:
+        raise ValueError(f"pulse_rate0 must lie in [0, 1], got {pulse_rate0!r}")
+    f_min = _check_real("f_min", f_min)
+    f_max = _check_real("f_max", f_max)
+    if f_min > f_max:
+        raise ValueError(f"f_min must be <= f_max, got f_min={f_min!r} > f_max={f_max!r}")
+    local_scale = _check_real("local_scale", local_scale)
+    if local_scale <= 0.0:
+        raise ValueError(f"local_scale must be > 0, got {local_scale!r}")
+    if acceptance not in ACCEPTANCE_RULES:
+        raise ValueError(f"acceptance must be one of {ACCEPTANCE_RULES}, got {acceptance!r}")
+    if bounds not in BOUND_RULES:
+        raise ValueError(f"bounds must be one of {BOUND_RULES}, got {bounds!r}")
+    seed = check_int("seed", seed, 0)
+    if not callable(objective):
+        raise ValueError(f"objective must be callable, got {type(objective).__name__}")
+
+    identity = objective_identity(objective)
+    settings: dict[str, Any] = {
+        "algorithm": "bat",
+        "dimension": d,
+        "lower": lo.tolist(),
+        "upper": hi.tolist(),
+        "n_bats": P,
+        "n_iterations": N,
+        "alpha": alpha,
+        "gamma": gamma,
+        "loudness0": loudness0,
+        "pulse_rate0": pulse_rate0,
+        "f_min": f_min,
+        "f_max": f_max,
+        "local_scale": local_scale,
+        "acceptance": acceptance,
+        "acceptance_comparison": "strict <",
+        "bounds": bounds,
+        "seed": seed,
+        "rng": "numpy.random.Generator(PCG64(seed))",
+        "velocity_update": "v += (x_prev - x_best) * f  (42 with previous position)",
+        "position_update": "c = x_prev - v  (43, paper's sign: towards x_best)",
+        "local_walk": "c = x_best + eps * mean(A) * local_scale * (upper - lower)  (44)",
+        "frequency": "one scalar beta per bat and iteration (41)",
+        "best_update": "greedy, once per population evaluation",
+        "evaluations_per_iteration": "n_bats (one candidate per bat)",
+        "nan_policy": "NaN counts as +inf",
+        "objective": identity,
+    }
+    width = hi - lo
+    ckpt = prepare_checkpoint(
+        checkpoint, resume=resume, overwrite=overwrite, required=_CHECKPOINT_ARRAYS
+    )
+    obj_digest = fingerprint_digest(identity)
+
+    with resolved_backend(backend) as be:
+        t_start = time.perf_counter()
+        if ckpt is not None:
+            state = _restore(ckpt, settings, obj_digest, P, d, N)
+            rng = state.pop("rng")
+        else:
+            rng = np.random.Generator(np.random.PCG64(seed))
+            X = lo + rng.random((P, d)) * width
+            raw, fit = evaluate_population(be, objective, X)
+            j = int(np.argmin(fit))
+            state = {
+                "iteration": 0,
+                "positions": X,
+                "velocities": np.zeros((P, d)),
+                "fitness": fit,
+                "loudness": np.full(P, loudness0),
+                "pulse_rate": np.full(P, pulse_rate0),
+                "best_x": X[j].copy(),
+                "best_f": float(fit[j]),
+                "history_best": [float(fit[j])],
+                "evaluations": [X],
+                "values": [raw],
+                "wall_time": 0.0,
+            }
+            if checkpoint is not None:
+                _save(checkpoint, state, rng, settings, obj_digest, t_start)
+
+        bar = Progress(progress, N, state["iteration"], "bat")
+        n_segment = 0
+        try:
+            x, v = state["positions"], state["velocities"]
+            fit, A, r = state["fitness"], state["loudness"], state["pulse_rate"]
+            best_x, best_f = state["best_x"], state["best_f"]
+            for n in range(state["iteration"] + 1, N + 1):
+                # Fixed draw order (module docstring): beta, rho, eps, lambda.
+                beta = rng.random(P)
+                rho = rng.random(P)
+                eps = rng.uniform(-1.0, 1.0, (P, d))
+                lam = rng.random(P)
+
+                freq = f_min + (f_max - f_min) * beta  # (41)
+                v = v + (x - best_x) * freq[:, None]  # (42), previous position
+                cand = x - v  # (43), paper's sign
+                local = rho > r
+                walk = best_x + eps * (A.mean() * local_scale) * width  # (44)
+                cand = np.where(local[:, None], walk, cand)
+                cand = apply_bounds(cand, lo, hi, bounds)
+
+                raw, cand_fit = evaluate_population(be, objective, cand)
+
+                ref = fit if acceptance == "own" else np.full(P, best_f)
+                accept = (lam < A) & (cand_fit < ref)
+                x = np.where(accept[:, None], cand, x)
+                fit = np.where(accept, cand_fit, fit)
+                A = np.where(accept, alpha * A, A)  # (45)
+                r = np.where(accept, pulse_rate0 * (1.0 - math.exp(-gamma * n)), r)  # (46)
+
+                j = int(np.argmin(cand_fit))
+                if cand_fit[j] < best_f:
+                    best_x, best_f = cand[j].copy(), float(cand_fit[j])
+
+                state.update(
+                    iteration=n,
+                    positions=x,
+                    velocities=v,
+                    fitness=fit,
+                    loudness=A,
+                    pulse_rate=r,
+                    best_x=best_x,
+                    best_f=best_f,
+                )
+                state["history_best"].append(best_f)
+                state["evaluations"].append(cand)
+                state["values"].append(raw)
+                n_segment += P
+                if checkpoint is not None:
+                    _save(checkpoint, state, rng, settings, obj_digest, t_start)
+                bar.update(best_f, n_segment)
+        finally:
+            bar.close()
+        wall = state["wall_time"] + (time.perf_counter() - t_start)
+        backend_name = be.name
+
+    values = np.concatenate(state["values"])
+    history = np.asarray(state["history_best"], dtype=float)
+    return BatResult(
+        x=np.asarray(state["best_x"], dtype=float).copy(),
+        f=float(state["best_f"]),
+        history_best=history,
+        history_evaluations=P * np.arange(1, len(history) + 1, dtype=float),
+        evaluations=np.vstack(state["evaluations"]),
+        values=values,
+        settings=settings,
+        backend=backend_name,
+        versions=versions(),
+        wall_time=float(wall),
+        n_evaluations=int(values.size),
+        n_nan=int(np.count_nonzero(np.isnan(values))),
+    )
+
+
+def _save(
+    path: str | os.PathLike,
+    state: dict[str, Any],
+    rng: np.random.Generator,
+    settings: dict[str, Any],
+    obj_digest: str,
+    t_start: float,
+) -> None:
+    arrays = {
+        "positions": state["positions"],
+        "velocities": state["velocities"],
+        "fitness": state["fitness"],
+        "loudness": state["loudness"],
+        "pulse_rate": state["pulse_rate"],
+        "best_x": state["best_x"],
+        "best_f": np.array(state["best_f"]),
+        "history_best": np.asarray(state["history_best"], dtype=float),
+        "evaluations": np.vstack(state["evaluations"]),
+        "values": np.concatenate(state["values"]),
+    }
+    meta = {
+        "algorithm": "bat",
+        "iteration": state["iteration"],
+        "settings": settings,
+        "settings_digest": settings_digest(settings),
+        "objective_digest": obj_digest,
+        "rng_state": rng.bit_generator.state,
+        "wall_time": state["wall_time"] + (time.perf_counter() - t_start),
+        "versions": versions(),
+    }
+    write_checkpoint(path, arrays, meta)
+
+
+def _restore(ckpt, settings: dict[str, Any], obj_digest: str, P: int, d: int, N: int) -> dict:
+    meta, arr, path = ckpt.meta, ckpt.arrays, ckpt.path
+    if meta.get("algorithm") != "bat":
+        raise CheckpointError(path, f"written by algorithm {meta.get('algorithm')!r}, not 'bat'")
+    stored = meta.get("settings")
+    if not isinstance(stored, dict):
+        raise CheckpointError(path, "corrupt metadata: no settings")
+    if meta.get("objective_digest") != obj_digest:
+        raise CheckpointError(
+            path,
+            f"written for another objective: {stored.get('objective')!r}, "
+            f"this run's is {settings['objective']!r}",
+        )
+    compare_settings(path, stored, settings, ignore=("n_iterations", "objective"))
+    it = meta.get("iteration")
+    if isinstance(it, bool) or not isinstance(it, int) or it < 0:
+        raise CheckpointError(path, f"corrupt metadata: iteration {it!r}")
+    if it > N:
+        raise CheckpointError(path, f"is at iteration {it}, beyond n_iterations={N}")
+    n_evals = P * (it + 1)
+    expected = {
+        "positions": (P, d),
+        "velocities": (P, d),
+        "fitness": (P,),
+        "loudness": (P,),
+        "pulse_rate": (P,),
+        "best_x": (d,),
+        "best_f": (),
+        "history_best": (it + 1,),
+        "evaluations": (n_evals, d),
+        "values": (n_evals,),
+    }
+    for name, shape in expected.items():
+        a = arr[name]
+        if a.shape != shape or a.dtype != np.float64:
+            raise CheckpointError(
+                path, f"array {name!r} has shape {a.shape} {a.dtype}, expected {shape} float64"
+            )
+    rng = np.random.Generator(np.random.PCG64())
+    try:
+        rng.bit_generator.state = meta["rng_state"]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(path, f"corrupt RNG state ({exc})") from exc
+    evals, vals = arr["evaluations"], arr["values"]
+    return {
+        "rng": rng,
+        "iteration": it,
+        "positions": arr["positions"],
+        "velocities": arr["velocities"],
+        "fitness": arr["fitness"],
+        "loudness": arr["loudness"],
+        "pulse_rate": arr["pulse_rate"],
+        "best_x": arr["best_x"],
+        "best_f": float(arr["best_f"]),
+        "history_best": [float(h) for h in arr["history_best"]],
+        "evaluations": [evals[k * P : (k + 1) * P] for k in range(it + 1)],
+        "values": [vals[k * P : (k + 1) * P] for k in range(it + 1)],
+        "wall_time": float(meta.get("wall_time", 0.0)),
+    }

@@ -1,0 +1,491 @@
+"""Bat algorithm (§IV-C, eqs 41-46, Fig. 11), checkpoints and baselines.
+
+Tolerances: convergence bounds are ~10x (d=5) and ~4x (d=21) above the worst of 20 seeds
+measured when they were written; all other checks are exact (bit-for-bit) equalities.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from par4_pino.errors import Par4Error
+from par4_pino.optimisation import (
+    BatResult,
+    CheckpointError,
+    OptimisationResult,
+    bat_optimize,
+    differential_evolution,
+    nevergrad_optimize,
+    random_search,
+)
+from par4_pino.optimisation.bat import apply_bounds
+from par4_pino.optimisation.checkpoint import read_checkpoint
+from par4_pino.optimisation.testfunctions import NaNOutside, Rosenbrock, Slow, Sphere
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def box(d: int, half: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    return -half * np.ones(d), half * np.ones(d)
+
+
+class Spy:
+    """In-process objective recording every batch it is given (and its size)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.batches: list[np.ndarray] = []
+
+    def __call__(self, X):
+        self.batches.append(np.array(X, copy=True))
+        return self.inner(X)
+
+    def fingerprint(self):
+        return self.inner.fingerprint()
+
+
+class FailAtCall:
+    """Raises on the ``k``-th call (simulates a crash in-process)."""
+
+    def __init__(self, inner, k):
+        self.inner, self.k, self.calls = inner, k, 0
+
+    def __call__(self, X):
+        self.calls += 1
+        if self.calls == self.k:
+            raise RuntimeError("simulated crash")
+        return self.inner(X)
+
+    def fingerprint(self):
+        return self.inner.fingerprint()
+
+
+# --------------------------------------------------------------------------- convergence
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sphere_d5_converges(seed):
+    c = 0.3
+    res = bat_optimize(Sphere(c), *box(5), n_iterations=100, seed=seed)
+    assert res.f < 1e-2
+    assert np.max(np.abs(res.x - c)) < 0.1
+    assert res.history_best[0] > 100 * res.f  # it did move: the initial best is far worse
+
+
+def test_sphere_d21_converges():
+    res = bat_optimize(Sphere(0.3), *box(21), n_iterations=150, seed=0)
+    assert res.f < 5e-2
+    assert res.history_best[0] > 1.0
+
+
+def test_rosenbrock_improves_substantially():
+    res = bat_optimize(Rosenbrock(), *box(5), n_iterations=200, seed=3)
+    assert res.f < 0.05 * res.history_best[0]
+    rs = random_search(Rosenbrock(), *box(5), budget=res.n_evaluations, seed=3)
+    assert res.f < rs.f
+
+
+def test_global_acceptance_rule_runs_and_differs():
+    own = bat_optimize(Sphere(0.3), *box(5), n_iterations=100, seed=0, acceptance="own")
+    glob = bat_optimize(Sphere(0.3), *box(5), n_iterations=100, seed=0, acceptance="global")
+    assert glob.settings["acceptance"] == "global"
+    assert not np.array_equal(own.evaluations, glob.evaluations)
+    assert glob.f < 1e-2
+
+
+# --------------------------------------------------------------------------- result content
+
+
+def test_result_is_self_consistent():
+    obj = Sphere(0.3)
+    P, N, d = 8, 12, 4
+    res = bat_optimize(obj, *box(d), n_bats=P, n_iterations=N, seed=5)
+    assert isinstance(res, BatResult)
+    assert res.evaluations.shape == (P * (N + 1), d)
+    assert res.values.shape == (P * (N + 1),) and res.n_evaluations == P * (N + 1)
+    np.testing.assert_array_equal(res.values, obj(res.evaluations))  # values are the objective's
+    k = int(np.argmin(res.values))
+    assert res.f == res.values[k]
+    np.testing.assert_array_equal(res.x, res.evaluations[k])
+    assert res.history_best.shape == (N + 1,)
+    assert np.all(np.diff(res.history_best) <= 0)  # greedy: best ever
+    for n in range(N + 1):  # best after n iterations = min of the first (n+1) P values
+        assert res.history_best[n] == res.values[: (n + 1) * P].min()
+    np.testing.assert_array_equal(res.history_evaluations, P * np.arange(1, N + 2))
+    for key in ("acceptance", "bounds", "local_scale", "seed", "position_update", "nan_policy"):
+        assert key in res.settings
+    assert res.settings["acceptance"] == "own" and res.settings["bounds"] == "clip"
+    assert set(res.versions) >= {"python", "numpy", "par4_pino"}
+    assert res.backend == "batched" and res.wall_time > 0
+
+
+def test_one_backend_call_per_iteration():
+    spy = Spy(Sphere())
+    bat_optimize(spy, *box(3), n_bats=7, n_iterations=9, seed=0)
+    assert len(spy.batches) == 10
+    assert all(b.shape == (7, 3) for b in spy.batches)
+
+
+def test_zero_iterations_and_single_bat():
+    res = bat_optimize(Sphere(), *box(2), n_bats=1, n_iterations=0, seed=0)
+    assert res.n_evaluations == 1 and res.history_best.shape == (1,)
+    res = bat_optimize(Sphere(), *box(2), n_bats=1, n_iterations=30, seed=0)
+    assert res.n_evaluations == 31
+
+
+def test_initial_population_follows_the_documented_rng_order():
+    lo, hi = np.array([-1.0, 0.0, 10.0]), np.array([1.0, 5.0, 11.0])
+    res = bat_optimize(Sphere(), lo, hi, n_bats=6, n_iterations=2, seed=11)
+    rng = np.random.Generator(np.random.PCG64(11))
+    np.testing.assert_array_equal(res.evaluations[:6], lo + rng.random((6, 3)) * (hi - lo))
+
+
+def test_first_global_move_is_towards_the_best():
+    """(43) with the paper's minus sign: c - x_* = (1 - f)(x - x_*), |1 - f| <= 1 for f in [0, 2].
+
+    With pulse_rate0 = 1 no local walk happens (rho > r never holds), so iteration 1 is the
+    pure global move from v = 0, then clipped (a projection: never farther from x_*)."""
+    P, d = 10, 3
+    lo, hi = box(d, 100.0)
+    res = bat_optimize(Sphere(), lo, hi, n_bats=P, n_iterations=1, seed=4, pulse_rate0=1.0)
+    X0, C1 = res.evaluations[:P], res.evaluations[P:]
+    best = X0[np.argmin(res.values[:P])]
+    rng = np.random.Generator(np.random.PCG64(4))
+    rng.random((P, d))
+    freq = 0.0 + 2.0 * rng.random(P)
+    predicted = np.clip(best + (1.0 - freq)[:, None] * (X0 - best), lo, hi)
+    np.testing.assert_allclose(C1, predicted, rtol=0, atol=1e-12)
+    dist0 = np.linalg.norm(X0 - best, axis=1)
+    assert np.all(np.linalg.norm(C1 - best, axis=1) <= dist0 + 1e-12)
+
+
+# --------------------------------------------------------------------------- reproducibility
+
+
+def test_same_seed_identical_different_seed_differs():
+    a = bat_optimize(Rosenbrock(), *box(6), n_iterations=40, seed=42)
+    b = bat_optimize(Rosenbrock(), *box(6), n_iterations=40, seed=42)
+    c = bat_optimize(Rosenbrock(), *box(6), n_iterations=40, seed=43)
+    assert a.same_as(b)
+    np.testing.assert_array_equal(a.evaluations, b.evaluations)
+    np.testing.assert_array_equal(a.history_best, b.history_best)
+    assert not np.array_equal(a.evaluations, c.evaluations)
+    assert a.f != c.f
+
+
+def test_json_round_trip(tmp_path):
+    res = bat_optimize(NaNOutside(0.0), *box(3), n_bats=5, n_iterations=6, seed=1)
+    assert res.n_nan > 0
+    path = tmp_path / "r.json"
+    res.to_json(path)
+
+    def no_constants(name):
+        raise AssertionError(f"non-standard JSON constant {name}")
+
+    json.loads(path.read_text(), parse_constant=no_constants)  # strict: no bare NaN/Infinity
+    back = BatResult.from_json(path)
+    assert isinstance(back, BatResult) and back.same_as(res)
+    assert back.wall_time == res.wall_time and back.versions == res.versions
+    with pytest.raises(ValueError, match="not an optimisation result"):
+        path.write_text("{}")
+        BatResult.from_json(path)
+
+
+# --------------------------------------------------------------------------- bounds, NaN
+
+
+@pytest.mark.parametrize("rule", ["clip", "reflect"])
+def test_bounds_never_violated(rule):
+    lo, hi = np.array([-1.0, 0.0, 2.0, -5.0]), np.array([1.0, 0.5, 2.1, 5.0])
+    spy = Spy(Sphere(center=np.array([4.0, -3.0, 9.0, 0.0])))  # optimum outside the box
+    res = bat_optimize(spy, lo, hi, n_bats=10, n_iterations=60, seed=2, bounds=rule)
+    seen = np.vstack(spy.batches)
+    assert seen.shape[0] == res.n_evaluations
+    assert np.all(seen >= lo) and np.all(seen <= hi)
+    if rule == "clip":  # the rule was exercised: candidates landed on the faces
+        assert np.any(seen == lo) or np.any(seen == hi)
+
+
+def test_reflection_formula():
+    lo, hi = np.array([0.0]), np.array([2.0])
+    X = np.array([[-0.6], [2.4], [-5.0], [7.0], [1.0], [0.0], [2.0]])
+    np.testing.assert_allclose(
+        apply_bounds(X, lo, hi, "reflect")[:, 0], [0.6, 1.6, 1.0, 1.0, 1.0, 0.0, 2.0]
+    )
+    np.testing.assert_array_equal(
+        apply_bounds(X, lo, hi, "clip")[:, 0], [0.0, 2.0, 0.0, 2.0, 1.0, 0.0, 2.0]
+    )
+
+
+def test_nan_counts_as_worst():
+    res = bat_optimize(NaNOutside(0.0), *box(4), n_iterations=40, seed=0)
+    nan = np.isnan(res.values)
+    assert res.n_nan == int(nan.sum()) > 0
+    np.testing.assert_array_equal(nan, res.evaluations[:, 0] > 0.0)  # NaN kept where returned
+    assert np.isfinite(res.f) and res.x[0] <= 0.0
+    assert np.all(np.isfinite(res.history_best))
+
+
+def test_all_nan_gives_inf_best():
+    res = bat_optimize(NaNOutside(-10.0), *box(2), n_bats=4, n_iterations=3, seed=0)
+    assert res.f == np.inf and res.n_nan == res.n_evaluations
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"lower": [1.0, 0.0], "upper": [0.0, 1.0]}, "inverted or equal at index 0"),
+        ({"lower": [0.0, 1.0], "upper": [1.0, 1.0]}, "inverted or equal at index 1"),
+        ({"lower": [0.0, -np.inf], "upper": [1.0, 1.0]}, "lower bound is not finite"),
+        ({"lower": [0.0, 0.0], "upper": [1.0, np.nan]}, "upper bound is not finite"),
+        ({"lower": [0.0, 0.0], "upper": [1.0, 1.0, 1.0]}, "different shapes"),
+        ({"lower": [[0.0]], "upper": [[1.0]]}, "1-D"),
+        ({"n_bats": 0}, "n_bats"),
+        ({"n_bats": 2.5}, "n_bats"),
+        ({"n_iterations": -1}, "n_iterations"),
+        ({"alpha": 1.0}, "alpha"),
+        ({"alpha": 0.0}, "alpha"),
+        ({"gamma": 0.0}, "gamma"),
+        ({"f_min": 3.0, "f_max": 2.0}, "f_min"),
+        ({"loudness0": 0.0}, "loudness0"),
+        ({"pulse_rate0": 1.5}, "pulse_rate0"),
+        ({"local_scale": -1.0}, "local_scale"),
+        ({"acceptance": "best"}, "acceptance"),
+        ({"bounds": "wrap"}, "bounds"),
+        ({"seed": -3}, "seed"),
+        ({"backend": "gpu"}, "unknown backend 'gpu'"),
+    ],
+)
+def test_bad_input_is_named(kwargs, match):
+    args = {"lower": [0.0, 0.0], "upper": [1.0, 1.0], "n_iterations": 2, **kwargs}
+    lo, hi = args.pop("lower"), args.pop("upper")
+    with pytest.raises(ValueError, match=match):
+        bat_optimize(Sphere(), lo, hi, **args)
+
+
+class WrongShape:
+    def __call__(self, X):
+        return np.zeros((len(X), 2))
+
+
+def test_objective_wrong_shape_is_named():
+    with pytest.raises(ValueError, match=r"WrongShape returned shape \(4, 2\)"):
+        bat_optimize(WrongShape(), [0.0], [1.0], n_bats=4, n_iterations=1)
+
+
+# --------------------------------------------------------------------------- progress
+
+
+def test_progress_bar_only_on_stderr(capsys):
+    bat_optimize(Sphere(), *box(2), n_bats=4, n_iterations=5, progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "best=" in err and "evals/s=" in err
+    bat_optimize(Sphere(), *box(2), n_bats=4, n_iterations=5, progress=False)
+    assert capsys.readouterr() == ("", "")
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def test_checkpoint_written_every_iteration_and_resume_of_finished_run(tmp_path):
+    ck = tmp_path / "run.npz"
+    res = bat_optimize(Sphere(0.3), *box(3), n_bats=5, n_iterations=7, seed=9, checkpoint=ck)
+    c = read_checkpoint(ck)
+    assert c.meta["iteration"] == 7
+    assert c.meta["rng_state"]["bit_generator"] == "PCG64"
+    np.testing.assert_array_equal(c.arrays["evaluations"], res.evaluations)
+    spy = Spy(Sphere(0.3))
+    again = bat_optimize(spy, *box(3), n_bats=5, n_iterations=7, seed=9, checkpoint=ck, resume=True)
+    assert spy.batches == [] and again.same_as(res)  # nothing left to evaluate
+
+
+def test_resume_after_in_process_crash_and_extension(tmp_path):
+    ck = tmp_path / "run.npz"
+    kw = {"n_bats": 6, "seed": 3, "checkpoint": ck}
+    ref = bat_optimize(Rosenbrock(), *box(4), n_bats=6, n_iterations=25, seed=3)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        bat_optimize(FailAtCall(Rosenbrock(), 9), *box(4), n_iterations=25, **kw)
+    assert read_checkpoint(ck).meta["iteration"] == 7  # calls 1..8 = init + 7 iterations
+    part = bat_optimize(Rosenbrock(), *box(4), n_iterations=15, resume=True, **kw)
+    assert part.history_best.shape == (16,)
+    np.testing.assert_array_equal(part.evaluations, ref.evaluations[: 16 * 6])
+    full = bat_optimize(Rosenbrock(), *box(4), n_iterations=25, resume=True, **kw)  # extend
+    assert full.same_as(ref)
+
+
+_CHILD = """
+import sys
+import numpy as np
+from par4_pino.optimisation import bat_optimize
+from par4_pino.optimisation.testfunctions import Slow, Sphere
+bat_optimize(Slow(Sphere(0.3), 0.05), -2 * np.ones(5), 2 * np.ones(5), n_bats=10,
+             n_iterations=60, seed=7, checkpoint=sys.argv[1])
+"""
+
+
+def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
+    ck = tmp_path / "killed.npz"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _CHILD, str(ck)],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ck.exists():  # os.replace is atomic: the file is never torn, read it freely
+                iteration = read_checkpoint(ck).meta["iteration"]
+                if iteration >= 3:
+                    break
+            time.sleep(0.005)
+        assert proc.poll() is None, proc.stderr.read().decode()  # still running: a real kill
+        os.kill(proc.pid, signal.SIGKILL)
+        assert proc.wait(timeout=30) == -signal.SIGKILL
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stderr.close()
+    at_kill = read_checkpoint(ck).meta["iteration"]
+    assert 3 <= at_kill < 60
+    kw = {"n_bats": 10, "n_iterations": 60, "seed": 7}
+    # The delay is not part of the objective's fingerprint: resume with a fast twin.
+    resumed = bat_optimize(Slow(Sphere(0.3), 0.0), *box(5), checkpoint=ck, resume=True, **kw)
+    uninterrupted = bat_optimize(Sphere(0.3), *box(5), **kw)
+    assert resumed.same_as(uninterrupted)
+    assert resumed.f == uninterrupted.f
+    np.testing.assert_array_equal(resumed.x, uninterrupted.x)
+
+
+def test_existing_checkpoint_is_not_overwritten_without_consent(tmp_path):
+    ck = tmp_path / "run.npz"
+    bat_optimize(Sphere(), *box(2), n_bats=3, n_iterations=2, checkpoint=ck)
+    before = ck.read_bytes()
+    with pytest.raises(CheckpointError, match="already exists"):
+        bat_optimize(Sphere(), *box(2), n_bats=3, n_iterations=2, checkpoint=ck, seed=1)
+    assert ck.read_bytes() == before
+    res = bat_optimize(
+        Sphere(), *box(2), n_bats=3, n_iterations=2, checkpoint=ck, seed=1, overwrite=True
+    )
+    assert read_checkpoint(ck).meta["settings"]["seed"] == 1 and res.settings["seed"] == 1
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"seed": 1}, "seed"),
+        ({"alpha": 0.8}, "alpha"),
+        ({"acceptance": "global"}, "acceptance"),
+        ({"objective": Sphere(0.5)}, "another objective"),
+        ({"objective": Rosenbrock()}, "another objective"),
+        ({"n_iterations": 2}, "beyond n_iterations=2"),
+    ],
+)
+def test_resume_with_other_settings_or_objective_is_refused(tmp_path, change, match):
+    ck = tmp_path / "run.npz"
+    bat_optimize(Sphere(0.3), *box(3), n_bats=4, n_iterations=5, checkpoint=ck)
+    before = ck.read_bytes()
+    kw = {"n_bats": 4, "n_iterations": 5, "checkpoint": ck, "resume": True}
+    obj = change.pop("objective", Sphere(0.3))
+    with pytest.raises(CheckpointError, match=match):
+        bat_optimize(obj, *box(3), **{**kw, **change})
+    assert ck.read_bytes() == before
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "empty", "zip_no_meta"])
+def test_corrupt_checkpoint_raises_and_is_untouched(tmp_path, damage):
+    ck = tmp_path / "run.npz"
+    bat_optimize(Sphere(), *box(3), n_bats=4, n_iterations=3, checkpoint=ck)
+    data = ck.read_bytes()
+    if damage == "truncate":
+        ck.write_bytes(data[: len(data) // 2])
+    elif damage == "garbage":
+        ck.write_bytes(np.random.default_rng(0).bytes(3000))
+    elif damage == "empty":
+        ck.write_bytes(b"")
+    else:
+        np.savez(ck, positions=np.zeros(3))  # a valid npz, but not a checkpoint
+    before = ck.read_bytes()
+    kw = {"n_bats": 4, "n_iterations": 3, "checkpoint": ck}
+    with pytest.raises(CheckpointError, match=str(ck)) as info:
+        bat_optimize(Sphere(), *box(3), resume=True, **kw)
+    assert isinstance(info.value, Par4Error) and isinstance(info.value, ValueError)
+    assert info.value.path == str(ck)
+    with pytest.raises(CheckpointError, match="already exists"):  # a fresh run refuses too
+        bat_optimize(Sphere(), *box(3), **kw)
+    assert ck.read_bytes() == before
+
+
+def test_resume_without_file_starts_fresh(tmp_path):
+    ck = tmp_path / "new.npz"
+    res = bat_optimize(Sphere(), *box(2), n_bats=3, n_iterations=4, checkpoint=ck, resume=True)
+    assert res.same_as(bat_optimize(Sphere(), *box(2), n_bats=3, n_iterations=4))
+    assert ck.exists()
+
+
+def test_resume_needs_a_path():
+    with pytest.raises(ValueError, match="checkpoint path"):
+        bat_optimize(Sphere(), *box(2), n_iterations=1, resume=True)
+
+
+# --------------------------------------------------------------------------- baselines
+
+
+@pytest.mark.parametrize(
+    "method",
+    [
+        random_search,
+        pytest.param(nevergrad_optimize, id="nevergrad_cma"),
+        differential_evolution,
+    ],
+)
+def test_baselines_budget_bounds_reproducibility(method):
+    lo, hi = np.array([-1.0, 0.0, 2.0]), np.array([1.0, 0.5, 2.1])
+    spy = Spy(Sphere(center=np.array([4.0, -3.0, 2.05])))
+    a = method(spy, lo, hi, 200, 4)
+    b = method(Sphere(center=np.array([4.0, -3.0, 2.05])), lo, hi, 200, 4)
+    c = method(Sphere(center=np.array([4.0, -3.0, 2.05])), lo, hi, 200, 5)
+    assert isinstance(a, OptimisationResult)
+    assert a.n_evaluations == 200 and a.evaluations.shape == (200, 3)
+    assert len(spy.batches) == 10 and all(len(x) == 20 for x in spy.batches)  # batch=20
+    seen = np.vstack(spy.batches)
+    assert np.all(seen >= lo) and np.all(seen <= hi)
+    assert a.same_as(b) and not np.array_equal(a.evaluations, c.evaluations)
+    assert a.history_best.shape == (10,) and np.all(np.diff(a.history_best) <= 0)
+    np.testing.assert_array_equal(a.history_evaluations, 20 * np.arange(1, 11))
+    k = int(np.argmin(a.values))
+    assert a.f == a.values[k] and np.array_equal(a.x, a.evaluations[k])
+
+
+def test_established_baselines_beat_random_search_and_bat_is_comparable():
+    budget = 20 * 51
+    bat = bat_optimize(Sphere(0.3), *box(5), n_iterations=50, seed=0)
+    rs = random_search(Sphere(0.3), *box(5), budget, 0)
+    cma = nevergrad_optimize(Sphere(0.3), *box(5), budget, 0)
+    de = differential_evolution(Sphere(0.3), *box(5), budget, 0)
+    assert bat.n_evaluations == rs.n_evaluations == cma.n_evaluations == de.n_evaluations
+    assert max(bat.f, cma.f, de.f) < 0.1 * rs.f
+
+
+def test_baselines_bad_input():
+    with pytest.raises(ValueError, match="budget"):
+        random_search(Sphere(), [0.0], [1.0], 0)
+    with pytest.raises(ValueError, match="unknown nevergrad optimizer"):
+        nevergrad_optimize(Sphere(), [0.0], [1.0], 10, optimizer="NoSuchThing")
+    with pytest.raises(ValueError, match=">= 5"):
+        differential_evolution(Sphere(), [0.0], [1.0], 10, batch=3)
+    with pytest.raises(ValueError, match="inverted"):
+        random_search(Sphere(), [1.0], [0.0], 10)
