@@ -142,6 +142,30 @@ class SimplifiedModel:
         rhs = tau - self.coriolis_dtheta(chi, theta, dtheta) - self.gravity(chi, theta)
         return ca.solve(self.mass_matrix(chi, theta), rhs)
 
+    def plant_step(self, chi, theta, dtheta, tau, dt, newton_steps: int = 2) -> tuple:
+        r"""One RK4 step of the simplified plant under a torque held over ``dt``.
+
+        The state is (θ, θ̇); χ is carried only as the warm start of forward kinematics: at
+        every stage χ is re-solved from θ by ``newton_steps`` Newton steps on eq (1) (the
+        guess is within ~|χ̇|dt of the solution, so two quadratic steps reach round-off).
+
+        Returns:
+            (θ⁺, θ̇⁺, χ⁺, err): err is the rod-length violation at χ⁺ [m] (see ``fk_newton``).
+        """
+
+        def rate(th, dth):
+            x, _ = self.kin.fk_newton(chi, th, newton_steps)
+            return dth, self.forward_dynamics(x, th, dth, tau)
+
+        k1 = rate(theta, dtheta)
+        k2 = rate(theta + dt / 2 * k1[0], dtheta + dt / 2 * k1[1])
+        k3 = rate(theta + dt / 2 * k2[0], dtheta + dt / 2 * k2[1])
+        k4 = rate(theta + dt * k3[0], dtheta + dt * k3[1])
+        th = theta + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        dth = dtheta + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        x, err = self.kin.fk_newton(chi, th, newton_steps)
+        return th, dth, x, err
+
     # -------------------------------------------------------------- Functions
     def functions(self) -> dict[str, ca.Function]:
         """Named single-sample Functions of the simplified model, of a known (χ, θ).
@@ -149,9 +173,12 @@ class SimplifiedModel:
         ``mass_matrix`` (chi, theta) → M; ``coriolis`` (chi, theta, dtheta) → C;
         ``coriolis_dtheta`` → Cθ̇; ``gravity`` (chi, theta) → G; ``potential`` → V;
         ``inverse_dynamics`` (chi, theta, dtheta, ddtheta) → tau;
-        ``forward_dynamics`` (chi, theta, dtheta, tau) → ddtheta.
+        ``forward_dynamics`` (chi, theta, dtheta, tau) → ddtheta;
+        ``plant_step`` (chi, theta, dtheta, tau, h) → theta_next, dtheta_next, chi_next, err
+        (one RK4 step of length h); ``model_terms`` (chi, theta, dtheta) → M, Cθ̇, G.
         """
         x, t, dt, ddt, tau = self.chi, self.theta, self.dtheta, self.ddtheta, self.tau
+        h = ca.SX.sym("h")
         ct, ctd = ["chi", "theta"], ["chi", "theta", "dtheta"]
         fns = [
             make_function("mass_matrix", [x, t], [self.mass_matrix(x, t)], ct, ["M"]),
@@ -174,6 +201,20 @@ class SimplifiedModel:
                 [self.forward_dynamics(x, t, dt, tau)],
                 [*ctd, "tau"],
                 ["ddtheta"],
+            ),
+            make_function(
+                "plant_step",
+                [x, t, dt, tau, h],
+                list(self.plant_step(x, t, dt, tau, h)),
+                [*ctd, "tau", "h"],
+                ["theta_next", "dtheta_next", "chi_next", "err"],
+            ),
+            make_function(
+                "model_terms",
+                [x, t, dt],
+                [self.mass_matrix(x, t), self.coriolis_dtheta(x, t, dt), self.gravity(x, t)],
+                ctd,
+                ["M", "C_dtheta", "G"],
             ),
         ]
         return {f.name(): f for f in fns}

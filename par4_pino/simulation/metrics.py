@@ -1,0 +1,89 @@
+"""Tracking metrics of §V (Table III and beyond).
+
+Convergence time (the paper does not define it): the first time after which the tracking
+error of a joint stays within ``band`` for the rest of the run; ``band`` defaults to 1 % of
+the paper's initial error 0.2 rad, i.e. 2·10⁻³ rad. "After convergence" figures use the
+samples from the latest joint's convergence time on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .result import SimulationResult
+
+DEFAULT_BAND = 2e-3
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Per-joint metrics of one run; every array is (4,).
+
+    Attributes:
+        mean_error: signed mean of e over the run (Table III) [rad].
+        mean_abs_error: mean |e| [rad].
+        rms_error: root mean square of e [rad].
+        max_abs_error_after: max |e| after convergence [rad] (NaN if never converged).
+        convergence_time: see the module docstring [s] (NaN if never converged).
+        peak_torque: max |τ| applied [N m].
+        saturation_time: time spent at the torque limit [s].
+        controller_us_per_step: the controller's online computing cost per step [µs].
+        band: the band used for convergence [rad].
+    """
+
+    mean_error: np.ndarray
+    mean_abs_error: np.ndarray
+    rms_error: np.ndarray
+    max_abs_error_after: np.ndarray
+    convergence_time: np.ndarray
+    peak_torque: np.ndarray
+    saturation_time: np.ndarray
+    controller_us_per_step: float
+    band: float
+
+    def to_dict(self) -> dict:
+        """Plain data (lists), for JSON."""
+        return {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(self).items()
+        }
+
+
+def convergence_times(t: np.ndarray, error: np.ndarray, band: float = DEFAULT_BAND) -> np.ndarray:
+    """First time after which |e_i| ≤ band for good, per joint, (4,) [s]; NaN if never."""
+    outside = np.abs(error) > band
+    out = np.full(error.shape[1], np.nan)
+    for j in range(error.shape[1]):
+        idx = np.flatnonzero(outside[:, j])
+        if idx.size == 0:
+            out[j] = t[0]
+        elif idx[-1] + 1 < t.size:
+            out[j] = t[idx[-1] + 1]
+    return out
+
+
+def compute_metrics(result: SimulationResult, band: float = DEFAULT_BAND) -> Metrics:
+    """The metrics of one run (see :class:`Metrics`)."""
+    e, t = result.error, result.t
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    tc = convergence_times(t, e, band)
+    after = np.full(4, np.nan)
+    if np.all(np.isfinite(tc)):
+        k0 = int(np.searchsorted(t, np.max(tc)))
+        after = np.max(np.abs(e[k0:]), axis=0)
+    limit = float(result.settings.get("torque_limit", np.inf))
+    saturated = np.abs(result.tau) >= limit * (1 - 1e-12)
+    return Metrics(
+        mean_error=e.mean(axis=0),
+        mean_abs_error=np.abs(e).mean(axis=0),
+        rms_error=np.sqrt(np.mean(e**2, axis=0)),
+        max_abs_error_after=after,
+        convergence_time=tc,
+        peak_torque=np.max(np.abs(result.tau), axis=0),
+        saturation_time=saturated.sum(axis=0) * dt,
+        controller_us_per_step=float(result.timing.get("controller_s_per_step", np.nan)) * 1e6,
+        band=band,
+    )

@@ -1,0 +1,137 @@
+"""The result of a closed-loop simulation: time series (time first) and what produced them."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ARRAYS = (
+    "t",
+    "theta",
+    "dtheta",
+    "theta_d",
+    "dtheta_d",
+    "tau",
+    "tau_command",
+    "tau_d",
+    "disturbance",
+    "kp",
+    "kd",
+)
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the numerical dependencies, saved with every result."""
+    import casadi
+
+    from .. import __version__
+
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "casadi": casadi.__version__,
+        "par4_pino": __version__,
+    }
+    try:
+        import pinocchio
+
+        out["pinocchio"] = pinocchio.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return out
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run. Arrays are time-first: ``t`` (N,), the others (N, 4).
+
+    Attributes:
+        t: sample times [s].
+        theta, dtheta: measured joint angles and rates [rad, rad/s].
+        theta_d, dtheta_d: reference [rad, rad/s].
+        tau: torque applied after saturation [N m]; ``tau_command`` before it.
+        tau_d: offline feedforward (eq 31) [N m] (zero for CTC, which does not use it).
+        disturbance: the un-modelled uncertainty f of eq (50) acting on the plant [N m].
+        kp, kd: the gains in effect (fuzzy-tuned for TFFPD).
+        controller: the controller's settings; plant: its name; settings: the simulation's.
+        timing: wall-clock figures (``controller_s_per_step``: online cost per control step).
+        versions: of Python and the libraries.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    theta_d: np.ndarray
+    dtheta_d: np.ndarray
+    tau: np.ndarray
+    tau_command: np.ndarray
+    tau_d: np.ndarray
+    disturbance: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    controller: dict[str, Any]
+    plant: str
+    settings: dict[str, Any]
+    timing: dict[str, float] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=versions)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error e = θ − θ_d (eq 27), (N, 4) [rad]."""
+        return self.theta - self.theta_d
+
+    @property
+    def derror(self) -> np.ndarray:
+        """ė = θ̇ − θ̇_d, (N, 4) [rad/s]."""
+        return self.dtheta - self.dtheta_d
+
+    @property
+    def name(self) -> str:
+        """``controller/plant``."""
+        return f"{self.controller['name']}/{self.plant}"
+
+    def metrics(self, **kwargs) -> Any:
+        """The metrics of §V (see :func:`par4_pino.simulation.metrics.compute_metrics`)."""
+        from .metrics import compute_metrics
+
+        return compute_metrics(self, **kwargs)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result to ``path`` (.npz with the metadata as JSON), atomically."""
+        path = Path(path)
+        meta = {
+            k: getattr(self, k) for k in ("controller", "plant", "settings", "timing", "versions")
+        }
+        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".npz")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(
+                    fh, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in ARRAYS}
+                )
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save`.
+
+        Raises:
+            ValueError: if the file is not a saved simulation result.
+        """
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {k: data[k] for k in ARRAYS}
+        except (OSError, KeyError, ValueError) as exc:
+            raise ValueError(f"{path}: not a par4_pino simulation result ({exc})") from None
+        return cls(**arrays, **meta)
