@@ -291,7 +291,7 @@ def test_objective_wrong_shape_is_named():
 def test_progress_bar_only_on_stderr(capsys):
     bat_optimize(Sphere(), *box(2), n_bats=4, n_iterations=5, progress=True)
     out, err = capsys.readouterr()
-    assert out == "" and "best=" in err and "evals/s=" in err
+    assert out == "" and "5/5" in err and "best=" in err and "evals/s=" in err
     bat_optimize(Sphere(), *box(2), n_bats=4, n_iterations=5, progress=False)
     assert capsys.readouterr() == ("", "")
 

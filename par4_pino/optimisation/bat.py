@@ -64,9 +64,9 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -154,16 +154,18 @@ class OptimisationResult:
     wall_time: float
     n_evaluations: int
     n_nan: int = 0
-    kind: str = field(default="OptimisationResult", repr=False)
 
-    _ARRAYS = ("x", "history_best", "history_evaluations", "evaluations", "values")
-
-    def __post_init__(self) -> None:
-        self.kind = type(self).__name__
+    _ARRAYS: ClassVar[tuple[str, ...]] = (
+        "x",
+        "history_best",
+        "history_evaluations",
+        "evaluations",
+        "values",
+    )
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write the result as strict JSON (non-finite floats as strings), atomically."""
-        doc: dict[str, Any] = {}
+        doc: dict[str, Any] = {"kind": type(self).__name__}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if f.name in self._ARRAYS:
@@ -185,8 +187,6 @@ class OptimisationResult:
             doc = json.loads(Path(path).read_text(encoding="utf-8"))
             kwargs = {}
             for f in dataclasses.fields(cls):
-                if f.name == "kind":
-                    continue
                 value = doc[f.name] if f.default is dataclasses.MISSING else doc.get(f.name, 0)
                 if f.name in cls._ARRAYS:
                     value = _decode_array(value)
@@ -315,7 +315,7 @@ class Progress:
         self._t0 = time.perf_counter()
         self._n0 = 0
         if enabled:
-            from tqdm.auto import tqdm
+            from tqdm import tqdm
 
             self._bar = tqdm(
                 total=total, initial=initial, desc=desc, unit="it", file=sys.stderr, leave=True
