@@ -1,0 +1,231 @@
+r"""Constrained forward dynamics of the complete model: the simulation plant.
+
+The closed-chain dynamics are solved with Baumgarte stabilisation (Pinocchio
+``constraintDynamics``),
+
+.. math::
+    M a + b = τ + K^T λ,\qquad K a = -γ(q, v) - K_p\,e(q) - K_d\,K v,
+
+and integrated by velocity Verlet with a predicted velocity (the "modified velocity
+Verlet" of Groot & Warren 1997 with λ = 1, needed because a depends on v):
+
+.. math::
+    q_{k+1} = q_k ⊕ (h v_k + \tfrac{h^2}{2} a_k),\quad
+    \tilde v = v_k + h a_k,\quad
+    a_{k+1} = f(q_{k+1}, \tilde v, τ),\quad
+    v_{k+1} = v_k + \tfrac{h}{2}(a_k + a_{k+1}),
+
+⊕ being Pinocchio's ``integrate`` (exact on the free-flyer's SE(3)). It is second order and
+needs one dynamics solve per substep (a_{k+1} is reused as the next a_k; its O(h²) velocity
+mismatch keeps the method second order). When the held torque changes between calls the
+stored a_k is corrected exactly by the affine response Δa = (∂a/∂τ)Δτ from the factorised
+KKT system (~3 µs) instead of a second solve.
+
+Measured on the default robot, gravity off, zero torque, θ̇ ~ 6 rad/s, 0.2 s (probe and
+``tests/test_complete_model.py``): relative energy error 7e-9 at h = 1e-4 s and 1.7e-9 at
+5e-5 s (second order), loop drift ≤ 2e-9 m; semi-implicit Euler at the same cost gave 9e-5
+and 4e-6 m (first order, the position step ignores the constraint manifold's curvature).
+
+The torques are held over a call of :meth:`CompletePlant.step` (zero-order hold: the
+controller samples every ``dt``, e.g. 1e-4 s). The loop drift max_k ‖p₂ − p₁‖ is read from the
+constraint data after every solve, i.e. at every new state, and a :class:`DriftError` is
+raised above ``drift_tol``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import Par4Error
+from .constraints import LoopClosures
+from .urdf import closure_pairs
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import CompleteModel
+
+#: Baumgarte gains (K_p [1/s²], K_d [1/s]): critically damped error dynamics, ë + K_d ė + K_p e
+#: = 0 with K_d = 2√K_p, time constant 1/√K_p = 10 ms.
+DEFAULT_BAUMGARTE = (1e4, 2e2)
+#: Default largest loop drift tolerated [m].
+DEFAULT_DRIFT_TOL = 1e-6
+
+
+class DriftError(Par4Error, RuntimeError):
+    """The loop-closure drift of a simulation exceeded its tolerance.
+
+    Attributes:
+        residual: the drift found, max over closures of ‖p₂ − p₁‖ [m].
+        tolerance: the largest drift accepted [m].
+        time: simulation time [s] of the state where it was found.
+        closure: name of the worst closure (``"rod1_plus_end=C1_plus"``).
+    """
+
+    def __init__(self, residual: float, tolerance: float, time: float, closure: str = ""):
+        self.residual = float(residual)
+        self.tolerance = float(tolerance)
+        self.time = float(time)
+        self.closure = closure
+        at = f" at closure {closure}" if closure else ""
+        super().__init__(
+            f"loop drift {self.residual:.3g} m exceeds the tolerance {self.tolerance:.3g} m "
+            f"at t = {self.time:.6g} s{at} (reduce dt, add substeps or raise the Baumgarte "
+            "gains)"
+        )
+
+
+class CompletePlant:
+    """Simulator of the closed chain under actuator torques.
+
+    Args:
+        model: the complete model.
+        theta0: initial actuated angles [rad], (4,).
+        dtheta0: initial actuated rates [rad/s], (4,); zeros if None.
+        chi0: a pose consistent with ``theta0`` (skips forward kinematics), or None.
+        substeps: integrator substeps per :meth:`step` (h = dt / substeps; 1 is enough at
+            dt = 1e-4 s, see the module docstring).
+        baumgarte: (K_p [1/s²], K_d [1/s]) of the constraint stabilisation.
+        drift_tol: largest loop drift accepted [m].
+        t0: initial time [s].
+
+    Raises:
+        AssemblyError: if the loops cannot be closed at ``theta0``.
+    """
+
+    def __init__(
+        self,
+        model: CompleteModel,
+        theta0,
+        dtheta0=None,
+        *,
+        chi0=None,
+        substeps: int = 1,
+        baumgarte: tuple[float, float] = DEFAULT_BAUMGARTE,
+        drift_tol: float = DEFAULT_DRIFT_TOL,
+        t0: float = 0.0,
+    ):
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not (math.isfinite(drift_tol) and drift_tol > 0):
+            raise ValueError(f"drift_tol must be finite and positive, got {drift_tol!r}")
+        self.complete_model = model
+        self.substeps = int(substeps)
+        self.drift_tol = float(drift_tol)
+        asm = model.assemble(theta0, dtheta=dtheta0, chi=chi0)
+        self._model = model.model
+        self._data = self._model.createData()
+        self._closures = LoopClosures(self._model, closure_pairs(), baumgarte=baumgarte)
+        self._closures.init(self._data)
+        self._q = asm.q.copy()
+        self._v = asm.v.copy()
+        self._t = float(t0)
+        self._tau_full = np.zeros(self._model.nv)  # torques held in the stored a
+        self._tau_buf = np.zeros(self._model.nv)
+        self._a = self._closures.dynamics(self._data, self._q, self._v, self._tau_full).copy()
+        self._iq = model.idx_theta_q
+        self._iv = model.idx_theta_v
+        self._last_drift = asm.residual
+
+    # ------------------------------------------------------------------ state
+    @property
+    def t(self) -> float:
+        """Simulation time [s]."""
+        return self._t
+
+    @property
+    def q(self) -> np.ndarray:
+        """Tree configuration (nq,) (a copy)."""
+        return self._q.copy()
+
+    @property
+    def v(self) -> np.ndarray:
+        """Tree velocity (nv,) (a copy)."""
+        return self._v.copy()
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Actuated angles θ [rad], (4,)."""
+        return self._q[self._iq].copy()
+
+    @property
+    def dtheta(self) -> np.ndarray:
+        """Actuated rates θ̇ [rad/s], (4,)."""
+        return self._v[self._iv].copy()
+
+    @property
+    def chi(self) -> np.ndarray:
+        """Pose (x, y, z, φ) read from the state (lower centre [m], shaft angle [rad])."""
+        return self.complete_model._chi_of_q(self._q)
+
+    @property
+    def drift(self) -> float:
+        """Loop drift at the current state: max over closures of ‖p₂ − p₁‖ [m]."""
+        r = self._closures.residual(self._data, self._q).reshape(-1, 3)
+        return float(np.max(np.linalg.norm(r, axis=1)))
+
+    @property
+    def last_drift(self) -> float:
+        """Drift found by the last dynamics solve, i.e. at the current state [m]."""
+        return self._last_drift
+
+    @property
+    def energy(self) -> float:
+        """Total mechanical energy T + V [J] of the current state."""
+        return self.complete_model.energy(self._q, self._v)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, tau, dt: float) -> None:
+        """Advance by ``dt`` under the torques ``tau`` held constant (zero-order hold).
+
+        Args:
+            tau: actuator torques [N m], (4,), finite.
+            dt: step [s], > 0; split into ``substeps`` semi-implicit Euler substeps.
+
+        Raises:
+            ValueError: wrong shape or non-finite ``tau``; non-positive or non-finite ``dt``.
+            DriftError: if the loop drift exceeds ``drift_tol`` (the state is the one where
+                it was found).
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (4,):
+            raise ValueError(f"tau must have shape (4,), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise ValueError(f"tau must be finite, got {tau}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and positive, got {dt!r}")
+        new = self._tau_buf
+        new[self._iv] = tau
+        if not np.array_equal(new, self._tau_full):
+            self._a += self._closures.acceleration_response(self._data, new - self._tau_full)
+            self._tau_full[:] = new
+        h = dt / self.substeps
+        model, data, cl = self._model, self._data, self._closures
+        q, v, a, tau_full = self._q, self._v, self._a, self._tau_full
+        for _ in range(self.substeps):
+            q = pin.integrate(model, q, h * v + (0.5 * h * h) * a)
+            a_next = cl.dynamics(data, q, v + h * a, tau_full).copy()
+            v = v + (0.5 * h) * (a + a_next)
+            a = a_next
+            self._t += h
+            drift = cl.max_residual_from_datas()
+            self._q, self._v, self._a, self._last_drift = q, v, a, drift
+            if not drift <= self.drift_tol:
+                raise DriftError(drift, self.drift_tol, self._t, cl.worst_closure())
+
+    def run(self, tau, dt: float) -> np.ndarray:
+        """Step through a torque sequence (N, 4), holding each row for ``dt``.
+
+        Returns:
+            θ after each step [rad], (N, 4).
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.ndim != 2 or tau.shape[1] != 4:
+            raise ValueError(f"tau must have shape (N, 4), got {tau.shape}")
+        out = np.empty_like(tau)
+        for k in range(tau.shape[0]):
+            self.step(tau[k], dt)
+            out[k] = self._q[self._iq]
+        return out
