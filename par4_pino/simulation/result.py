@@ -48,6 +48,11 @@ def versions() -> dict[str, str]:
     return out
 
 
+def plain(obj: Any) -> Any:
+    """``obj`` as JSON would give it back (tuples as lists), so results compare after a load."""
+    return json.loads(json.dumps(obj))
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """One closed-loop run. Arrays are time-first: ``t`` (N,), the others (N, 4).
@@ -81,6 +86,10 @@ class SimulationResult:
     settings: dict[str, Any]
     timing: dict[str, float] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=versions)
+
+    def __post_init__(self):
+        for k in ("controller", "settings", "timing", "versions"):
+            object.__setattr__(self, k, plain(getattr(self, k)))
 
     @property
     def error(self) -> np.ndarray:

@@ -1,0 +1,136 @@
+"""The ``par4`` command line: ``par4 [--robot FILE] COMMAND ...`` (also ``python -m par4_pino``).
+
+Commands live in the modules of :data:`COMMAND_MODULES`, each registering its commands with
+:func:`par4_pino.cli._core.command`. Every user error ends as one line on stderr,
+``par4: error: ...``, and exit status 2 (usage) or 1 (anything else); ``--debug`` shows the
+traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+
+from par4_pino import __version__
+from par4_pino.cli._core import PROG, REGISTRY, Context, Parser, UsageError, command
+from par4_pino.errors import Par4Error
+
+__all__ = ["COMMAND_MODULES", "Context", "UsageError", "build_parser", "command", "main"]
+
+#: Modules that register commands, in the order of ``par4 --help``. Add yours here.
+COMMAND_MODULES: tuple[str, ...] = (
+    "par4_pino.cli.kinematics",
+    "par4_pino.cli.dynamics",
+    "par4_pino.cli.control",
+)
+
+#: Longest error line printed; longer messages (a compiler's stderr) are cut.
+MAX_ERROR_CHARS = 600
+
+
+def _load_commands() -> None:
+    for name in COMMAND_MODULES:
+        importlib.import_module(name)
+
+
+def _global_options(parser: argparse.ArgumentParser, default: object) -> None:
+    parser.add_argument(
+        "--robot",
+        metavar="FILE",
+        default=default,
+        help="robot parameter file (TOML; default: the shipped default_robot.toml)",
+    )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        default=default if default is argparse.SUPPRESS else False,
+        help="show a traceback instead of a one-line error",
+    )
+
+
+def build_parser() -> Parser:
+    """The argument parser of every registered command."""
+    _load_commands()
+    parser = Parser(
+        prog=PROG,
+        description="Four-limb Schönflies-motion parallel robot: kinematics, dynamics, codegen.",
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    _global_options(parser, None)
+    # The global options are accepted after the command too (par4 ik --robot F ...);
+    # SUPPRESS keeps the subparser from overwriting a value given before the command.
+    common = Parser(add_help=False)
+    _global_options(common, argparse.SUPPRESS)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for cmd in REGISTRY.values():
+        p = sub.add_parser(
+            cmd.name,
+            help=cmd.help,
+            description=cmd.description or cmd.help,
+            parents=[common],
+        )
+        if cmd.arguments is not None:
+            cmd.arguments(p)
+        p.set_defaults(_run=cmd.run)
+    return parser
+
+
+def _one_line(exc: BaseException) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    text = " | ".join(lines) or type(exc).__name__
+    if len(text) > MAX_ERROR_CHARS:
+        text = text[: MAX_ERROR_CHARS - 1] + "…"
+    return text
+
+
+def _error(message: str, status: int) -> int:
+    sys.stderr.write(f"{PROG}: error: {message}\n")
+    return status
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ARG001
+    sys.stderr.write(f"{PROG}: warning: {_one_line(Warning(message))}\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``par4`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    ctx = Context(args.robot)
+    with warnings.catch_warnings():
+        if not args.debug:
+            warnings.showwarning = _warning_line
+        try:
+            status = args._run(args, ctx)
+            ctx.stdout.flush()
+        except UsageError as exc:
+            if args.debug:
+                raise
+            hint = f"see '{PROG} {args.command} --help'"
+            return _error(f"{args.command}: {_one_line(exc)} ({hint})", 2)
+        except (Par4Error, OSError) as exc:
+            if isinstance(exc, BrokenPipeError):
+                return _broken_pipe()
+            if args.debug:
+                raise
+            return _error(_one_line(exc), 1)
+        except KeyboardInterrupt:
+            return _error("interrupted", 130)
+    return 0 if status is None else int(status)
+
+
+def _broken_pipe() -> int:
+    """stdout's reader went away (``par4 trajectory | head``): stop quietly."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+    return 1

@@ -1,0 +1,180 @@
+r"""The objective of the bat-algorithm search (eq 48), on the compiled closed loop.
+
+Eq (48) reads g = ‖max(e)‖₂. Read with |e| it is degenerate in the paper's own setting:
+every candidate starts with |e_i(0)| = 0.2 rad, so max|e| = 0.2 rad for all widths and the
+search sees a flat objective. Forms offered (``form``):
+
+* ``"max_after"`` (default): g = ‖(max_{t ≥ t_s} |e_i(t)|)_i‖₂, the sup-norm of the tracking
+  error per joint once the initial transient is over (t_s = ``settle_time``, 0.1 s): the
+  max-norm of eq (48), measured where it discriminates;
+* ``"signed_max"``: g = ‖(max_t e_i(t))_i‖₂, MATLAB's ``max(e)`` taken literally (column-wise,
+  signed): with e(0) = −0.2 it measures the largest positive excursion (overshoot); it
+  rewards a response that stays below the reference, so it is offered, not advised;
+* ``"iae"``: g = ‖(∫|e_i| dt)_i‖₂, the integral of absolute error, which Table III's mean
+  errors follow;
+* ``"abs_max"``: g = ‖(max_t |e_i|)_i‖₂, the degenerate reading, for demonstration.
+
+A run whose simulation fails or produces non-finite values scores +inf.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from ..control.fuzzy import N_WIDTHS
+
+FORMS = ("max_after", "signed_max", "iae", "abs_max")
+#: Search box of the widths: each gap in [0.01, 0.3]. The default gap is 0.1; the upper
+#: bound lets a 7-term set span up to 3× the default universe (outer vertex 0.9), the lower
+#: keeps every triangle at least a tenth of the default wide (no near-zero divisions).
+WIDTH_BOUNDS = (0.01, 0.3)
+
+
+def score(
+    theta: np.ndarray, theta_d: np.ndarray, t: np.ndarray, form: str, settle_time: float
+) -> np.ndarray:
+    """g of eq (48) in the chosen form for runs θ (P, N, 4) against θ_d (N, 4); (P,)."""
+    e = theta - theta_d[None]
+    if form == "max_after":
+        per_joint = np.max(np.abs(e[:, t >= settle_time]), axis=1)
+    elif form == "signed_max":
+        per_joint = np.max(e, axis=1)
+    elif form == "iae":
+        dt = float(t[1] - t[0])
+        per_joint = np.sum(np.abs(e), axis=1) * dt
+    elif form == "abs_max":
+        per_joint = np.max(np.abs(e), axis=1)
+    else:
+        raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
+    g = np.linalg.norm(per_joint, axis=1)
+    return np.where(np.isfinite(g), g, np.inf)
+
+
+class WidthsObjective:
+    """g(L) of eq (48) for the 21 fuzzy widths L: one TFFPD closed-loop run per candidate.
+
+    Picklable: workers rebuild (or load from the disk cache) the compiled closed loop on
+    first use. A population is evaluated with the compiled loop mapped over it in one call.
+
+    Args:
+        form: see the module docstring.
+        settle_time: t_s of ``"max_after"`` [s].
+        robot_file: parameter file of the robot (None: the default robot).
+        trajectory: options of :class:`~par4_pino.trajectory.PickAndPlaceSpec`.
+        settings: options of :class:`~par4_pino.simulation.SimulationSettings`.
+        threads: threads of the population map (CasADi ``thread`` map).
+    """
+
+    def __init__(
+        self,
+        form: str = "max_after",
+        settle_time: float = 0.1,
+        *,
+        robot_file: str | None = None,
+        trajectory: dict | None = None,
+        settings: dict | None = None,
+        threads: int = 1,
+    ):
+        if form not in FORMS:
+            raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
+        self.form = form
+        self.settle_time = float(settle_time)
+        self.robot_file = robot_file
+        self.trajectory = dict(trajectory or {})
+        self.settings = dict(settings or {})
+        self.threads = int(threads)
+        self._loop = None
+        self._pop: dict[int, Any] = {}
+
+    def describe(self) -> dict[str, Any]:
+        """Plain-data identity of the objective (saved with results, hashed for checkpoints)."""
+        return {
+            "form": self.form,
+            "settle_time": self.settle_time,
+            "robot_file": self.robot_file,
+            "trajectory": self.trajectory,
+            "settings": self.settings,
+            "controller": "tffpd",
+            "plant": "simplified",
+        }
+
+    def fingerprint(self) -> str:
+        """Hash of :meth:`describe`, so a checkpoint of another objective is refused."""
+        return hashlib.sha256(json.dumps(self.describe(), sort_keys=True).encode()).hexdigest()
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_loop"], state["_pop"] = None, {}
+        return state
+
+    @property
+    def loop(self):
+        """The compiled closed loop (built on first use)."""
+        if self._loop is None:
+            from ..robot import Robot
+            from ..simulation import SimulationSettings
+            from ..simulation.fast import FastClosedLoop
+            from ..trajectory import PickAndPlaceSpec
+
+            robot = Robot.default() if self.robot_file is None else Robot.from_file(self.robot_file)
+            self._loop = FastClosedLoop(
+                "tffpd",
+                robot=robot,
+                trajectory=PickAndPlaceSpec(**self.trajectory),
+                settings=SimulationSettings(**self.settings),
+            )
+        return self._loop
+
+    def _population(self, p: int):
+        fn = self._pop.get(p)
+        if fn is None:
+            import casadi as ca
+
+            base = self.loop.library.functions["closed_loop"]
+            mapped = base.map(p, "thread", self.threads) if self.threads > 1 else base.map(p)
+            x0 = ca.MX.sym("x0", 12)
+            ref = ca.MX.sym("reference", *base.sparsity_in(1).shape)
+            w = ca.MX.sym("widths", N_WIDTHS, p)
+            states, _ = mapped(ca.repmat(x0, 1, p), ca.repmat(ref, 1, p), w)
+            fn = self._pop[p] = ca.Function("population", [x0, ref, w], [states[0:4, :]])
+        return fn
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """g for every row of X (P, 21); (P,)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.shape[1] != N_WIDTHS:
+            raise ValueError(f"expected candidates of {N_WIDTHS} widths, got shape {X.shape}")
+        loop = self.loop
+        ok = np.all(np.isfinite(X), axis=1) & np.all(X > 0, axis=1)
+        out = np.full(X.shape[0], np.inf)
+        if not ok.any():
+            return out
+        Xok = X[ok]
+        p = Xok.shape[0]
+        fn = self._population(p)
+        x0 = loop.initial_state()
+        th = np.asarray(fn(x0, loop.reference.T, Xok.T))  # (4, P*N): θ_1..θ_N per candidate
+        n = loop.n_samples
+        theta = np.empty((p, n, 4))
+        theta[:, 0] = x0[:4]
+        theta[:, 1:] = th.reshape(4, p, n).transpose(1, 2, 0)[:, :-1]
+        tr = loop.trajectory
+        out[ok] = score(theta, tr.theta, tr.t, self.form, self.settle_time)
+        return out
+
+    def settings_dict(self) -> dict:
+        """Alias of :meth:`describe` (kept for result metadata)."""
+        return self.describe()
+
+
+def default_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """The search box of the 21 widths, see :data:`WIDTH_BOUNDS`."""
+    return np.full(N_WIDTHS, WIDTH_BOUNDS[0]), np.full(N_WIDTHS, WIDTH_BOUNDS[1])
+
+
+__all__ = ["FORMS", "WIDTH_BOUNDS", "WidthsObjective", "default_bounds", "score", "asdict"]

@@ -1,0 +1,156 @@
+"""Controllers and the closed loop (§IV–V): stability, the designed CTC decay, saturation,
+the compiled fast path against the reference loop, results that save and load, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from par4_pino.control import make_controller, saturate, uncertainty
+from par4_pino.errors import ParameterError
+from par4_pino.simulation import SimulationResult, SimulationSettings, simulate
+from par4_pino.simulation.fast import FastClosedLoop
+from par4_pino.simulation.metrics import convergence_times
+
+QUIET = SimulationSettings(uncertainty=0.0)
+
+
+@pytest.mark.parametrize("name", ["tfpd", "tffpd", "ctc"])
+def test_every_controller_drives_the_error_to_zero_without_uncertainty(robot, name):
+    """On the simplified plant the feedforward is exact: once the transient is over the
+    residual error is only the discretisation of the 10 kHz loop (≪ 1e-4 rad)."""
+    r = simulate(name, "simplified", robot=robot, settings=QUIET)
+    e = np.abs(r.error)
+    assert e[0].max() == pytest.approx(0.2)
+    assert e[r.t >= 0.15].max() < 1e-4
+    assert np.all(np.abs(r.tau) <= 100.0 + 1e-12)
+
+
+def test_ctc_follows_the_designed_second_order_decay(robot):
+    """Exact model, no uncertainty, no saturation: ë + K_cd ė + K_cp e = 0 with e(0) = −0.2,
+    ė(0) = 0 (θ̇_d(0) = 0). Roots −200 ± √(2·10⁴): e(t) is a sum of two exponentials.
+    With a 10 kHz zero-order-hold loop the match is to the sampling error, ~1e-3 relative."""
+    spec = robot.trajectory().spec
+    traj = robot.trajectory(spec, duration=0.1, dt=1e-5)
+    r = simulate(
+        "ctc",
+        "simplified",
+        robot=robot,
+        trajectory=traj,
+        settings=SimulationSettings(uncertainty=0.0, torque_limit=1e9),
+    )
+    kp, kd = 2e4, 4e2
+    s1, s2 = np.roots([1.0, kd, kp])
+    e0 = -0.2
+    c1 = e0 * s2 / (s2 - s1)
+    c2 = -e0 * s1 / (s2 - s1)
+    expected = c1 * np.exp(s1 * r.t) + c2 * np.exp(s2 * r.t)
+    for j in range(4):
+        assert np.max(np.abs(r.error[:, j] - expected)) < 2e-3 * 0.2
+
+
+def test_saturation_and_uncertainty_blocks():
+    tau = np.array([150.0, -150.0, 50.0, -100.0])
+    np.testing.assert_array_equal(saturate(tau, 100.0), [100.0, -100.0, 50.0, -100.0])
+    th, dth = np.array([0.3, -1.0, 2.0, 0.0]), np.array([5.0, -2.0, 0.0, 1.0])
+    np.testing.assert_allclose(uncertainty(th, dth), 2 * np.sin(th) - 2 * np.sin(dth))
+    with pytest.raises(ValueError):
+        saturate(tau, -1.0)
+
+
+def test_default_setting_saturates_and_respects_limits(robot):
+    r = simulate("tfpd", "simplified", robot=robot)
+    assert np.all(np.abs(r.tau) <= 100.0)
+    assert np.max(np.abs(r.tau_command)) > 100.0  # the initial error drives it into saturation
+    np.testing.assert_allclose(r.disturbance, 2 * np.sin(r.theta) - 2 * np.sin(r.dtheta))
+    np.testing.assert_allclose(r.theta[0], r.theta_d[0] - 0.2)
+    np.testing.assert_array_equal(r.dtheta[0], 0.0)
+
+
+def test_fuzzy_gains_stay_in_their_ranges(robot):
+    r = simulate("tffpd", "simplified", robot=robot)
+    assert np.all(r.kp >= 2e4 - 4000 - 1e-9) and np.all(r.kp <= 2e4 + 4000 + 1e-9)
+    assert np.all(r.kd >= 200 - 40 - 1e-9) and np.all(r.kd <= 200 + 40 + 1e-9)
+    assert np.ptp(r.kp) > 0  # the tuner acts
+
+
+@pytest.mark.parametrize("name", ["tfpd", "tffpd", "ctc"])
+def test_fast_path_equals_reference_loop(robot, name):
+    """The compiled closed loop and the Python reference loop (numpy controllers, compiled
+    plant step) agree to ≤ 1e-9 rad along the whole cycle, widths other than the default."""
+    widths = np.linspace(0.05, 0.2, 21) if name == "tffpd" else None
+    loop = FastClosedLoop(name, robot=robot)
+    fast = loop.run(widths)
+    ref = simulate(name, "simplified", robot=robot, widths=widths)
+    assert np.max(np.abs(fast.theta - ref.theta)) <= 1e-9
+    np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-6)
+    np.testing.assert_allclose(loop.run_theta(widths), fast.theta, atol=0)
+
+
+def test_complete_plant_run_is_close_to_simplified(robot):
+    """Same controller on both plants: the complete model's extra rod inertia changes the
+    torques by a few N m, so the trajectories differ but stay close (< 5 mrad after 0.1 s)."""
+    a = simulate("tfpd", "simplified", robot=robot)
+    b = simulate("tfpd", "complete", robot=robot)
+    assert b.plant == "complete"
+    late = a.t >= 0.1
+    assert np.max(np.abs(a.theta[late] - b.theta[late])) < 5e-3
+    assert np.max(np.abs(a.theta[late] - b.theta[late])) > 0  # not the same plant
+
+
+def test_result_saves_and_loads(robot, tmp_path):
+    r = simulate("tffpd", "simplified", robot=robot)
+    path = r.save(tmp_path / "run.npz")
+    back = SimulationResult.load(path)
+    np.testing.assert_array_equal(back.theta, r.theta)
+    assert back.controller == r.controller and back.settings == r.settings
+    assert back.versions["casadi"] == r.versions["casadi"]
+    assert set(r.metrics().to_dict()) >= {"mean_error", "convergence_time", "peak_torque"}
+    (tmp_path / "bad.npz").write_bytes(b"not a result")
+    with pytest.raises(ValueError, match="not a par4_pino simulation result"):
+        SimulationResult.load(tmp_path / "bad.npz")
+
+
+def test_convergence_time_definition():
+    t = np.arange(10) * 0.1
+    e = np.zeros((10, 4))
+    e[:3, 0] = 0.1
+    e[5, 1] = -0.01
+    e[:, 2] = 1.0
+    tc = convergence_times(t, e, band=2e-3)
+    assert tc[0] == pytest.approx(0.3) and tc[1] == pytest.approx(0.6)
+    assert np.isnan(tc[2]) and tc[3] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "err"),
+    [
+        ({"controller": "pid"}, "unknown controller"),
+        ({"plant": "real"}, "unknown plant"),
+        ({"controller": "tfpd", "widths": np.full(21, 0.1)}, "no fuzzy widths"),
+    ],
+)
+def test_bad_names(robot, kwargs, err):
+    with pytest.raises(ValueError, match=err):
+        simulate(robot=robot, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "widths",
+    [
+        np.full(20, 0.1),
+        np.r_[np.full(20, 0.1), 0.0],
+        np.r_[np.full(20, 0.1), np.nan],
+        np.r_[np.full(20, 0.1), -0.1],
+    ],
+)
+def test_bad_widths(widths):
+    with pytest.raises(ValueError):
+        make_controller("tffpd", widths=widths)
+
+
+def test_bad_gains():
+    with pytest.raises(ParameterError, match="kp"):
+        make_controller("tfpd", kp=-1.0)
+    with pytest.raises(ValueError, match="torque_limit"):
+        SimulationSettings(torque_limit=0.0)
