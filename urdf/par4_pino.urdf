@@ -556,11 +556,6 @@
       <material name="lower_red"/>
     </visual>
   </link>
-  <joint name="platform_free" type="floating">
-    <parent link="base"/>
-    <child link="lower_platform"/>
-    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
-  </joint>
   <link name="lower_centre"/>
   <joint name="lower_centre_fixed" type="fixed">
     <parent link="lower_platform"/>
@@ -755,5 +750,10 @@
     <parent link="lower_platform"/>
     <child link="C4_minus"/>
     <origin xyz="0.10709292143521042 -0.044509618943233464 -0.021213203435596427" rpy="0.0 0.0 0.0"/>
+  </joint>
+  <joint name="platform_free" type="floating">
+    <parent link="base"/>
+    <child link="lower_platform"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
 </robot>

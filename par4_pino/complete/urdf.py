@@ -339,7 +339,6 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
     disc = _cyl(plat.disc_radius, DISC_VISUAL_THICKNESS)
     W.link("lower_platform", inertial=inert["lower_platform"],
            visuals=[(disc, "lower_red", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
-    W.joint(FREE_FLYER_JOINT, "floating", "base", "lower_platform")
     W.frame("lower_centre", "lower_platform")
     r_shaft = max(shaft_radius(params), 0.004)
     W.link(
@@ -372,6 +371,9 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
             W.link(f"C{i}_{s}", visuals=[(_sphere(joint_r), "joint_orange", (0.0, 0.0, 0.0),
                                           (0.0, 0.0, 0.0))])
             W.joint(f"C{i}_{s}_fixed", "fixed", owner, f"C{i}_{s}", c[k] + sign * w / 2 * u[k])
+    # The floating joint is written last: yourdfpy 0.0.60 looks mimic values up by joint index
+    # in its DoF vector, which is right only if no multi-DoF joint precedes the mimicked one.
+    W.joint(FREE_FLYER_JOINT, "floating", "base", "lower_platform")
     W.lines.append("</robot>")
     return "\n".join(W.lines) + "\n"
 
