@@ -1,0 +1,189 @@
+"""The CLI's machinery: the command registry, the argument parser, the per-run context.
+
+A command module registers its commands at import time::
+
+    from par4_pino.cli._core import Context, command
+
+    def _arguments(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    @command("hello", help="say hello", arguments=_arguments)
+    def hello(args: argparse.Namespace, ctx: Context) -> int:
+        ctx.stdout.write(f"hello from {ctx.robot.params.name}\\n")
+        return 0
+
+and is listed in :data:`par4_pino.cli.COMMAND_MODULES`. A command reports a user error by
+raising :class:`UsageError` (exit 2), a :class:`par4_pino.errors.Par4Error` or an
+``OSError`` (exit 1); :func:`par4_pino.cli.main` turns it into one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any, NoReturn
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from par4_pino.robot import Robot
+
+PROG = "par4"
+
+Handler = Callable[[argparse.Namespace, "Context"], int | None]
+Configure = Callable[[argparse.ArgumentParser], None]
+
+
+class UsageError(Exception):
+    """A bad command line that argparse cannot see (e.g. inconsistent values): exit 2."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: its name, one-line help, argument set-up and handler."""
+
+    name: str
+    help: str
+    arguments: Configure | None
+    run: Handler
+    description: str | None = None
+
+
+#: name -> Command, in registration order (the order of ``par4 --help``).
+REGISTRY: dict[str, Command] = {}
+
+
+def command(
+    name: str, *, help: str, arguments: Configure | None = None, description: str | None = None
+) -> Callable[[Handler], Handler]:
+    """Decorator registering ``run(args, ctx) -> exit status`` as subcommand ``name``.
+
+    Args:
+        name: the subcommand (``par4 NAME``).
+        help: one line for ``par4 --help``.
+        arguments: called with the subcommand's parser to add its arguments.
+        description: longer text for ``par4 NAME --help`` (default: ``help``).
+    """
+
+    def register(run: Handler) -> Handler:
+        if name in REGISTRY and REGISTRY[name].run is not run:
+            raise ValueError(f"CLI command {name!r} is registered twice")
+        REGISTRY[name] = Command(name, help, arguments, run, description)
+        return run
+
+    return register
+
+
+# argparse (3.11) takes "-1e-3" for an option; accept every float spelling as a number.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-(inf|infinity|nan)$", re.I)
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, ``par4: error: ...``, exit status 2."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def error(self, message: str) -> NoReturn:
+        sub = self.prog[len(PROG) :].strip()
+        where = f"{sub}: " if sub else ""
+        hint = f"{PROG} {sub} --help" if sub else f"{PROG} --help"
+        self.exit(2, f"{PROG}: error: {where}{message} (see '{hint}')\n")
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float (rejects nan and inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+class Context:
+    """What a command needs beyond its arguments: the robot (loaded on first use), streams.
+
+    Args:
+        robot_file: the ``--robot`` parameter file, or None for the shipped default robot.
+        stdout, stderr: the output streams (default: ``sys.stdout`` and ``sys.stderr``).
+    """
+
+    def __init__(
+        self,
+        robot_file: str | Path | None = None,
+        stdout: IO[str] | None = None,
+        stderr: IO[str] | None = None,
+    ):
+        self.robot_file = None if robot_file is None else Path(robot_file)
+        self.stdout = stdout if stdout is not None else sys.stdout
+        self.stderr = stderr if stderr is not None else sys.stderr
+
+    @cached_property
+    def robot(self) -> Robot:
+        """The robot of ``--robot`` (or the default robot); raises ParameterError if bad."""
+        from par4_pino.robot import Robot
+
+        if self.robot_file is None:
+            return Robot.default()
+        return Robot.from_file(self.robot_file)
+
+    def note(self, text: str) -> None:
+        """One line of commentary on stderr (``par4: ...``), kept out of stdout's data."""
+        self.stderr.write(f"{PROG}: {text}\n")
+
+    def robot_info(self) -> dict[str, Any]:
+        """The robot's identity, for results: name, source file, fingerprint."""
+        p = self.robot.params
+        return {"name": p.name, "source": p.source, "fingerprint": p.fingerprint()}
+
+
+# ---------------------------------------------------------------------------------- output
+def to_plain(obj: Any) -> Any:
+    """numpy arrays and scalars (nested in dicts, lists, tuples) -> plain Python for JSON."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {str(k): to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dump_json(obj: Any, stream: IO[str], *, compact: bool = False) -> None:
+    """Write ``obj`` as JSON (strict: no NaN) and a newline."""
+    text = json.dumps(
+        to_plain(obj), indent=None if compact else 2, allow_nan=False, ensure_ascii=False
+    )
+    stream.write(text + "\n")
+
+
+def write_csv(stream: IO[str], header: Sequence[str], columns: Iterable[np.ndarray]) -> None:
+    """Write a CSV: one header row, then one row per sample of the (N,) or (N, k) columns.
+
+    Numbers are written with ``repr`` (shortest round-trip), so reading them back gives the
+    same float64 values.
+    """
+    data = np.column_stack([np.asarray(c, dtype=float) for c in columns])
+    if data.shape[1] != len(header):
+        raise ValueError(f"{len(header)} header names for {data.shape[1]} columns")
+    stream.write(",".join(header) + "\n")
+    stream.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
+
+
+def fmt_vec(values: Iterable[float], spec: str = ".6g") -> str:
+    """``(a, b, c)`` with each value formatted by ``spec``."""
+    return "(" + ", ".join(format(float(v), spec) for v in values) + ")"

@@ -1,0 +1,209 @@
+"""``par4 trajectory``, ``par4 feedforward``, ``par4 codegen``: the cycle, τ_d, the C library."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from par4_pino.cli._core import Context, UsageError, command, dump_json, finite_float, write_csv
+from par4_pino.cli._io import atomic_open
+from par4_pino.trajectory import PickAndPlaceSpec
+
+_TASK = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"))
+_JOINTS = tuple(f"theta{k}" for k in range(1, 5))
+
+
+def trajectory_header() -> list[str]:
+    """CSV header of ``par4 trajectory``: t, χ, χ̇, χ̈, θ, θ̇, θ̈, each with its unit."""
+    head = ["t [s]"]
+    for prefix, per in (("", ""), ("d", "/s"), ("dd", "/s^2")):
+        head += [f"{prefix}{n} [{u}{per}]" for n, u in _TASK]
+    for prefix, per in (("", ""), ("d", "/s"), ("dd", "/s^2")):
+        head += [f"{prefix}{n} [rad{per}]" for n in _JOINTS]
+    return head
+
+
+FEEDFORWARD_HEADER = ["t [s]"] + [f"tau{k} [N m]" for k in range(1, 5)]
+
+
+def _spec_arguments(p: argparse.ArgumentParser) -> None:
+    d = PickAndPlaceSpec()
+    g = p.add_argument_group("trajectory (default: the paper's cycle)")
+    for name, doc in (("start", "start point"), ("end", "end point")):
+        g.add_argument(
+            f"--{name}",
+            nargs=3,
+            type=finite_float,
+            metavar=("X", "Y", "Z"),
+            help=f"{doc} of the lower sub-platform's centre [m] (default {getattr(d, name)})",
+        )
+    for name, unit, doc in (
+        ("lift", "m", "height of the bump at mid-cycle"),
+        ("rotation", "rad", "end-effector rotation over the cycle"),
+        ("phi0", "rad", "end-effector angle at t = 0"),
+        ("duration", "s", "cycle time T"),
+        ("dt", "s", "sample time"),
+    ):
+        g.add_argument(
+            f"--{name}",
+            type=finite_float,
+            metavar=name.upper(),
+            help=f"{doc} [{unit}] (default {getattr(d, name):g})",
+        )
+    p.add_argument("--out", metavar="FILE", help="write to FILE (atomically) instead of stdout")
+    p.add_argument("--json", action="store_true", help="JSON instead of CSV")
+
+
+def spec_from_args(args: argparse.Namespace) -> PickAndPlaceSpec:
+    """The :class:`PickAndPlaceSpec` of the options given (defaults for the others)."""
+    names = ("start", "end", "lift", "rotation", "phi0", "duration", "dt")
+    given = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+    try:
+        return PickAndPlaceSpec(**given)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+@contextmanager
+def _output(path: str | None, stdout: IO[str]) -> Iterator[IO[str]]:
+    """stdout, or ``path`` opened atomically (before the work starts, so a bad path fails
+    at once and a failed computation leaves nothing behind)."""
+    if path is None:
+        yield stdout
+    else:
+        with atomic_open(path, "w", newline="") as fh:
+            yield fh
+
+
+@command(
+    "trajectory",
+    help="the sampled pick-and-place cycle (t, chi, dchi, ddchi, theta, dtheta, ddtheta)",
+    arguments=_spec_arguments,
+    description="The pick-and-place cycle sampled at DT, in task space (chi = x, y, z, phi and "
+    "its derivatives) and joint space (theta and its derivatives), as CSV with a header row "
+    "(units in brackets) or as JSON.",
+)
+def trajectory(args: argparse.Namespace, ctx: Context) -> int:
+    """Write the sampled cycle as CSV or JSON."""
+    spec = spec_from_args(args)
+    with _output(args.out, ctx.stdout) as out:
+        tr = ctx.robot.trajectory(spec)
+        if args.json:
+            data = tr.to_dict()
+            data.pop("jerk")
+            data["robot"] = ctx.robot_info()
+            data["units"] = {
+                "t": "s",
+                "chi": "m, m, m, rad",
+                "dchi": "m/s, m/s, m/s, rad/s",
+                "ddchi": "m/s^2, m/s^2, m/s^2, rad/s^2",
+                "theta": "rad",
+                "dtheta": "rad/s",
+                "ddtheta": "rad/s^2",
+            }
+            dump_json(data, out, compact=True)
+        else:
+            cols = (tr.t, tr.chi, tr.dchi, tr.ddchi, tr.theta, tr.dtheta, tr.ddtheta)
+            write_csv(out, trajectory_header(), cols)
+    if args.out is not None:
+        ctx.note(f"wrote {len(tr)} samples to {args.out}")
+    return 0
+
+
+def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+    """Peak |τ| per joint [N m] and the time [s] of each peak."""
+    k = np.argmax(np.abs(tau), axis=0)
+    return {"peak_abs_tau": np.abs(tau)[k, range(4)], "peak_time": t[k]}
+
+
+@command(
+    "feedforward",
+    help="the feedforward torques tau_d along the cycle (eq 31)",
+    arguments=_spec_arguments,
+    description="The offline feedforward torques tau_d = M theta_dd + C theta_d + G [N m] "
+    "along the pick-and-place cycle (same options as 'par4 trajectory'), as CSV or JSON; "
+    "the peak |tau| of each joint goes to stderr (or into the JSON).",
+)
+def feedforward(args: argparse.Namespace, ctx: Context) -> int:
+    """Write t and τ_d as CSV or JSON, and the peak |τ| per joint."""
+    spec = spec_from_args(args)
+    with _output(args.out, ctx.stdout) as out:
+        tr = ctx.robot.trajectory(spec)
+        tau = ctx.robot.feedforward(tr)
+        peaks = peak_torques(tr.t, tau)
+        if args.json:
+            data = {
+                "robot": ctx.robot_info(),
+                "spec": tr.to_dict()["spec"],
+                "t": tr.t,
+                "tau": tau,
+                **peaks,
+                "units": {"t": "s", "tau": "N m", "peak_abs_tau": "N m", "peak_time": "s"},
+            }
+            dump_json(data, out, compact=True)
+        else:
+            write_csv(out, FEEDFORWARD_HEADER, (tr.t, tau))
+    if args.out is not None:
+        ctx.note(f"wrote {len(tr)} samples to {args.out}")
+    if not args.json:
+        items = ", ".join(
+            f"{v:.4g} (t = {t:.4g} s)" for v, t in zip(peaks["peak_abs_tau"], peaks["peak_time"])
+        )
+        ctx.note(f"peak |tau| per joint [N m]: {items}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- codegen
+def _codegen_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("outdir", metavar="OUTDIR", help="output directory (created if missing)")
+    p.add_argument(
+        "--name",
+        default="par4_model",
+        help="library name: C file stem and symbol prefix (default par4_model)",
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+@command(
+    "codegen",
+    help="write the model functions as a standalone C library",
+    arguments=_codegen_arguments,
+    description="Write the robot's kinematic and simplified-dynamics functions as a standalone "
+    "C library (NAME.c, NAME.h, build.sh, Makefile, README.txt) into OUTDIR.",
+)
+def codegen(args: argparse.Namespace, ctx: Context) -> int:
+    """Export the C library and list the files written."""
+    from par4_pino.codegen import export_c_library
+
+    functions = ctx.robot.symbolic_functions()
+    try:
+        outdir = export_c_library(functions, args.outdir, name=args.name)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"argument --name: {exc}") from None
+    # The files export_c_library documents that it writes.
+    names = (f"{args.name}.c", f"{args.name}.h", "build.sh", "Makefile", "README.txt")
+    files = [outdir / n for n in names if (outdir / n).is_file()]
+    if args.json:
+        dump_json(
+            {
+                "robot": ctx.robot_info(),
+                "outdir": str(outdir),
+                "name": args.name,
+                "functions": sorted(functions),
+                "files": [{"path": str(f), "bytes": f.stat().st_size} for f in files],
+            },
+            ctx.stdout,
+        )
+        return 0
+    w = ctx.stdout.write
+    w(f"wrote C library {args.name!r} ({len(functions)} functions) to {outdir}:\n")
+    for f in files:
+        w(f"  {f.name:<20} {f.stat().st_size:>10} bytes\n")
+    w(f"functions: {', '.join(sorted(functions))}\n")
+    w(f"build it:  sh {Path(outdir) / 'build.sh'}\n")
+    return 0
