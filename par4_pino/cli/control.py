@@ -58,7 +58,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     w(f"mean error [1e-3 rad]        {fmt_vec(m.mean_error * 1e3, '8.3f')}\n")
     w(f"mean |e| [1e-3 rad]          {fmt_vec(m.mean_abs_error * 1e3, '8.3f')}\n")
     w(f"RMS [1e-3 rad]               {fmt_vec(m.rms_error * 1e3, '8.3f')}\n")
-    w(f"max |e| after conv. [1e-3]   {fmt_vec(m.max_abs_error_after * 1e3, '8.3f')}\n")
+    w(f"max |e|, t>=0.1 s [1e-3]     {fmt_vec(m.max_abs_error_after * 1e3, '8.3f')}\n")
     w(f"convergence time [s]         {fmt_vec(m.convergence_time, '8.4f')}\n")
     w(f"peak torque [N m]            {fmt_vec(m.peak_torque, '8.2f')}\n")
     w(f"time saturated [s]           {fmt_vec(m.saturation_time, '8.4f')}\n")

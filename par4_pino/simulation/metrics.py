@@ -2,8 +2,9 @@
 
 Convergence time (the paper does not define it): the first time after which the tracking
 error of a joint stays within ``band`` for the rest of the run; ``band`` defaults to 1 % of
-the paper's initial error 0.2 rad, i.e. 2·10⁻³ rad. "After convergence" figures use the
-samples from the latest joint's convergence time on.
+the paper's initial error 0.2 rad, i.e. 2·10⁻³ rad. "After the transient" figures use the
+samples from ``settle_time`` (0.1 s, a fifth of the cycle) on: right after the convergence
+time the error sits at the band by construction, so that window would say nothing.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
 
 DEFAULT_BAND = 2e-3
+DEFAULT_SETTLE_TIME = 0.1
 
 
 @dataclass(frozen=True)
@@ -27,12 +29,13 @@ class Metrics:
         mean_error: signed mean of e over the run (Table III) [rad].
         mean_abs_error: mean |e| [rad].
         rms_error: root mean square of e [rad].
-        max_abs_error_after: max |e| after convergence [rad] (NaN if never converged).
+        max_abs_error_after: max |e| for t ≥ settle_time [rad].
         convergence_time: see the module docstring [s] (NaN if never converged).
         peak_torque: max |τ| applied [N m].
         saturation_time: time spent at the torque limit [s].
         controller_us_per_step: the controller's online computing cost per step [µs].
         band: the band used for convergence [rad].
+        settle_time: start of the window of ``max_abs_error_after`` [s].
     """
 
     mean_error: np.ndarray
@@ -44,6 +47,7 @@ class Metrics:
     saturation_time: np.ndarray
     controller_us_per_step: float
     band: float
+    settle_time: float
 
     def to_dict(self) -> dict:
         """Plain data (lists), for JSON."""
@@ -65,15 +69,15 @@ def convergence_times(t: np.ndarray, error: np.ndarray, band: float = DEFAULT_BA
     return out
 
 
-def compute_metrics(result: SimulationResult, band: float = DEFAULT_BAND) -> Metrics:
+def compute_metrics(
+    result: SimulationResult, band: float = DEFAULT_BAND, settle_time: float = DEFAULT_SETTLE_TIME
+) -> Metrics:
     """The metrics of one run (see :class:`Metrics`)."""
     e, t = result.error, result.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     tc = convergence_times(t, e, band)
-    after = np.full(4, np.nan)
-    if np.all(np.isfinite(tc)):
-        k0 = int(np.searchsorted(t, np.max(tc)))
-        after = np.max(np.abs(e[k0:]), axis=0)
+    window = t >= settle_time
+    after = np.max(np.abs(e[window]), axis=0) if window.any() else np.full(4, np.nan)
     limit = float(result.settings.get("torque_limit", np.inf))
     saturated = np.abs(result.tau) >= limit * (1 - 1e-12)
     return Metrics(
@@ -86,4 +90,5 @@ def compute_metrics(result: SimulationResult, band: float = DEFAULT_BAND) -> Met
         saturation_time=saturated.sum(axis=0) * dt,
         controller_us_per_step=float(result.timing.get("controller_s_per_step", np.nan)) * 1e6,
         band=band,
+        settle_time=settle_time,
     )

@@ -1,0 +1,214 @@
+"""The paper's controller comparison (§V, Table III, Figs 13–15) on both plants.
+
+BA-TFFPD (optimised widths), TFFPD with the default widths of Fig. 9/10, TFPD and CTC are
+each run on the simplified and on the complete plant in the §V setting, and their metrics
+are tabulated beside the paper's Table III.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control import uncertainty
+from ..simulation import PLANTS, SimulationResult, SimulationSettings, simulate
+from .figures import joint_color, png_figure
+
+#: Table III of the paper: mean tracking error per joint [10⁻³ rad].
+PAPER_TABLE_III = {
+    "BA-TFFPD": (-0.41, 0.41, -0.44, 0.48),
+    "TFPD": (-0.90, 0.94, -0.98, 0.98),
+    "CTC": (-0.67, 0.63, -0.81, 0.70),
+}
+#: Convergence time of joint 2 stated in §V [s].
+PAPER_CONVERGENCE_JOINT2 = {"BA-TFFPD": 0.0056, "CTC": 0.0089, "TFPD": 0.0147}
+#: The controllers compared: label → (controller name, uses the optimised widths).
+CONTROLLER_SET = {
+    "BA-TFFPD": ("tffpd", True),
+    "TFFPD": ("tffpd", False),
+    "TFPD": ("tfpd", False),
+    "CTC": ("ctc", False),
+}
+
+
+@dataclass(frozen=True)
+class ControllerComparison:
+    """Runs and metrics of every controller on every plant.
+
+    Attributes:
+        results: (label, plant) → :class:`SimulationResult`.
+        widths: the optimised widths used for BA-TFFPD (None: BA-TFFPD not run).
+    """
+
+    results: dict[tuple[str, str], SimulationResult]
+    widths: np.ndarray | None = None
+    metrics: dict[tuple[str, str], Any] = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "metrics", {k: r.metrics() for k, r in self.results.items()})
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per (controller, plant): the metrics, errors in 10⁻³ rad."""
+        out = []
+        for (label, plant), m in self.metrics.items():
+            paper = PAPER_TABLE_III.get(label)
+            out.append({
+                "controller": label, "plant": plant,
+                **{f"mean_e{j + 1}": 1e3 * m.mean_error[j] for j in range(4)},
+                **{f"paper_e{j + 1}": (paper[j] if paper else None) for j in range(4)},
+                "mean_abs_e": 1e3 * float(np.mean(m.mean_abs_error)),
+                "rms_e": 1e3 * float(np.sqrt(np.mean(m.rms_error**2))),
+                "max_abs_e_after": 1e3 * float(np.max(m.max_abs_error_after)),
+                "conv_time_j2": float(m.convergence_time[1]),
+                "conv_time_max": float(np.max(m.convergence_time)),
+                "peak_torque": float(np.max(m.peak_torque)),
+                "saturation_time_max": float(np.max(m.saturation_time)),
+                "controller_us_per_step": m.controller_us_per_step,
+            })
+        return out
+
+    def table_markdown(self) -> str:
+        """Table III beside the paper's, and the further metrics, as Markdown."""
+        lines = [
+            "| controller | plant | mean e₁ | e₂ | e₃ | e₄ [10⁻³ rad] | paper e₁…e₄ | mean abs(e) |"
+            " RMS | max abs(e), t ≥ 0.1 s | conv. time j2 [s] (paper) | peak τ [N m] |"
+            " saturated [s] | controller µs/step |",
+            "|" + "---|" * 14,
+        ]
+        for r in self.rows():
+            paper = (
+                ", ".join(f"{r[f'paper_e{j}']:+.2f}" for j in range(1, 5))
+                if r["paper_e1"] is not None else "—"
+            )
+            pc = PAPER_CONVERGENCE_JOINT2.get(r["controller"])
+            lines.append(
+                f"| {r['controller']} | {r['plant']} | "
+                + " | ".join(f"{r[f'mean_e{j}']:+.3f}" for j in range(1, 5))
+                + f" | {paper} | {r['mean_abs_e']:.3f} | {r['rms_e']:.3f} | "
+                f"{r['max_abs_e_after']:.3f} | {r['conv_time_j2']:.4f}"
+                + (f" ({pc})" if pc else "")
+                + f" | {r['peak_torque']:.1f} | {r['saturation_time_max']:.4f} | "
+                f"{r['controller_us_per_step']:.1f} |"
+            )
+        return "\n".join(lines) + "\n"
+
+    def table_csv(self) -> str:
+        """The rows as CSV."""
+        rows = self.rows()
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+        return buf.getvalue()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: rows, widths and the paper's numbers."""
+        return {
+            "rows": self.rows(),
+            "widths": None if self.widths is None else self.widths.tolist(),
+            "paper_table_iii": PAPER_TABLE_III,
+            "paper_convergence_joint2": PAPER_CONVERGENCE_JOINT2,
+        }
+
+
+def compare_controllers(
+    robot=None,
+    *,
+    widths: np.ndarray | None = None,
+    plants: tuple[str, ...] = PLANTS,
+    settings: SimulationSettings | None = None,
+    trajectory=None,
+    progress=None,
+) -> ControllerComparison:
+    """Run BA-TFFPD (if ``widths`` is given), TFFPD, TFPD and CTC on each plant.
+
+    Args:
+        robot: the robot (default robot if None).
+        widths: optimised widths for BA-TFFPD; without them BA-TFFPD is left out.
+        plants: plants to run on.
+        settings: the §V setting.
+        trajectory: the reference (default: the paper's cycle).
+        progress: optional callable ``progress(label, plant)`` called before each run.
+    """
+    from ..robot import Robot
+
+    robot = robot if robot is not None else Robot.default()
+    traj = trajectory if trajectory is not None else robot.trajectory()
+    results = {}
+    for plant in plants:
+        for label, (name, optimised) in CONTROLLER_SET.items():
+            if optimised and widths is None:
+                continue
+            if progress is not None:
+                progress(label, plant)
+            results[(label, plant)] = simulate(
+                name, plant, widths=widths if optimised else None, robot=robot,
+                trajectory=traj, settings=settings,
+            )
+    return ControllerComparison(results=results, widths=widths)
+
+
+def write_control_figures(comparison: ControllerComparison, out_dir: str | Path) -> list[Path]:
+    """Figs 13 (uncertainty along the cycle), 14 (tracking) and 15 (tracking error) as PNG."""
+    out = Path(out_dir)
+    paths = []
+    any_run = next(iter(comparison.results.values()))
+    t = any_run.t
+    f = uncertainty(any_run.theta_d, any_run.dtheta_d)
+    p = out / "fig13_uncertainty.png"
+    with png_figure(p, size=(7, 4)) as (fig, ax):
+        for j in range(4):
+            ax.plot(t, f[:, j], color=joint_color(j + 1), label=f"joint {j + 1}")
+        ax.set(xlabel="t [s]", ylabel="f [N m]",
+               title="Fig. 13: un-modelled uncertainty (eq 50) along the reference")
+        ax.legend()
+    paths.append(p)
+    for plant in {pl for _, pl in comparison.results}:
+        runs = {lab: r for (lab, pl), r in comparison.results.items() if pl == plant}
+        for fig_no, what in ((14, "tracking"), (15, "error")):
+            p = out / f"fig{fig_no}_{what}_{plant}.png"
+            with png_figure(p, 2, 2, size=(10, 6.5), sharex=True) as (fig, axes):
+                for j, ax in enumerate(axes.ravel()):
+                    if what == "tracking":
+                        ax.plot(t, np.degrees(any_run.theta_d[:, j]), "k", lw=2.5, alpha=0.35,
+                                label="reference")
+                    for lab, r in runs.items():
+                        y = np.degrees(r.theta[:, j]) if what == "tracking" else 1e3 * r.error[:, j]
+                        ax.plot(r.t, y, lw=1.1, label=lab)
+                    ax.set(title=f"joint {j + 1}",
+                           ylabel="θ [deg]" if what == "tracking" else "e [10⁻³ rad]")
+                    if what == "error":
+                        ax.set_ylim(-10, 10)
+                    if j >= 2:
+                        ax.set_xlabel("t [s]")
+                axes[0, 0].legend(fontsize=8)
+                fig.suptitle(f"Fig. {fig_no}: {'tracking' if what == 'tracking' else 'tracking error'}"
+                             f" per joint ({plant} plant)")
+            paths.append(p)
+    return paths
+
+
+def write_convergence_figure(history_best: np.ndarray, path: str | Path) -> Path:
+    """The best objective per bat-algorithm iteration (PNG)."""
+    path = Path(path)
+    with png_figure(path, size=(6, 4)) as (fig, ax):
+        h = np.asarray(history_best, dtype=float)
+        ax.plot(np.arange(h.size), h, "o-", ms=3)
+        ax.set(xlabel="iteration", ylabel="best g (eq 48)", title="Bat algorithm: best objective")
+    return path
+
+
+__all__ = [
+    "CONTROLLER_SET",
+    "PAPER_CONVERGENCE_JOINT2",
+    "PAPER_TABLE_III",
+    "ControllerComparison",
+    "compare_controllers",
+    "write_control_figures",
+    "write_convergence_figure",
+]
