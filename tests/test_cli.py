@@ -323,7 +323,7 @@ def test_unreachable_pose(capsys):
         (("trajectory", "--dt", "0"), "dt must be in"),
         (("trajectory", "--dt", "1", "--duration", "0.5"), "dt must be in"),
         (("feedforward", "--duration", "-1"), "duration must be positive"),
-        (("reproduce",), "invalid choice: 'reproduce'"),
+        (("no-such-command",), "invalid choice: 'no-such-command'"),
         ((), "required: COMMAND"),
     ],
 )
