@@ -122,13 +122,18 @@ class LoopClosures:
         """Residuals R_1ᵀ(p_1 − p_2) of the last ``calc``/``constraintDynamics``, (size,) [m]."""
         return -np.concatenate([cd.c1Mc2.translation for cd in self._datas_list])
 
-    def max_residual_from_datas(self) -> float:
-        """max_k ‖p_2 − p_1‖ over the closures after the last call [m] (drift monitor)."""
-        return math.sqrt(max(float(t @ t) for t in [cd.c1Mc2.translation
-                                                     for cd in self._datas_list]))
+    def max_residual_after_dynamics(self) -> float:
+        """max_k ‖p_2 − p_1‖ over the closures at the q of the last ``dynamics`` call [m].
+
+        Reads ``contact_placement_error``, which ``constraintDynamics`` fills (``calc`` does
+        not); ~2× cheaper than ``c1Mc2.translation``. This is the plant's drift monitor.
+        """
+        r = np.array([cd.contact_placement_error.linear for cd in self._datas_list])
+        return math.sqrt(float(np.max(np.einsum("ij,ij->i", r, r))))
 
     def worst_closure(self) -> str:
-        """Name (``frame1=frame2``) of the closure with the largest residual after the last call."""
+        """Name (``frame1=frame2``) of the closure with the largest residual after the last
+        ``calc`` or ``dynamics`` call."""
         r = self.residual_from_datas().reshape(-1, 3)
         k = int(np.argmax(np.sum(r * r, axis=1)))
         return f"{self.names[k][0]}={self.names[k][1]}"

@@ -123,8 +123,8 @@ class CompletePlant:
         self._v = asm.v.copy()
         self._t = float(t0)
         self._tau_full = np.zeros(self._model.nv)  # torques held in the stored a
-        self._tau_buf = np.zeros(self._model.nv)
-        self._a = self._closures.dynamics(self._data, self._q, self._v, self._tau_full).copy()
+        self._tau_buf = np.zeros(self._model.nv)  # Δτ scratch (passive entries stay 0)
+        self._a = self._closures.dynamics(self._data, self._q, self._v, self._tau_full)
         self._iq = model.idx_theta_q
         self._iv = model.idx_theta_v
         self._last_drift = asm.residual
@@ -192,25 +192,27 @@ class CompletePlant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (4,):
             raise ValueError(f"tau must have shape (4,), got {tau.shape}")
-        if not np.all(np.isfinite(tau)):
-            raise ValueError(f"tau must be finite, got {tau}")
-        if not (math.isfinite(dt) and dt > 0.0):
+        if not (np.isfinite(tau).all() and math.isfinite(dt) and dt > 0.0):
+            if not np.isfinite(tau).all():
+                raise ValueError(f"tau must be finite, got {tau}")
             raise ValueError(f"dt must be finite and positive, got {dt!r}")
-        new = self._tau_buf
-        new[self._iv] = tau
-        if not np.array_equal(new, self._tau_full):
-            self._a += self._closures.acceleration_response(self._data, new - self._tau_full)
-            self._tau_full[:] = new
+        cl, data = self._closures, self._data
+        dtau = self._tau_buf
+        np.subtract(tau, self._tau_full[self._iv], out=dtau[self._iv])
+        if dtau.any():  # the held torque changed: update the stored a exactly (affine in τ)
+            self._a = self._a + cl.acceleration_response(data, dtau)
+            self._tau_full[self._iv] = tau
         h = dt / self.substeps
-        model, data, cl = self._model, self._data, self._closures
-        q, v, a, tau_full = self._q, self._v, self._a, self._tau_full
+        hh = 0.5 * h * h
+        model, tau_full = self._model, self._tau_full
+        q, v, a = self._q, self._v, self._a
         for _ in range(self.substeps):
-            q = pin.integrate(model, q, h * v + (0.5 * h * h) * a)
-            a_next = cl.dynamics(data, q, v + h * a, tau_full).copy()
+            q = pin.integrate(model, q, h * v + hh * a)
+            a_next = cl.dynamics(data, q, v + h * a, tau_full)  # a fresh array
             v = v + (0.5 * h) * (a + a_next)
             a = a_next
             self._t += h
-            drift = cl.max_residual_from_datas()
+            drift = cl.max_residual_after_dynamics()
             self._q, self._v, self._a, self._last_drift = q, v, a, drift
             if not drift <= self.drift_tol:
                 raise DriftError(drift, self.drift_tol, self._t, cl.worst_closure())

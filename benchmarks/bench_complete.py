@@ -1,0 +1,114 @@
+"""Benchmark: the complete (Pinocchio closed-chain) model's inverse dynamics and plant.
+
+Run:  python benchmarks/bench_complete.py [--n 5000] [--repeat 3]
+
+On the paper's pick-and-place cycle (§III-C: 305 mm across, 25 mm lift, 360° turn, 0.5 s,
+4-5-6-7 polynomial) sampled at 1e-4 s, it times, best of ``repeat``:
+
+1. ``ID, FK``: ``CompleteModel.inverse_dynamics(θ, θ̇, θ̈)`` over ``n`` samples, forward
+   kinematics warm-started along the batch (the call a user makes from joint data);
+2. ``ID, chi``: the same with the poses given (``chi=``), skipping forward kinematics;
+3. ``plant``: ``n`` steps of 1e-4 s (0.5 s for n = 5000) of constrained forward dynamics
+   (velocity Verlet, Baumgarte-stabilised ``constraintDynamics``, drift monitored every step)
+   under a PD law with the complete-model feedforward from (1), τ = τ_d + K_p e + K_d ė,
+   starting 1 mrad off the reference;
+4. ``constraintDynamics``: one bare Pinocchio call, the floor of a plant step.
+
+Prints wall times, per-sample costs and the ratios between them, the tracking error and the
+loop drift of the simulation. Target: the 5000-step simulation in ≤ 0.5 s wall. Nothing is
+asserted about time: the figures depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from par4_pino.complete import CompleteModel
+from par4_pino.kinematics import KinematicModel
+from par4_pino.params import load_robot
+from par4_pino.trajectory import PickAndPlaceSpec
+
+TARGET_S = 0.5
+DT = 1e-4
+KP, KD = 2000.0, 40.0  # PD gains [N m/rad], [N m s/rad]
+
+
+def best_of(fn, repeat: int) -> tuple[float, object]:
+    """Best wall time of ``fn()`` over ``repeat`` runs [s], and the last result."""
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def joint_trajectory(params, n: int):
+    """χ (n, 4) and θ, θ̇, θ̈ (n, 4) of the paper's cycle sampled at ``DT``."""
+    spec = PickAndPlaceSpec(dt=DT, duration=max(0.5, (n - 1) * DT))
+    t = spec.times()[:n]
+    chi, dchi, ddchi, _ = spec.task_motion(t)
+    fn = KinematicModel(params).functions()["joint_motion"].map(n)
+    th, dth, ddth, margin = (np.array(x).T for x in fn(chi.T, dchi.T, ddchi.T))
+    if margin.min() <= 0:
+        raise SystemExit("the benchmark trajectory leaves the workspace")
+    return t, chi, th, dth, ddth
+
+
+def simulate(cm: CompleteModel, th, dth, tau_d, n: int):
+    """n plant steps under PD + feedforward; returns (max |e| [rad], max drift [m])."""
+    plant = cm.plant(th[0] - 1e-3, dth[0])
+    err, drift = 0.0, 0.0
+    for k in range(n):
+        theta, dtheta = plant.theta, plant.dtheta
+        err = max(err, float(np.abs(th[k] - theta).max()))
+        plant.step(tau_d[k] + KP * (th[k] - theta) + KD * (dth[k] - dtheta), DT)
+        drift = max(drift, plant.last_drift)
+    return err, drift
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=5000, help="samples / steps (default 5000)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs")
+    args = ap.parse_args()
+    params = load_robot()
+    cm = CompleteModel(params)
+    n = args.n
+    t, chi, th, dth, ddth = joint_trajectory(params, n)
+
+    t_fk, tau_fk = best_of(lambda: cm.inverse_dynamics(th, dth, ddth), args.repeat)
+    t_chi, tau_d = best_of(lambda: cm.inverse_dynamics(th, dth, ddth, chi=chi), args.repeat)
+    assert np.abs(tau_fk - tau_d).max() <= 1e-9 * np.abs(tau_d).max()
+    t_sim, (err, drift) = best_of(lambda: simulate(cm, th, dth, tau_d, n), args.repeat)
+
+    asm = cm.assemble(th[n // 2], dtheta=dth[n // 2], chi=chi[n // 2])
+    zero = np.zeros(cm.n_tree_dofs)
+    reps = 2000
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        cm.closures.dynamics(cm.data, asm.q, asm.v, zero)
+    t_cd = (time.perf_counter() - t0) / reps
+
+    us = 1e6
+    print(f"complete model, {n} samples of the pick-and-place cycle at dt = {DT:g} s "
+          f"(best of {args.repeat}); peak |tau| = {np.abs(tau_d).max():.2f} N m")
+    print(f"  ID, FK    : {t_fk:8.3f} s   {t_fk / n * us:7.1f} us/sample")
+    print(f"  ID, chi   : {t_chi:8.3f} s   {t_chi / n * us:7.1f} us/sample   "
+          f"(FK share {1 - t_chi / t_fk:5.1%})")
+    print(f"  plant     : {t_sim:8.3f} s   {t_sim / n * us:7.1f} us/step     "
+          f"({n * DT:g} s simulated, {t_sim / (n * DT):5.2f} x real time)")
+    print(f"  constraintDynamics alone: {t_cd * us:6.1f} us/call")
+    print(f"  ratios: ID(FK)/plant step {t_fk / t_sim:5.2f}, "
+          f"plant step/constraintDynamics {t_sim / n / t_cd:5.2f}")
+    print(f"  tracking: max |theta_d - theta| = {err:.2e} rad (PD + complete feedforward, "
+          f"1 mrad initial offset); max loop drift = {drift:.2e} m")
+    verdict = "met" if t_sim <= TARGET_S * n / 5000 else "NOT met"
+    print(f"  target: {n}-step simulation <= {TARGET_S * n / 5000:g} s wall: {verdict}")
+
+
+if __name__ == "__main__":
+    main()
