@@ -1,0 +1,42 @@
+"""``par4 reproduce``: the paper's figures and tables, and one report, into a directory."""
+
+from __future__ import annotations
+
+import argparse
+
+from par4_pino.cli._core import Context, command
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", metavar="DIR", default="results", help="output directory (results)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="short bat-algorithm budget (10 bats x 3 iterations), ~1 min",
+    )
+    p.add_argument("--iterations", type=int, help="bat-algorithm iterations (default 50)")
+    p.add_argument("--bats", type=int, help="bat-algorithm population (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="bat-algorithm seed (0)")
+
+
+@command(
+    "reproduce",
+    help="the whole paper: Figs 4-7, 13-15, Table III, report.md/html",
+    arguments=_arguments,
+)
+def reproduce_command(args: argparse.Namespace, ctx: Context) -> int:
+    from dataclasses import replace
+
+    from par4_pino.cli._core import UsageError
+    from par4_pino.report import ReproduceSettings, reproduce
+
+    s = ReproduceSettings.quick() if args.quick else ReproduceSettings()
+    changes = {
+        k: v for k, v in (("iterations", args.iterations), ("bats", args.bats)) if v is not None
+    }
+    if changes.get("bats", 1) < 1 or changes.get("iterations", 0) < 0:
+        raise UsageError("--bats must be ≥ 1 and --iterations ≥ 0")
+    s = replace(s, seed=args.seed, **changes)
+    report = reproduce(args.out, s, robot=ctx.robot, progress=ctx.note)
+    ctx.note(f"report: {report} and {report.with_suffix('.html')}")
+    return 0

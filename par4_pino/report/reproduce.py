@@ -1,0 +1,348 @@
+"""``par4 reproduce``: the whole paper on the defaults, into one directory, with one report.
+
+Stages: model evaluation (Figs 4–7), bat-algorithm optimisation of the fuzzy widths
+(checkpointed in the output directory, so a killed run resumes), the controller comparison
+on both plants (Table III, Figs 13–15), and the report (``report.md`` and a self-contained
+``report.html`` with the figures embedded). Every file is written to a temporary name and
+renamed, so re-running into an existing directory never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import Par4Error
+
+
+class OutputDirError(Par4Error, OSError):
+    """The output directory cannot be created or written."""
+
+
+def _write(path: Path, data: str | bytes) -> Path:
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def prepare_dir(out: str | Path) -> Path:
+    """Create ``out`` (and parents) and check it is writable.
+
+    Raises:
+        OutputDirError: naming the directory and the reason.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=out, prefix=".probe.", delete=True)
+        probe.close()
+    except OSError as exc:
+        raise OutputDirError(
+            f"cannot write to output directory {out}: {exc.strerror or exc}"
+        ) from None
+    return out
+
+
+@dataclass(frozen=True)
+class ReproduceSettings:
+    """What ``par4 reproduce`` runs.
+
+    Attributes:
+        bats, iterations: bat-algorithm budget (paper: 20 bats; iterations not given, 50).
+        seed: random seed of the bat algorithm.
+        plants: plants of the controller comparison.
+        backend: evaluation backend of the optimisation.
+    """
+
+    bats: int = 20
+    iterations: int = 50
+    seed: int = 0
+    plants: tuple[str, ...] = ("simplified", "complete")
+    backend: str = "batched"
+
+    @classmethod
+    def quick(cls) -> ReproduceSettings:
+        """A short budget (≤ 60 s here): 10 bats × 3 iterations."""
+        return cls(bats=10, iterations=3)
+
+
+def reproduce(
+    out: str | Path,
+    settings: ReproduceSettings | None = None,
+    *,
+    robot=None,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
+    """Run the whole pipeline into ``out``; returns the path of ``report.md``."""
+    from ..analysis.comparison import (
+        compare_controllers,
+        write_control_figures,
+        write_convergence_figure,
+    )
+    from ..analysis.evaluation import evaluate_models, write_evaluation_figures
+    from ..optimisation.objective import WidthsObjective
+    from ..optimisation.widths import optimize_widths, save_widths
+    from ..robot import Robot
+
+    s = settings if settings is not None else ReproduceSettings()
+    say = progress if progress is not None else (lambda _msg: None)
+    out = prepare_dir(out)
+    figs, raw = prepare_dir(out / "figures"), prepare_dir(out / "raw")
+    robot = robot if robot is not None else Robot.default()
+    clock = {}
+
+    t0 = time.perf_counter()
+    say("1/4 model evaluation (Figs 4-7): simplified vs complete model torques")
+    evaluation = evaluate_models(robot=robot)
+    evaluation.save(out / "evaluation")
+    eval_figs = write_evaluation_figures(evaluation, figs)
+    clock["evaluation_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say(f"2/4 bat-algorithm optimisation: {s.bats} bats x {s.iterations} iterations")
+    robot_file = robot.params.source
+    objective = WidthsObjective(robot_file=robot_file)
+    ba = optimize_widths(
+        iterations=s.iterations,
+        bats=s.bats,
+        seed=s.seed,
+        backend=s.backend,
+        objective=objective,
+        checkpoint=out / "widths.checkpoint.npz",
+        resume=(out / "widths.checkpoint.npz").exists(),
+        progress=True,
+    )
+    save_widths(ba, out / "widths.json", objective)
+    conv_fig = write_convergence_figure(ba.history_best, figs / "bat_convergence.png")
+    clock["optimisation_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    say(f"3/4 controller comparison on the {' and '.join(s.plants)} plants (Table III)")
+    comparison = compare_controllers(
+        robot, widths=ba.x, plants=s.plants, progress=lambda lab, pl: say(f"    {lab} on {pl}")
+    )
+    for (label, plant), result in comparison.results.items():
+        result.save(raw / f"{label.lower()}_{plant}.npz")
+    _write(out / "table3.md", comparison.table_markdown())
+    _write(out / "table3.csv", comparison.table_csv())
+    _write(out / "table3.json", json.dumps(comparison.to_dict(), indent=1))
+    ctrl_figs = write_control_figures(comparison, figs)
+    clock["comparison_s"] = time.perf_counter() - t0
+
+    say("4/4 report")
+    blocks = _report_blocks(
+        robot, s, evaluation, ba, comparison, clock, [*eval_figs, conv_fig, *ctrl_figs], out
+    )
+    md = _write(out / "report.md", render_markdown(blocks))
+    _write(out / "report.html", render_html(blocks, out))
+    return md
+
+
+# ------------------------------------------------------------------------------ the report
+Block = tuple[str, Any]
+
+
+def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) -> list[Block]:
+    import casadi
+    import pinocchio
+
+    from .. import __version__
+    from ..analysis.comparison import PAPER_CONVERGENCE_JOINT2
+
+    rows = comparison.rows()
+    b: list[Block] = [
+        (
+            "h1",
+            "par4_pino: reproduction of Lin, Cui, Wu (BA-TFFPD for a four-limb Schönflies robot)",
+        ),
+        (
+            "p",
+            f"par4_pino {__version__}, Python {platform.python_version()}, casadi "
+            f"{casadi.__version__}, Pinocchio {pinocchio.__version__}, numpy {np.__version__}."
+            f" Robot: {robot.params.name} ({robot.params.source}).",
+        ),
+        ("h2", "Conditions: the paper's and ours"),
+        (
+            "table",
+            [
+                ["", "paper", "par4_pino"],
+                [
+                    "geometry",
+                    "not given",
+                    "public geometry of the same design family (parameter file)",
+                ],
+                ["masses", "Table I", "Table I"],
+                [
+                    "complete model",
+                    "Simscape",
+                    "Pinocchio closed chain (8 point closures, helical pair)",
+                ],
+                ["trajectory", "305 mm, 25 mm lift, 360°, 4-5-6-7", "same, T = 0.5 s (not stated)"],
+                ["control sample", "1e-4 s", "1e-4 s, zero-order hold"],
+                ["saturation", "±100 N m", "±100 N m"],
+                ["uncertainty", "eq (50)", "eq (50), sampled with the controller"],
+                ["initial error", "0.2 rad", "0.2 rad, θ̇(0) = 0"],
+                [
+                    "BA",
+                    "20 bats, α = γ = 0.9, A⁰ = 0.25, r⁰ = 0.5, f ∈ [0, 2]",
+                    f"same; {s.bats} bats × {s.iterations} iterations, seed {s.seed}",
+                ],
+                [
+                    "objective (48)",
+                    "‖max(e)‖₂",
+                    "max_after: ‖max_{t ≥ 0.1 s}|e|‖₂ (see docs/paper-notes.md)",
+                ],
+            ],
+        ),
+        ("h2", "Model evaluation (§III-C, Figs 4–7)"),
+        (
+            "p",
+            "Maximum absolute torque difference between the simplified and the complete model "
+            "per joint, the time it occurs, beside the paper's numbers. Our geometry differs "
+            "from the paper's (it gives none): compare magnitudes and where they occur.",
+        ),
+        ("md", evaluation.table_markdown()),
+        ("h2", "Bat-algorithm optimisation (§IV-C)"),
+        (
+            "p",
+            f"Best objective {ba.f:.4g} after {ba.n_evaluations} evaluations "
+            f"({ba.wall_time:.1f} s, backend {ba.backend}); initial best "
+            f"{ba.history_best[0]:.4g}. Widths: " + ", ".join(f"{v:.3f}" for v in ba.x) + ".",
+        ),
+        ("h2", "Controller comparison (§V, Table III)"),
+        (
+            "p",
+            "Signed mean tracking error per joint [10⁻³ rad] beside the paper's Table III, and "
+            "further metrics. The paper's convergence times of joint 2 are in brackets "
+            f"({PAPER_CONVERGENCE_JOINT2}).",
+        ),
+        ("md", comparison.table_markdown()),
+        ("h2", "What differs from the paper, and why"),
+        ("p", _discussion(rows)),
+        ("h2", "Figures"),
+    ]
+    for f in figures:
+        b.append(("img", Path(f)))
+    b.append(("h2", "Run"))
+    b.append(
+        (
+            "p",
+            "Wall time per stage: "
+            + ", ".join(f"{k} {v:.1f} s" for k, v in clock.items())
+            + ". Raw results in raw/, widths in widths.json (history in widths.history.json).",
+        )
+    )
+    return b
+
+
+def _discussion(rows: list[dict]) -> str:
+    by = {(r["controller"], r["plant"]): r for r in rows}
+    parts = []
+    ref = by.get(("TFPD", "complete")) or next(iter(by.values()))
+    parts.append(
+        f"Our mean errors are about ten times the paper's (TFPD on the complete plant: "
+        f"{ref['mean_e1']:+.2f}, {ref['mean_e2']:+.2f}, {ref['mean_e3']:+.2f}, "
+        f"{ref['mean_e4']:+.2f} ×10⁻³ rad). They are dominated by the initial transient: the "
+        "0.2 rad initial error with K_p = 2·10⁴ asks for ~4000 N m, so every controller runs "
+        f"into the ±100 N m saturation for up to {ref['saturation_time_max'] * 1e3:.0f} ms and "
+        "converges in tens of milliseconds, not the paper's 5.6–14.7 ms (which needs far more "
+        "torque than 100 N m on arms of this inertia). Every joint starts with e = −0.2 rad, "
+        "so every signed mean is negative; the paper's positive means for joints 2 and 4 "
+        "suggest a mirrored angle convention on those joints."
+    )
+    ba, tf, ctc = (by.get((k, "complete")) for k in ("BA-TFFPD", "TFPD", "CTC"))
+    if ba and tf and ctc:
+        order = sorted(
+            (("BA-TFFPD", ba), ("TFPD", tf), ("CTC", ctc)), key=lambda kv: kv[1]["mean_abs_e"]
+        )
+        parts.append(
+            "Ranking by mean |e| on the complete plant: "
+            + " < ".join(f"{k} ({v['mean_abs_e']:.3f})" for k, v in order)
+            + " ×10⁻³ rad (paper: BA-TFFPD < CTC < TFPD). CTC multiplies its gains by M(θ), so "
+            "its stiffness is ~M·K_cp ≈ 0.2·2·10⁴ N m/rad, five times below TFPD's K_p: it "
+            "rejects the uncertainty f less and tracks worse after the transient; its online "
+            f"cost is {ctc['controller_us_per_step']:.0f} µs per step against "
+            f"{tf['controller_us_per_step']:.0f} µs for TFPD in our Python loop."
+        )
+    return " ".join(parts)
+
+
+def render_markdown(blocks: list[Block]) -> str:
+    """The report as Markdown (figures referenced by relative path)."""
+    out = []
+    for kind, value in blocks:
+        if kind == "h1":
+            out.append(f"# {value}\n")
+        elif kind == "h2":
+            out.append(f"## {value}\n")
+        elif kind == "p":
+            out.append(f"{value}\n")
+        elif kind == "md":
+            out.append(value)
+        elif kind == "table":
+            out.append("| " + " | ".join(value[0]) + " |")
+            out.append("|" + "---|" * len(value[0]))
+            out.extend("| " + " | ".join(r) + " |" for r in value[1:])
+            out.append("")
+        elif kind == "img":
+            out.append(f"![{value.stem}](figures/{value.name})\n")
+    return "\n".join(out) + "\n"
+
+
+def _md_table_to_html(text: str) -> str:
+    lines = [ln for ln in text.strip().splitlines() if ln.startswith("|")]
+    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
+    rows = [r for r in rows if not all(set(c) <= {"-", ":"} for c in r)]
+    head, body = rows[0], rows[1:]
+    h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
+    b = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in body)
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>"
+
+
+def render_html(blocks: list[Block], out: Path) -> str:
+    """The report as one self-contained HTML page (figures embedded as base64 PNG)."""
+    body = []
+    for kind, value in blocks:
+        if kind in ("h1", "h2"):
+            body.append(f"<{kind}>{html.escape(value)}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{html.escape(value)}</p>")
+        elif kind == "md":
+            body.append(_md_table_to_html(value))
+        elif kind == "table":
+            md = "\n".join("| " + " | ".join(r) + " |" for r in value)
+            body.append(_md_table_to_html(md))
+        elif kind == "img":
+            data = base64.b64encode(Path(value).read_bytes()).decode()
+            body.append(
+                f'<figure><img alt="{html.escape(value.stem)}" '
+                f'src="data:image/png;base64,{data}"><figcaption>'
+                f"{html.escape(value.stem)}</figcaption></figure>"
+            )
+    css = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:13px}"
+        "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}"
+    )
+    return (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>par4_pino report</title>"
+        f"<style>{css}</style></head><body>" + "\n".join(body) + "</body></html>\n"
+    )
