@@ -338,6 +338,29 @@ def test_platforms_translate_and_screw_relation_holds_along_a_simulation(complet
     assert np.abs(plant.theta - th0).max() > 0.05  # it really moved
 
 
+def test_plant_follows_its_own_inverse_dynamics_open_loop(complete, kin):
+    """Feeding τ_k = ID(θ_d, θ̇_d, θ̈_d)(t_k), held for 1e-4 s, the plant follows a smooth
+    reference open loop: measured 3e-8 rad after 20 ms; a torque 1 % off gives 7e-5 rad and
+    no torque 7e-3 rad (it falls), so 1e-6 rad checks that τ acts exactly as computed."""
+    dt, n = 1e-4, 200
+    t = np.arange(n + 1) * dt
+    w = 2 * np.pi * 4.0
+    amp = np.array([0.03, -0.02, 0.01, 1.0])
+    chi = HOME + np.outer(np.sin(w * t), amp)
+    dchi = np.outer(w * np.cos(w * t), amp)
+    ddchi = np.outer(-(w**2) * np.sin(w * t), amp)
+    fn = kin["joint_motion"].map(n + 1)
+    th, dth, ddth, _ = (np.array(x).T for x in fn(chi.T, dchi.T, ddchi.T))
+    # the torque held over [t_k, t_k + dt) is the reference's at mid-step (ZOH centred)
+    mid = [(x[:-1] + x[1:]) / 2 for x in (th, dth, ddth)]
+    tau = complete.inverse_dynamics(*mid)
+    plant = complete.plant(th[0], dth[0], chi0=chi[0])
+    for k in range(n):
+        plant.step(tau[k], dt)
+    assert np.abs(plant.theta - th[-1]).max() < 1e-6
+    assert np.abs(plant.dtheta - dth[-1]).max() < 1e-4
+
+
 def test_held_torque_changes_keep_second_order(complete, kin):
     """Torques switched every 1 ms (zero-order hold) and integrated with 1, 2, 4 substeps of
     1e-4 s: the error against an 8-substep reference falls by ≈ 4 per halving, so the

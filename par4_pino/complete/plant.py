@@ -197,10 +197,10 @@ class CompletePlant:
                 raise ValueError(f"tau must be finite, got {tau}")
             raise ValueError(f"dt must be finite and positive, got {dt!r}")
         cl, data = self._closures, self._data
-        dtau = self._tau_buf
-        np.subtract(tau, self._tau_full[self._iv], out=dtau[self._iv])
-        if dtau.any():  # the held torque changed: update the stored a exactly (affine in τ)
-            self._a = self._a + cl.acceleration_response(data, dtau)
+        change = tau - self._tau_full[self._iv]
+        if change.any():  # the held torque changed: update the stored a exactly (affine in τ)
+            self._tau_buf[self._iv] = change
+            self._a = self._a + cl.acceleration_response(data, self._tau_buf)
             self._tau_full[self._iv] = tau
         h = dt / self.substeps
         hh = 0.5 * h * h
