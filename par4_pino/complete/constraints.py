@@ -129,7 +129,7 @@ class LoopClosures:
         not); ~2× cheaper than ``c1Mc2.translation``. This is the plant's drift monitor.
         """
         r = np.array([cd.contact_placement_error.linear for cd in self._datas_list])
-        return math.sqrt(float(np.max(np.einsum("ij,ij->i", r, r))))
+        return math.sqrt(float((r * r).sum(1).max()))
 
     def worst_closure(self) -> str:
         """Name (``frame1=frame2``) of the closure with the largest residual after the last

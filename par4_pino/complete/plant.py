@@ -182,7 +182,7 @@ class CompletePlant:
 
         Args:
             tau: actuator torques [N m], (4,), finite.
-            dt: step [s], > 0; split into ``substeps`` semi-implicit Euler substeps.
+            dt: step [s], > 0; split into ``substeps`` velocity-Verlet substeps.
 
         Raises:
             ValueError: wrong shape or non-finite ``tau``; non-positive or non-finite ``dt``.
