@@ -32,7 +32,7 @@ import pinocchio as pin
 from ..errors import Par4Error
 from ..kinematics import KinematicModel
 from ..params import RobotParameters
-from .constraints import LoopClosures
+from .constraints import LoopClosures, frame_index
 from .urdf import (
     ACTUATED_JOINTS,
     FREE_FLYER_JOINT,
@@ -222,12 +222,17 @@ class CompleteModel:
 
     # ------------------------------------------------------------------ frames
     def frame_positions(self, q: np.ndarray, names) -> np.ndarray:
-        """World positions [m] of the named frames at q, (len(names), 3)."""
+        """World positions [m] of the named frames at q, (len(names), 3).
+
+        Raises:
+            KeyError: for a name that is not a frame of the model.
+        """
         m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q)
-        out = np.empty((len(names), 3))
-        for k, n in enumerate(names):
-            out[k] = pin.updateFramePlacement(m, d, m.getFrameId(n)).translation
+        ids = [frame_index(m, n) for n in names]
+        pin.forwardKinematics(m, d, np.asarray(q, dtype=float))
+        out = np.empty((len(ids), 3))
+        for k, fid in enumerate(ids):
+            out[k] = pin.updateFramePlacement(m, d, fid).translation
         return out
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
