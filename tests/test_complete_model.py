@@ -380,6 +380,24 @@ def test_held_torque_changes_keep_second_order(complete, kin):
     assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
 
 
+def test_run_equals_stepping_and_state_properties(complete, kin):
+    th0 = _vec(kin["ik"](HOME)[0])
+    taus = np.random.default_rng(37).normal(size=(30, 4))
+    a, b = complete.plant(th0), complete.plant(th0)
+    traj = a.run(taus, 1e-4)
+    for tau in taus:
+        b.step(tau, 1e-4)
+    assert traj.shape == (30, 4)
+    np.testing.assert_array_equal(traj[-1], b.theta)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.t == pytest.approx(30e-4, abs=1e-15)
+    np.testing.assert_array_equal(a.theta, a.q[complete.idx_theta_q])
+    np.testing.assert_array_equal(a.dtheta, a.v[complete.idx_theta_v])
+    assert a.drift == pytest.approx(a.last_drift, rel=1e-6, abs=1e-15)
+    with pytest.raises(ValueError):
+        a.run(np.zeros(4), 1e-4)
+
+
 # ----------------------------------------------------------------------------- bad inputs
 
 
