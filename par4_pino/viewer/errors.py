@@ -1,0 +1,13 @@
+"""The viewer's exceptions (importable without meshcat or Pinocchio)."""
+
+from __future__ import annotations
+
+from ..errors import Par4Error
+
+
+class ViewerError(Par4Error, RuntimeError):
+    """The meshcat server cannot be started or reached, or a viewer call failed."""
+
+
+class BrowserError(ViewerError):
+    """Chromium cannot be started, a page does not load, or a script throws."""
