@@ -1,0 +1,76 @@
+"""C source generation shared by the compile cache and the standalone export."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from pathlib import Path
+
+import casadi
+
+from par4_pino.codegen.errors import CodegenError
+
+#: Options given to :class:`casadi.CodeGenerator`. ``casadi_int`` is spelled out so the
+#: exported header documents the integer type a C caller must use.
+CODEGEN_OPTIONS: dict[str, object] = {
+    "with_header": True,
+    "casadi_real": "double",
+    "casadi_int": "long long int",
+    "with_export": True,
+    "verbose": False,
+}
+
+_IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+def check_name(name: str) -> str:
+    """Return ``name`` if it is usable as a C file stem and symbol prefix, else raise ValueError."""
+    if not isinstance(name, str) or not _IDENTIFIER.match(name):
+        raise ValueError(
+            f"library name {name!r} is not valid: use letters, digits and '_', "
+            "starting with a letter"
+        )
+    return name
+
+
+def check_functions(functions: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:
+    """Validate a name -> Function mapping and return it as a dict sorted by name.
+
+    Raises:
+        TypeError: a value is not a :class:`casadi.Function`.
+        ValueError: the mapping is empty, or a key differs from its function's ``name()``
+            (the key is the C symbol, so they must agree).
+    """
+    if not isinstance(functions, Mapping) or not functions:
+        raise ValueError("expected a non-empty mapping of name -> casadi.Function")
+    out: dict[str, casadi.Function] = {}
+    for key in sorted(functions):
+        fn = functions[key]
+        if not isinstance(fn, casadi.Function):
+            raise TypeError(f"functions[{key!r}] is {type(fn).__name__}, not casadi.Function")
+        if fn.name() != key:
+            raise ValueError(
+                f"functions[{key!r}] is named {fn.name()!r}; the key must equal the function's "
+                "name (it becomes the C symbol)"
+            )
+        out[key] = fn
+    return out
+
+
+def generate_c(functions: Mapping[str, casadi.Function], directory: Path, name: str) -> Path:
+    """Write ``<name>.c`` and ``<name>.h`` holding every function into ``directory``.
+
+    Returns:
+        Path of the generated C file.
+
+    Raises:
+        CodegenError: CasADi cannot generate code for one of the functions.
+    """
+    gen = casadi.CodeGenerator(f"{name}.c", dict(CODEGEN_OPTIONS))
+    try:
+        for fname in functions:
+            gen.add(functions[fname])
+        written = gen.generate(str(directory) + "/")
+    except RuntimeError as exc:
+        raise CodegenError(f"CasADi could not generate C code for library {name!r}: {exc}") from exc
+    return Path(written)

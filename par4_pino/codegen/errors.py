@@ -1,0 +1,66 @@
+"""Exceptions and warnings of the code-generation layer.
+
+They subclass :class:`par4_pino.errors.Par4Error` and the builtin a caller would catch, and
+carry their evidence (the command, the compiler's exit status and stderr, the path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from par4_pino.errors import Par4Error
+
+__all__ = ["CodegenError", "CodegenWarning", "ExportError"]
+
+
+class CodegenWarning(UserWarning):
+    """Compiled code is unavailable; the symbolic (CasADi VM) functions are used instead.
+
+    Emitted at most once per process, naming the reason (no compiler found, ``PAR4_NO_COMPILE``
+    set, unusable cache directory).
+    """
+
+
+class CodegenError(Par4Error, RuntimeError):
+    """Generating, compiling or loading C code failed.
+
+    Attributes:
+        command: the compiler command line that failed, or None if no compiler ran.
+        returncode: the compiler's exit status, or None.
+        stderr: the compiler's standard error (may be empty), or None.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        command: Sequence[str] | None = None,
+        returncode: int | None = None,
+        stderr: str | None = None,
+    ):
+        self.command = None if command is None else [str(c) for c in command]
+        self.returncode = returncode
+        self.stderr = stderr
+        parts = [message]
+        if self.command is not None:
+            parts.append("command: " + " ".join(self.command))
+        if returncode is not None:
+            parts.append(f"exit status {returncode}")
+        if stderr is not None:
+            parts.append("compiler stderr:\n" + (stderr.strip() or "<empty>"))
+        super().__init__("\n".join(parts))
+
+
+class ExportError(Par4Error, OSError):
+    """A C library cannot be exported to ``path``.
+
+    Attributes:
+        path: the output directory asked for.
+        reason: why it was refused.
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"cannot export C library to '{self.path}': {reason}")

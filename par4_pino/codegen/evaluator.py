@@ -1,0 +1,383 @@
+"""Call any :class:`casadi.Function` with numpy arrays, one sample or a batch (time first).
+
+Shape convention, the same for every argument and result. A CasADi port declared ``(r, c)``:
+
+=================  ==============  ==================
+declared shape     one sample      batch of N
+=================  ==============  ==================
+``(1, 1)`` scalar  ``()``          ``(N,)``
+``(r, 1)`` column  ``(r,)``        ``(N, r)``
+``(r, c)`` matrix  ``(r, c)``      ``(N, r, c)``
+=================  ==============  ==================
+
+A call is a batch as soon as one argument carries the extra leading axis; arguments given as
+one sample are then broadcast to all N samples. Every batch argument must have the same N.
+Results follow the same convention (one sample in, one sample out).
+
+Speed: CasADi is fed through :meth:`casadi.Function.buffer`. A one-sample call copies its
+arguments into arrays bound once to a buffer and copies the results out (binding costs
+~2 µs per port, a small copy ~0.3 µs). A batch binds the caller's arrays as memoryviews, so
+C-contiguous float64 column-vector batches are not copied (CasADi is column-major: a
+C-contiguous ``(N, r)`` array *is* the ``(r, N)`` matrix ``fn.map(N)`` expects); matrix
+arguments are transposed into column-major order (one copy), and batched matrix results are
+transposed views of column-major buffers (not C-contiguous; one-sample results are).
+Batches use ``fn.map(count, "serial")``, cached per count; with a ``block`` kernel (``fn``
+mapped over ``block_size`` samples, compiled into the same C library) the bulk of a batch
+runs through ``block.map(N // block_size)`` and only the remainder through
+``fn.map(N % block_size)``, which removes CasADi's per-sample call overhead (~0.12 µs) for
+compiled code.
+
+Errors raised by CasADi during evaluation (e.g. a failed assertion) propagate unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import OrderedDict
+from typing import Any
+
+import casadi
+import numpy as np
+
+__all__ = ["BatchEvaluator"]
+
+_MISSING = object()
+_MAX_CACHED_MAPS = 32
+_SMALL = 64  # arrays up to this size are checked for finiteness in pure Python
+
+
+class _Port:
+    """One input or output of a Function: its shape convention and storage layout."""
+
+    __slots__ = ("name", "rows", "cols", "kind", "shape", "store", "nnz", "dense", "nz", "zero")
+
+    def __init__(self, name: str, sparsity: casadi.Sparsity):
+        self.name = name
+        self.rows, self.cols = int(sparsity.size1()), int(sparsity.size2())
+        self.nnz = int(sparsity.nnz())
+        self.dense = bool(sparsity.is_dense())
+        if (self.rows, self.cols) == (1, 1):
+            self.kind, self.shape = "scalar", ()
+        elif self.cols == 1:
+            self.kind, self.shape = "vector", (self.rows,)
+        else:
+            self.kind, self.shape = "matrix", (self.rows, self.cols)
+        # Storage of one sample as CasADi sees it (column-major nonzeros).
+        if not self.dense:
+            self.store: tuple[int, ...] = (self.nnz,)
+        elif self.kind == "scalar":
+            self.store = ()
+        elif self.kind == "vector":
+            self.store = (self.rows,)
+        else:
+            self.store = (self.cols, self.rows)
+        if self.dense:
+            self.nz = self.zero = None
+        else:
+            self.nz = np.asarray(sparsity.find(), dtype=np.intp)  # column-major linear indices
+            mask = np.ones(self.rows * self.cols, dtype=bool)
+            mask[self.nz] = False
+            self.zero = np.flatnonzero(mask)
+
+    def expected(self) -> str:
+        batch = "(N,)" if not self.shape else "(N, " + ", ".join(map(str, self.shape)) + ")"
+        return f"{self.shape} for one sample or {batch} for a batch"
+
+
+class BatchEvaluator:
+    """Evaluate a CasADi Function on numpy arrays, one sample or a batch, time first.
+
+    See the module docstring for the shape convention. Calls are serialised by an internal
+    lock (the CasADi buffers are shared), so one evaluator may be used from several threads.
+
+    Args:
+        fn: the function to evaluate (SX, MX or a compiled ``casadi.external``).
+        block: optional ``fn`` mapped over ``block_size`` samples (typically compiled), used
+            for the bulk of large batches.
+        block_size: number of samples ``block`` evaluates; required with ``block``.
+
+    Raises:
+        TypeError: ``fn`` or ``block`` is not a :class:`casadi.Function`.
+        ValueError: ``block`` does not have the signature of ``fn`` mapped ``block_size`` times.
+    """
+
+    def __init__(
+        self,
+        fn: casadi.Function,
+        *,
+        block: casadi.Function | None = None,
+        block_size: int | None = None,
+    ):
+        if not isinstance(fn, casadi.Function):
+            raise TypeError(f"expected a casadi.Function, got {type(fn).__name__}")
+        self.fn = fn
+        self.name: str = fn.name()
+        self._in = [_Port(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+        self._out = [_Port(fn.name_out(i), fn.sparsity_out(i)) for i in range(fn.n_out())]
+        self._in_index = {p.name: i for i, p in enumerate(self._in)}
+        self._check_block(block, block_size)
+        self.block = block
+        self.block_size = int(block_size) if block is not None else 0
+        self._lock = threading.Lock()
+        # One-sample calls copy into and out of arrays bound once to a FunctionBuffer:
+        # binding a buffer (set_arg/set_res) costs ~2 µs per port, a small copy ~0.3 µs.
+        buf, self._single = fn.buffer()
+        self._arg_store = [np.zeros(p.store) for p in self._in]
+        self._res_store = [np.zeros(p.store) for p in self._out]
+        for i, (p, a) in enumerate(zip(self._in, self._arg_store, strict=True)):
+            if p.nnz:
+                buf.set_arg(i, memoryview(a))
+        for i, (p, r) in enumerate(zip(self._out, self._res_store, strict=True)):
+            if p.nnz:
+                buf.set_res(i, memoryview(r))
+        self._single_buffer = buf  # keeps the bound buffer alive
+        self._maps: OrderedDict[tuple[bool, int], Any] = OrderedDict()
+
+    def _check_block(self, block: casadi.Function | None, block_size: int | None) -> None:
+        if block is None:
+            if block_size is not None:
+                raise ValueError("block_size given without block")
+            return
+        if not isinstance(block, casadi.Function):
+            raise TypeError(f"block must be a casadi.Function, got {type(block).__name__}")
+        if block_size is None or int(block_size) < 1:
+            raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
+        fn, b = self.fn, int(block_size)
+        ok = block.n_in() == fn.n_in() and block.n_out() == fn.n_out()
+        ok = ok and all(
+            block.sparsity_in(i) == casadi.repmat(fn.sparsity_in(i), 1, b) for i in range(fn.n_in())
+        )
+        ok = ok and all(
+            block.sparsity_out(i) == casadi.repmat(fn.sparsity_out(i), 1, b)
+            for i in range(fn.n_out())
+        )
+        if not ok:
+            raise ValueError(
+                f"block {block.name()!r} is not {self.name!r} mapped over {b} samples: "
+                f"{block} vs {fn}"
+            )
+
+    def __reduce__(self):
+        return (_rebuild, (self.fn, self.block, self.block_size or None))
+
+    def __repr__(self) -> str:
+        kind = f", block_size={self.block_size}" if self.block is not None else ""
+        return f"BatchEvaluator({self.fn}{kind})"
+
+    @property
+    def input_shapes(self) -> dict[str, tuple[int, ...]]:
+        """One-sample numpy shape of every input, by name."""
+        return {p.name: p.shape for p in self._in}
+
+    @property
+    def output_shapes(self) -> dict[str, tuple[int, ...]]:
+        """One-sample numpy shape of every output, by name."""
+        return {p.name: p.shape for p in self._out}
+
+    def __call__(self, *args: Any, **kwargs: Any) -> np.ndarray | tuple[np.ndarray, ...]:
+        """Evaluate; arguments positionally or by CasADi input name.
+
+        Returns:
+            The single output array, or a tuple of arrays (in output order) when the
+            function has several outputs.
+
+        Raises:
+            TypeError: missing, unknown or duplicated arguments.
+            ValueError: an argument is not real, not finite, has the wrong shape, or the batch
+                sizes disagree; the message names the argument.
+        """
+        outs = self._evaluate(args, kwargs)
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+    def call_dict(self, *args: Any, **kwargs: Any) -> dict[str, np.ndarray]:
+        """Like :meth:`__call__` but return ``{output name: array}``."""
+        outs = self._evaluate(args, kwargs)
+        return {p.name: o for p, o in zip(self._out, outs, strict=True)}
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _bind(self, args: tuple, kwargs: dict) -> list:
+        n_in = len(self._in)
+        if len(args) > n_in:
+            raise TypeError(f"{self.name}() takes {n_in} arguments, {len(args)} given")
+        if not kwargs:
+            if len(args) == n_in:
+                return list(args)
+            values = list(args) + [_MISSING] * (n_in - len(args))
+        else:
+            values = list(args) + [_MISSING] * (n_in - len(args))
+            for key, value in kwargs.items():
+                i = self._in_index.get(key)
+                if i is None:
+                    raise TypeError(
+                        f"{self.name}() got an unknown argument {key!r}; "
+                        f"inputs are {list(self._in_index)}"
+                    )
+                if values[i] is not _MISSING:
+                    raise TypeError(f"{self.name}() got argument {key!r} twice")
+                values[i] = value
+        missing = [p.name for p, v in zip(self._in, values, strict=True) if v is _MISSING]
+        if missing:
+            raise TypeError(f"{self.name}() missing arguments {missing}")
+        return values
+
+    def _prepare(self, port: _Port, value: Any) -> tuple[np.ndarray, int | None]:
+        """Validate one argument and return (column-major storage, N or None for one sample)."""
+        if type(value) is np.ndarray and value.dtype == np.float64:
+            a = value
+        else:
+            try:
+                a = np.asarray(value)
+            except Exception as exc:  # ragged lists and the like
+                raise ValueError(
+                    f"{self.name}(): argument {port.name!r} cannot be converted to a float64 "
+                    f"array: {exc}"
+                ) from exc
+            if a.dtype.kind not in "biuf":
+                raise ValueError(
+                    f"{self.name}(): argument {port.name!r} must be real numbers, "
+                    f"got dtype {a.dtype}"
+                )
+            a = a.astype(np.float64, copy=False)
+        shape = a.shape
+        if shape == port.shape:
+            n = None
+        elif len(shape) == len(port.shape) + 1 and shape[1:] == port.shape:
+            n = shape[0]
+        else:
+            raise ValueError(
+                f"{self.name}(): argument {port.name!r} has shape {shape}, expected "
+                f"{port.expected()}"
+            )
+        if port.kind == "matrix":
+            data = np.ascontiguousarray(a.T if n is None else a.transpose(0, 2, 1))
+        else:
+            data = np.ascontiguousarray(a)
+        flat = data.reshape(-1)
+        if not _all_finite(flat):
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+            raise ValueError(
+                f"{self.name}(): argument {port.name!r} is not finite "
+                f"(first non-finite entry at index {bad}: {a[bad]})"
+            )
+        if not port.dense:
+            cells = data.reshape(-1 if n is None else n, port.rows * port.cols)
+            if port.zero.size and np.any(cells[:, port.zero]):
+                raise ValueError(
+                    f"{self.name}(): argument {port.name!r} has nonzero entries outside the "
+                    "input's sparsity pattern"
+                )
+            data = np.ascontiguousarray(cells[:, port.nz])
+            if n is None:
+                data = data.reshape(port.nnz)
+        return data, n
+
+    def _evaluate(self, args: tuple, kwargs: dict) -> list[np.ndarray]:
+        values = self._bind(args, kwargs)
+        prepared = [self._prepare(p, v) for p, v in zip(self._in, values, strict=True)]
+        sizes = {n for _, n in prepared if n is not None}
+        if not sizes:  # one sample
+            return self._eval_single([d for d, _ in prepared])
+        if len(sizes) > 1:
+            detail = ", ".join(
+                f"{p.name!r}: N={n}"
+                for p, (_, n) in zip(self._in, prepared, strict=True)
+                if n is not None
+            )
+            raise ValueError(f"{self.name}(): inconsistent batch sizes ({detail})")
+        n = sizes.pop()
+        data = []
+        for d, dn in prepared:
+            if dn is None:  # one sample broadcast to the batch
+                d = np.ascontiguousarray(np.broadcast_to(d, (n, *d.shape)))
+            data.append(d)
+        return self._eval_batch(data, n)
+
+    def _eval_single(self, data: list[np.ndarray]) -> list[np.ndarray]:
+        with self._lock:
+            for store, d in zip(self._arg_store, data, strict=True):
+                store[...] = d
+            self._single()
+            return [_finish_single(p, r) for p, r in zip(self._out, self._res_store, strict=True)]
+
+    def _mapped(self, use_block: bool, count: int):
+        key = (use_block, count)
+        entry = self._maps.get(key)
+        if entry is None:
+            base = self.block if use_block else self.fn
+            entry = base.map(count, "serial").buffer()
+            self._maps[key] = entry
+            if len(self._maps) > _MAX_CACHED_MAPS:
+                self._maps.popitem(last=False)
+        else:
+            self._maps.move_to_end(key)
+        return entry
+
+    def _eval_batch(self, data: list[np.ndarray], n: int) -> list[np.ndarray]:
+        raw = [np.empty((n, *p.store)) for p in self._out]
+        if n == 0:
+            return [_finish_batch(p, r, 0) for p, r in zip(self._out, raw, strict=True)]
+        if self.block is not None:
+            chunks, rest = divmod(n, self.block_size)
+        else:
+            chunks, rest = 0, n
+        segments = []
+        if chunks:
+            segments.append((True, chunks, 0, chunks * self.block_size))
+        if rest:
+            segments.append((False, rest, n - rest, n))
+        with self._lock:
+            for use_block, count, lo, hi in segments:
+                buf, trigger = self._mapped(use_block, count)
+                for i, (p, d) in enumerate(zip(self._in, data, strict=True)):
+                    if p.nnz:
+                        buf.set_arg(i, memoryview(d[lo:hi]))
+                for i, (p, r) in enumerate(zip(self._out, raw, strict=True)):
+                    if p.nnz:
+                        buf.set_res(i, memoryview(r[lo:hi]))
+                trigger()
+        return [_finish_batch(p, r, n) for p, r in zip(self._out, raw, strict=True)]
+
+
+def _all_finite(flat: np.ndarray) -> bool:
+    """True when every entry of a 1-D float64 array is finite."""
+    if flat.size <= _SMALL:
+        # Python float sums propagate NaN/inf and overflow to inf without a warning; only
+        # then is the exact (slower) test needed.
+        return math.isfinite(sum(flat.tolist())) or bool(np.isfinite(flat).all())
+    return bool(np.isfinite(flat).all())
+
+
+def _finish_single(port: _Port, store: np.ndarray) -> np.ndarray:
+    """A fresh one-sample result from the bound output storage."""
+    if not port.dense:
+        cells = np.zeros(port.rows * port.cols)
+        cells[port.nz] = store
+        if port.kind == "matrix":
+            return cells.reshape(port.cols, port.rows).T.copy()
+        return cells if port.kind == "vector" else cells[0]
+    if port.kind == "matrix":
+        return store.T.copy()  # C-contiguous (r, c)
+    if port.kind == "scalar":
+        return store[()]  # numpy float64, shape ()
+    return store.copy()
+
+
+def _finish_batch(port: _Port, raw: np.ndarray, n: int) -> np.ndarray:
+    if not port.dense:
+        cells = np.zeros((n, port.rows * port.cols))
+        cells[:, port.nz] = raw
+        if port.kind == "matrix":
+            raw = cells.reshape(n, port.cols, port.rows)
+        elif port.kind == "scalar":
+            raw = cells.reshape(n)
+        else:
+            raw = cells
+    if port.kind == "matrix":
+        return raw.transpose(0, 2, 1)
+    return raw
+
+
+def _rebuild(fn: casadi.Function, block: casadi.Function | None, block_size: int | None):
+    return BatchEvaluator(fn, block=block, block_size=block_size)
