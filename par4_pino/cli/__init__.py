@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.kinematics",
     "par4_pino.cli.dynamics",
     "par4_pino.cli.control",
+    "par4_pino.cli.study",
     "par4_pino.cli.reproduce",
 )
 
