@@ -1,3 +1,49 @@
-"""par4_pino: modelling and control of a four-limb Schönflies-motion parallel robot."""
+"""par4_pino: modelling and control of a four-limb Schönflies-motion parallel robot.
+
+The public entry points: :class:`Robot` (parameters, kinematics, simplified model, complete
+model), :func:`load_robot`, :func:`pick_and_place` (the paper's cycle) and :func:`simulate`
+(one closed-loop run by names).
+"""
+
+from __future__ import annotations
 
 __version__ = "0.1.0"
+
+from .errors import (  # noqa: E402
+    ConvergenceError,
+    Par4Error,
+    ParameterError,
+    SingularityError,
+    WorkspaceError,
+)
+from .params import load_robot  # noqa: E402
+from .robot import Robot  # noqa: E402
+from .simulation import simulate  # noqa: E402
+from .trajectory import PickAndPlaceSpec, Trajectory  # noqa: E402
+
+
+def pick_and_place(robot: Robot | None = None, **spec) -> Trajectory:
+    """The pick-and-place cycle of Figs 4–5 in task and joint space.
+
+    Args:
+        robot: the robot (default: :meth:`Robot.default`).
+        **spec: fields of :class:`PickAndPlaceSpec` (start, end, lift, rotation, phi0,
+            duration, dt).
+    """
+    return (robot if robot is not None else Robot.default()).trajectory(PickAndPlaceSpec(**spec))
+
+
+__all__ = [
+    "ConvergenceError",
+    "Par4Error",
+    "ParameterError",
+    "PickAndPlaceSpec",
+    "Robot",
+    "SingularityError",
+    "Trajectory",
+    "WorkspaceError",
+    "__version__",
+    "load_robot",
+    "pick_and_place",
+    "simulate",
+]
