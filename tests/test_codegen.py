@@ -440,27 +440,44 @@ def test_cache_dir_from_environment(tmp_path, monkeypatch):
     assert default_cache_dir() == tmp_path / "home" / ".cache" / "par4_pino" / "codegen"
 
 
-def _check_rebuilt(directory: Path, caplog, corrupt) -> None:
-    """Build, corrupt the artefact with ``corrupt(path)``, rebuild; check it is valid again."""
-    funcs = {"M": FUNCS["M"]}  # one function keeps the rebuilds quick
-    first = compile_functions(funcs, name="rebuild", cache_dir=directory)
-    path = first.path
+REBUILD_FUNCS = {"M": FUNCS["M"]}  # one function keeps the rebuilds quick
+
+
+@pytest.fixture(scope="module")
+def seed(tmp_path_factory) -> FunctionLibrary:
+    """A valid artefact that the corruption tests copy into their own cache directories."""
+    return compile_functions(
+        REBUILD_FUNCS, name="rebuild", cache_dir=tmp_path_factory.mktemp("seed")
+    )
+
+
+def _check_rebuilt(directory: Path, seed: FunctionLibrary, caplog, corrupt, preload=False):
+    """Copy the seed artefact, corrupt it with ``corrupt(path)``, check it is rebuilt.
+
+    With ``preload`` the artefact is loaded in this process before it is corrupted, as in a
+    long-running process; dlopen() then keeps serving the first mapping under that path
+    name, so the rebuilt file is also checked from a fresh path.
+    """
+    directory.mkdir()
+    for f in seed.path.parent.iterdir():
+        shutil.copy(f, directory / f.name)
+    path = directory / seed.path.name
+    if preload:
+        assert compile_functions(REBUILD_FUNCS, name="rebuild", cache_dir=directory).compiled
     corrupt(path)
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="par4_pino.codegen"):
-        second = compile_functions(funcs, name="rebuild", cache_dir=directory)
+        again = compile_functions(REBUILD_FUNCS, name="rebuild", cache_dir=directory)
     assert any("rebuilding" in r.getMessage() for r in caplog.records), caplog.text
-    assert second.compiled and second.path == path
+    assert again.compiled and again.path == path
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["so_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
-    # This process still has the first library mapped under that path name (dlopen reuses a
-    # loaded object by name), so prove the rebuilt file itself works from a fresh path.
-    fresh = directory.parent / f"check-{directory.name}.so"
-    shutil.copy(path, fresh)
-    ext = ca.external("M", str(fresh))
     q = np.array([0.3, -0.1, 0.7, 1.1])
-    assert_close(BatchEvaluator(ext)(q), oracle(FUNCS["M"], [q])[0])
-    assert_close(second.evaluator("M")(q), oracle(FUNCS["M"], [q])[0])
+    assert_close(again.evaluator("M")(q), oracle(FUNCS["M"], [q])[0])
+    if preload:
+        fresh = directory.parent / f"check-{directory.name}.so"
+        shutil.copy(path, fresh)
+        assert_close(BatchEvaluator(ca.external("M", str(fresh)))(q), oracle(FUNCS["M"], [q])[0])
     assert _artefacts(directory) == sorted([path.name, path.stem + ".json", path.stem + ".lock"])
 
 
@@ -472,38 +489,42 @@ def _replace_bytes(path: Path, data: bytes) -> None:
     path.write_bytes(data)
 
 
-def test_truncated_artefact_is_rebuilt(tmp_path, caplog):
-    _check_rebuilt(
-        tmp_path / "c", caplog, lambda p: _replace_bytes(p, p.read_bytes()[: p.stat().st_size // 3])
-    )
+def test_truncated_artefact_is_rebuilt(tmp_path, seed, caplog):
+    def truncate(p: Path) -> None:
+        _replace_bytes(p, p.read_bytes()[: p.stat().st_size // 3])
+
+    _check_rebuilt(tmp_path / "pre", seed, caplog, truncate, preload=True)
+    _check_rebuilt(tmp_path / "cold", seed, caplog, truncate)
 
 
-def test_corrupt_artefact_is_rebuilt(tmp_path, caplog):
+def test_corrupt_artefact_is_rebuilt(tmp_path, seed, caplog):
     def flip(p: Path) -> None:
         data = bytearray(p.read_bytes())
         for i in range(len(data) // 2, len(data) // 2 + 64):
             data[i] ^= 0xFF
         _replace_bytes(p, bytes(data))
 
-    _check_rebuilt(tmp_path / "c", caplog, flip)
+    _check_rebuilt(tmp_path / "c", seed, caplog, flip)
 
 
-def test_missing_or_corrupt_sidecar_is_rebuilt(tmp_path, caplog):
-    _check_rebuilt(tmp_path / "a", caplog, lambda p: p.with_suffix(".json").unlink())
-    _check_rebuilt(tmp_path / "b", caplog, lambda p: p.with_suffix(".json").write_text("{not json"))
+def test_missing_or_corrupt_sidecar_is_rebuilt(tmp_path, seed, caplog):
+    _check_rebuilt(tmp_path / "a", seed, caplog, lambda p: p.with_suffix(".json").unlink())
+    _check_rebuilt(
+        tmp_path / "b", seed, caplog, lambda p: p.with_suffix(".json").write_text("{not json")
+    )
 
 
-def test_stale_key_is_rebuilt(tmp_path, caplog):
+def test_stale_key_is_rebuilt(tmp_path, seed, caplog):
     def stale(p: Path) -> None:
         meta_path = p.with_suffix(".json")
         meta = json.loads(meta_path.read_text())
         meta["key"] = "0" * 64
         meta_path.write_text(json.dumps(meta))
 
-    _check_rebuilt(tmp_path / "c", caplog, stale)
+    _check_rebuilt(tmp_path / "c", seed, caplog, stale)
 
 
-def test_unloadable_artefact_with_valid_checksum_is_rebuilt(tmp_path, caplog):
+def test_unloadable_artefact_with_valid_checksum_is_rebuilt(tmp_path, seed, caplog):
     def garbage(p: Path) -> None:  # not an ELF file, but the sidecar agrees with it
         data = b"definitely not a shared library\n" * 100
         _replace_bytes(p, data)
@@ -512,28 +533,19 @@ def test_unloadable_artefact_with_valid_checksum_is_rebuilt(tmp_path, caplog):
         meta["so_sha256"] = hashlib.sha256(data).hexdigest()
         meta_path.write_text(json.dumps(meta))
 
-    # A fresh name: the first library must never have been dlopen()ed under this path.
-    funcs = {"vel": FUNCS["vel"]}
-    directory = tmp_path / "c"
-    first = compile_functions(funcs, name="garbage", cache_dir=directory)
-    garbage(first.path)
-    code = textwrap.dedent(
-        f"""
-        import logging, sys, casadi
-        logging.basicConfig(level=logging.INFO, stream=sys.stderr)
-        from par4_pino.codegen import compile_functions
-        f = casadi.Function.deserialize({funcs["vel"].serialize()!r})
-        lib = compile_functions({{"vel": f}}, name="garbage", cache_dir={str(directory)!r})
-        print(lib.compiled, lib.evaluator("vel")([0.1, 0.2, 0.3], [1.0, 2.0])[1])
-        """
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    assert "casadi.external failed" in proc.stderr
-    compiled, energy = proc.stdout.split()
-    assert compiled == "True"
-    e = oracle(FUNCS["vel"], [np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0])])[1]
-    assert abs(float(energy) - float(e)) <= RTOL * abs(float(e))
+    _check_rebuilt(tmp_path / "c", seed, caplog, garbage)
+    assert "casadi.external failed" in caplog.text
+
+
+def test_large_functions_get_no_block_kernel(tmp_path):
+    X = ca.MX.sym("X", 80, 60)  # 4800 input nonzeros > BLOCK_MAX_IO; MX keeps the C small
+    assert X.nnz() > cg.BLOCK_MAX_IO
+    big = ca.Function("big", [X], [ca.sum2(X) * 2], ["X"], ["s"])
+    funcs = {"big": big, "vel": FUNCS["vel"]}
+    got = compile_functions(funcs, name="bigio", cache_dir=tmp_path)
+    assert got.compiled and sorted(got.blocks) == ["vel"]
+    Xs = np.random.default_rng(6).uniform(-1, 1, (70, 80, 60))
+    assert_close(got.evaluator("big")(Xs), 2 * Xs.sum(axis=2))
 
 
 def test_different_flags_give_a_different_artefact(lib, cache_root):

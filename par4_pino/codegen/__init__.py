@@ -14,6 +14,7 @@ This package depends only on casadi, numpy, the standard library and :mod:`par4_
 """
 
 from par4_pino.codegen.build import (
+    BLOCK_MAX_IO,
     BLOCK_SIZE,
     DEFAULT_FLAGS,
     compile_functions,
@@ -25,6 +26,7 @@ from par4_pino.codegen.export import export_c_library
 from par4_pino.codegen.library import FunctionLibrary, symbolic_library
 
 __all__ = [
+    "BLOCK_MAX_IO",
     "BLOCK_SIZE",
     "DEFAULT_FLAGS",
     "BatchEvaluator",

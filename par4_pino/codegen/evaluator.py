@@ -223,7 +223,7 @@ class BatchEvaluator:
         return values
 
     def _prepare(self, port: _Port, value: Any) -> tuple[np.ndarray, int | None]:
-        """Validate one argument and return (column-major storage, N or None for one sample)."""
+        """Validate one argument; return (column-major data, N or None for one sample)."""
         if type(value) is np.ndarray and value.dtype == np.float64:
             a = value
         else:
@@ -250,19 +250,20 @@ class BatchEvaluator:
                 f"{self.name}(): argument {port.name!r} has shape {shape}, expected "
                 f"{port.expected()}"
             )
-        if port.kind == "matrix":
-            data = np.ascontiguousarray(a.T if n is None else a.transpose(0, 2, 1))
-        else:
-            data = np.ascontiguousarray(a)
-        flat = data.reshape(-1)
-        if not _all_finite(flat):
+        if not _all_finite(a.reshape(-1)):
             bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
             raise ValueError(
                 f"{self.name}(): argument {port.name!r} is not finite "
                 f"(first non-finite entry at index {bad}: {a[bad]})"
             )
+        # Column-major storage, possibly as a view: one-sample data is copied into the bound
+        # buffer anyway, batch data is made contiguous in _evaluate.
+        if port.kind == "matrix":
+            data = a.T if n is None else a.transpose(0, 2, 1)
+        else:
+            data = a
         if not port.dense:
-            cells = data.reshape(-1 if n is None else n, port.rows * port.cols)
+            cells = data.reshape(1 if n is None else n, port.rows * port.cols)
             if port.zero.size and np.any(cells[:, port.zero]):
                 raise ValueError(
                     f"{self.name}(): argument {port.name!r} has nonzero entries outside the "
@@ -290,8 +291,8 @@ class BatchEvaluator:
         data = []
         for d, dn in prepared:
             if dn is None:  # one sample broadcast to the batch
-                d = np.ascontiguousarray(np.broadcast_to(d, (n, *d.shape)))
-            data.append(d)
+                d = np.broadcast_to(d, (n, *d.shape))
+            data.append(np.ascontiguousarray(d))  # no copy for C-contiguous vector batches
         return self._eval_batch(data, n)
 
     def _eval_single(self, data: list[np.ndarray]) -> list[np.ndarray]:

@@ -43,7 +43,8 @@ class FunctionLibrary:
         path: the shared library on disk, or None when symbolic.
         key: sha256 hex digest identifying the artefact (see :func:`compile_functions`).
         blocks: name -> the function mapped over :attr:`block_size` samples, compiled into the
-            same library; used by :meth:`evaluator` for large batches. Empty when symbolic.
+            same library; used by :meth:`evaluator` for large batches. Empty when symbolic;
+            functions with large inputs/outputs have none.
         block_size: samples per block kernel (0 when there are none).
     """
 
