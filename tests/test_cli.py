@@ -476,3 +476,12 @@ def test_atomic_open_replaces_or_leaves_untouched(tmp_path):
     assert isinstance(info.value, OSError)
     atomic_write_text(tmp_path / "made" / "here.txt", "x", make_parents=True)
     assert (tmp_path / "made" / "here.txt").read_text() == "x"
+
+
+def test_json_output_is_strict():
+    """Non-finite numbers (cond = inf exactly at a singularity) are written as null."""
+    from par4_pino.cli._core import dump_json
+
+    buf = io.StringIO()
+    dump_json({"cond": np.float64(np.inf), "w": np.array([0.5, np.nan]), "n": np.arange(2)}, buf)
+    assert json.loads(buf.getvalue()) == {"cond": None, "w": [0.5, None], "n": [0, 1]}

@@ -149,11 +149,20 @@ class Context:
 
 # ---------------------------------------------------------------------------------- output
 def to_plain(obj: Any) -> Any:
-    """numpy arrays and scalars (nested in dicts, lists, tuples) -> plain Python for JSON."""
+    """numpy arrays and scalars (nested in dicts, lists, tuples) -> plain Python for JSON.
+
+    Non-finite floats (an infinite condition number at a singularity) become ``None``.
+    """
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind == "f" and not np.isfinite(obj).all():
+            return to_plain(obj.astype(object))
+        if obj.dtype == object:
+            return [to_plain(v) for v in obj]
         return obj.tolist()
     if isinstance(obj, np.generic):
-        return obj.item()
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None  # JSON has no inf or nan
     if isinstance(obj, dict):
         return {str(k): to_plain(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):

@@ -183,8 +183,8 @@ def codegen(args: argparse.Namespace, ctx: Context) -> int:
     functions = ctx.robot.symbolic_functions()
     try:
         outdir = export_c_library(functions, args.outdir, name=args.name)
-    except (ValueError, TypeError) as exc:
-        raise UsageError(f"argument --name: {exc}") from None
+    except ValueError as exc:  # an invalid --name
+        raise UsageError(str(exc)) from None
     # The files export_c_library documents that it writes.
     names = (f"{args.name}.c", f"{args.name}.h", "build.sh", "Makefile", "README.txt")
     files = [outdir / n for n in names if (outdir / n).is_file()]
