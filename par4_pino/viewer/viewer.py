@@ -238,6 +238,13 @@ class RobotViewer:
         """Process id of the server this viewer started (None with ``zmq_url``)."""
         return self._server_pid
 
+    @property
+    def server_running(self) -> bool:
+        """True while open and, if this viewer started its server, while that server lives."""
+        if self._window is None:
+            return False
+        return self._server is None or self._server.running
+
     def url(self) -> str:
         """The viewer's page, e.g. ``http://127.0.0.1:7000/static/``."""
         self._check_open()

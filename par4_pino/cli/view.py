@@ -1,0 +1,141 @@
+"""``par4 view``: the complete robot in a Meshcat viewer, or exported as one HTML page."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import signal
+import time
+from collections.abc import Iterator
+
+from par4_pino.cli._core import Context, UsageError, command, finite_float
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--result",
+        metavar="FILE",
+        help="a saved simulation result (.npz, 'par4 simulate --out'): animate the measured "
+        "motion and show its tracking error (default: the reference pick-and-place cycle)",
+    )
+    p.add_argument(
+        "--html",
+        metavar="FILE",
+        help="write a self-contained animated page to FILE (opens offline) and exit",
+    )
+    p.add_argument(
+        "--seconds",
+        type=finite_float,
+        metavar="S",
+        help="stop the viewer after S seconds (default: run until Ctrl-C)",
+    )
+    p.add_argument("--no-open", action="store_true", help="do not open a web browser")
+    p.add_argument(
+        "--fps",
+        type=finite_float,
+        default=30.0,
+        help="animation key frames per second of playing time (default 30)",
+    )
+    p.add_argument(
+        "--speed",
+        type=finite_float,
+        default=1.0,
+        help="playing speed, 0.25 = four times slower than real time (default 1)",
+    )
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt while the viewer runs, so that it is cleaned up."""
+
+    def handler(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.seconds is not None and args.html is not None:
+        raise UsageError("--seconds applies to the live viewer, not to --html")
+    if args.seconds is not None and not args.seconds > 0:
+        raise UsageError(f"argument --seconds: must be positive, got {args.seconds:g}")
+    for name in ("fps", "speed"):
+        if not getattr(args, name) > 0:
+            raise UsageError(f"argument --{name}: must be positive, got {getattr(args, name):g}")
+
+
+@command(
+    "view",
+    help="show the complete robot animated in a Meshcat viewer (or export it as HTML)",
+    arguments=_arguments,
+    description="Start a Meshcat viewer of the complete robot (every arm, rod, sub-platform "
+    "and the shaft), print its URL and play the reference pick-and-place cycle, or the "
+    "motion of a saved simulation result with its tracking error, in the browser until "
+    "Ctrl-C or --seconds; the server is then stopped. With --html FILE, write the animated "
+    "scene as one self-contained page instead (it opens offline) and exit.",
+)
+def view(args: argparse.Namespace, ctx: Context) -> int:
+    """Run the viewer, or export its page."""
+    _check(args)
+    result = None
+    if args.result is not None:
+        from par4_pino.simulation import SimulationResult
+
+        try:
+            result = SimulationResult.load(args.result)
+        except ValueError as exc:
+            raise UsageError(f"argument --result: {exc}") from None
+    from par4_pino.viewer import RobotViewer, animate_reference, animate_result
+
+    live = args.html is None
+    with _sigterm_as_interrupt():
+        try:
+            with RobotViewer(ctx.robot, open=False) as viewer:
+                kwargs = {"fps": args.fps, "speed": args.speed}
+                if result is None:
+                    animate_reference(viewer=viewer, **kwargs)
+                    what = "the reference pick-and-place cycle"
+                else:
+                    animate_result(result, viewer=viewer, **kwargs)
+                    what = f"{result.name} from {args.result}"
+                if not live:
+                    path = viewer.export_html(args.html)
+                    ctx.note(f"wrote {path} (animated {what}; self-contained, opens offline)")
+                    return 0
+                url = viewer.url()
+                ctx.stdout.write(f"{url}\n")
+                ctx.stdout.flush()
+                until = f"for {args.seconds:g} s" if args.seconds else "until Ctrl-C"
+                ctx.note(f"viewer at {url} playing {what}; running {until}")
+                if not args.no_open:
+                    import webbrowser
+
+                    webbrowser.open(url, new=2)
+                _wait(viewer, args.seconds)
+        except KeyboardInterrupt:
+            pass
+    ctx.note("viewer stopped")
+    return 0
+
+
+def _wait(viewer, seconds: float | None) -> None:
+    """Sleep until ``seconds`` have passed (forever if None) or the server dies."""
+    from par4_pino.viewer import ViewerError
+
+    deadline = math.inf if seconds is None else time.monotonic() + seconds
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.25))
+        if not viewer.server_running:
+            raise ViewerError("the meshcat server stopped unexpectedly")
