@@ -33,6 +33,7 @@ import pytest
 
 from par4_pino.simulation import SimulationResult
 from par4_pino.viewer import RobotViewer, ViewerError, animate_reference, animate_result, probe
+from par4_pino.viewer._server import MeshcatServer
 from par4_pino.viewer.browser import (
     DEFAULT_CHROMIUM,
     HeadlessChromium,
@@ -251,6 +252,22 @@ def test_server_is_stopped_by_close_and_by_with(symbolic_robot, reference, error
     assert not _alive(pid)
     out, err = capfd.readouterr()
     assert out == "" and err == ""  # library code never prints
+
+
+def test_viewer_on_an_external_server_leaves_it_running(symbolic_robot):
+    server = MeshcatServer()
+    try:
+        with RobotViewer(symbolic_robot, zmq_url=server.zmq_url) as v:
+            assert v.server_pid is None and v.url() == server.web_url
+            v.display(np.zeros(4))
+        assert server.running
+    finally:
+        server.stop()
+    assert not _alive(server.pid)
+    t0 = time.monotonic()
+    with pytest.raises(ViewerError, match="did not answer within 0.5 s"):
+        RobotViewer(symbolic_robot, zmq_url=server.zmq_url, timeout=0.5)
+    assert time.monotonic() - t0 < 5
 
 
 def test_server_dies_with_its_process():

@@ -13,7 +13,14 @@ Names are imported lazily: ``par4_pino.viewer.browser`` loads neither Pinocchio 
 from __future__ import annotations
 
 import importlib
+import warnings
 from typing import TYPE_CHECKING, Any
+
+# meshcat 0.3.2's server module imports zmq.eventloop.ioloop, which pyzmq deprecates; the
+# warning concerns meshcat's code, not the caller's.
+warnings.filterwarnings(
+    "ignore", message=r"zmq\.eventloop\.ioloop is deprecated", category=DeprecationWarning
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from .errors import BrowserError, ViewerError

@@ -35,7 +35,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from ..complete import AssemblyError, generate_urdf
 from ._scene import facing, polyline, text_label, translation, tube
-from ._server import MeshcatServer, Window
+from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
 from .errors import ViewerError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -160,6 +160,7 @@ class RobotViewer:
         zmq_url: an already running meshcat server to use instead of starting one (it is
             left running on close).
         open: open the viewer's page in the default web browser.
+        timeout: seconds to wait for the server to start and for each of its answers.
 
     Attributes:
         robot: the robot shown.
@@ -171,7 +172,7 @@ class RobotViewer:
     """
 
     def __init__(self, robot: Robot | None = None, *, zmq_url: str | None = None,
-                 open: bool = False):
+                 open: bool = False, timeout: float = COMMAND_TIMEOUT):
         if robot is None:
             from ..robot import Robot
 
@@ -196,11 +197,12 @@ class RobotViewer:
         self._window: Window | None = None
         try:
             if zmq_url is None:
-                self._server = MeshcatServer()
+                self._server = MeshcatServer(start_timeout=timeout)
                 self._server_pid = self._server.pid
-                self._window = Window(self._server.zmq_url, self._server.web_url)
+                self._window = Window(self._server.zmq_url, self._server.web_url,
+                                      timeout=timeout)
             else:
-                self._window = Window(zmq_url)
+                self._window = Window(zmq_url, timeout=timeout)
             self._meshcat = meshcat.Visualizer(window=self._window)
             self._pin = MeshcatVisualizer(model, None, self.visual_model)
             self._pin.initViewer(viewer=self._meshcat)
