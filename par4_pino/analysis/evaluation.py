@@ -1,0 +1,687 @@
+r"""Evaluation of the simplified dynamic model against the complete one (§III-C, Figs 4–7).
+
+The paper compares the actuator torques of its simplified model (eq 22, rods as two lumped
+masses) with a Simscape model "built completely and without any simplification" along the
+pick-and-place cycle, and reports max absolute errors of 0.8, 1.7, 0.9 and 2.3 N m for joints
+1–4, "at the point of max acceleration of each joint". Here the complete model is the
+Pinocchio closed chain of :mod:`par4_pino.complete` (exact reduced inverse dynamics), and the
+same comparison is made on our robot:
+
+* τ_simplified = ``robot.feedforward(trajectory)`` (eq 22), (N, 4) [N m];
+* τ_complete = the complete model's inverse dynamics along the same (χ, θ, θ̇, θ̈), (N, 4);
+* τ_lumped = the complete model with the simplified model's mass distribution; it must equal
+  τ_simplified to round-off (max |τ_lumped − τ_simplified| / max |τ_simplified| ≤ 1e-8), which
+  checks both models at once.
+
+:func:`evaluate_models` returns a :class:`ModelEvaluation`; :func:`write_evaluation_figures`
+draws Figs 4–7 from it (the CLI ``par4 evaluate`` and notebook 03 both call it);
+:func:`error_budget` splits τ_complete − τ_lumped into its physical sources. The inverse
+dynamics are linear in the inertial parameters, so that split is exact.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import __version__
+from ..trajectory import PickAndPlaceSpec, Trajectory
+from .figures import (
+    OutputWriteError,
+    annotate_max,
+    atomic_write_bytes,
+    atomic_write_text,
+    joint_color,
+    merged_legend,
+    png_figure,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..params import RobotParameters
+    from ..robot import Robot
+
+__all__ = [
+    "FIGURE_FILES",
+    "LUMPED_RTOL",
+    "PAPER_MAX_ERRORS",
+    "BUDGET_SOURCES",
+    "ErrorBudget",
+    "JointError",
+    "ModelEvaluation",
+    "error_budget",
+    "evaluate_models",
+    "write_evaluation_figures",
+]
+
+#: The paper's max absolute torque errors of joints 1–4 [N m] (§III-C, Fig. 7).
+PAPER_MAX_ERRORS: tuple[float, float, float, float] = (0.8, 1.7, 0.9, 2.3)
+#: Largest accepted max |τ_lumped − τ_simplified| / max |τ_simplified|.
+LUMPED_RTOL = 1e-8
+#: Figure name -> PNG file written by :func:`write_evaluation_figures`.
+FIGURE_FILES: dict[str, str] = {
+    "fig4": "fig4_path.png",
+    "fig5": "fig5_motion_profiles.png",
+    "fig6": "fig6_torques.png",
+    "fig7": "fig7_torque_error.png",
+}
+TABLE_CSV = "evaluation_table.csv"
+TABLE_MARKDOWN = "evaluation_table.md"
+SUMMARY_JSON = "evaluation.json"
+DATA_NPZ = "evaluation.npz"
+#: Sources of τ_complete − τ_lumped, in the order of :func:`error_budget`.
+BUDGET_SOURCES: dict[str, str] = {
+    "rod_inertia": "rods: uniform, m_l l²/12 about the centre, instead of two point masses "
+    "(m_l l²/4)",
+    "rod_radius": "rods: finite radius (m_l r²/4 transverse, m_l r²/2 axial)",
+    "arm_radius": "inner arms: finite radius (m_b r²/4 about the actuated axis)",
+    "shaft_inertia": "end-effector shaft: I_zz about the φ axis",
+}
+
+_UNITS = {
+    "t": "s",
+    "tau": "N m",
+    "max_abs_error": "N m",
+    "t_max_error": "s",
+    "error_at_max": "N m",
+    "paper_max_error": "N m",
+    "max_abs_ddtheta": "rad/s^2",
+    "t_max_ddtheta": "s",
+    "abs_ddtheta_at_error": "rad/s^2",
+    "t_nearest_ddtheta_peak": "s",
+    "peak_abs_tau": "N m",
+    "relative_error": "1",
+}
+
+
+def _dir(path: str | os.PathLike) -> Path:
+    """``path`` as an existing directory (created with its parents if missing)."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputWriteError(out, exc.strerror or str(exc)) from None
+    return out
+
+
+def _versions() -> dict[str, str]:
+    import casadi
+    import pinocchio
+
+    return {
+        "par4_pino": __version__,
+        "numpy": np.__version__,
+        "casadi": casadi.__version__,
+        "pinocchio": pinocchio.__version__,
+    }
+
+
+def _local_peaks(a: np.ndarray) -> np.ndarray:
+    """Indices of the local maxima of a (N,) curve (plateaus: their first sample), sorted."""
+    k = np.flatnonzero((a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:])) + 1
+    return np.union1d(k, [int(np.argmax(a))])
+
+
+# ------------------------------------------------------------------------------ results
+@dataclass(frozen=True)
+class JointError:
+    """One joint's row of the evaluation table (Fig. 7 and the paper's claim about it).
+
+    Attributes:
+        joint: 1-based joint number.
+        max_abs_error: max over t of |τ_complete − τ_simplified| [N m].
+        t_max_error: time of that maximum [s].
+        error_at_max: τ_complete − τ_simplified there, signed [N m].
+        max_abs_ddtheta: max over t of |θ̈_j| [rad/s²].
+        t_max_ddtheta: time of that maximum [s].
+        abs_ddtheta_at_error: |θ̈_j| at ``t_max_error`` [rad/s²].
+        t_nearest_ddtheta_peak: time of the local maximum of |θ̈_j| nearest ``t_max_error``
+            (a peak of θ̈_j of either sign) [s].
+        peak_abs_tau: max over t of |τ_simplified,j| [N m].
+        paper_max_error: the paper's max error for this joint [N m].
+    """
+
+    joint: int
+    max_abs_error: float
+    t_max_error: float
+    error_at_max: float
+    max_abs_ddtheta: float
+    t_max_ddtheta: float
+    abs_ddtheta_at_error: float
+    t_nearest_ddtheta_peak: float
+    peak_abs_tau: float
+    paper_max_error: float
+
+    @property
+    def at_max_ddtheta(self) -> bool:
+        """The paper's claim for this joint: the error peaks at the peak of max |θ̈_j|."""
+        return self.t_nearest_ddtheta_peak == self.t_max_ddtheta
+
+    @property
+    def relative_error(self) -> float:
+        """max |Δτ_j| / max |τ_simplified,j|."""
+        return self.max_abs_error / self.peak_abs_tau if self.peak_abs_tau > 0 else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        """The row as plain data, with the derived columns."""
+        return {
+            **asdict(self),
+            "at_max_ddtheta": self.at_max_ddtheta,
+            "relative_error": self.relative_error,
+        }
+
+
+def _joint_errors(t, ddtheta, tau_s, tau_c, paper) -> tuple[JointError, ...]:
+    diff = tau_c - tau_s
+    rows = []
+    for j in range(4):
+        err, acc = np.abs(diff[:, j]), np.abs(ddtheta[:, j])
+        k, ka = int(np.argmax(err)), int(np.argmax(acc))
+        peaks = _local_peaks(acc)
+        kn = int(peaks[np.argmin(np.abs(peaks - k))])
+        rows.append(
+            JointError(
+                joint=j + 1,
+                max_abs_error=float(err[k]),
+                t_max_error=float(t[k]),
+                error_at_max=float(diff[k, j]),
+                max_abs_ddtheta=float(acc[ka]),
+                t_max_ddtheta=float(t[ka]),
+                abs_ddtheta_at_error=float(acc[k]),
+                t_nearest_ddtheta_peak=float(t[kn]),
+                peak_abs_tau=float(np.max(np.abs(tau_s[:, j]))),
+                paper_max_error=float(paper[j]),
+            )
+        )
+    return tuple(rows)
+
+
+_TABLE_COLUMNS = (
+    # (key, CSV header, Markdown header, format)
+    ("joint", "joint", "joint", "d"),
+    ("max_abs_error", "max_abs_error [N m]", "max \\|Δτ\\| [N m]", ".3f"),
+    ("paper_max_error", "paper_max_error [N m]", "paper [N m]", ".1f"),
+    ("t_max_error", "t_max_error [s]", "at t [s]", ".4f"),
+    ("error_at_max", "error_at_max [N m]", "Δτ there [N m]", "+.3f"),
+    ("relative_error", "relative_error [1]", "/ max \\|τ\\|", ".1%"),
+    ("max_abs_ddtheta", "max_abs_ddtheta [rad/s^2]", "max \\|θ̈\\| [rad/s²]", ".1f"),
+    ("t_max_ddtheta", "t_max_ddtheta [s]", "at t [s]", ".4f"),
+    ("abs_ddtheta_at_error", "abs_ddtheta_at_error [rad/s^2]", "\\|θ̈\\| at error peak", ".1f"),
+    ("t_nearest_ddtheta_peak", "t_nearest_ddtheta_peak [s]", "nearest θ̈ peak at t [s]", ".4f"),
+    ("at_max_ddtheta", "at_max_ddtheta", "error at max \\|θ̈\\|?", ""),
+    ("peak_abs_tau", "peak_abs_tau [N m]", "max \\|τ\\| [N m]", ".2f"),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class ModelEvaluation:
+    """Simplified vs complete actuator torques along a trajectory (§III-C, Figs 4–7).
+
+    Attributes:
+        trajectory: the motion (t, χ, θ and derivatives, time-first).
+        tau_simplified: τ of the simplified model (eq 22), (N, 4) [N m].
+        tau_complete: τ of the complete closed-chain model, (N, 4) [N m].
+        tau_lumped: τ of the complete model with lumped masses, (N, 4) [N m].
+        robot: the robot's identity: name, source file, fingerprint, parameters.
+        versions: versions of par4_pino, numpy, casadi and pinocchio that produced it.
+        paper_max_errors: the paper's max errors of joints 1–4 [N m].
+    """
+
+    trajectory: Trajectory
+    tau_simplified: np.ndarray
+    tau_complete: np.ndarray
+    tau_lumped: np.ndarray
+    robot: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+    paper_max_errors: tuple[float, ...] = PAPER_MAX_ERRORS
+
+    def __post_init__(self):
+        n = len(self.trajectory)
+        for name in ("tau_simplified", "tau_complete", "tau_lumped"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.shape != (n, 4):
+                raise ValueError(f"{name} must have shape ({n}, 4), got {a.shape}")
+            object.__setattr__(self, name, a)
+        if len(self.paper_max_errors) != 4:
+            raise ValueError(f"paper_max_errors must have 4 values, got {self.paper_max_errors}")
+        object.__setattr__(self, "paper_max_errors", tuple(map(float, self.paper_max_errors)))
+
+    # --------------------------------------------------------------------- derived data
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times (N,) [s]."""
+        return self.trajectory.t
+
+    @property
+    def difference(self) -> np.ndarray:
+        """τ_complete − τ_simplified, (N, 4) [N m]."""
+        return self.tau_complete - self.tau_simplified
+
+    @property
+    def abs_error(self) -> np.ndarray:
+        """|τ_complete − τ_simplified|, (N, 4) [N m] (Fig. 7)."""
+        return np.abs(self.difference)
+
+    @cached_property
+    def lumped_rel_diff(self) -> float:
+        """max |τ_lumped − τ_simplified| / max |τ_simplified| (should be round-off)."""
+        scale = float(np.max(np.abs(self.tau_simplified)))
+        return float(np.max(np.abs(self.tau_lumped - self.tau_simplified))) / scale
+
+    @property
+    def lumped_ok(self) -> bool:
+        """True if :attr:`lumped_rel_diff` ≤ :data:`LUMPED_RTOL`."""
+        return self.lumped_rel_diff <= LUMPED_RTOL
+
+    @cached_property
+    def joints(self) -> tuple[JointError, ...]:
+        """The table: one :class:`JointError` per joint 1–4."""
+        return _joint_errors(
+            self.t,
+            self.trajectory.ddtheta,
+            self.tau_simplified,
+            self.tau_complete,
+            self.paper_max_errors,
+        )
+
+    @property
+    def max_abs_error(self) -> np.ndarray:
+        """max |Δτ_j| per joint, (4,) [N m]."""
+        return np.array([r.max_abs_error for r in self.joints])
+
+    # --------------------------------------------------------------------- tables
+    def table(self) -> list[dict[str, Any]]:
+        """The table as one dict per joint (the columns of :meth:`table_csv`)."""
+        return [r.to_dict() for r in self.joints]
+
+    def table_csv(self) -> str:
+        """The table as CSV: a header row with units, then one row per joint."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow([c[1] for c in _TABLE_COLUMNS])
+        for row in self.table():
+            w.writerow([_csv_value(row[c[0]]) for c in _TABLE_COLUMNS])
+        return buf.getvalue()
+
+    def table_markdown(self) -> str:
+        """The table as GitHub Markdown, with the lumped-model check below it."""
+        lines = [
+            "| " + " | ".join(c[2] for c in _TABLE_COLUMNS) + " |",
+            "|" + "|".join("---:" for _ in _TABLE_COLUMNS) + "|",
+        ]
+        for row in self.table():
+            cells = []
+            for key, _, _, spec in _TABLE_COLUMNS:
+                v = row[key]
+                cells.append(("yes" if v else "no") if isinstance(v, bool) else format(v, spec))
+            lines.append("| " + " | ".join(cells) + " |")
+        lines += [
+            "",
+            f"Δτ = τ_complete − τ_simplified along {len(self.trajectory)} samples "
+            f"(t = 0 … {self.t[-1]:g} s). Lumped complete model vs simplified model: max "
+            f"relative difference {self.lumped_rel_diff:.1e} (tolerance {LUMPED_RTOL:g}, "
+            f"{'ok' if self.lumped_ok else 'FAILED'}).",
+        ]
+        return "\n".join(lines) + "\n"
+
+    # --------------------------------------------------------------------- persistence
+    def to_dict(self, series: bool = False) -> dict[str, Any]:
+        """Plain data for JSON: provenance, the lumped check, the table (and the series).
+
+        Args:
+            series: include t and the three torque series, (N,) and (N, 4) as lists.
+        """
+        d: dict[str, Any] = {
+            "robot": self.robot,
+            "versions": self.versions,
+            "spec": asdict(self.trajectory.spec),
+            "n_samples": len(self.trajectory),
+            "lumped_check": {
+                "max_rel_diff": self.lumped_rel_diff,
+                "tolerance": LUMPED_RTOL,
+                "ok": self.lumped_ok,
+            },
+            "paper_max_errors": list(self.paper_max_errors),
+            "joints": self.table(),
+            "units": _UNITS,
+        }
+        if series:
+            d["series"] = {
+                "t": self.t.tolist(),
+                "tau_simplified": self.tau_simplified.tolist(),
+                "tau_complete": self.tau_complete.tolist(),
+                "tau_lumped": self.tau_lumped.tolist(),
+            }
+        return d
+
+    def save(self, directory: str | os.PathLike) -> list[Path]:
+        """Write the table (CSV, Markdown), a JSON summary and the data (npz) to ``directory``.
+
+        Every file is written atomically; the directory is created if missing. Read back with
+        :meth:`load`.
+
+        Returns:
+            The paths written: ``evaluation_table.csv``, ``evaluation_table.md``,
+            ``evaluation.json``, ``evaluation.npz``.
+
+        Raises:
+            OutputWriteError: a file or the directory cannot be written.
+        """
+        out = _dir(directory)
+        tr = self.trajectory
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            **{k: getattr(tr, k) for k in ("t", "chi", "dchi", "ddchi", "jerk")},
+            **{k: getattr(tr, k) for k in ("theta", "dtheta", "ddtheta")},
+            tau_simplified=self.tau_simplified,
+            tau_complete=self.tau_complete,
+            tau_lumped=self.tau_lumped,
+        )
+        summary = json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False)
+        return [
+            atomic_write_text(out / TABLE_CSV, self.table_csv()),
+            atomic_write_text(out / TABLE_MARKDOWN, self.table_markdown()),
+            atomic_write_text(out / SUMMARY_JSON, summary + "\n"),
+            atomic_write_bytes(out / DATA_NPZ, buf.getvalue()),
+        ]
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> ModelEvaluation:
+        """Read an evaluation written by :meth:`save`."""
+        d = Path(directory)
+        meta = json.loads((d / SUMMARY_JSON).read_text(encoding="utf-8"))
+        with np.load(d / DATA_NPZ) as z:
+            arrays = {k: z[k] for k in z.files}
+        names = ("t", "chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
+        tr = Trajectory(**{k: arrays[k] for k in names}, spec=PickAndPlaceSpec(**meta["spec"]))
+        return cls(
+            trajectory=tr,
+            tau_simplified=arrays["tau_simplified"],
+            tau_complete=arrays["tau_complete"],
+            tau_lumped=arrays["tau_lumped"],
+            robot=meta["robot"],
+            versions=meta["versions"],
+            paper_max_errors=tuple(meta["paper_max_errors"]),
+        )
+
+
+def _csv_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _robot_info(robot: Robot) -> dict[str, Any]:
+    p = robot.params
+    return {
+        "name": p.name,
+        "source": p.source,
+        "fingerprint": p.fingerprint(),
+        "parameters": p.to_dict(),
+    }
+
+
+def _complete_tau(model, tr: Trajectory) -> np.ndarray:
+    return model.inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
+
+
+def evaluate_models(
+    robot: Robot | None = None, trajectory: Trajectory | None = None
+) -> ModelEvaluation:
+    """Simplified vs complete (and lumped complete) actuator torques along a trajectory.
+
+    Args:
+        robot: the robot (default: ``Robot.default()``).
+        trajectory: the motion (default: ``robot.trajectory()``, the paper's cycle); it must
+            belong to ``robot`` (its χ and θ satisfy eq 1).
+
+    Raises:
+        AssemblyError: a sample's χ and θ do not close the loops of ``robot``.
+    """
+    if robot is None:
+        from ..robot import Robot
+
+        robot = Robot.default()
+    tr = robot.trajectory() if trajectory is None else trajectory
+    tau_s = robot.feedforward(tr)
+    tau_c = _complete_tau(robot.complete_model(), tr)
+    tau_l = _complete_tau(robot.complete_model(lumped=True), tr)
+    return ModelEvaluation(
+        trajectory=tr,
+        tau_simplified=tau_s,
+        tau_complete=tau_c,
+        tau_lumped=tau_l,
+        robot=_robot_info(robot),
+        versions=_versions(),
+    )
+
+
+# ------------------------------------------------------------------------------ error budget
+@dataclass(frozen=True, eq=False)
+class ErrorBudget:
+    """τ_complete − τ_lumped split into its physical sources (exact: τ is linear in inertia).
+
+    Attributes:
+        t: sample times (N,) [s].
+        total: τ_complete − τ_lumped, (N, 4) [N m] (= τ_complete − τ_simplified to round-off).
+        contributions: source name (see :data:`BUDGET_SOURCES`) -> its part of ``total``,
+            (N, 4) [N m].
+    """
+
+    t: np.ndarray
+    total: np.ndarray
+    contributions: dict[str, np.ndarray]
+
+    @property
+    def residual(self) -> np.ndarray:
+        """total − Σ contributions, (N, 4) [N m]: round-off if the split is complete."""
+        return self.total - sum(self.contributions.values())
+
+    def max_abs(self) -> dict[str, np.ndarray]:
+        """max over t of |contribution| per joint, (4,) [N m] each, and of the total."""
+        out = {k: np.max(np.abs(v), axis=0) for k, v in self.contributions.items()}
+        out["total"] = np.max(np.abs(self.total), axis=0)
+        return out
+
+    def table_markdown(self) -> str:
+        """max |contribution| per joint and source, as GitHub Markdown."""
+        lines = [
+            "| source | joint 1 [N m] | joint 2 [N m] | joint 3 [N m] | joint 4 [N m] |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for k, v in self.max_abs().items():
+            name = BUDGET_SOURCES.get(k, "total: τ_complete − τ_lumped")
+            lines.append(f"| {name} | " + " | ".join(f"{x:.2e}" for x in v) + " |")
+        return "\n".join(lines) + "\n"
+
+
+def _budget_variants(params: RobotParameters) -> dict[str, RobotParameters]:
+    """The complete model's parameters with every non-lumped inertia source off, then each on."""
+    a, p = params.arms, params.platform
+    base = replace(
+        params,
+        arms=replace(a, rod_radius=0.0, inner_radius=0.0),
+        platform=replace(p, shaft_inertia=0.0),
+    )
+    return {
+        "base": base,
+        "rod_radius": replace(base, arms=replace(base.arms, rod_radius=a.rod_radius)),
+        "arm_radius": replace(base, arms=replace(base.arms, inner_radius=a.inner_radius)),
+        "shaft_inertia": replace(
+            base, platform=replace(base.platform, shaft_inertia=p.shaft_inertia)
+        ),
+    }
+
+
+def error_budget(robot: Robot | None = None, trajectory: Trajectory | None = None) -> ErrorBudget:
+    """Split τ_complete − τ_lumped along a trajectory into the sources of :data:`BUDGET_SOURCES`.
+
+    With rod and arm radii and the shaft inertia set to zero, the complete model differs from
+    the lumped one only in the rods' rotational inertia about their centres (uniform rod
+    m_l l²/12 instead of the dumbbell's m_l l²/4; the shaft's transverse inertia has no effect,
+    the shaft never tilts): that is ``rod_inertia``. Each other source is switched on alone
+    on top of it. Five complete-model evaluations along the trajectory.
+
+    Args:
+        robot: the robot (default: ``Robot.default()``).
+        trajectory: the motion (default: the paper's cycle).
+    """
+    from ..complete import CompleteModel
+
+    if robot is None:
+        from ..robot import Robot
+
+        robot = Robot.default()
+    tr = robot.trajectory() if trajectory is None else trajectory
+    lumped = _complete_tau(CompleteModel(robot.params, lumped=True), tr)
+    full = _complete_tau(CompleteModel(robot.params), tr)
+    variants = {
+        k: _complete_tau(CompleteModel(v), tr) for k, v in _budget_variants(robot.params).items()
+    }
+    base = variants.pop("base")
+    parts = {"rod_inertia": base - lumped}
+    parts.update({k: v - base for k, v in variants.items()})
+    return ErrorBudget(t=tr.t, total=full - lumped, contributions=parts)
+
+
+# ------------------------------------------------------------------------------ figures
+def _fig4(ev: ModelEvaluation, path: Path) -> None:
+    tr, spec = ev.trajectory, ev.trajectory.spec
+    p = tr.chi[:, :3] * 1e3  # mm
+    with png_figure(path, size=(7.5, 5.0), subplot_kw={"projection": "3d"}) as (fig, ax):
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.2", lw=1.6, label="lower sub-platform centre")
+        ticks = np.linspace(0, len(tr) - 1, 13).astype(int)
+        arm = 12.0  # length of the orientation marks [mm]
+        for n, k in enumerate(ticks):
+            phi = tr.chi[k, 3]
+            ax.plot(
+                [p[k, 0], p[k, 0] + arm * math.cos(phi)],
+                [p[k, 1], p[k, 1] + arm * math.sin(phi)],
+                [p[k, 2], p[k, 2]],
+                color=joint_color(4),
+                lw=1.0,
+                label="end-effector direction φ" if n == 0 else "_",
+            )
+        ax.scatter(
+            *p[0], color=joint_color(3), s=40, marker="o", label="start (t = 0)", depthshade=False
+        )
+        ax.scatter(
+            *p[-1],
+            color=joint_color(1),
+            s=40,
+            marker="s",
+            label=f"end (t = {tr.t[-1]:g} s)",
+            depthshade=False,
+        )
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_zlabel("z [mm]")
+        ax.set_box_aspect((3.0, 1.2, 1.0))
+        dx = float(np.linalg.norm(np.subtract(spec.end, spec.start))) * 1e3
+        ax.set_title(
+            f"Fig. 4: path of the end-effector (lower sub-platform centre)\n"
+            f"{dx:.0f} mm horizontal, {spec.lift * 1e3:.0f} mm lift, "
+            f"Δφ = {math.degrees(spec.rotation):.0f}°, T = {spec.duration:g} s"
+        )
+        ax.legend(loc="upper left")
+
+
+def _fig5(ev: ModelEvaluation, path: Path) -> None:
+    tr = ev.trajectory
+    with png_figure(path, 2, 1, size=(8.0, 6.5), sharex=True) as (fig, axes):
+        for ax, data, unit, title in (
+            (axes[0], tr.dchi, "/s", "(a) velocity"),
+            (axes[1], tr.ddchi, "/s²", "(b) acceleration"),
+        ):
+            for k, name in enumerate(("x", "y", "z")):
+                ax.plot(tr.t, data[:, k], color=joint_color(k + 1), label=f"{name} [m{unit}]")
+            ax.set_ylabel(f"x, y, z [m{unit}]")
+            ax.set_title(f"Fig. 5{title}")
+            twin = ax.twinx()
+            twin.grid(False)
+            twin.plot(tr.t, data[:, 3], "--", color=joint_color(4), label=f"φ [rad{unit}]")
+            twin.set_ylabel(f"φ [rad{unit}]")
+            merged_legend(ax, twin, loc="upper right")
+        axes[1].set_xlabel("t [s]")
+        fig.suptitle("Motion profiles of the end-effector along the cycle")
+
+
+def _fig6(ev: ModelEvaluation, path: Path) -> None:
+    with png_figure(path, 2, 2, size=(9.0, 6.0), sharex=True) as (fig, axes):
+        for j, ax in enumerate(axes.flat):
+            c = joint_color(j + 1)
+            ax.plot(ev.t, ev.tau_simplified[:, j], "-", color=c, label="simplified (eq 22)")
+            ax.plot(ev.t, ev.tau_complete[:, j], "--", color="black", lw=1.0, label="complete")
+            ax.set_title(f"joint {j + 1}")
+            ax.set_ylabel(f"τ{j + 1} [N m]")
+            ax.legend(loc="best")
+        for ax in axes[1]:
+            ax.set_xlabel("t [s]")
+        fig.suptitle("Fig. 6: actuator torques, simplified model (solid) vs complete (dashed)")
+
+
+def _fig7(ev: ModelEvaluation, path: Path) -> None:
+    err, acc = ev.abs_error, np.abs(ev.trajectory.ddtheta)
+    with png_figure(path, 2, 2, size=(9.0, 6.0), sharex=True) as (fig, axes):
+        for row, ax in zip(ev.joints, axes.flat):
+            j = row.joint - 1
+            twin = ax.twinx()
+            twin.grid(False)
+            twin.plot(ev.t, acc[:, j], color="0.6", lw=0.9, label=f"|θ̈{j + 1}| (right)")
+            twin.set_ylabel("|θ̈| [rad/s²]", color="0.4")
+            twin.axvline(row.t_max_ddtheta, color="0.4", ls=":", lw=1.0, label="max |θ̈|")
+            ax.set_zorder(twin.get_zorder() + 1)
+            ax.patch.set_visible(False)
+            ax.plot(ev.t, err[:, j], color=joint_color(j + 1), label=f"|Δτ{j + 1}|")
+            annotate_max(
+                ax,
+                ev.t,
+                err[:, j],
+                color=joint_color(j + 1),
+                text=f"max {row.max_abs_error:.2f} N m at t = {row.t_max_error:.3f} s\n"
+                f"(paper: {row.paper_max_error:g} N m)",
+            )
+            ax.set_ylim(0.0, 1.6 * row.max_abs_error)
+            twin.set_ylim(0.0, 1.6 * row.max_abs_ddtheta)
+            ax.set_title(f"joint {j + 1}")
+            ax.set_ylabel(f"|Δτ{j + 1}| [N m]")
+            left = row.t_max_error < 0.5 * (ev.t[0] + ev.t[-1])
+            merged_legend(ax, twin, loc="upper right" if left else "upper left")
+        for ax in axes[1]:
+            ax.set_xlabel("t [s]")
+        fig.suptitle("Fig. 7: absolute torque difference |τ_complete − τ_simplified|")
+
+
+def write_evaluation_figures(evaluation: ModelEvaluation, out_dir: str | os.PathLike) -> list[Path]:
+    """Draw Figs 4–7 of the evaluation as PNG files in ``out_dir`` (created if missing).
+
+    Fig. 4: the 3-D path of the lower sub-platform centre with start and end marked (and the
+    end-effector direction φ along it); Fig. 5: velocity and acceleration of x, y, z and φ;
+    Fig. 6: the torques of both models per joint; Fig. 7: |Δτ| per joint with its maximum
+    marked, and |θ̈_j| with its maximum for comparison. Each file is written atomically
+    (names in :data:`FIGURE_FILES`), replacing an older one.
+
+    Returns:
+        The four paths, in figure order.
+
+    Raises:
+        OutputWriteError: the directory or a file cannot be written.
+    """
+    out = _dir(out_dir)
+    paths = []
+    for key, draw in (("fig4", _fig4), ("fig5", _fig5), ("fig6", _fig6), ("fig7", _fig7)):
+        path = out / FIGURE_FILES[key]
+        draw(evaluation, path)
+        paths.append(path)
+    return paths

@@ -1,0 +1,268 @@
+"""Shared plotting helpers: one matplotlib style, Agg rendering, atomic PNG files.
+
+Every figure of the package is drawn on a :class:`matplotlib.figure.Figure` with its own Agg
+canvas: pyplot is never imported, so no GUI backend is selected, no global figure list grows
+and headless runs (CI, notebooks under ``MPLBACKEND=Agg``) behave like interactive ones. The
+figure is rendered into memory and written with :func:`atomic_write_bytes` (temporary file
+beside the target, then ``os.replace``), so a reader sees the old file or the new one, never
+half of one, and a failed drawing leaves nothing behind.
+
+A new figure function looks like::
+
+    def write_my_figure(data, path) -> Path:
+        with png_figure(path, 2, 1, size=(8, 5), sharex=True) as (fig, axes):
+            axes[0].plot(data.t, data.y)
+            axes[0].set(xlabel="t [s]", ylabel="y [m]", title="...")
+        return Path(path)
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..errors import Par4Error
+
+__all__ = [
+    "DEFAULT_DPI",
+    "JOINT_COLORS",
+    "PNG_SIGNATURE",
+    "RC_PARAMS",
+    "OutputWriteError",
+    "annotate_max",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "joint_color",
+    "merged_legend",
+    "new_figure",
+    "png_figure",
+    "save_png",
+    "style",
+]
+
+#: Resolution of the written PNG files [dots per inch].
+DEFAULT_DPI = 130
+#: The first 8 bytes of every PNG file.
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: One colour per joint / limb 1..4 (matplotlib's tab10), the same in every figure.
+JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
+#: The package's matplotlib style (applied by :func:`style`).
+RC_PARAMS: dict[str, Any] = {
+    "font.size": 9.0,
+    "axes.titlesize": 10.0,
+    "axes.labelsize": 9.0,
+    "legend.fontsize": 8.0,
+    "xtick.labelsize": 8.0,
+    "ytick.labelsize": 8.0,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "lines.linewidth": 1.4,
+    "axes.prop_cycle": matplotlib.cycler(color=list(JOINT_COLORS) + ["#9467bd", "#8c564b"]),
+    "figure.facecolor": "white",
+    "savefig.facecolor": "white",
+    "axes.formatter.useoffset": False,
+}
+
+
+class OutputWriteError(Par4Error, OSError):
+    """An output file (a figure, a table) cannot be written.
+
+    Attributes:
+        path: the target path.
+        reason: why (the operating system's message).
+    """
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"cannot write '{self.path}': {reason}")
+
+
+def joint_color(joint: int) -> str:
+    """The colour of joint / limb ``joint`` (1-based)."""
+    if not 1 <= joint <= len(JOINT_COLORS):
+        raise ValueError(f"joint must be in 1..{len(JOINT_COLORS)}, got {joint}")
+    return JOINT_COLORS[joint - 1]
+
+
+@contextmanager
+def style(**overrides: Any) -> Iterator[None]:
+    """Apply :data:`RC_PARAMS` (updated by ``overrides``) while drawing; restores on exit.
+
+    rcParams are read when artists are created, so everything from :func:`new_figure` to
+    :func:`save_png` belongs inside the block (:func:`png_figure` does this).
+    """
+    with matplotlib.rc_context({**RC_PARAMS, **overrides}):
+        yield
+
+
+def new_figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    size: tuple[float, float] = (7.0, 4.5),
+    subplot_kw: dict[str, Any] | None = None,
+    **subplots_kw: Any,
+) -> tuple[Figure, Any]:
+    """A Figure on its own Agg canvas (no pyplot) with constrained layout, and its axes.
+
+    Args:
+        nrows, ncols: the axes grid.
+        size: figure size (width, height) [inch].
+        subplot_kw: passed to each axes (e.g. ``{"projection": "3d"}``).
+        **subplots_kw: passed to :meth:`Figure.subplots` (``sharex``, ``squeeze``, ...).
+
+    Returns:
+        (figure, axes) with axes as :meth:`Figure.subplots` returns them.
+    """
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, subplot_kw=subplot_kw, **subplots_kw)
+    return fig, axes
+
+
+def _os_reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _file_mode(target: Path) -> int:
+    """Permission bits of the new file: the replaced file's, else rw-r--r--."""
+    try:
+        return target.stat().st_mode & 0o7777
+    except OSError:
+        return 0o644
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` so that it appears complete or not at all.
+
+    The bytes go to a temporary file in the target's directory, are flushed and fsync'ed,
+    and the file is renamed over ``path``; on any failure it is removed and ``path`` is left
+    as it was. The directory must exist.
+
+    Raises:
+        OutputWriteError: the directory is missing or unwritable, ``path`` is a directory,
+            or writing or renaming fails.
+    """
+    target = Path(path)
+    if target.is_dir():
+        raise OutputWriteError(target, "it is a directory")
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise OutputWriteError(target, _os_reason(exc)) from None
+    tmp = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _file_mode(target))
+        os.replace(tmp, target)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputWriteError(target, _os_reason(exc)) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return target
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically, see :func:`atomic_write_bytes`."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def save_png(fig: Figure, path: str | os.PathLike, *, dpi: float = DEFAULT_DPI) -> Path:
+    """Render ``fig`` to PNG in memory, then write it to ``path`` atomically.
+
+    Raises:
+        OutputWriteError: see :func:`atomic_write_bytes`.
+    """
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+@contextmanager
+def png_figure(
+    path: str | os.PathLike,
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    dpi: float = DEFAULT_DPI,
+    **kwargs: Any,
+) -> Iterator[tuple[Figure, Any]]:
+    """Draw a figure in the package's style and write it to ``path`` (PNG) on a clean exit.
+
+    Yields (figure, axes) from :func:`new_figure` (``kwargs`` go there); if the block raises,
+    nothing is written.
+
+    Raises:
+        OutputWriteError: see :func:`atomic_write_bytes`.
+    """
+    with style():
+        fig, axes = new_figure(nrows, ncols, **kwargs)
+        yield fig, axes
+        save_png(fig, path, dpi=dpi)
+
+
+def merged_legend(ax: Any, *others: Any, **kwargs: Any) -> Any:
+    """One legend on ``ax`` for the lines of ``ax`` and of ``others`` (e.g. its twinx)."""
+    lines = [
+        ln for a in (ax, *others) for ln in a.get_lines() if not ln.get_label().startswith("_")
+    ]
+    return ax.legend(lines, [ln.get_label() for ln in lines], **kwargs)
+
+
+def annotate_max(
+    ax: Any,
+    x: Sequence[float] | np.ndarray,
+    y: Sequence[float] | np.ndarray,
+    *,
+    text: str | None = None,
+    color: str = "black",
+    x_unit: str = "s",
+    y_unit: str = "",
+) -> int:
+    """Mark the largest value of ``y`` on ``ax`` and label it just above; returns its index.
+
+    Leave head-room above the maximum (e.g. ``ax.set_ylim(0, 1.5 * max)``) for the label.
+
+    Args:
+        x, y: the curve, (N,) each.
+        text: the label (default ``"max {y:.3g} {y_unit} at {x:.4g} {x_unit}"``).
+        color: marker colour.
+    """
+    xa, ya = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if xa.shape != ya.shape or xa.ndim != 1 or xa.size == 0:
+        raise ValueError(f"x and y must be equal non-empty 1-D arrays, got {xa.shape}, {ya.shape}")
+    k = int(np.nanargmax(ya))
+    if text is None:
+        text = f"max {ya[k]:.3g} {y_unit} at {xa[k]:.4g} {x_unit}".replace("  ", " ")
+    ax.plot([xa[k]], [ya[k]], "o", color=color, markersize=5, zorder=5, label="_max")
+    frac = (xa[k] - xa.min()) / (np.ptp(xa) or 1.0)
+    ha = "left" if frac < 0.3 else ("right" if frac > 0.7 else "center")
+    ax.annotate(
+        text,
+        xy=(xa[k], ya[k]),
+        xytext=(0, 10),
+        textcoords="offset points",
+        ha=ha,
+        va="bottom",
+        fontsize=8,
+        arrowprops={"arrowstyle": "-", "color": "0.5", "lw": 0.8},
+        bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.7", "alpha": 0.9},
+    )
+    return k

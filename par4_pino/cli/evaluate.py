@@ -1,0 +1,70 @@
+"""``par4 evaluate``: the simplified model against the complete one (§III-C, Figs 4–7)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from par4_pino.cli._core import Context, command, dump_json
+from par4_pino.cli._io import OutputError
+
+#: Default output directory of ``par4 evaluate``.
+DEFAULT_OUT = Path("results") / "evaluation"
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=str(DEFAULT_OUT),
+        help=f"output directory, created if missing (default {DEFAULT_OUT})",
+    )
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _output_dir(path: str) -> Path:
+    """``path`` created and checked writable before the (seconds-long) evaluation starts."""
+    out = Path(path).expanduser()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(out, exc.strerror or str(exc)) from None
+    probe = out / ".par4-evaluate-probe"
+    try:
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(out, exc.strerror or str(exc)) from None
+    return out
+
+
+@command(
+    "evaluate",
+    help="compare the simplified and the complete model's torques along the cycle (Figs 4-7)",
+    arguments=_arguments,
+    description="Actuator torques of the simplified model (eq 22) and of the complete "
+    "closed-chain model (Pinocchio) along the paper's pick-and-place cycle: Figs 4-7 as PNG, "
+    "the table of max |torque difference| per joint (with the time and the joint's max "
+    "acceleration, beside the paper's 0.8/1.7/0.9/2.3 N m) as CSV and Markdown, a JSON summary "
+    "and the data (npz), all in DIR. Prints the table (or the JSON summary).",
+)
+def evaluate(args: argparse.Namespace, ctx: Context) -> int:
+    """Run the evaluation, write its files, print the table; exit 1 if the lumped check fails."""
+    from par4_pino.analysis import LUMPED_RTOL, evaluate_models, write_evaluation_figures
+
+    robot = ctx.robot  # a bad --robot file fails here, before DIR is created
+    out = _output_dir(args.out)
+    ev = evaluate_models(robot)
+    files = ev.save(out) + write_evaluation_figures(ev, out)
+    if args.json:
+        dump_json({**ev.to_dict(), "files": [str(f) for f in files]}, ctx.stdout)
+    else:
+        ctx.stdout.write(ev.table_markdown())
+        ctx.note(f"wrote {len(files)} files to {out}: " + ", ".join(f.name for f in files))
+    if not ev.lumped_ok:
+        ctx.note(
+            f"error: the lumped complete model differs from the simplified model by "
+            f"{ev.lumped_rel_diff:.3g} (relative) > {LUMPED_RTOL:g}: one of the models is wrong"
+        )
+        return 1
+    return 0
