@@ -55,7 +55,11 @@ class PickAndPlaceSpec:
     def __post_init__(self):
         for name in ("start", "end"):
             v = getattr(self, name)
-            if len(v) != 3 or not all(math.isfinite(float(x)) for x in v):
+            try:
+                ok = len(v) == 3 and all(math.isfinite(float(x)) for x in v)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
                 raise ValueError(
                     f"trajectory {name} must be 3 finite numbers (x, y, z) [m], got {v!r}"
                 )
