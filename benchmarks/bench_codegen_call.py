@@ -35,8 +35,9 @@ def robot_like() -> ca.Function:
     return ca.Function("dyn", [q, dq], [M, C, G], ["q", "dq"], ["M", "C", "G"])
 
 
-def best(stmt, number: int, repeat: int = 5) -> float:
-    """Best time per call [s] over ``repeat`` runs of ``number`` calls."""
+def best(stmt, number: int, repeat: int = 30) -> float:
+    """Best time per call [s] over ``repeat`` runs of ``number`` calls (min filters out the
+    interruptions of a loaded machine)."""
     return min(timeit.repeat(stmt, number=number, repeat=repeat)) / number
 
 
@@ -49,7 +50,7 @@ def raw_buffer_call(fn: ca.Function) -> float:
     buf.set_arg(1, memoryview(keep[1]))
     for i in range(3):
         buf.set_res(i, memoryview(keep[2 + i]))
-    return best(trigger, 20000)
+    return best(trigger, 1000)
 
 
 def main() -> None:
@@ -73,13 +74,13 @@ def main() -> None:
     for label, f in (("SX VM", sym.dyn), ("compiled", lib.dyn)):
         rows.append((f"{label}: raw buffer trigger, 1 sample", raw_buffer_call(f)))
         rows.append(
-            (f"{label}: casadi call with numpy args, 1 sample", best(lambda f=f: f(q1, dq1), 2000))
+            (f"{label}: casadi call with numpy args, 1 sample", best(lambda f=f: f(q1, dq1), 100))
         )
 
     ev_sym, ev_lib = sym.evaluator("dyn"), lib.evaluator("dyn")
     plain = BatchEvaluator(lib.dyn)  # compiled, map over the external, no block kernel
     for label, ev in (("SX VM", ev_sym), ("compiled", ev_lib)):
-        rows.append((f"{label}: BatchEvaluator, 1 sample", best(lambda ev=ev: ev(q1, dq1), 20000)))
+        rows.append((f"{label}: BatchEvaluator, 1 sample", best(lambda ev=ev: ev(q1, dq1), 500)))
     for label, ev, number in (
         ("SX VM", ev_sym, 5),
         ("compiled, map over external", plain, 50),

@@ -249,7 +249,6 @@ def test_shape_convention(lib):
     PtW, Px, s, row = ev(P1, w1, x1)
     assert PtW.shape == (3, 2) and Px.shape == (2,) and s.shape == () and row.shape == (1, 3)
     assert isinstance(s, np.floating)
-    assert PtW.flags.c_contiguous
     PN, wN, xN = random_sample(FUNCS["mat"], rng, 5)
     PtW, Px, s, row = ev(PN, wN, xN)
     assert PtW.shape == (5, 3, 2) and Px.shape == (5, 2) and s.shape == (5,)
@@ -262,7 +261,10 @@ def test_single_results_are_fresh_arrays(lib):
     ev = lib.evaluator("M")
     a = ev(np.zeros(4))
     b = ev(np.ones(4))
-    assert not np.shares_memory(a, b)
+    assert not np.shares_memory(a, b) and not np.shares_memory(a, ev._res_block)
+    xdot, energy = lib.evaluator("vel")(np.zeros(3), np.ones(2))
+    xdot[:] = 7.0  # results are the caller's: writing one leaves the next call alone
+    assert_close(lib.evaluator("vel")(np.zeros(3), np.ones(2))[1], energy)
     assert_close(a, oracle(FUNCS["M"], [np.zeros(4)])[0])
 
 

@@ -20,7 +20,8 @@ arguments into arrays bound once to a buffer and copies the results out (binding
 C-contiguous float64 column-vector batches are not copied (CasADi is column-major: a
 C-contiguous ``(N, r)`` array *is* the ``(r, N)`` matrix ``fn.map(N)`` expects); matrix
 arguments are transposed into column-major order (one copy), and batched matrix results are
-transposed views of column-major buffers (not C-contiguous; one-sample results are).
+transposed views of column-major buffers (not C-contiguous). Results never share memory
+with the evaluator or with the results of another call.
 Batches use ``fn.map(count, "serial")``, cached per count; with a ``block`` kernel (``fn``
 mapped over ``block_size`` samples, compiled into the same C library) the bulk of a batch
 runs through ``block.map(N // block_size)`` and only the remainder through
@@ -120,15 +121,16 @@ class BatchEvaluator:
         self.block = block
         self.block_size = int(block_size) if block is not None else 0
         self._lock = threading.Lock()
-        # One-sample calls copy into and out of arrays bound once to a FunctionBuffer:
-        # binding a buffer (set_arg/set_res) costs ~2 µs per port, a small copy ~0.3 µs.
+        # One-sample calls copy into and out of two contiguous arrays bound once to a
+        # FunctionBuffer: binding (set_arg/set_res) costs ~2 µs per port, a copy ~0.3 µs.
         buf, self._single = fn.buffer()
-        self._arg_store = [np.zeros(p.store) for p in self._in]
-        self._res_store = [np.zeros(p.store) for p in self._out]
-        for i, (p, a) in enumerate(zip(self._in, self._arg_store, strict=True)):
+        self._arg_block, self._arg_views = _storage(self._in)
+        self._res_block, self._res_views = _storage(self._out)
+        self._res_offsets = _offsets(self._out)
+        for i, (p, a) in enumerate(zip(self._in, self._arg_views, strict=True)):
             if p.nnz:
                 buf.set_arg(i, memoryview(a))
-        for i, (p, r) in enumerate(zip(self._out, self._res_store, strict=True)):
+        for i, (p, r) in enumerate(zip(self._out, self._res_views, strict=True)):
             if p.nnz:
                 buf.set_res(i, memoryview(r))
         self._single_buffer = buf  # keeps the bound buffer alive
@@ -222,8 +224,8 @@ class BatchEvaluator:
             raise TypeError(f"{self.name}() missing arguments {missing}")
         return values
 
-    def _prepare(self, port: _Port, value: Any) -> tuple[np.ndarray, int | None]:
-        """Validate one argument; return (column-major data, N or None for one sample)."""
+    def _coerce(self, port: _Port, value: Any) -> tuple[np.ndarray, int | None]:
+        """Check type and shape of one argument; return (float64 array, N or None)."""
         if type(value) is np.ndarray and value.dtype == np.float64:
             a = value
         else:
@@ -242,65 +244,78 @@ class BatchEvaluator:
             a = a.astype(np.float64, copy=False)
         shape = a.shape
         if shape == port.shape:
-            n = None
-        elif len(shape) == len(port.shape) + 1 and shape[1:] == port.shape:
-            n = shape[0]
-        else:
-            raise ValueError(
-                f"{self.name}(): argument {port.name!r} has shape {shape}, expected "
-                f"{port.expected()}"
-            )
-        if not _all_finite(a.reshape(-1)):
-            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
-            raise ValueError(
-                f"{self.name}(): argument {port.name!r} is not finite "
-                f"(first non-finite entry at index {bad}: {a[bad]})"
-            )
-        # Column-major storage, possibly as a view: one-sample data is copied into the bound
-        # buffer anyway, batch data is made contiguous in _evaluate.
-        if port.kind == "matrix":
-            data = a.T if n is None else a.transpose(0, 2, 1)
-        else:
-            data = a
-        if not port.dense:
-            cells = data.reshape(1 if n is None else n, port.rows * port.cols)
-            if port.zero.size and np.any(cells[:, port.zero]):
-                raise ValueError(
-                    f"{self.name}(): argument {port.name!r} has nonzero entries outside the "
-                    "input's sparsity pattern"
-                )
-            data = np.ascontiguousarray(cells[:, port.nz])
-            if n is None:
-                data = data.reshape(port.nnz)
-        return data, n
+            return a, None
+        if len(shape) == len(port.shape) + 1 and shape[1:] == port.shape:
+            return a, shape[0]
+        raise ValueError(
+            f"{self.name}(): argument {port.name!r} has shape {shape}, expected {port.expected()}"
+        )
+
+    def _not_finite(self, port: _Port, a: np.ndarray) -> ValueError:
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        return ValueError(
+            f"{self.name}(): argument {port.name!r} is not finite "
+            f"(first non-finite entry at index {bad}: {a[bad]})"
+        )
+
+    def _outside_pattern(self, port: _Port) -> ValueError:
+        return ValueError(
+            f"{self.name}(): argument {port.name!r} has nonzero entries outside the input's "
+            "sparsity pattern"
+        )
 
     def _evaluate(self, args: tuple, kwargs: dict) -> list[np.ndarray]:
         values = self._bind(args, kwargs)
-        prepared = [self._prepare(p, v) for p, v in zip(self._in, values, strict=True)]
-        sizes = {n for _, n in prepared if n is not None}
-        if not sizes:  # one sample
-            return self._eval_single([d for d, _ in prepared])
+        coerced = [self._coerce(p, v) for p, v in zip(self._in, values, strict=True)]
+        sizes = {n for _, n in coerced if n is not None}
+        if not sizes:
+            return self._eval_single([a for a, _ in coerced])
         if len(sizes) > 1:
             detail = ", ".join(
                 f"{p.name!r}: N={n}"
-                for p, (_, n) in zip(self._in, prepared, strict=True)
+                for p, (_, n) in zip(self._in, coerced, strict=True)
                 if n is not None
             )
             raise ValueError(f"{self.name}(): inconsistent batch sizes ({detail})")
         n = sizes.pop()
         data = []
-        for d, dn in prepared:
-            if dn is None:  # one sample broadcast to the batch
-                d = np.broadcast_to(d, (n, *d.shape))
-            data.append(np.ascontiguousarray(d))  # no copy for C-contiguous vector batches
+        for p, (a, an) in zip(self._in, coerced, strict=True):
+            if not _all_finite(a.reshape(-1)):
+                raise self._not_finite(p, a)
+            if p.kind == "matrix":  # column-major storage of each sample
+                a = a.T if an is None else a.transpose(0, 2, 1)
+            if not p.dense:
+                cells = a.reshape(1 if an is None else an, p.rows * p.cols)
+                if p.zero.size and np.any(cells[:, p.zero]):
+                    raise self._outside_pattern(p)
+                a = cells[:, p.nz]
+                if an is None:
+                    a = a.reshape(p.nnz)
+            if an is None:  # one sample broadcast to the batch
+                a = np.broadcast_to(a, (n, *a.shape))
+            data.append(np.ascontiguousarray(a))  # no copy for C-contiguous vector batches
         return self._eval_batch(data, n)
 
-    def _eval_single(self, data: list[np.ndarray]) -> list[np.ndarray]:
+    def _eval_single(self, arrays: list[np.ndarray]) -> list[np.ndarray]:
         with self._lock:
-            for store, d in zip(self._arg_store, data, strict=True):
-                store[...] = d
+            for p, view, a in zip(self._in, self._arg_views, arrays, strict=True):
+                if p.dense:
+                    view[...] = a.T if p.kind == "matrix" else a
+                else:
+                    cells = (a.T if p.kind == "matrix" else a).reshape(-1)
+                    if p.zero.size and np.any(cells[p.zero]):
+                        raise self._outside_pattern(p)
+                    view[...] = cells[p.nz]
+            if not _all_finite(self._arg_block):  # one test for all arguments
+                for p, a in zip(self._in, arrays, strict=True):
+                    if not np.isfinite(a).all():
+                        raise self._not_finite(p, a)
             self._single()
-            return [_finish_single(p, r) for p, r in zip(self._out, self._res_store, strict=True)]
+            out = self._res_block.copy()
+        return [
+            _finish_single(p, out[lo:hi])
+            for p, (lo, hi) in zip(self._out, self._res_offsets, strict=True)
+        ]
 
     def _mapped(self, use_block: bool, count: int):
         key = (use_block, count)
@@ -350,19 +365,33 @@ def _all_finite(flat: np.ndarray) -> bool:
     return bool(np.isfinite(flat).all())
 
 
-def _finish_single(port: _Port, store: np.ndarray) -> np.ndarray:
-    """A fresh one-sample result from the bound output storage."""
+def _storage(ports: list[_Port]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """One contiguous float64 array holding every port's one-sample storage, and its views."""
+    offsets = _offsets(ports)
+    block = np.zeros(max([hi for _, hi in offsets], default=0))
+    views = [block[lo:hi].reshape(p.store) for p, (lo, hi) in zip(ports, offsets, strict=True)]
+    return block, views
+
+
+def _offsets(ports: list[_Port]) -> list[tuple[int, int]]:
+    out, lo = [], 0
+    for p in ports:
+        out.append((lo, lo + p.nnz))
+        lo += p.nnz
+    return out
+
+
+def _finish_single(port: _Port, flat: np.ndarray) -> np.ndarray:
+    """A one-sample result from its slice of a fresh copy of the output storage."""
     if not port.dense:
         cells = np.zeros(port.rows * port.cols)
-        cells[port.nz] = store
-        if port.kind == "matrix":
-            return cells.reshape(port.cols, port.rows).T.copy()
-        return cells if port.kind == "vector" else cells[0]
+        cells[port.nz] = flat
+        flat = cells
     if port.kind == "matrix":
-        return store.T.copy()  # C-contiguous (r, c)
+        return flat.reshape(port.cols, port.rows).T  # Fortran-ordered (r, c) view
     if port.kind == "scalar":
-        return store[()]  # numpy float64, shape ()
-    return store.copy()
+        return flat[0]  # numpy float64, shape ()
+    return flat
 
 
 def _finish_batch(port: _Port, raw: np.ndarray, n: int) -> np.ndarray:
