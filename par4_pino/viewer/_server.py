@@ -37,15 +37,19 @@ STOP_GRACE = 5.0
 _URLS = re.compile(r"^zmq_url=(\S+)\s*$.*?^web_url=(\S+)\s*$", re.M | re.S)
 
 
-def _parent_death_signal() -> None:  # pragma: no cover - runs in the child before exec
-    """Ask Linux to send SIGTERM to the child when its parent dies (prctl PR_SET_PDEATHSIG)."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
+#: The server's entry point: on Linux it first asks for SIGTERM when its parent dies
+#: (prctl PR_SET_PDEATHSIG = 1) and exits if the parent is already gone, then runs meshcat's
+#: server module. Done in the child after exec: no ``preexec_fn`` in a threaded parent.
+_SERVER_MAIN = """
+import os, runpy, signal, sys
+parent = int(sys.argv.pop(1))
+if sys.platform.startswith("linux"):
+    import ctypes
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent:
+        sys.exit(0)
+runpy.run_module("meshcat.servers.zmqserver", run_name="__main__", alter_sys=True)
+"""
 
 
 def _stop_process(proc: subprocess.Popen, log: Path | None) -> None:
@@ -86,18 +90,14 @@ class MeshcatServer:
     def __init__(self, *, start_timeout: float = START_TIMEOUT):
         fd, name = tempfile.mkstemp(prefix="par4-meshcat-", suffix=".log")
         self._log = Path(name)
-        kwargs = {}
-        if sys.platform.startswith("linux"):
-            kwargs["preexec_fn"] = _parent_death_signal
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+                [sys.executable, "-u", "-c", _SERVER_MAIN, str(os.getpid())],
                 stdin=subprocess.DEVNULL,
                 stdout=fd,
                 stderr=fd,
                 start_new_session=True,
                 close_fds=True,
-                **kwargs,
             )
         except OSError as exc:
             os.close(fd)

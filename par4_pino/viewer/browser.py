@@ -68,6 +68,8 @@ CHROMIUM_FLAGS = (
     "--enable-unsafe-swiftshader",
     "--hide-scrollbars",
 )
+#: Longest URL kept in :attr:`HeadlessChromium.requests`.
+URL_CHARS = 200
 #: Where Debian installs Chromium; ``PAR4_CHROMIUM`` overrides it.
 DEFAULT_CHROMIUM = "/usr/bin/chromium"
 
@@ -109,7 +111,8 @@ class HeadlessChromium:
 
     Attributes:
         pid: the browser's process id (its process group id too).
-        requests: URLs the page requested since the last :meth:`navigate`.
+        requests: URLs the page requested since the last :meth:`navigate` (each cut to
+            :data:`URL_CHARS` characters: data: URLs can be megabytes).
         exceptions: uncaught JavaScript exceptions (text) since the last :meth:`navigate`.
 
     Raises:
@@ -130,6 +133,7 @@ class HeadlessChromium:
         self.exceptions: list[str] = []
         self._ids = itertools.count(1)
         self._events: list[dict] = []
+        self._loads = 0
         self._profile = tempfile.mkdtemp(prefix="par4-chromium-")
         args = [exe, *CHROMIUM_FLAGS, *extra_flags, f"--user-data-dir={self._profile}",
                 "--remote-debugging-port=0", "--remote-debugging-address=127.0.0.1",
@@ -210,7 +214,9 @@ class HeadlessChromium:
         method = event.get("method", "")
         p = event.get("params", {})
         if method == "Network.requestWillBeSent":
-            self.requests.append(p.get("request", {}).get("url", ""))
+            self.requests.append(p.get("request", {}).get("url", "")[:URL_CHARS])
+        elif method == "Page.loadEventFired":
+            self._loads += 1
         elif method == "Runtime.exceptionThrown":
             d = p.get("exceptionDetails", {})
             self.exceptions.append(d.get("exception", {}).get("description") or d.get("text", ""))
@@ -229,12 +235,12 @@ class HeadlessChromium:
         Raises:
             BrowserError: if the page fails to load or does not finish in time.
         """
-        self.requests, self.exceptions, self._events = [], [], []
+        self.requests, self.exceptions, self._events, self._loads = [], [], [], 0
         res = self.send("Page.navigate", {"url": url}, timeout=timeout)
         if res.get("errorText"):
             raise BrowserError(f"cannot load {url}: {res['errorText']}")
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
-        while not any(e.get("method") == "Page.loadEventFired" for e in self._events):
+        while not self._loads:
             self._on_event(self._receive(deadline, f"the load of {url}"))
 
     def evaluate(self, expression: str, *, await_promise: bool = True,

@@ -491,7 +491,11 @@ class RobotViewer:
                 fh.write(html)
                 fh.flush()
                 os.fsync(fh.fileno())
-            os.chmod(tmp, 0o644)
+            try:
+                mode = target.stat().st_mode & 0o777  # keep an existing file's permissions
+            except OSError:
+                mode = 0o644
+            os.chmod(tmp, mode)
             os.replace(tmp, target)
         except OSError as exc:
             if tmp is not None:
