@@ -122,8 +122,11 @@ def exported(viewer, tmp_path_factory):
 
 def _check_page(browser, viewer, url: str, shot: Path) -> dict:
     """Load ``url``; assert the robot renders and every body is there; return the bodies."""
+    expected = {g.name for g in viewer.visual_model.geometryObjects}
+    drawn = [f"{END_EFFECTOR_NODE}/axes", f"{END_EFFECTOR_NODE}/centre", f"{PATH_NODE}/line",
+             f"{PATH_NODE}/tube", f"{ERROR_NODE}/theta4/bar"]
     browser.navigate(url, timeout=60.0)
-    browser.wait_for(probe.ready(BODIES, animated=True), timeout=60.0)
+    browser.wait_for(probe.ready(sorted(expected), animated=True, drawn=drawn), timeout=60.0)
     browser.evaluate(probe.seek(0.25))
     with_robot = browser.screenshot(shot)
     browser.evaluate(probe.hide())
@@ -136,7 +139,6 @@ def _check_page(browser, viewer, url: str, shot: Path) -> dict:
     assert stats.std > 10.0
 
     found = browser.evaluate(probe.nodes())
-    expected = {g.name for g in viewer.visual_model.geometryObjects}
     assert set(BODIES) <= expected
     assert set(found) == expected
     for name in expected:

@@ -23,16 +23,21 @@ def node_path(path: str) -> list[str]:
     return parts if path.startswith("/") else ["meshcat", *parts]
 
 
-def ready(bodies: Sequence[str] = (), *, animated: bool = False) -> str:
-    """True once the robot's visuals (and the named ones, and an animation) have arrived."""
+def ready(bodies: Sequence[str] = (), *, animated: bool = False,
+          drawn: Sequence[str] = ()) -> str:
+    """True once the robot's visuals have arrived: the named ``bodies`` (geometry names)
+    as meshes, something drawn at each path of ``drawn``, and an animation if ``animated``.
+    """
     names = json.dumps(list(bodies))
     visuals = json.dumps(node_path(VISUALS_NODE))
+    paths = json.dumps([node_path(f"{p}/<object>") for p in drawn])
     anim = " && viewer.animator.actions.length > 0" if animated else ""
     return (
         f"typeof viewer !== 'undefined' && (() => {{ const c = viewer.scene_tree.find({visuals})"
         f".children; const k = Object.keys(c); return k.length > 0 && {names}.every(n => "
         f"c[n] !== undefined && c[n].children['<object>'] !== undefined"
-        f" && c[n].children['<object>'].object.isMesh); }})(){anim}"
+        f" && c[n].children['<object>'].object.isMesh) && {paths}.every(p => "
+        f"viewer.scene_tree.find(p).object.geometry !== undefined); }})(){anim}"
     )
 
 
