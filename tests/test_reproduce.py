@@ -22,12 +22,24 @@ def run_dir(tmp_path_factory, robot):
 
 
 def test_reproduce_writes_every_product(run_dir):
-    for name in ("report.md", "report.html", "table3.md", "table3.csv", "table3.json",
-                 "widths.json", "widths.history.json"):
+    for name in (
+        "report.md",
+        "report.html",
+        "table3.md",
+        "table3.csv",
+        "table3.json",
+        "widths.json",
+        "widths.history.json",
+    ):
         assert (run_dir / name).stat().st_size > 100, name
     figs = sorted(p.name for p in (run_dir / "figures").glob("*.png"))
-    for expected in ("fig4_path.png", "fig7_torque_error.png", "fig13_uncertainty.png",
-                     "fig15_error_complete.png", "bat_convergence.png"):
+    for expected in (
+        "fig4_path.png",
+        "fig7_torque_error.png",
+        "fig13_uncertainty.png",
+        "fig15_error_complete.png",
+        "bat_convergence.png",
+    ):
         assert expected in figs
     raw = sorted((run_dir / "raw").glob("*.npz"))
     assert len(raw) == 8  # 4 controllers × 2 plants
@@ -51,15 +63,29 @@ def test_rerun_into_the_same_directory_resumes_and_replaces(run_dir, robot):
 
 
 def test_simulate_accepts_the_widths_file(run_dir, capsys):
-    assert main(["simulate", "--controller", "tffpd", "--widths", str(run_dir / "widths.json"),
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--controller",
+                "tffpd",
+                "--widths",
+                str(run_dir / "widths.json"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
-    assert out["controller"]["widths"] == json.loads((run_dir / "widths.json").read_text())["widths"]
+    assert (
+        out["controller"]["widths"] == json.loads((run_dir / "widths.json").read_text())["widths"]
+    )
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "par4_pino", *args], capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "par4_pino", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 @pytest.mark.parametrize(
@@ -97,8 +123,13 @@ def test_bad_widths_file_and_unwritable_output(tmp_path):
 
 def test_missing_compiler_is_one_visible_warning_not_an_error(tmp_path):
     env = {"PAR4_NO_COMPILE": "1", "PAR4_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    r = subprocess.run([sys.executable, "-m", "par4_pino", "ik", "0", "0", "-0.45", "0"],
-                       capture_output=True, text=True, timeout=300, env=env)
+    r = subprocess.run(
+        [sys.executable, "-m", "par4_pino", "ik", "0", "0", "-0.45", "0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stderr.lower().count("compil") >= 1 and "Traceback" not in r.stderr
 
@@ -109,3 +140,25 @@ def test_report_paths_are_relative(run_dir):
         if line.startswith("!["):
             assert (run_dir / line.split("(")[1].rstrip(")")).exists()
     assert Path(run_dir / "figures").is_dir()
+
+
+def test_report_page_renders_in_headless_chromium(run_dir):
+    """The self-contained report opens from file:// with every figure decoded and visible,
+    requests nothing but file: and data: URLs, and its screenshot is not blank."""
+    from par4_pino.viewer.browser import HeadlessChromium, find_chromium, image_stats
+
+    if find_chromium() is None:
+        pytest.skip("no Chromium at /usr/bin/chromium (CI installs it with apt)")
+    n_figs = len(list((run_dir / "figures").glob("*.png")))
+    with HeadlessChromium(width=1100, height=900) as page:
+        page.navigate((run_dir / "report.html").as_uri())
+        page.wait_for("document.readyState === 'complete'")
+        decoded = page.evaluate(
+            "Array.from(document.images).filter(i => i.complete && i.naturalWidth > 100).length"
+        )
+        assert decoded == n_figs
+        assert page.evaluate("document.querySelectorAll('table').length") >= 3
+        assert all(u.startswith(("file:", "data:")) for u in page.requests), page.requests
+        assert not page.exceptions
+        stats = image_stats(page.screenshot())
+        assert stats.std > 5 and stats.distinct > 50

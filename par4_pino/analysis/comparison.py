@@ -57,19 +57,22 @@ class ControllerComparison:
         out = []
         for (label, plant), m in self.metrics.items():
             paper = PAPER_TABLE_III.get(label)
-            out.append({
-                "controller": label, "plant": plant,
-                **{f"mean_e{j + 1}": 1e3 * m.mean_error[j] for j in range(4)},
-                **{f"paper_e{j + 1}": (paper[j] if paper else None) for j in range(4)},
-                "mean_abs_e": 1e3 * float(np.mean(m.mean_abs_error)),
-                "rms_e": 1e3 * float(np.sqrt(np.mean(m.rms_error**2))),
-                "max_abs_e_after": 1e3 * float(np.max(m.max_abs_error_after)),
-                "conv_time_j2": float(m.convergence_time[1]),
-                "conv_time_max": float(np.max(m.convergence_time)),
-                "peak_torque": float(np.max(m.peak_torque)),
-                "saturation_time_max": float(np.max(m.saturation_time)),
-                "controller_us_per_step": m.controller_us_per_step,
-            })
+            out.append(
+                {
+                    "controller": label,
+                    "plant": plant,
+                    **{f"mean_e{j + 1}": 1e3 * m.mean_error[j] for j in range(4)},
+                    **{f"paper_e{j + 1}": (paper[j] if paper else None) for j in range(4)},
+                    "mean_abs_e": 1e3 * float(np.mean(m.mean_abs_error)),
+                    "rms_e": 1e3 * float(np.sqrt(np.mean(m.rms_error**2))),
+                    "max_abs_e_after": 1e3 * float(np.max(m.max_abs_error_after)),
+                    "conv_time_j2": float(m.convergence_time[1]),
+                    "conv_time_max": float(np.max(m.convergence_time)),
+                    "peak_torque": float(np.max(m.peak_torque)),
+                    "saturation_time_max": float(np.max(m.saturation_time)),
+                    "controller_us_per_step": m.controller_us_per_step,
+                }
+            )
         return out
 
     def table_markdown(self) -> str:
@@ -83,7 +86,8 @@ class ControllerComparison:
         for r in self.rows():
             paper = (
                 ", ".join(f"{r[f'paper_e{j}']:+.2f}" for j in range(1, 5))
-                if r["paper_e1"] is not None else "—"
+                if r["paper_e1"] is not None
+                else "—"
             )
             pc = PAPER_CONVERGENCE_JOINT2.get(r["controller"])
             lines.append(
@@ -147,8 +151,12 @@ def compare_controllers(
             if progress is not None:
                 progress(label, plant)
             results[(label, plant)] = simulate(
-                name, plant, widths=widths if optimised else None, robot=robot,
-                trajectory=traj, settings=settings,
+                name,
+                plant,
+                widths=widths if optimised else None,
+                robot=robot,
+                trajectory=traj,
+                settings=settings,
             )
     return ControllerComparison(results=results, widths=widths)
 
@@ -164,8 +172,11 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
     with png_figure(p, size=(7, 4)) as (fig, ax):
         for j in range(4):
             ax.plot(t, f[:, j], color=joint_color(j + 1), label=f"joint {j + 1}")
-        ax.set(xlabel="t [s]", ylabel="f [N m]",
-               title="Fig. 13: un-modelled uncertainty (eq 50) along the reference")
+        ax.set(
+            xlabel="t [s]",
+            ylabel="f [N m]",
+            title="Fig. 13: un-modelled uncertainty (eq 50) along the reference",
+        )
         ax.legend()
     paths.append(p)
     for plant in {pl for _, pl in comparison.results}:
@@ -175,20 +186,30 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
             with png_figure(p, 2, 2, size=(10, 6.5), sharex=True) as (fig, axes):
                 for j, ax in enumerate(axes.ravel()):
                     if what == "tracking":
-                        ax.plot(t, np.degrees(any_run.theta_d[:, j]), "k", lw=2.5, alpha=0.35,
-                                label="reference")
+                        ax.plot(
+                            t,
+                            np.degrees(any_run.theta_d[:, j]),
+                            "k",
+                            lw=2.5,
+                            alpha=0.35,
+                            label="reference",
+                        )
                     for lab, r in runs.items():
                         y = np.degrees(r.theta[:, j]) if what == "tracking" else 1e3 * r.error[:, j]
                         ax.plot(r.t, y, lw=1.1, label=lab)
-                    ax.set(title=f"joint {j + 1}",
-                           ylabel="θ [deg]" if what == "tracking" else "e [10⁻³ rad]")
+                    ax.set(
+                        title=f"joint {j + 1}",
+                        ylabel="θ [deg]" if what == "tracking" else "e [10⁻³ rad]",
+                    )
                     if what == "error":
                         ax.set_ylim(-10, 10)
                     if j >= 2:
                         ax.set_xlabel("t [s]")
                 axes[0, 0].legend(fontsize=8)
-                fig.suptitle(f"Fig. {fig_no}: {'tracking' if what == 'tracking' else 'tracking error'}"
-                             f" per joint ({plant} plant)")
+                fig.suptitle(
+                    f"Fig. {fig_no}: {'tracking' if what == 'tracking' else 'tracking error'}"
+                    f" per joint ({plant} plant)"
+                )
             paths.append(p)
     return paths
 

@@ -29,6 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.control",
     "par4_pino.cli.study",
     "par4_pino.cli.reproduce",
+    "par4_pino.cli.view",
 )
 
 #: Longest error line printed; longer messages (a compiler's stderr) are cut.
