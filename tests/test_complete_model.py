@@ -13,14 +13,15 @@ Tolerances are stated where used, with their reason.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
-import subprocess
-import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import par4_pino
 from par4_pino.complete import (
     AssemblyError,
     CompleteModel,
@@ -85,12 +86,52 @@ def random_states(kin, n: int, seed: int, scale: float = 1.0):
 # ----------------------------------------------------------------------------- structure
 
 
+def _imports_of(path: Path, module: str) -> set[str]:
+    """par4_pino modules imported by the source file of ``module`` (absolute names)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    pkg = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = pkg.split(".")
+            if node.level:
+                base = base[: len(base) - node.level + 1]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module
+            out.add(name)
+            out |= {f"{name}.{a.name}" for a in node.names}
+    return {m for m in out if m.startswith("par4_pino")}
+
+
 def test_complete_model_does_not_import_the_simplified_model():
-    code = (
-        "import sys, par4_pino.complete as c; c.CompleteModel; c.CompletePlant;"
-        "assert 'par4_pino.simplified' not in sys.modules, 'simplified imported'"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True)
+    """Layering: the import graph from par4_pino.complete (the top-level package's facade
+    ``__init__``, which gathers everything for users, excluded) never reaches
+    par4_pino.simplified. Static, so it holds whatever the facade imports."""
+    root = Path(par4_pino.__file__).parent.parent
+
+    def source(mod: str) -> Path | None:
+        p = root.joinpath(*mod.split("."))
+        for cand in (p.with_suffix(".py"), p / "__init__.py"):
+            if cand.is_file():
+                return cand
+        return None
+
+    todo = [f"par4_pino.complete.{f.stem}" for f in (root / "par4_pino/complete").glob("*.py")]
+    todo = [m.removesuffix(".__init__") for m in todo]
+    seen: set[str] = set()
+    while todo:
+        mod = todo.pop()
+        if mod in seen or mod == "par4_pino":
+            continue
+        seen.add(mod)
+        path = source(mod)
+        if path is not None:
+            todo += sorted(_imports_of(path, mod))
+    assert "par4_pino.kinematics" in seen  # the walk does follow imports
+    assert not any(m.startswith("par4_pino.simplified") for m in seen), sorted(seen)
 
 
 def test_tree_structure_and_ordering(complete):
