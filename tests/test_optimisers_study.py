@@ -60,7 +60,7 @@ def test_every_method_spends_the_budget_inside_the_bounds(comparison):
         assert r.f == np.min(r.values)
         np.testing.assert_array_equal(r.x, r.evaluations[np.argmin(r.values)])
         assert np.all(np.diff(r.history_best) <= 0)
-        assert r.wall_time > 0
+        assert r.wall_time > 0 and 0 < comparison.cpu_times[(method, seed)] < np.inf
 
 
 def test_best_values_are_those_of_the_runs(comparison, objective):
@@ -113,6 +113,10 @@ def test_tables_and_json(comparison):
     assert sum(ranks) == pytest.approx(len(METHODS) * (len(METHODS) + 1) / 2)
     runs = list(csv.DictReader(io.StringIO(comparison.table_csv(per_run=True))))
     assert len(runs) == len(METHODS) * len(SEEDS)
+    for r in runs:
+        key = (r["method"], int(r["seed"]))
+        assert float(r["best"]) == comparison.result(*key).f
+        assert float(r["cpu_time_s"]) == comparison.cpu_times[key]
     doc = json.loads(json.dumps(comparison.to_dict(), allow_nan=False))
     assert doc["budget"] == BUDGET and doc["objective"]["trajectory"] == SHORT
     assert {(r["method"], r["seed"]) for r in doc["runs"]} == set(comparison.results)
@@ -127,6 +131,7 @@ def test_statistics_and_rounded_budget_on_a_cheap_objective():
         assert s.evaluations == 150
         np.testing.assert_allclose([s.q1, s.median, s.q3], np.percentile(best, [25, 50, 75]))
         assert s.median_wall_time == np.median(c.wall_times(s.method))
+        assert s.median_cpu_time == np.median(c.cpu_time_values(s.method))
         for r in (c.result(s.method, k) for k in c.seeds):
             assert r.n_evaluations == 150
             assert np.all(r.evaluations >= lo) and np.all(r.evaluations <= hi)

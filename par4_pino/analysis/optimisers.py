@@ -109,6 +109,8 @@ class MethodSummary:
         q3: third quartile.
         mean_rank: mean over seeds of the method's rank among the methods (1 = best).
         median_wall_time: median wall-clock time of a run [s].
+        median_cpu_time: median CPU time of the main process during a run [s] (on a shared
+            machine the fairer cost; excludes the workers of the process/dask backends).
         evaluations_per_second: ``evaluations / median_wall_time``.
         median_vs_reference: ``median / reference`` (None without a reference value).
     """
@@ -123,6 +125,7 @@ class MethodSummary:
     q3: float
     mean_rank: float
     median_wall_time: float
+    median_cpu_time: float
     evaluations_per_second: float
     median_vs_reference: float | None
 
@@ -145,6 +148,7 @@ class OptimiserComparison:
         lower: lower bounds of the box, ``(d,)``.
         upper: upper bounds, ``(d,)``.
         reference_value: objective at the reference point (default widths), or None.
+        cpu_times: ``(method, seed)`` → CPU time of the main process during the run [s].
         warm_up_time: wall-clock time of the uncounted warm-up evaluation [s].
         versions: python/numpy/par4_pino versions.
     """
@@ -160,6 +164,7 @@ class OptimiserComparison:
     lower: np.ndarray
     upper: np.ndarray
     reference_value: float | None = None
+    cpu_times: dict[tuple[str, int], float] = field(default_factory=dict)
     warm_up_time: float = 0.0
     versions: dict[str, str] = field(default_factory=versions)
 
@@ -174,6 +179,10 @@ class OptimiserComparison:
     def wall_times(self, method: str) -> np.ndarray:
         """Wall-clock time of each run of ``method`` [s], ``(n_seeds,)``."""
         return np.array([self.results[(method, s)].wall_time for s in self.seeds], dtype=float)
+
+    def cpu_time_values(self, method: str) -> np.ndarray:
+        """CPU time of the main process during each run of ``method`` [s] (NaN if unknown)."""
+        return np.array([self.cpu_times.get((method, s), np.nan) for s in self.seeds])
 
     def convergence(self, method: str) -> np.ndarray:
         """Best value so far after each evaluation, per seed: ``(n_seeds, budget)``."""
@@ -215,6 +224,7 @@ class OptimiserComparison:
                     q3=float(np.percentile(best, 75)),
                     mean_rank=float(np.mean(ranks[i])),
                     median_wall_time=wall_med,
+                    median_cpu_time=float(np.median(self.cpu_time_values(m))),
                     evaluations_per_second=self.budget / wall_med if wall_med > 0 else math.inf,
                     median_vs_reference=(med / ref if ref not in (None, 0.0) else None),
                 )
@@ -223,7 +233,7 @@ class OptimiserComparison:
 
     def table_markdown(self) -> str:
         """The summary as a Markdown table: median [min – max] of the best value, the
-        interquartile range, mean rank, median wall time, evaluations per second."""
+        interquartile range, mean rank, median wall and CPU time, evaluations per second."""
         ref = self.reference_value
         head = (
             f"{self.budget} evaluations per run (population {self.population}), "
@@ -235,15 +245,16 @@ class OptimiserComparison:
             head,
             "",
             "| method | best g: median [min – max] | IQR | median / default | mean rank |"
-            " median wall [s] | evals/s |",
-            "|---|---|---|---|---|---|---|",
+            " median wall [s] | median CPU [s] | evals/s |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for s in self.summary():
             vs = "—" if s.median_vs_reference is None else f"{s.median_vs_reference:.3f}"
             lines.append(
                 f"| {METHOD_LABELS.get(s.method, s.method)} | {s.median:.6g} "
                 f"[{s.minimum:.6g} – {s.maximum:.6g}] | {s.q3 - s.q1:.3g} | {vs} | "
-                f"{s.mean_rank:.2f} | {s.median_wall_time:.2f} | {s.evaluations_per_second:.1f} |"
+                f"{s.mean_rank:.2f} | {s.median_wall_time:.2f} | {s.median_cpu_time:.2f} | "
+                f"{s.evaluations_per_second:.1f} |"
             )
         return "\n".join(lines) + "\n"
 
@@ -255,11 +266,21 @@ class OptimiserComparison:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         if per_run:
-            w.writerow(["method", "seed", "best", "wall_time_s", "n_evaluations", "n_nan"])
+            names = [
+                "method",
+                "seed",
+                "best",
+                "wall_time_s",
+                "cpu_time_s",
+                "n_evaluations",
+                "n_nan",
+            ]
+            w.writerow(names)
             for m in self.methods:
                 for s in self.seeds:
                     r = self.results[(m, s)]
-                    row = [m, s, repr(float(r.f)), repr(float(r.wall_time))]
+                    cpu = float(self.cpu_times.get((m, s), np.nan))
+                    row = [m, s, repr(float(r.f)), repr(float(r.wall_time)), repr(cpu)]
                     w.writerow([*row, r.n_evaluations, r.n_nan])
             return buf.getvalue()
         names = [f.name for f in fields(MethodSummary)]
@@ -286,6 +307,7 @@ class OptimiserComparison:
                         "best": _plain_float(r.f),
                         "x": [float(v) for v in r.x],
                         "wall_time_s": float(r.wall_time),
+                        "cpu_time_s": _plain_float(self.cpu_times.get((m, s), math.nan)),
                         "n_evaluations": int(r.n_evaluations),
                         "n_nan": int(r.n_nan),
                         "history_evaluations": [int(v) for v in r.history_evaluations],
@@ -446,6 +468,7 @@ def compare_optimisers(
     identity = describe() if callable(describe) else objective_identity(objective)
 
     results: dict[tuple[str, int], OptimisationResult] = {}
+    cpu_times: dict[tuple[str, int], float] = {}
     with resolved_backend(backend) as be:
         t0 = time.perf_counter()
         # Uncounted warm-up: build/compile the closed loop (in every worker) for this batch.
@@ -456,7 +479,9 @@ def compare_optimisers(
             ref_value = float(fitness_from_values(be.evaluate(objective, reference[None]))[0])
         for seed in seeds:
             for m in methods:
+                c0 = time.process_time()
                 res = _run_method(m, objective, lo, hi, budget, population, seed, be)
+                cpu_times[(m, seed)] = time.process_time() - c0
                 results[(m, seed)] = res
                 if on_run is not None:
                     on_run(m, seed, res)
@@ -473,6 +498,7 @@ def compare_optimisers(
         lower=lo,
         upper=hi,
         reference_value=ref_value,
+        cpu_times=cpu_times,
         warm_up_time=warm,
     )
 
