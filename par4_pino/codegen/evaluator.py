@@ -44,6 +44,7 @@ import numpy as np
 __all__ = ["BatchEvaluator"]
 
 _MISSING = object()
+_F64 = np.dtype(np.float64)
 _MAX_CACHED_MAPS = 32
 _SMALL = 64  # arrays up to this size are checked for finiteness in pure Python
 
@@ -127,6 +128,13 @@ class BatchEvaluator:
         self._arg_block, self._arg_views = _storage(self._in)
         self._res_block, self._res_views = _storage(self._out)
         self._res_offsets = _offsets(self._out)
+        # Fast path of one-sample calls with float64 arrays of the exact shapes.
+        self._fast_ok = all(p.dense for p in self._in)
+        self._in_shapes = [p.shape for p in self._in]
+        self._in_matrix = [p.kind == "matrix" for p in self._in]
+        self._finishers = [
+            _finisher(p, lo, hi) for p, (lo, hi) in zip(self._out, self._res_offsets, strict=True)
+        ]
         for i, (p, a) in enumerate(zip(self._in, self._arg_views, strict=True)):
             if p.nnz:
                 buf.set_arg(i, memoryview(a))
@@ -189,7 +197,11 @@ class BatchEvaluator:
             ValueError: an argument is not real, not finite, has the wrong shape, or the batch
                 sizes disagree; the message names the argument.
         """
-        outs = self._evaluate(args, kwargs)
+        outs = None
+        if not kwargs and len(args) == len(self._in):
+            outs = self._fast_single(args)
+        if outs is None:
+            outs = self._evaluate(args, kwargs)
         return outs[0] if len(outs) == 1 else tuple(outs)
 
     def call_dict(self, *args: Any, **kwargs: Any) -> dict[str, np.ndarray]:
@@ -223,6 +235,23 @@ class BatchEvaluator:
         if missing:
             raise TypeError(f"{self.name}() missing arguments {missing}")
         return values
+
+    def _fast_single(self, args: tuple) -> list[np.ndarray] | None:
+        """One-sample call when every argument is already a float64 array of the exact
+        shape (the common case, ~2 µs cheaper); None means "use the general path"."""
+        if not self._fast_ok:
+            return None
+        for a, shape in zip(args, self._in_shapes, strict=True):
+            if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
+                return None
+        with self._lock:
+            for view, a, is_matrix in zip(self._arg_views, args, self._in_matrix, strict=True):
+                view[...] = a.T if is_matrix else a
+            if not _all_finite(self._arg_block):
+                return None  # the general path names the offending argument
+            self._single()
+            out = self._res_block.copy()
+        return [finish(out) for finish in self._finishers]
 
     def _coerce(self, port: _Port, value: Any) -> tuple[np.ndarray, int | None]:
         """Check type and shape of one argument; return (float64 array, N or None)."""
@@ -312,10 +341,7 @@ class BatchEvaluator:
                         raise self._not_finite(p, a)
             self._single()
             out = self._res_block.copy()
-        return [
-            _finish_single(p, out[lo:hi])
-            for p, (lo, hi) in zip(self._out, self._res_offsets, strict=True)
-        ]
+        return [finish(out) for finish in self._finishers]
 
     def _mapped(self, use_block: bool, count: int):
         key = (use_block, count)
@@ -381,17 +407,24 @@ def _offsets(ports: list[_Port]) -> list[tuple[int, int]]:
     return out
 
 
-def _finish_single(port: _Port, flat: np.ndarray) -> np.ndarray:
-    """A one-sample result from its slice of a fresh copy of the output storage."""
+def _finisher(port: _Port, lo: int, hi: int):
+    """A function taking a fresh copy of the output storage to the one-sample result."""
     if not port.dense:
-        cells = np.zeros(port.rows * port.cols)
-        cells[port.nz] = flat
-        flat = cells
+
+        def sparse(out: np.ndarray) -> np.ndarray:
+            cells = np.zeros(port.rows * port.cols)
+            cells[port.nz] = out[lo:hi]
+            if port.kind == "matrix":
+                return cells.reshape(port.cols, port.rows).T
+            return cells[0] if port.kind == "scalar" else cells
+
+        return sparse
     if port.kind == "matrix":
-        return flat.reshape(port.cols, port.rows).T  # Fortran-ordered (r, c) view
+        shape = (port.cols, port.rows)
+        return lambda out: out[lo:hi].reshape(shape).T  # Fortran-ordered (r, c) view
     if port.kind == "scalar":
-        return flat[0]  # numpy float64, shape ()
-    return flat
+        return lambda out: out[lo]  # numpy float64, shape ()
+    return lambda out: out[lo:hi]
 
 
 def _finish_batch(port: _Port, raw: np.ndarray, n: int) -> np.ndarray:
