@@ -78,6 +78,20 @@ def bound_buffer(fn, args: list[np.ndarray]):
     return trigger, [*keep, buf]
 
 
+def mapped_kernel(robot: Robot, name: str, n: int):
+    """The compiled ``name`` mapped serially over (up to) ``n`` samples, and that count.
+
+    The 64-sample block kernel mapped over ``n // block_size`` blocks when the library has one
+    for ``name``; otherwise the single-sample function mapped ``n`` times.
+    """
+    lib = robot.library
+    block = lib.blocks.get(name)
+    if block is not None and lib.block_size and n >= lib.block_size:
+        chunks = n // lib.block_size
+        return block.map(chunks, "serial"), chunks * lib.block_size
+    return lib[name].map(n, "serial"), n
+
+
 class NumpyDynamics:
     """The simplified model (eqs 3–5, 18, 22–25) for one sample in numpy, written here.
 
@@ -156,18 +170,15 @@ def main() -> None:
     np.testing.assert_allclose(numpy_loop(), tau, rtol=1e-9, atol=1e-9)
 
     lib = robot.library
-    size = lib.block_size
-    chunks = n // size
-    block_trigger, keep = bound_buffer(
-        lib.blocks["inverse_dynamics"].map(chunks, "serial"), [a[: chunks * size] for a in state]
-    )
+    kernel, count = mapped_kernel(robot, "inverse_dynamics", n)
+    block_trigger, keep = bound_buffer(kernel, [a[:count] for a in state])
     block_trigger()
-    np.testing.assert_allclose(keep[-2].reshape(-1, 4), tau[: chunks * size], rtol=0, atol=0)
+    np.testing.assert_allclose(keep[-2].reshape(-1, 4), tau[:count], rtol=0, atol=0)
     # keep_single holds the buffer alive while single_trigger is timed
     single_trigger, keep_single = bound_buffer(lib["inverse_dynamics"], [a[0] for a in state])
 
     t_comp = best_of(lambda: robot.feedforward(traj), args.repeat, number=5)
-    t_raw = best_of(block_trigger, args.repeat, number=5) / (chunks * size)
+    t_raw = best_of(block_trigger, args.repeat, number=5) / count
     t_single = best_of(single_trigger, args.repeat, number=5000)
     t_vm = best_of(lambda: vm.feedforward(traj), args.repeat)
     t_np = best_of(numpy_loop, max(1, args.repeat // 3))

@@ -61,25 +61,35 @@ def best_of(fn, repeat: int, number: int = 1) -> float:
     return min(times)
 
 
-def raw_c_call(robot: Robot, name: str, args: list[np.ndarray], repeat: int) -> float:
-    """Time of the compiled block kernel of ``name`` mapped over the batch [s per sample].
+def mapped_kernel(robot: Robot, name: str, n: int):
+    """The compiled ``name`` mapped serially over (up to) ``n`` samples, and that count.
 
-    Uses ``robot.library.blocks[name]`` (the function compiled over ``block_size`` samples),
-    mapped serially over ``len(args[0]) // block_size`` blocks, with every argument and result
-    bound once to a ``Function.buffer()``; only the C call is timed.
+    The 64-sample block kernel mapped over ``n // block_size`` blocks when the library has one
+    for ``name``; otherwise the single-sample function mapped ``n`` times.
     """
     lib = robot.library
-    size = lib.block_size
-    chunks = len(args[0]) // size
-    fn = lib.blocks[name].map(chunks, "serial")
+    block = lib.blocks.get(name)
+    if block is not None and lib.block_size and n >= lib.block_size:
+        chunks = n // lib.block_size
+        return block.map(chunks, "serial"), chunks * lib.block_size
+    return lib[name].map(n, "serial"), n
+
+
+def raw_c_call(robot: Robot, name: str, args: list[np.ndarray], repeat: int) -> float:
+    """Time of the compiled kernel of ``name`` mapped over the batch [s per sample].
+
+    See :func:`mapped_kernel`; every argument and result is bound once to a
+    ``Function.buffer()``, so only the C call is timed.
+    """
+    fn, count = mapped_kernel(robot, name, len(args[0]))
     buf, trigger = fn.buffer()
-    keep = [np.ascontiguousarray(a[: chunks * size]) for a in args]
+    keep = [np.ascontiguousarray(a[:count]) for a in args]
     keep += [np.empty(fn.nnz_out(i)) for i in range(fn.n_out())]
     for i in range(fn.n_in()):
         buf.set_arg(i, memoryview(keep[i]))
     for i in range(fn.n_out()):
         buf.set_res(i, memoryview(keep[fn.n_in() + i]))
-    return best_of(trigger, repeat) / (chunks * size)
+    return best_of(trigger, repeat) / count
 
 
 class NumpyKinematics:
