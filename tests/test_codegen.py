@@ -683,6 +683,21 @@ def test_par4_no_compile_forces_fallback(lib, cache_root, monkeypatch):
     assert compile_functions(FUNCS, name=LIBNAME, cache_dir=cache_root).compiled
 
 
+def test_compiler_vanishing_before_compile_falls_back(tmp_path, monkeypatch):
+    reset_warning(monkeypatch)
+    fake = tmp_path / "vanishing-cc"  # answers --version, then deletes itself
+    fake.write_text('#!/bin/sh\necho "vanishing-cc 1.0"\nrm -f "$0"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = compile_functions(FUNCS, name=LIBNAME, cache_dir=tmp_path / "c")
+    ours = [w for w in caught if issubclass(w.category, CodegenWarning)]
+    assert len(ours) == 1 and "cannot be run" in str(ours[0].message)
+    assert not got.compiled
+    assert [p.suffix for p in (tmp_path / "c").iterdir()] == [".lock"]  # no temp files
+
+
 def test_unusable_cache_dir_falls_back(tmp_path, monkeypatch):
     reset_warning(monkeypatch)
     blocker = tmp_path / "file"
@@ -723,6 +738,50 @@ def test_real_compiler_rejecting_flags_raises_with_stderr(tmp_path):
     with pytest.raises(CodegenError) as info:
         compile_functions(FUNCS, name=LIBNAME, cache_dir=tmp_path, flags=("-fno-such-flag-xyz",))
     assert "no-such-flag-xyz" in info.value.stderr
+
+
+class _Doubler(ca.Callback):
+    """A Python callback: CasADi evaluates it but cannot generate C code for it."""
+
+    def __init__(self):
+        ca.Callback.__init__(self)
+        self.construct("doubler", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def eval(self, arg):
+        return [arg[0] * 2]
+
+
+def test_code_the_compiler_rejects_raises_with_stderr(tmp_path):
+    # CasADi warns and emits C that references the callback's missing code; gcc fails on it.
+    cb = _Doubler()
+    x = ca.MX.sym("x")
+    f = ca.Function("viacb", [x], [cb(x) * 3], ["x"], ["y"])
+    with pytest.raises(CodegenError, match="compiling library 'cblib' failed") as info:
+        compile_functions({"viacb": f}, name="cblib", cache_dir=tmp_path)
+    assert info.value.returncode != 0 and "error" in info.value.stderr.lower()
+    assert symbolic_library({"viacb": f}, "cblib").evaluator("viacb")(2.0) == 12.0
+
+
+def test_generation_failure_raises_codegen_error(tmp_path, monkeypatch):
+    class Broken:
+        def __init__(self, *args):
+            pass
+
+        def add(self, fn):
+            raise RuntimeError("cannot generate this")
+
+    monkeypatch.setattr(ca, "CodeGenerator", Broken)
+    with pytest.raises(CodegenError, match="could not generate C code.*cannot generate this"):
+        compile_functions({"vel": FUNCS["vel"]}, name="broken", cache_dir=tmp_path)
+    with pytest.raises(CodegenError, match="cannot generate this"):
+        export_c_library({"vel": FUNCS["vel"]}, tmp_path / "out", name="broken")
+    assert not any((tmp_path / "out").iterdir())
 
 
 def test_argument_validation(tmp_path):
@@ -798,6 +857,14 @@ int main(void) {
   RUN(vel, in_vel);
   RUN(mat, in_mat);
   RUN(sp, in_sp);
+  {  /* NULL input = zeros, NULL output = skipped */
+    casadi_real energy = -1.0, w[vel_SZ_W + 1];
+    casadi_int iw[vel_SZ_IW + 1];
+    const casadi_real* arg[vel_SZ_ARG] = {x, NULL};
+    casadi_real* res[vel_SZ_RES] = {NULL, &energy};
+    int flag = vel(arg, res, iw, w, 0);
+    printf("null %d 0 %.17g\n", flag, energy);
+  }
   return 0;
 }
 """
@@ -809,7 +876,7 @@ def _python_nonzeros() -> dict[tuple[str, int], np.ndarray]:
     P = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]).reshape(3, 2).T  # from column-major
     D = ca.DM(ca.Sparsity.diag(3), [2.0, -3.0, 0.5])
     calls = {"M": [q], "vel": [x, u], "mat": [P, 0.9, x], "sp": [D, x]}
-    out = {}
+    out = {("null", 0): np.array(FUNCS["vel"](ca.DM(x), ca.DM.zeros(2))[1].nonzeros())}
     for name, args in calls.items():
         res = FUNCS[name].call([ca.DM(a) for a in args])
         for i, r in enumerate(res):
