@@ -65,12 +65,17 @@ def joint_trajectory(params, n: int):
 
 
 def simulate(cm: CompleteModel, th, dth, tau_d, n: int):
-    """n plant steps under PD + feedforward; returns (max |e| [rad], max drift [m])."""
+    """n plant steps under PD + feedforward.
+
+    Returns:
+        (max |e| after the first 10 % of the run [rad], max loop drift [m]).
+    """
     plant = cm.plant(th[0] - 1e-3, dth[0])
-    err, drift = 0.0, 0.0
+    err, drift, settle = 0.0, 0.0, n // 10
     for k in range(n):
         theta, dtheta = plant.theta, plant.dtheta
-        err = max(err, float(np.abs(th[k] - theta).max()))
+        if k >= settle:
+            err = max(err, float(np.abs(th[k] - theta).max()))
         plant.step(tau_d[k] + KP * (th[k] - theta) + KD * (dth[k] - dtheta), DT)
         drift = max(drift, plant.last_drift)
     return err, drift
@@ -117,8 +122,8 @@ def main() -> None:
     print(f"  ratios: ID(FK) sample / plant step {t_fk / t_sim:5.2f}, "
           f"ID(chi) / ID(FK) {t_chi / t_fk:5.2f}, "
           f"plant step / constraintDynamics {t_sim / n / t_cd:5.2f}")
-    print(f"  tracking: max |theta_d - theta| = {err:.2e} rad (PD + complete feedforward, "
-          f"1 mrad initial offset); max loop drift = {drift:.2e} m")
+    print(f"  tracking: max |theta_d - theta| = {err:.2e} rad after {n // 10 * DT:g} s (PD + "
+          f"complete feedforward, 1 mrad initial offset); max loop drift = {drift:.2e} m")
     target = TARGET_S * n / 5000
     verdict = ["met" if x <= target else "NOT met" for x in (t_sim, c_sim)]
     print(f"  target: {n}-step simulation <= {target:g} s wall: {verdict[0]} "
