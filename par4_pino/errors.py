@@ -99,3 +99,23 @@ class ConvergenceError(Par4Error, RuntimeError):
             f"{what} did not converge: residual {self.residual:.3g} after {iterations} iterations"
             f"{extra}"
         )
+
+
+class BranchSwitchError(WorkspaceError):
+    """Along a path, the elbow-out IK branch of limb ``limb`` switches (θ would jump).
+
+    The pose is reachable, but only by leaving the working branch: the path crosses the
+    surface where both elbows of that limb are equally far from the base's vertical axis.
+    """
+
+    def __init__(self, limb: int, pose, time: float, jump: float):
+        Par4Error.__init__(self)
+        self.limb = int(limb)
+        self.pose = tuple(float(v) for v in pose)
+        self.time = float(time)
+        self.jump = float(jump)
+        pose_txt = "(" + ", ".join(f"{v:.6g}" for v in self.pose) + ")"
+        self.args = (
+            f"limb {self.limb} leaves its elbow-out IK branch at t = {self.time:.6g} s, "
+            f"chi = {pose_txt} (theta would jump by {self.jump:+.3f} rad)",
+        )

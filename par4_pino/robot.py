@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
-from .errors import ConvergenceError, SingularityError, WorkspaceError
+from .errors import BranchSwitchError, ConvergenceError, SingularityError, WorkspaceError
 from .kinematics import FK_STEPS_PER_CALL, KinematicModel
 from .params import RobotParameters, load_robot
 from .simplified import SimplifiedModel
@@ -260,7 +260,17 @@ class Robot:
         chi, dchi, ddchi, jerk = spec.task_motion(t)
         theta, dtheta, ddtheta, margin = self._eval("joint_motion", chi, dchi, ddchi)
         _check_reach(margin, chi, times=t)
-        self.singularity(theta, chi).check(self.singularity_limit, times=t, poses=chi)
+        problems = []
+        for check in (
+            lambda: _check_branch(theta, dtheta, t, chi),
+            lambda: self.singularity(theta, chi).check(self.singularity_limit, times=t, poses=chi),
+        ):
+            try:
+                check()
+            except (BranchSwitchError, SingularityError) as exc:
+                problems.append(exc)
+        if problems:  # report the first along the path
+            raise min(problems, key=lambda e: e.time)
         return Trajectory(
             t=t,
             chi=chi,
@@ -292,6 +302,28 @@ class Robot:
         from .complete import CompleteModel
 
         return CompleteModel(self.params, lumped=lumped)
+
+
+#: A step of θ that differs from the trapezoidal integral of θ̇ by more than this [rad]
+#: is a switch of the IK branch, not motion.
+BRANCH_JUMP = 0.5
+
+
+def _check_branch(theta, dtheta, t, chi) -> None:
+    """Raise BranchSwitchError where the elbow-out IK branch switches along a path.
+
+    The elbow-out rule swaps roots where both elbows are equally far from the base's axis;
+    a path across that surface would make θ jump while χ moves smoothly.
+    """
+    if len(t) < 2:
+        return
+    step = np.diff(theta, axis=0)
+    step = (step + np.pi) % (2 * np.pi) - np.pi
+    predicted = 0.5 * (dtheta[1:] + dtheta[:-1]) * np.diff(t)[:, None]
+    bad = np.abs(step - predicted) > BRANCH_JUMP
+    if bad.any():
+        k, limb = np.argwhere(bad)[0]
+        raise BranchSwitchError(int(limb) + 1, chi[k + 1], float(t[k + 1]), step[k, limb])
 
 
 def _check_reach(margin: np.ndarray, chi, times=None) -> None:

@@ -216,3 +216,15 @@ def test_fk_of_unreachable_theta_fails_loudly(robot):
     assert np.linalg.norm(b[0] - b[2]) > 2 * 0.2 + 0.2
     with pytest.raises(ConvergenceError, match="forward kinematics"):
         short.forward_kinematics(theta)
+
+
+def test_path_across_the_branch_switch_is_refused(robot):
+    """Near |y| ≈ 0.23 m at z = −0.45 limb 3's two IK roots put the elbow equally far from
+    the base axis: a path across it would make θ jump while χ moves smoothly."""
+    from par4_pino.errors import BranchSwitchError
+
+    with pytest.raises(BranchSwitchError) as exc:
+        robot.trajectory(start=(0, 0.15, -0.45), end=(0, 0.3, -0.45), lift=0.0, rotation=0.0)
+    assert exc.value.limb in (1, 2, 3, 4) and 0 < exc.value.time < 0.5
+    assert abs(exc.value.jump) > 0.5
+    assert isinstance(exc.value, WorkspaceError)  # a workspace problem for callers

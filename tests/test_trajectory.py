@@ -21,7 +21,9 @@ from par4_pino.trajectory.pick_and_place import poly4567
 DEFAULT = PickAndPlaceSpec()
 #: A cycle that reaches up and out towards a parallel (J_chi) singularity, every sample of
 #: which the IK can reach (found by sampling the workspace for large cond(J_chi)).
-SINGULAR = dict(end=(-0.301, -0.2618, -0.263), rotation=-2.0421, lift=0.0)
+# Straight down towards the workspace boundary (reached at z ≈ −0.7543 m): reachable all the
+# way, but the rods straighten and the Jacobians become singular before the end.
+SINGULAR = dict(start=(0.0, 0.0, -0.45), end=(0.0, 0.0, -0.754286), rotation=0.0, lift=0.0)
 
 
 def central(f, x, h):

@@ -120,20 +120,26 @@ class KinematicModel:
         for i in range(4):
             d = ca.DM(R[i].T) @ (c[:, i] - self.a[:, i])
             K = (ca.sumsqr(d) + self.b_len**2 - self.l_len**2) / (2 * self.b_len)
-            rho = ca.sqrt(d[0] ** 2 + d[1] ** 2)
-            ratio = K / rho
-            margin.append(1 - ratio**2)
-            psi = ca.atan2(d[1], d[0])
-            delta = ca.acos(ca.fmin(ca.fmax(ratio, -1), 1))
-            cand = []
+            rho2 = d[0] ** 2 + d[1] ** 2
+            m = 1 - K**2 / rho2
+            margin.append(m)
+            # cos/sin of θ = ψ ± δ without trigonometry: cos ψ = d_x/ρ, sin ψ = d_y/ρ,
+            # cos δ = K/ρ, sin δ = √m; the elbow direction is (cos θ, sin θ, 0) in R_i.
+            root = ca.sqrt(ca.fmax(m, 0)) * ca.sqrt(rho2)
+            best = None
             for s in (1.0, -1.0):
-                t = psi + s * delta
-                t = ca.atan2(ca.sin(t), ca.cos(t))
+                cos_t = (d[0] * K - s * d[1] * root) / rho2
+                sin_t = (d[1] * K + s * d[0] * root) / rho2
                 elbow = self.a[:, i] + ca.DM(R[i]) @ ca.vertcat(
-                    self.b_len * ca.cos(t), self.b_len * ca.sin(t), 0
+                    self.b_len * cos_t, self.b_len * sin_t, 0
                 )
-                cand.append((t, elbow[0] ** 2 + elbow[1] ** 2))
-            theta.append(ca.if_else(cand[0][1] >= cand[1][1], cand[0][0], cand[1][0]))
+                cand = (cos_t, sin_t, elbow[0] ** 2 + elbow[1] ** 2)
+                if best is None:
+                    best = cand
+                else:
+                    keep = best[2] >= cand[2]
+                    best = tuple(ca.if_else(keep, a, b) for a, b in zip(best, cand))
+            theta.append(ca.atan2(best[1], best[0]))
         return ca.vertcat(*theta), ca.vertcat(*margin)
 
     # ------------------------------------------------------------------ Jacobians
