@@ -194,7 +194,10 @@ class Robot:
         aw = np.abs(w)
         with np.errstate(divide="ignore"):
             ct = np.max(aw, axis=-1) / np.min(aw, axis=-1)
-        return SingularityMeasures(cond_chi=np.linalg.cond(jc), cond_theta=ct, w=w)
+        sv = np.linalg.svd(jc, compute_uv=False)  # cheaper than np.linalg.cond's full SVD
+        with np.errstate(divide="ignore"):
+            cc = sv[..., 0] / sv[..., -1]
+        return SingularityMeasures(cond_chi=cc, cond_theta=ct, w=w)
 
     def jacobian(self, theta: np.ndarray, chi: np.ndarray | None = None) -> np.ndarray:
         """J = J_χ⁻¹ J_θ (eq 5), χ̇ = J θ̇, (4, 4) or (N, 4, 4).

@@ -29,6 +29,9 @@ import numpy as np
 from ..control.fuzzy import N_WIDTHS
 
 FORMS = ("max_after", "signed_max", "iae", "abs_max")
+#: Compiled closed loops of this process, by objective fingerprint: a worker that receives
+#: the (pickled, loop-less) objective again reuses the loop it built for the first task.
+_LOOPS: dict[str, Any] = {}
 #: Search box of the widths: each gap in [0.01, 0.3]. The default gap is 0.1; the upper
 #: bound lets a 7-term set span up to 3× the default universe (outer vertex 0.9), the lower
 #: keeps every triangle at least a tenth of the default wide (no near-zero divisions).
@@ -80,8 +83,16 @@ class WidthsObjective:
         settings: dict | None = None,
         threads: int = 1,
     ):
+        from ..trajectory import PickAndPlaceSpec
+
         if form not in FORMS:
             raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
+        duration = PickAndPlaceSpec(**dict(trajectory or {})).duration
+        if form == "max_after" and not 0 <= settle_time < duration:
+            raise ValueError(
+                f"settle_time must be in [0, {duration}) s (the trajectory's duration), "
+                f"got {settle_time!r}"
+            )
         self.form = form
         self.settle_time = float(settle_time)
         self.robot_file = robot_file
@@ -116,6 +127,8 @@ class WidthsObjective:
     def loop(self):
         """The compiled closed loop (built on first use)."""
         if self._loop is None:
+            self._loop = _LOOPS.get(self.fingerprint())
+        if self._loop is None:
             from ..robot import Robot
             from ..simulation import SimulationSettings
             from ..simulation.fast import FastClosedLoop
@@ -128,6 +141,7 @@ class WidthsObjective:
                 trajectory=PickAndPlaceSpec(**self.trajectory),
                 settings=SimulationSettings(**self.settings),
             )
+            _LOOPS[self.fingerprint()] = self._loop
         return self._loop
 
     def _population(self, p: int):

@@ -70,7 +70,7 @@ def optimize_widths(
             backend=be,
             checkpoint=checkpoint,
             resume=resume,
-            overwrite=not resume,
+            overwrite=checkpoint is not None and not resume,
             progress=progress,
             **bat_options,
         )

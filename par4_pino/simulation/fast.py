@@ -79,7 +79,6 @@ class FastClosedLoop:
 
     def _build(self) -> ca.Function:
         sm = self.robot.simplified_model
-        kin = sm.kin
         s = self.settings
         dt = float(self.trajectory.spec.dt)
         x = ca.SX.sym("x", 12)
@@ -88,9 +87,8 @@ class FastClosedLoop:
         theta, dtheta, chi = x[0:4], x[4:8], x[8:12]
         ref = Reference(r[0:4], r[4:8], r[8:12], r[12:16])
 
-        def dynamics(th, dth):
-            c, _ = kin.fk_newton(chi, th, 2)
-            return sm.mass_matrix(c, th), sm.coriolis_dtheta(c, th, dth), sm.gravity(c, th)
+        def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
+            return sm.mass_matrix(chi, th), sm.coriolis_dtheta(chi, th, dth), sm.gravity(chi, th)
 
         cmd = self.controller.control(theta, dtheta, ref, dynamics=dynamics, widths=w)
         tau = saturate(cmd.tau, s.torque_limit)

@@ -1,0 +1,117 @@
+"""The objective of eq (48) on the compiled closed loop, and widths files."""
+
+from __future__ import annotations
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+from par4_pino.errors import ParameterError
+from par4_pino.optimisation.objective import FORMS, WidthsObjective, default_bounds, score
+from par4_pino.optimisation.widths import load_widths, optimize_widths, save_widths
+
+SHORT = {"dt": 2e-4}  # the paper's cycle sampled at 5 kHz (2501 samples) keeps tests fast
+
+
+@pytest.fixture(scope="module")
+def objective():
+    return WidthsObjective(trajectory=SHORT)
+
+
+def test_score_forms_against_direct_computation():
+    rng = np.random.default_rng(0)
+    t = np.arange(11) * 0.01
+    theta_d = rng.normal(size=(11, 4))
+    theta = theta_d[None] + rng.normal(size=(3, 11, 4)) * 1e-3
+    e = theta - theta_d[None]
+    np.testing.assert_allclose(
+        score(theta, theta_d, t, "max_after", 0.05),
+        np.linalg.norm(np.abs(e[:, 5:]).max(axis=1), axis=1),
+    )
+    np.testing.assert_allclose(
+        score(theta, theta_d, t, "signed_max", 0.0), np.linalg.norm(e.max(axis=1), axis=1)
+    )
+    np.testing.assert_allclose(
+        score(theta, theta_d, t, "iae", 0.0), np.linalg.norm(np.abs(e).sum(axis=1) * 0.01, axis=1)
+    )
+    theta[1, 3, 2] = np.nan
+    assert score(theta, theta_d, t, "abs_max", 0.0)[1] == np.inf
+    with pytest.raises(ValueError, match="unknown objective form"):
+        score(theta, theta_d, t, "median", 0.0)
+
+
+def test_abs_max_reading_is_degenerate(objective):
+    """Every candidate starts with |e_i(0)| = 0.2 rad, so ‖max|e|‖₂ = 0.4 for all widths."""
+    degenerate = WidthsObjective("abs_max", trajectory=SHORT)
+    lo, hi = default_bounds()
+    X = np.stack([np.full(21, 0.1), lo + (hi - lo) * np.random.default_rng(1).random(21)])
+    np.testing.assert_allclose(degenerate(X), 0.4, rtol=1e-12)
+    g = objective(X)
+    assert g[0] != g[1]  # the default form discriminates
+
+
+def test_rows_are_independent_and_match_single_runs(objective):
+    rng = np.random.default_rng(2)
+    lo, hi = default_bounds()
+    X = lo + (hi - lo) * rng.random((5, 21))
+    batch = objective(X)
+    singles = np.array([objective(x[None])[0] for x in X])
+    np.testing.assert_array_equal(batch, singles)
+    theta = objective.loop.run_theta(X[3])
+    tr = objective.loop.trajectory
+    assert batch[3] == score(theta[None], tr.theta, tr.t, "max_after", 0.1)[0]
+
+
+def test_invalid_candidates_score_inf_and_pickling_reuses_the_loop(objective):
+    X = np.full((3, 21), 0.1)
+    X[1, 4] = 0.0
+    X[2, 7] = np.nan
+    g = objective(X)
+    assert np.isfinite(g[0]) and g[1] == np.inf and g[2] == np.inf
+    clone = pickle.loads(pickle.dumps(objective))
+    assert clone._loop is None and clone.loop is objective.loop
+    assert clone.fingerprint() == objective.fingerprint()
+    with pytest.raises(ValueError, match="21 widths"):
+        objective(np.full((2, 20), 0.1))
+
+
+def test_bad_objective_settings():
+    with pytest.raises(ValueError, match="unknown objective form"):
+        WidthsObjective("mean")
+    with pytest.raises(ValueError, match="settle_time"):
+        WidthsObjective(settle_time=0.2, trajectory={"duration": 0.1})
+    assert set(FORMS) == {"max_after", "signed_max", "iae", "abs_max"}
+
+
+def test_optimize_and_save_widths(objective, tmp_path):
+    res = optimize_widths(iterations=1, bats=3, objective=objective)  # no checkpoint needed
+    assert res.n_evaluations == 6
+    path = save_widths(res, tmp_path / "w.json", objective)
+    doc = json.loads(path.read_text())
+    assert doc["widths"] == [float(v) for v in res.x] and doc["objective"] == res.f
+    assert (tmp_path / "w.history.json").exists()
+    np.testing.assert_array_equal(load_widths(path), res.x)
+    lo, hi = default_bounds()
+    assert np.all(res.evaluations >= lo) and np.all(res.evaluations <= hi)
+
+
+@pytest.mark.parametrize(
+    ("content", "field"),
+    [
+        ("{", "widths"),
+        (json.dumps({"objective": 1.0}), "widths"),
+        (json.dumps({"widths": [0.1] * 20}), "widths"),
+        (json.dumps({"widths": [0.1] * 20 + [-0.1]}), "widths[20]"),
+        (json.dumps({"widths": [0.1] * 20 + ["x"]}), "widths[20]"),
+    ],
+)
+def test_bad_widths_files(tmp_path, content, field):
+    p = tmp_path / "w.json"
+    p.write_text(content)
+    with pytest.raises(ParameterError) as exc:
+        load_widths(p)
+    assert exc.value.field == field
+    with pytest.raises(ParameterError, match="cannot read"):
+        load_widths(tmp_path / "missing.json")
