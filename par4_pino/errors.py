@@ -7,6 +7,9 @@ The CLI turns any :class:`Par4Error` into one line on stderr and a non-zero exit
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 
 class Par4Error(Exception):
     """Base class of every par4_pino error."""
@@ -119,3 +122,17 @@ class BranchSwitchError(WorkspaceError):
             f"limb {self.limb} leaves its elbow-out IK branch at t = {self.time:.6g} s, "
             f"chi = {pose_txt} (theta would jump by {self.jump:+.3f} rad)",
         )
+
+
+class OutputError(Par4Error, OSError):
+    """An output file cannot be written.
+
+    Attributes:
+        path: the target path.
+        reason: why (the operating system's message).
+    """
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"cannot write '{self.path}': {reason}")

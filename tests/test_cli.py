@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from par4_pino._io import OutputError, atomic_open, atomic_write_text
 from par4_pino.cli import main
-from par4_pino.cli._io import OutputError, atomic_open, atomic_write_text
 from par4_pino.cli.dynamics import FEEDFORWARD_HEADER, trajectory_header
 from par4_pino.cli.kinematics import PARAMETER_UNITS, parameter_table
 from par4_pino.errors import WorkspaceError

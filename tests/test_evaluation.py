@@ -25,7 +25,7 @@ from par4_pino.analysis import (
     LUMPED_RTOL,
     PAPER_MAX_ERRORS,
     ModelEvaluation,
-    OutputWriteError,
+    OutputError,
     error_budget,
     evaluate_models,
     write_evaluation_figures,
@@ -210,10 +210,10 @@ def test_a_failed_drawing_leaves_the_old_file_and_no_temporary(tmp_path):
 def test_unwritable_figure_directory_raises_output_error(evaluation, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    with pytest.raises(OutputWriteError) as info:
+    with pytest.raises(OutputError) as info:
         write_evaluation_figures(evaluation, blocker / "figs")
     assert info.value.path == blocker / "figs"
-    with pytest.raises(OutputWriteError):
+    with pytest.raises(OutputError):
         atomic_write_bytes(blocker / "x.png", b"data")
     assert isinstance(info.value, OSError)
 

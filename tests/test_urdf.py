@@ -218,8 +218,7 @@ def test_yourdfpy_kinematics_agrees_with_pinocchio(params, lumped):
     cm = CompleteModel(params, lumped=lumped)
     m, d = cm.model, cm.model.createData()
     fname = gen.URDF_LUMPED_FILE if lumped else gen.URDF_FILE
-    robot = yourdfpy.URDF.load(str(gen.URDF_DIR / fname), build_scene_graph=True,
-                               load_meshes=False)
+    robot = yourdfpy.URDF.load(str(gen.URDF_DIR / fname), build_scene_graph=True, load_meshes=False)
     ff = m.getJointId(gen.FREE_FLYER_JOINT)
     behind = set()
     for f in m.frames:

@@ -105,8 +105,9 @@ def viewer(symbolic_robot, reference, error):
 @pytest.fixture(scope="module")
 def browser():
     if not os.path.exists(DEFAULT_CHROMIUM):
-        pytest.skip(f"{DEFAULT_CHROMIUM} does not exist (Debian package 'chromium'; CI "
-                    "installs it)")
+        pytest.skip(
+            f"{DEFAULT_CHROMIUM} does not exist (Debian package 'chromium'; CI installs it)"
+        )
     b = HeadlessChromium(width=800, height=600, timeout=60.0)
     try:
         yield b
@@ -123,8 +124,13 @@ def exported(viewer, tmp_path_factory):
 def _check_page(browser, viewer, url: str, shot: Path) -> dict:
     """Load ``url``; assert the robot renders and every body is there; return the bodies."""
     expected = {g.name for g in viewer.visual_model.geometryObjects}
-    drawn = [f"{END_EFFECTOR_NODE}/axes", f"{END_EFFECTOR_NODE}/centre", f"{PATH_NODE}/line",
-             f"{PATH_NODE}/tube", f"{ERROR_NODE}/theta4/bar"]
+    drawn = [
+        f"{END_EFFECTOR_NODE}/axes",
+        f"{END_EFFECTOR_NODE}/centre",
+        f"{PATH_NODE}/line",
+        f"{PATH_NODE}/tube",
+        f"{ERROR_NODE}/theta4/bar",
+    ]
     browser.navigate(url, timeout=60.0)
     browser.wait_for(probe.ready(sorted(expected), animated=True, drawn=drawn), timeout=60.0)
     browser.evaluate(probe.seek(0.25))
@@ -231,8 +237,7 @@ def test_export_to_a_missing_directory_names_the_path(viewer, tmp_path):
 
 
 # ------------------------------------------------------------------------------ lifetime
-def test_server_is_stopped_by_close_and_by_with(symbolic_robot, reference, error, tmp_path,
-                                               capfd):
+def test_server_is_stopped_by_close_and_by_with(symbolic_robot, reference, error, tmp_path, capfd):
     """close() and leaving ``with`` (also on an exception) end the server; nothing prints."""
     v = RobotViewer(symbolic_robot)
     pid = v.server_pid
@@ -329,9 +334,19 @@ def _result(reference, error) -> SimulationResult:
     n = reference.t.size
     z = np.zeros((n, 4))
     return SimulationResult(
-        t=reference.t, theta=reference.theta + error, dtheta=reference.dtheta,
-        theta_d=reference.theta, dtheta_d=reference.dtheta, tau=z, tau_command=z, tau_d=z,
-        disturbance=z, kp=z, kd=z, controller={"name": "test"}, plant="simplified",
+        t=reference.t,
+        theta=reference.theta + error,
+        dtheta=reference.dtheta,
+        theta_d=reference.theta,
+        dtheta_d=reference.dtheta,
+        tau=z,
+        tau_command=z,
+        tau_d=z,
+        disturbance=z,
+        kp=z,
+        kd=z,
+        controller={"name": "test"},
+        plant="simplified",
         settings={},
     )
 

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from ..errors import OutputError
 from .evaluation import (
     BUDGET_SOURCES,
     FIGURE_FILES,
@@ -22,7 +23,6 @@ from .evaluation import (
     evaluate_models,
     write_evaluation_figures,
 )
-from .figures import OutputWriteError
 
 __all__ = [
     "BUDGET_SOURCES",
@@ -32,7 +32,7 @@ __all__ = [
     "ErrorBudget",
     "JointError",
     "ModelEvaluation",
-    "OutputWriteError",
+    "OutputError",
     "error_budget",
     "evaluate_models",
     "write_evaluation_figures",

@@ -34,12 +34,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
+from .._io import atomic_write_bytes, atomic_write_text
+from ..errors import OutputError
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .figures import (
-    OutputWriteError,
     annotate_max,
-    atomic_write_bytes,
-    atomic_write_text,
     joint_color,
     merged_legend,
     png_figure,
@@ -108,7 +107,7 @@ def _dir(path: str | os.PathLike) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputWriteError(out, exc.strerror or str(exc)) from None
+        raise OutputError(out, exc.strerror or str(exc)) from None
     return out
 
 
@@ -373,7 +372,7 @@ class ModelEvaluation:
             ``evaluation.json``, ``evaluation.npz``.
 
         Raises:
-            OutputWriteError: a file or the directory cannot be written.
+            OutputError: a file or the directory cannot be written.
         """
         out = _dir(directory)
         tr = self.trajectory
@@ -676,7 +675,7 @@ def write_evaluation_figures(evaluation: ModelEvaluation, out_dir: str | os.Path
         The four paths, in figure order.
 
     Raises:
-        OutputWriteError: the directory or a file cannot be written.
+        OutputError: the directory or a file cannot be written.
     """
     out = _dir(out_dir)
     paths = []

@@ -3,9 +3,9 @@
 Every figure of the package is drawn on a :class:`matplotlib.figure.Figure` with its own Agg
 canvas: pyplot is never imported, so no GUI backend is selected, no global figure list grows
 and headless runs (CI, notebooks under ``MPLBACKEND=Agg``) behave like interactive ones. The
-figure is rendered into memory and written with :func:`atomic_write_bytes` (temporary file
-beside the target, then ``os.replace``), so a reader sees the old file or the new one, never
-half of one, and a failed drawing leaves nothing behind.
+figure is rendered into memory and written with :func:`par4_pino._io.atomic_write_bytes`
+(temporary file beside the target, then ``os.replace``), so a reader sees the old file or the
+new one, never half of one, and a failed drawing leaves nothing behind.
 
 A new figure function looks like::
 
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,17 +30,14 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..errors import Par4Error
+from .._io import atomic_write_bytes
 
 __all__ = [
     "DEFAULT_DPI",
     "JOINT_COLORS",
     "PNG_SIGNATURE",
     "RC_PARAMS",
-    "OutputWriteError",
     "annotate_max",
-    "atomic_write_bytes",
-    "atomic_write_text",
     "joint_color",
     "merged_legend",
     "new_figure",
@@ -73,20 +69,6 @@ RC_PARAMS: dict[str, Any] = {
     "savefig.facecolor": "white",
     "axes.formatter.useoffset": False,
 }
-
-
-class OutputWriteError(Par4Error, OSError):
-    """An output file (a figure, a table) cannot be written.
-
-    Attributes:
-        path: the target path.
-        reason: why (the operating system's message).
-    """
-
-    def __init__(self, path: str | os.PathLike, reason: str):
-        self.path = Path(path)
-        self.reason = reason
-        super().__init__(f"cannot write '{self.path}': {reason}")
 
 
 def joint_color(joint: int) -> str:
@@ -132,63 +114,11 @@ def new_figure(
     return fig, axes
 
 
-def _os_reason(exc: OSError) -> str:
-    return exc.strerror or str(exc)
-
-
-def _file_mode(target: Path) -> int:
-    """Permission bits of the new file: the replaced file's, else rw-r--r--."""
-    try:
-        return target.stat().st_mode & 0o7777
-    except OSError:
-        return 0o644
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so that it appears complete or not at all.
-
-    The bytes go to a temporary file in the target's directory, are flushed and fsync'ed,
-    and the file is renamed over ``path``; on any failure it is removed and ``path`` is left
-    as it was. The directory must exist.
-
-    Raises:
-        OutputWriteError: the directory is missing or unwritable, ``path`` is a directory,
-            or writing or renaming fails.
-    """
-    target = Path(path)
-    if target.is_dir():
-        raise OutputWriteError(target, "it is a directory")
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise OutputWriteError(target, _os_reason(exc)) from None
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _file_mode(target))
-        os.replace(tmp, target)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise OutputWriteError(target, _os_reason(exc)) from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return target
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically, see :func:`atomic_write_bytes`."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def save_png(fig: Figure, path: str | os.PathLike, *, dpi: float = DEFAULT_DPI) -> Path:
     """Render ``fig`` to PNG in memory, then write it to ``path`` atomically.
 
     Raises:
-        OutputWriteError: see :func:`atomic_write_bytes`.
+        OutputError: see :func:`par4_pino._io.atomic_open`.
     """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
@@ -210,7 +140,7 @@ def png_figure(
     nothing is written.
 
     Raises:
-        OutputWriteError: see :func:`atomic_write_bytes`.
+        OutputError: see :func:`par4_pino._io.atomic_open`.
     """
     with style():
         fig, axes = new_figure(nrows, ncols, **kwargs)

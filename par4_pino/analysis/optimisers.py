@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
+from .._io import atomic_write_text
 from ..optimisation import (
     Backend,
     Objective,
@@ -53,7 +54,7 @@ from ..optimisation import (
 )
 from ..optimisation.backends import objective_identity
 from ..optimisation.bat import check_box, fitness_from_values, resolved_backend, versions
-from .figures import atomic_write_text, png_figure
+from .figures import png_figure
 
 __all__ = [
     "METHODS",

@@ -10,8 +10,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from par4_pino._io import atomic_open
 from par4_pino.cli._core import Context, UsageError, command, dump_json, finite_float, write_csv
-from par4_pino.cli._io import atomic_open
 from par4_pino.trajectory import PickAndPlaceSpec
 
 _TASK = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"))

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from par4_pino.cli._core import Context, command, dump_json
-from par4_pino.cli._io import OutputError
+from par4_pino.errors import OutputError
 
 #: Default output directory of ``par4 evaluate``.
 DEFAULT_OUT = Path("results") / "evaluation"

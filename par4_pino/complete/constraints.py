@@ -82,7 +82,12 @@ class LoopClosures:
             j1 = _checked_joint(model, fr1.parentJoint, f"frame {f1}")
             j2 = _checked_joint(model, fr2.parentJoint, f"frame {f2}")
             cm = pin.RigidConstraintModel(
-                pin.ContactType.CONTACT_3D, model, j1, fr1.placement, j2, fr2.placement,
+                pin.ContactType.CONTACT_3D,
+                model,
+                j1,
+                fr1.placement,
+                j2,
+                fr2.placement,
                 pin.ReferenceFrame.LOCAL,
             )
             cm.name = f"{f1}={f2}"
@@ -153,9 +158,7 @@ class LoopClosures:
         return pin.getConstraintsJacobian(self.model, data, self.models, self.datas)
 
     # ------------------------------------------------------------------ dynamics
-    def dynamics(
-        self, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray
-    ) -> np.ndarray:
+    def dynamics(self, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Constrained forward dynamics: tree acceleration a (nv,) [SI] with K a = a_c*.
 
         Solves M a + b = τ + Kᵀλ, K a = −γ(q, v) − K_p e − K_d ė (Baumgarte terms only if set).

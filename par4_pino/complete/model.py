@@ -139,8 +139,9 @@ def _merge_helix(raw: pin.Model, pitch: float, gravity: float) -> pin.Model:
         if f.name in (HELIX_LIFT_JOINT, HELIX_NUT_LINK):  # frames of the merged pair
             fmap[k] = fmap[f.parentFrame]
             continue
-        g = pin.Frame(f.name, jmap[f.parentJoint], fmap[f.parentFrame], f.placement, f.type,
-                      f.inertia)
+        g = pin.Frame(
+            f.name, jmap[f.parentJoint], fmap[f.parentFrame], f.placement, f.type, f.inertia
+        )
         fmap[k] = new.addFrame(g, False)
     return new
 
@@ -280,8 +281,12 @@ class CompleteModel:
             limb, err = int(np.argmax(miss)) + 1, float(np.max(miss))
         else:
             limb = None
-        raise AssemblyError(theta, err, limb, "forward kinematics did not converge "
-                            "(unreachable or singular joint angles)")
+        raise AssemblyError(
+            theta,
+            err,
+            limb,
+            "forward kinematics did not converge (unreachable or singular joint angles)",
+        )
 
     def _rod_violation(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """| ‖C_i − B_i‖ − l | per limb [m], (4,) (eq 1)."""
@@ -372,8 +377,12 @@ class CompleteModel:
         else:
             miss = self._rod_violation(chi, theta)
             if not np.max(miss) < CHI_TOL:
-                raise AssemblyError(theta, float(np.max(miss)), int(np.argmax(miss)) + 1,
-                                    "the given chi does not satisfy eq (1) with theta")
+                raise AssemblyError(
+                    theta,
+                    float(np.max(miss)),
+                    int(np.argmax(miss)) + 1,
+                    "the given chi does not satisfy eq (1) with theta",
+                )
         m, d, cl = self.model, self.data, self.closures
         q = self._configuration(chi, theta)
         pas = self.idx_passive_v
@@ -396,8 +405,17 @@ class CompleteModel:
         if ddtheta is not None:
             a0 = cl.dynamics(d, q, v, self._zero_tau)
             a = a0 + S @ (ddtheta - a0[self.idx_theta_v])
-        return Assembly(theta=theta, dtheta=dtheta, ddtheta=ddtheta, chi=self._chi_of_q(q),
-                        q=q, v=v, a=a, S=S, residual=res)
+        return Assembly(
+            theta=theta,
+            dtheta=dtheta,
+            ddtheta=ddtheta,
+            chi=self._chi_of_q(q),
+            q=q,
+            v=v,
+            a=a,
+            S=S,
+            residual=res,
+        )
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Closure Jacobian K(q), (24, nv): d(residual) = K dq (rows in each rod tip's frame)."""
@@ -420,8 +438,9 @@ class CompleteModel:
             S[self.idx_passive_v] = -np.linalg.solve(Kp, K[:, self.idx_theta_v])
         except np.linalg.LinAlgError as exc:
             th = np.full(4, np.nan) if theta is None else theta
-            raise AssemblyError(th, np.nan, None,
-                                f"passive closure Jacobian is singular ({exc})") from None
+            raise AssemblyError(
+                th, np.nan, None, f"passive closure Jacobian is singular ({exc})"
+            ) from None
         return S
 
     # ------------------------------------------------------------------ dynamics
@@ -465,8 +484,9 @@ class CompleteModel:
                 continue
             x = np.asarray(x, dtype=float)
             if x.shape != th.shape and not (single and x.shape == (4,)):
-                raise ValueError(f"{name} must have the shape of theta, {np.shape(theta)}, "
-                                 f"got {x.shape}")
+                raise ValueError(
+                    f"{name} must have the shape of theta, {np.shape(theta)}, got {x.shape}"
+                )
             arrs.append(np.atleast_2d(x))
         if arrs[0] is None or arrs[1] is None:
             raise ValueError("dtheta and ddtheta are required")
@@ -477,8 +497,9 @@ class CompleteModel:
         tau = np.empty((n, 4))
         guess = None
         for k in range(n):
-            asm = self._assemble(th[k], arrs[0][k], arrs[1][k],
-                                 None if chis is None else chis[k], guess)
+            asm = self._assemble(
+                th[k], arrs[0][k], arrs[1][k], None if chis is None else chis[k], guess
+            )
             guess = asm.chi
             tau[k] = self._tau(asm)
         return tau[0] if single else tau

@@ -146,11 +146,17 @@ def body_inertias(params: RobotParameters, *, lumped: bool) -> dict[str, tuple]:
         out[f"arm{i}"] = (m_b, (b / 2.0, 0.0, 0.0), (arm_ax, arm_tr, arm_tr))
         for s in SIDES:
             out[f"rod{i}_{s}"] = (m_l, (l / 2.0, 0.0, 0.0), (rod_ax, rod_tr, rod_tr))
-    out["lower_platform"] = (m_low, (0.0, 0.0, 0.0), (m_low * R**2 / 4, m_low * R**2 / 4,
-                                                        m_low * R**2 / 2))
+    out["lower_platform"] = (
+        m_low,
+        (0.0, 0.0, 0.0),
+        (m_low * R**2 / 4, m_low * R**2 / 4, m_low * R**2 / 2),
+    )
     m_up = plat.upper_mass
-    out["upper_platform"] = (m_up, (0.0, 0.0, 0.0), (m_up * R**2 / 4, m_up * R**2 / 4,
-                                                      m_up * R**2 / 2))
+    out["upper_platform"] = (
+        m_up,
+        (0.0, 0.0, 0.0),
+        (m_up * R**2 / 4, m_up * R**2 / 4, m_up * R**2 / 2),
+    )
     out["shaft"] = (plat.shaft_mass, (0.0, 0.0, -plat.shaft_length / 2.0), shaft)
     return out
 
@@ -296,16 +302,21 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
     W.link(
         "base",
         visuals=[
-            (f'<box size="{_v((span_x, span_y, 0.01))}"/>', "base_grey", (0.0, 0.0, 0.04),
-             (0.0, 0.0, 0.0)),
+            (
+                f'<box size="{_v((span_x, span_y, 0.01))}"/>',
+                "base_grey",
+                (0.0, 0.0, 0.04),
+                (0.0, 0.0, 0.0),
+            ),
         ],
     )
     for k, i in enumerate(LIMBS):
         alpha, beta = params.base.alpha[k], params.base.beta[k]
         W.link(
             f"A{i}",
-            visuals=[(_cyl(MOTOR_RADIUS, MOTOR_LENGTH), "motor_black", (0.0, 0.0, 0.0),
-                      (0.0, 0.0, 0.0))],
+            visuals=[
+                (_cyl(MOTOR_RADIUS, MOTOR_LENGTH), "motor_black", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            ],
         )
         W.joint(f"A{i}_mount", "fixed", "base", f"A{i}", A[k], (0.0, beta, alpha))
         W.link(
@@ -316,60 +327,101 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
                 (_cyl(0.5 * joint_r, w), "arm_blue", (b, 0.0, 0.0), (0.0, 0.0, 0.0)),
             ],
         )
-        W.joint(f"theta{i}", "revolute", f"A{i}", f"arm{i}", axis=(0, 0, 1),
-                limit=(-math.pi, math.pi))
+        W.joint(
+            f"theta{i}", "revolute", f"A{i}", f"arm{i}", axis=(0, 0, 1), limit=(-math.pi, math.pi)
+        )
         W.frame(f"B{i}", f"arm{i}", (b, 0.0, 0.0))
         for s, sign in zip(SIDES, (1.0, -1.0)):
             W.frame(f"B{i}_{s}", f"arm{i}", (b, 0.0, sign * w / 2))
             u1, u2 = rod_joint_names(i, s)
             cross = f"rod{i}_{s}_cross"
-            W.link(cross, visuals=[(_sphere(joint_r), "joint_orange", (0.0, 0.0, 0.0),
-                                    (0.0, 0.0, 0.0))])
-            W.joint(u1, "revolute", f"B{i}_{s}", cross, axis=(0, 0, 1),
-                    limit=(-math.pi, math.pi))
+            W.link(
+                cross,
+                visuals=[(_sphere(joint_r), "joint_orange", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))],
+            )
+            W.joint(u1, "revolute", f"B{i}_{s}", cross, axis=(0, 0, 1), limit=(-math.pi, math.pi))
             W.link(
                 f"rod{i}_{s}",
                 inertial=inert[f"rod{i}_{s}"],
                 visuals=[(_cyl(arms.rod_radius, l), "rod_silver", (l / 2, 0.0, 0.0), _X_ALONG)],
             )
-            W.joint(u2, "revolute", cross, f"rod{i}_{s}", axis=(0, 1, 0),
-                    limit=(-math.pi, math.pi))
+            W.joint(u2, "revolute", cross, f"rod{i}_{s}", axis=(0, 1, 0), limit=(-math.pi, math.pi))
             W.frame(f"rod{i}_{s}_end", f"rod{i}_{s}", (l, 0.0, 0.0))
 
     disc = _cyl(plat.disc_radius, DISC_VISUAL_THICKNESS)
-    W.link("lower_platform", inertial=inert["lower_platform"],
-           visuals=[(disc, "lower_red", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
+    W.link(
+        "lower_platform",
+        inertial=inert["lower_platform"],
+        visuals=[(disc, "lower_red", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))],
+    )
     W.frame("lower_centre", "lower_platform")
     r_shaft = max(shaft_radius(params), 0.004)
     W.link(
         "shaft",
         inertial=inert["shaft"],
         visuals=[
-            (_cyl(r_shaft, plat.shaft_length), "shaft_yellow",
-             (0.0, 0.0, -plat.shaft_length / 2), (0.0, 0.0, 0.0)),
-            (_cyl(r_shaft, plat.height_offset + DISC_VISUAL_THICKNESS), "shaft_yellow",
-             (0.0, 0.0, plat.height_offset / 2), (0.0, 0.0, 0.0)),
-            (f'<box size="{_v((3 * r_shaft, 0.6 * r_shaft, 0.6 * r_shaft))}"/>', "motor_black",
-             (1.5 * r_shaft, 0.0, -plat.shaft_length), (0.0, 0.0, 0.0)),
+            (
+                _cyl(r_shaft, plat.shaft_length),
+                "shaft_yellow",
+                (0.0, 0.0, -plat.shaft_length / 2),
+                (0.0, 0.0, 0.0),
+            ),
+            (
+                _cyl(r_shaft, plat.height_offset + DISC_VISUAL_THICKNESS),
+                "shaft_yellow",
+                (0.0, 0.0, plat.height_offset / 2),
+                (0.0, 0.0, 0.0),
+            ),
+            (
+                f'<box size="{_v((3 * r_shaft, 0.6 * r_shaft, 0.6 * r_shaft))}"/>',
+                "motor_black",
+                (1.5 * r_shaft, 0.0, -plat.shaft_length),
+                (0.0, 0.0, 0.0),
+            ),
         ],
     )
-    W.joint(PHI_JOINT, "revolute", "lower_platform", "shaft", axis=(0, 0, 1),
-            limit=(-2 * math.pi, 2 * math.pi))
+    W.joint(
+        PHI_JOINT,
+        "revolute",
+        "lower_platform",
+        "shaft",
+        axis=(0, 0, 1),
+        limit=(-2 * math.pi, 2 * math.pi),
+    )
     W.frame("end_effector", "shaft")
     W.link(HELIX_NUT_LINK)
-    W.joint(HELIX_JOINT, "revolute", "shaft", HELIX_NUT_LINK, (0.0, 0.0, plat.height_offset),
-            axis=(0, 0, 1), limit=(-2 * math.pi, 2 * math.pi))
-    W.link("upper_platform", inertial=inert["upper_platform"],
-           visuals=[(disc, "upper_green", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
-    W.joint(HELIX_LIFT_JOINT, "prismatic", HELIX_NUT_LINK, "upper_platform", axis=(0, 0, 1),
-            limit=(-plat.screw_lead, plat.screw_lead), mimic=(HELIX_JOINT, -params.pitch))
+    W.joint(
+        HELIX_JOINT,
+        "revolute",
+        "shaft",
+        HELIX_NUT_LINK,
+        (0.0, 0.0, plat.height_offset),
+        axis=(0, 0, 1),
+        limit=(-2 * math.pi, 2 * math.pi),
+    )
+    W.link(
+        "upper_platform",
+        inertial=inert["upper_platform"],
+        visuals=[(disc, "upper_green", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))],
+    )
+    W.joint(
+        HELIX_LIFT_JOINT,
+        "prismatic",
+        HELIX_NUT_LINK,
+        "upper_platform",
+        axis=(0, 0, 1),
+        limit=(-plat.screw_lead, plat.screw_lead),
+        mimic=(HELIX_JOINT, -params.pitch),
+    )
     W.frame("upper_centre", "upper_platform")
     for k, i in enumerate(LIMBS):
         owner = "upper_platform" if params.on_upper[k] else "lower_platform"
         W.frame(f"C{i}", owner, c[k])
         for s, sign in zip(SIDES, (1.0, -1.0)):
-            W.link(f"C{i}_{s}", visuals=[(_sphere(joint_r), "joint_orange", (0.0, 0.0, 0.0),
-                                          (0.0, 0.0, 0.0))])
+            W.link(
+                f"C{i}_{s}",
+                visuals=[(_sphere(joint_r), "joint_orange", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))],
+            )
             W.joint(f"C{i}_{s}_fixed", "fixed", owner, f"C{i}_{s}", c[k] + sign * w / 2 * u[k])
     # The floating joint is written last: yourdfpy 0.0.60 looks mimic values up by joint index
     # in its DoF vector, which is right only if no multi-DoF joint precedes the mimicked one.
@@ -389,9 +441,7 @@ def closures_spec(params: RobotParameters) -> dict:
         "robot": "par4_pino",
         "generated_from": {"name": params.name, "fingerprint": params.fingerprint()},
         "actuated": list(ACTUATED_JOINTS),
-        "closed_loop": [
-            {"type": "3D", "frame1": f1, "frame2": f2} for f1, f2 in closure_pairs()
-        ],
+        "closed_loop": [{"type": "3D", "frame1": f1, "frame2": f2} for f1, f2 in closure_pairs()],
         "helical": {
             "revolute": HELIX_JOINT,
             "prismatic_mimic": HELIX_LIFT_JOINT,
@@ -456,8 +506,9 @@ def stale_files(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI: regenerate the URDF files (``--check``: exit 1 if they are out of date)."""
-    ap = argparse.ArgumentParser(prog="python -m par4_pino.complete.urdf", description=__doc__
-                                 .split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m par4_pino.complete.urdf", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--robot", help="robot parameter file (TOML); the default robot if omitted")
     ap.add_argument("--out", help="output directory (default: the repository's urdf/)")
     ap.add_argument("--check", action="store_true", help="only check the files are in sync")

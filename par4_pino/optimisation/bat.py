@@ -70,10 +70,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._io import atomic_write_text
 from .backends import Backend, Objective, check_values, make_backend, objective_identity
 from .checkpoint import (
     CheckpointError,
-    atomic_write_text,
     compare_settings,
     fingerprint_digest,
     prepare_checkpoint,

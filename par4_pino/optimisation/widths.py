@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from .._io import atomic_write_text
 from ..control.fuzzy import N_WIDTHS
 from ..errors import ParameterError
 from .bat import BatResult, bat_optimize
-from .checkpoint import atomic_write_text
 from .objective import WidthsObjective, default_bounds
 
 WIDTHS_KIND = "par4_pino widths"

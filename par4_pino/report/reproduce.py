@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 import platform
 import tempfile
 import time
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .._io import atomic_write_bytes, atomic_write_text
 from ..errors import Par4Error
 
 
@@ -31,16 +31,7 @@ class OutputDirError(Par4Error, OSError):
 
 
 def _write(path: Path, data: str | bytes) -> Path:
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return (atomic_write_bytes if isinstance(data, bytes) else atomic_write_text)(path, data)
 
 
 def prepare_dir(out: str | Path) -> Path:

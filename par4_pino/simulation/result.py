@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
 import platform
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._io import atomic_open
 
 ARRAYS = (
     "t",
@@ -118,16 +118,8 @@ class SimulationResult:
         meta = {
             k: getattr(self, k) for k in ("controller", "plant", "settings", "timing", "versions")
         }
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(
-                    fh, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in ARRAYS}
-                )
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb", encoding=None) as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in ARRAYS})
         return path
 
     @classmethod

@@ -54,7 +54,10 @@ class Plane(mg.Geometry):
 def text_label(text: str, size: float, font_size: int = 64) -> mg.Mesh:
     """A square label of side ``size`` [m] showing ``text`` (visible from both sides)."""
     material = mg.MeshBasicMaterial(
-        map=TextTexture(text, font_size), transparent=True, color=0xFFFFFF, side=2,
+        map=TextTexture(text, font_size),
+        transparent=True,
+        color=0xFFFFFF,
+        side=2,
         depthWrite=False,
     )
     return mg.Mesh(Plane(size, size), material)

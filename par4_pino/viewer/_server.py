@@ -198,8 +198,10 @@ class Window(ViewerWindow):
         return self._call(super().get_scene)
 
     def get_image(self):
-        raise ViewerError("capturing an image needs a browser attached; use "
-                          "par4_pino.viewer.browser.headless_screenshot instead")
+        raise ViewerError(
+            "capturing an image needs a browser attached; use "
+            "par4_pino.viewer.browser.headless_screenshot instead"
+        )
 
     def close(self) -> None:
         """Close the zmq socket (the server keeps running)."""

@@ -77,8 +77,7 @@ DEFAULT_CHROMIUM = "/usr/bin/chromium"
 def find_chromium() -> str | None:
     """Path of the Chromium executable (``$PAR4_CHROMIUM``, /usr/bin/chromium, PATH), or None."""
     env = os.environ.get("PAR4_CHROMIUM")
-    for cand in (env, DEFAULT_CHROMIUM, shutil.which("chromium"),
-                 shutil.which("chromium-browser")):
+    for cand in (env, DEFAULT_CHROMIUM, shutil.which("chromium"), shutil.which("chromium-browser")):
         if cand and os.path.isfile(cand) and os.access(cand, os.X_OK):
             return cand
     return None
@@ -119,14 +118,22 @@ class HeadlessChromium:
         BrowserError: if Chromium is missing, exits, or opens no DevTools port in time.
     """
 
-    def __init__(self, *, width: int = 800, height: int = 600, executable: str | None = None,
-                 timeout: float = 30.0, extra_flags: tuple[str, ...] = ()):
+    def __init__(
+        self,
+        *,
+        width: int = 800,
+        height: int = 600,
+        executable: str | None = None,
+        timeout: float = 30.0,
+        extra_flags: tuple[str, ...] = (),
+    ):
         import websocket  # websocket-client
 
         exe = executable or find_chromium()
         if exe is None:
-            raise BrowserError("Chromium not found (install Debian's 'chromium' or set "
-                               "PAR4_CHROMIUM)")
+            raise BrowserError(
+                "Chromium not found (install Debian's 'chromium' or set PAR4_CHROMIUM)"
+            )
         self.timeout = float(timeout)
         self.width, self.height = int(width), int(height)
         self.requests: list[str] = []
@@ -135,13 +142,24 @@ class HeadlessChromium:
         self._events: list[dict] = []
         self._loads = 0
         self._profile = tempfile.mkdtemp(prefix="par4-chromium-")
-        args = [exe, *CHROMIUM_FLAGS, *extra_flags, f"--user-data-dir={self._profile}",
-                "--remote-debugging-port=0", "--remote-debugging-address=127.0.0.1",
-                f"--window-size={self.width},{self.height}", "about:blank"]
+        args = [
+            exe,
+            *CHROMIUM_FLAGS,
+            *extra_flags,
+            f"--user-data-dir={self._profile}",
+            "--remote-debugging-port=0",
+            "--remote-debugging-address=127.0.0.1",
+            f"--window-size={self.width},{self.height}",
+            "about:blank",
+        ]
         try:
-            self._proc = subprocess.Popen(args, stdin=subprocess.DEVNULL,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                          start_new_session=True)
+            self._proc = subprocess.Popen(
+                args,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
         except OSError as exc:
             shutil.rmtree(self._profile, ignore_errors=True)
             raise BrowserError(f"cannot start {exe}: {exc}") from None
@@ -150,16 +168,24 @@ class HeadlessChromium:
         self._ws = None
         try:
             ws_url = self._devtools_url()
-            self._ws = websocket.create_connection(ws_url, timeout=self.timeout,
-                                                   suppress_origin=True)
+            self._ws = websocket.create_connection(
+                ws_url, timeout=self.timeout, suppress_origin=True
+            )
             target = self._call("Target.createTarget", {"url": "about:blank"})["targetId"]
-            self._session = self._call("Target.attachToTarget",
-                                       {"targetId": target, "flatten": True})["sessionId"]
+            self._session = self._call(
+                "Target.attachToTarget", {"targetId": target, "flatten": True}
+            )["sessionId"]
             for domain in ("Page", "Runtime", "Network"):
                 self.send(f"{domain}.enable")
-            self.send("Emulation.setDeviceMetricsOverride",
-                      {"width": self.width, "height": self.height, "deviceScaleFactor": 1,
-                       "mobile": False})
+            self.send(
+                "Emulation.setDeviceMetricsOverride",
+                {
+                    "width": self.width,
+                    "height": self.height,
+                    "deviceScaleFactor": 1,
+                    "mobile": False,
+                },
+            )
         except BaseException:
             self.close()
             raise
@@ -178,8 +204,13 @@ class HeadlessChromium:
         raise BrowserError(f"Chromium opened no DevTools port within {self.timeout:g} s")
 
     # ------------------------------------------------------------------ protocol
-    def _call(self, method: str, params: dict | None = None, session: str | None = None,
-              timeout: float | None = None) -> dict:
+    def _call(
+        self,
+        method: str,
+        params: dict | None = None,
+        session: str | None = None,
+        timeout: float | None = None,
+    ) -> dict:
         if self._ws is None:
             raise BrowserError("the browser is closed")
         msg_id = next(self._ids)
@@ -223,8 +254,9 @@ class HeadlessChromium:
         self._events.append(event)
         del self._events[:-200]
 
-    def send(self, method: str, params: dict | None = None, *,
-             timeout: float | None = None) -> dict:
+    def send(
+        self, method: str, params: dict | None = None, *, timeout: float | None = None
+    ) -> dict:
         """Send one DevTools command to the page; return its result."""
         return self._call(method, params, self._session, timeout)
 
@@ -243,24 +275,28 @@ class HeadlessChromium:
         while not self._loads:
             self._on_event(self._receive(deadline, f"the load of {url}"))
 
-    def evaluate(self, expression: str, *, await_promise: bool = True,
-                 timeout: float | None = None) -> Any:
+    def evaluate(
+        self, expression: str, *, await_promise: bool = True, timeout: float | None = None
+    ) -> Any:
         """Evaluate a JavaScript expression in the page; return its value (JSON-able).
 
         Raises:
             BrowserError: if the script throws.
         """
-        res = self.send("Runtime.evaluate",
-                        {"expression": expression, "returnByValue": True,
-                         "awaitPromise": await_promise}, timeout=timeout)
+        res = self.send(
+            "Runtime.evaluate",
+            {"expression": expression, "returnByValue": True, "awaitPromise": await_promise},
+            timeout=timeout,
+        )
         if "exceptionDetails" in res:
             d = res["exceptionDetails"]
             text = d.get("exception", {}).get("description") or d.get("text", "")
             raise BrowserError(f"script failed: {text.splitlines()[0] if text else d}")
         return res.get("result", {}).get("value")
 
-    def wait_for(self, predicate: str, *, timeout: float | None = None,
-                 interval: float = 0.1) -> Any:
+    def wait_for(
+        self, predicate: str, *, timeout: float | None = None, interval: float = 0.1
+    ) -> Any:
         """Poll the JavaScript ``predicate`` until it is truthy; return its value.
 
         Raises:
@@ -270,8 +306,9 @@ class HeadlessChromium:
         last = None
         while time.monotonic() < deadline:
             with contextlib.suppress(BrowserError):
-                last = self.evaluate(f"(() => {{ try {{ return ({predicate}); }} "
-                                     f"catch (e) {{ return null; }} }})()")
+                last = self.evaluate(
+                    f"(() => {{ try {{ return ({predicate}); }} catch (e) {{ return null; }} }})()"
+                )
                 if last:
                     return last
             time.sleep(interval)
@@ -279,8 +316,9 @@ class HeadlessChromium:
 
     def screenshot(self, path: str | Path | None = None) -> bytes:
         """A PNG of the viewport (after the next paint); written to ``path`` if given."""
-        self.evaluate("new Promise(r => requestAnimationFrame(() => "
-                      "requestAnimationFrame(() => r(true))))")
+        self.evaluate(
+            "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(true))))"
+        )
         data = base64.b64decode(self.send("Page.captureScreenshot", {"format": "png"})["data"])
         if path is not None:
             Path(path).write_bytes(data)
@@ -341,8 +379,9 @@ def image_stats(png: bytes) -> ImageStats:
     flat = a.reshape(-1, 3)
     key = flat.astype(np.int32)
     distinct = int(np.unique(key[:, 0] * 65536 + key[:, 1] * 256 + key[:, 2]).size)
-    return ImageStats(width=a.shape[1], height=a.shape[0], std=float(a.mean(axis=2).std()),
-                      distinct=distinct)
+    return ImageStats(
+        width=a.shape[1], height=a.shape[0], std=float(a.mean(axis=2).std()), distinct=distinct
+    )
 
 
 def changed_fraction(png_a: bytes, png_b: bytes, threshold: int = 24) -> float:
@@ -355,9 +394,16 @@ def changed_fraction(png_a: bytes, png_b: bytes, threshold: int = 24) -> float:
     return float(np.mean(np.abs(a - b).max(axis=2) > threshold))
 
 
-def headless_screenshot(url: str, path: str | Path, *, width: int = 800, height: int = 600,
-                        ready: str | None = None, settle: float = 0.5,
-                        timeout: float = 30.0) -> Path:
+def headless_screenshot(
+    url: str,
+    path: str | Path,
+    *,
+    width: int = 800,
+    height: int = 600,
+    ready: str | None = None,
+    settle: float = 0.5,
+    timeout: float = 30.0,
+) -> Path:
     """Load ``url`` in a fresh headless Chromium and write a PNG screenshot to ``path``.
 
     Args:
@@ -377,8 +423,15 @@ def headless_screenshot(url: str, path: str | Path, *, width: int = 800, height:
     return Path(path)
 
 
-def page_eval(url: str, js: str, *, ready: str | None = None, timeout: float = 30.0,
-              width: int = 800, height: int = 600) -> Any:
+def page_eval(
+    url: str,
+    js: str,
+    *,
+    ready: str | None = None,
+    timeout: float = 30.0,
+    width: int = 800,
+    height: int = 600,
+) -> Any:
     """Load ``url`` in a fresh headless Chromium and return the value of the expression ``js``.
 
     ``ready`` is a JavaScript predicate waited for first; a Promise result is awaited.
@@ -391,5 +444,6 @@ def page_eval(url: str, js: str, *, ready: str | None = None, timeout: float = 3
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use: python -m ... URL OUT.png
-    headless_screenshot(sys.argv[1], sys.argv[2], settle=float(sys.argv[3]) if
-                        len(sys.argv) > 3 else 1.0)
+    headless_screenshot(
+        sys.argv[1], sys.argv[2], settle=float(sys.argv[3]) if len(sys.argv) > 3 else 1.0
+    )

@@ -23,8 +23,7 @@ def node_path(path: str) -> list[str]:
     return parts if path.startswith("/") else ["meshcat", *parts]
 
 
-def ready(bodies: Sequence[str] = (), *, animated: bool = False,
-          drawn: Sequence[str] = ()) -> str:
+def ready(bodies: Sequence[str] = (), *, animated: bool = False, drawn: Sequence[str] = ()) -> str:
     """True once the robot's visuals have arrived: the named ``bodies`` (geometry names)
     as meshes, something drawn at each path of ``drawn``, and an animation if ``animated``.
     """

@@ -19,8 +19,6 @@ its base plane z = 0, is centred on the camera's target.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import webbrowser
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +31,9 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
+from .._io import atomic_write_text
 from ..complete import AssemblyError, generate_urdf
+from ..errors import OutputError
 from ._scene import facing, polyline, text_label, translation, tube
 from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
 from .errors import ViewerError
@@ -171,8 +171,14 @@ class RobotViewer:
         ViewerError: if the server cannot be started or does not answer.
     """
 
-    def __init__(self, robot: Robot | None = None, *, zmq_url: str | None = None,
-                 open: bool = False, timeout: float = COMMAND_TIMEOUT):
+    def __init__(
+        self,
+        robot: Robot | None = None,
+        *,
+        zmq_url: str | None = None,
+        open: bool = False,
+        timeout: float = COMMAND_TIMEOUT,
+    ):
         if robot is None:
             from ..robot import Robot
 
@@ -199,8 +205,7 @@ class RobotViewer:
             if zmq_url is None:
                 self._server = MeshcatServer(start_timeout=timeout)
                 self._server_pid = self._server.pid
-                self._window = Window(self._server.zmq_url, self._server.web_url,
-                                      timeout=timeout)
+                self._window = Window(self._server.zmq_url, self._server.web_url, timeout=timeout)
             else:
                 self._window = Window(zmq_url, timeout=timeout)
             self._meshcat = meshcat.Visualizer(window=self._window)
@@ -422,8 +427,7 @@ class RobotViewer:
         self._meshcat.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
         self._animated = True
         duration = float((t[idx[-1]] - t[0]) / speed)
-        return AnimationInfo(frames=int(idx.size), duration=duration, indices=idx,
-                             max_error=e_max)
+        return AnimationInfo(frames=int(idx.size), duration=duration, indices=idx, max_error=e_max)
 
     def _end_effector_path(self, t, th, chis) -> np.ndarray:
         idx = frame_indices(t, (PATH_POINTS - 1) / max(t[-1] - t[0], 1e-12))
@@ -454,8 +458,9 @@ class RobotViewer:
             ghost = f"{ERROR_NODE}/full{j + 1}"
             vis[ghost].set_object(
                 mg.Box([BAR_WIDTH * 1.3, BAR_WIDTH * 1.3, BAR_HEIGHT]),
-                mg.MeshBasicMaterial(color=JOINT_COLORS[j], opacity=0.18, transparent=True,
-                                     depthWrite=False),
+                mg.MeshBasicMaterial(
+                    color=JOINT_COLORS[j], opacity=0.18, transparent=True, depthWrite=False
+                ),
             )
             vis[ghost].set_transform(translation(x, 0.0, BAR_HEIGHT / 2))
             label = f"{ERROR_NODE}/label{j + 1}"
@@ -482,25 +487,10 @@ class RobotViewer:
             ViewerError: if the file cannot be written (naming the path and the reason).
         """
         target = Path(path)
-        html = self.static_html()
-        tmp = None
         try:
-            fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
-                                       suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(html)
-                fh.flush()
-                os.fsync(fh.fileno())
-            try:
-                mode = target.stat().st_mode & 0o777  # keep an existing file's permissions
-            except OSError:
-                mode = 0o644
-            os.chmod(tmp, mode)
-            os.replace(tmp, target)
-        except OSError as exc:
-            if tmp is not None:
-                Path(tmp).unlink(missing_ok=True)
-            raise ViewerError(f"cannot write '{target}': {exc.strerror or exc}") from None
+            atomic_write_text(target, self.static_html())
+        except OutputError as exc:
+            raise ViewerError(str(exc)) from None
         return target
 
 

@@ -14,23 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
-from par4_pino.errors import Par4Error
+from par4_pino.errors import OutputError
 
 __all__ = ["OutputError", "atomic_open", "atomic_write_bytes", "atomic_write_text"]
-
-
-class OutputError(Par4Error, OSError):
-    """An output file cannot be written.
-
-    Attributes:
-        path: the target path.
-        reason: why (the operating system's message).
-    """
-
-    def __init__(self, path: str | Path, reason: str):
-        self.path = Path(path)
-        self.reason = reason
-        super().__init__(f"cannot write '{self.path}': {reason}")
 
 
 def _file_mode(target: Path) -> int:
@@ -42,6 +28,20 @@ def _file_mode(target: Path) -> int:
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename durable (best effort: not every filesystem allows it)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 @contextmanager
@@ -104,6 +104,7 @@ def atomic_open(
             os.replace(tmp, target)
         except OSError as exc:
             raise OutputError(target, exc.strerror or str(exc)) from None
+        _fsync_dir(parent)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
