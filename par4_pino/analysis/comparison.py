@@ -9,15 +9,20 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..control import uncertainty
 from ..simulation import PLANTS, SimulationResult, SimulationSettings, simulate
 from .figures import joint_color, png_figure
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import Robot
+    from ..trajectory import PickAndPlaceSpec, Trajectory
 
 #: Table III of the paper: mean tracking error per joint [10⁻³ rad].
 PAPER_TABLE_III = {
@@ -121,13 +126,13 @@ class ControllerComparison:
 
 
 def compare_controllers(
-    robot=None,
+    robot: Robot | None = None,
     *,
     widths: np.ndarray | None = None,
     plants: tuple[str, ...] = PLANTS,
     settings: SimulationSettings | None = None,
-    trajectory=None,
-    progress=None,
+    trajectory: Trajectory | PickAndPlaceSpec | None = None,
+    progress: Callable[[str, str], Any] | None = None,
 ) -> ControllerComparison:
     """Run BA-TFFPD (if ``widths`` is given), TFFPD, TFPD and CTC on each plant.
 

@@ -100,7 +100,8 @@ def new_figure(
     """A Figure on its own Agg canvas (no pyplot) with constrained layout, and its axes.
 
     Args:
-        nrows, ncols: the axes grid.
+        nrows: rows of the axes grid.
+        ncols: columns of the axes grid.
         size: figure size (width, height) [inch].
         subplot_kw: passed to each axes (e.g. ``{"projection": "3d"}``).
         **subplots_kw: passed to :meth:`Figure.subplots` (``sharex``, ``squeeze``, ...).
@@ -171,7 +172,8 @@ def annotate_max(
     Leave head-room above the maximum (e.g. ``ax.set_ylim(0, 1.5 * max)``) for the label.
 
     Args:
-        x, y: the curve, (N,) each.
+        x: abscissae of the curve, (N,).
+        y: ordinates of the curve, (N,).
         text: the label (default ``"max {y:.3g} {y_unit} at {x:.4g} {x_unit}"``).
         color: marker colour.
     """

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import Par4Error
 from ..kinematics import KinematicModel
@@ -336,12 +337,12 @@ class CompleteModel:
 
     def assemble(
         self,
-        theta,
+        theta: ArrayLike,
         *,
-        dtheta=None,
-        ddtheta=None,
-        chi=None,
-        chi_guess=None,
+        dtheta: ArrayLike | None = None,
+        ddtheta: ArrayLike | None = None,
+        chi: ArrayLike | None = None,
+        chi_guess: ArrayLike | None = None,
     ) -> Assembly:
         r"""Close every loop at θ, and map θ̇, θ̈ to consistent tree velocity and acceleration.
 
@@ -421,7 +422,7 @@ class CompleteModel:
         """Closure Jacobian K(q), (24, nv): d(residual) = K dq (rows in each rod tip's frame)."""
         return self.closures.jacobian(self.data, np.asarray(q, dtype=float))
 
-    def velocity_map(self, K: np.ndarray, theta=None) -> np.ndarray:
+    def velocity_map(self, K: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
         """S = P [I; −K_p⁻¹ K_a], (nv, 4), from the closure Jacobian K (24, nv).
 
         Args:
@@ -460,11 +461,20 @@ class CompleteModel:
     def _tau(self, asm: Assembly) -> np.ndarray:
         return asm.S.T @ pin.rnea(self.model, self.data, asm.q, asm.v, asm.a)
 
-    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
+    def inverse_dynamics(
+        self,
+        theta: ArrayLike,
+        dtheta: ArrayLike,
+        ddtheta: ArrayLike,
+        *,
+        chi: ArrayLike | None = None,
+    ) -> np.ndarray:
         r"""Actuator torques τ = Sᵀ(M a + b) of the closed chain [N m] (exact).
 
         Args:
-            theta, dtheta, ddtheta: θ [rad], θ̇ [rad/s], θ̈ [rad/s²]; (4,) or (N, 4).
+            theta: θ [rad], (4,) or (N, 4).
+            dtheta: θ̇ [rad/s], the shape of ``theta``.
+            ddtheta: θ̈ [rad/s²], the shape of ``theta``.
             chi: poses consistent with θ, (4,) or (N, 4); forward kinematics if None
                 (warm-started along a batch).
 

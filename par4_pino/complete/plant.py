@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import Par4Error
 from .constraints import LoopClosures
@@ -98,15 +99,15 @@ class CompletePlant:
     def __init__(
         self,
         model: CompleteModel,
-        theta0,
-        dtheta0=None,
+        theta0: ArrayLike,
+        dtheta0: ArrayLike | None = None,
         *,
-        chi0=None,
+        chi0: ArrayLike | None = None,
         substeps: int = 1,
         baumgarte: tuple[float, float] = DEFAULT_BAUMGARTE,
         drift_tol: float = DEFAULT_DRIFT_TOL,
         t0: float = 0.0,
-    ):
+    ) -> None:
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         if not (math.isfinite(drift_tol) and drift_tol > 0):
@@ -177,7 +178,7 @@ class CompletePlant:
         return self.complete_model.energy(self._q, self._v)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, tau, dt: float) -> None:
+    def step(self, tau: ArrayLike, dt: float) -> None:
         """Advance by ``dt`` under the torques ``tau`` held constant (zero-order hold).
 
         Args:

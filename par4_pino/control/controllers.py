@@ -166,7 +166,7 @@ class CTC:
 Controller = TFPD | TFFPD | CTC
 
 
-def make_controller(name: str, *, widths: Any = None, **kwargs) -> Controller:
+def make_controller(name: str, *, widths: Any = None, **kwargs: Any) -> Controller:
     """A controller by name: ``"tfpd"``, ``"tffpd"`` or ``"ctc"``.
 
     Args:

@@ -535,8 +535,8 @@ def fuzzy_gains(
         widths: L of eq 47, 21 gaps > 0 (numeric, or a CasADi vector with ``CASADI_OPS``).
         input_scale: (s_e [1/rad], s_ė [s/rad]); each a scalar or (numpy) an array that
             broadcasts against ``e`` (e.g. one value per joint).
-        kp_range: Δk_p is clipped to [−kp_range, kp_range] [N·m/rad].
-        kd_range: Δk_d is clipped to [−kd_range, kd_range] [N·m·s/rad].
+        kp_range: Δk_p [N·m/rad] is clipped to [−kp_range, kp_range].
+        kd_range: Δk_d [N·m·s/rad] is clipped to [−kd_range, kd_range].
         output_scale: (kp_scale, kd_scale), gains per unit of normalised output; default
             (kp_range, kd_range) / 0.3, so the default outer vertex maps onto the range.
         ops: backend, :data:`NUMPY_OPS` or :data:`CASADI_OPS`.
@@ -625,8 +625,8 @@ class FuzzyTuner:
         widths: L of eq 47, shape (21,) shared, or (21·n_controllers,) per controller
             (a (n_controllers, 21) array is flattened); stored read-only.
         input_scale: per controller (s_e [1/rad], s_ė [s/rad]).
-        kp_range: Δk_p ∈ [−kp_range, kp_range] [N·m/rad] (§V: 4000).
-        kd_range: Δk_d ∈ [−kd_range, kd_range] [N·m·s/rad] (§V: 40).
+        kp_range: Δk_p [N·m/rad] ∈ [−kp_range, kp_range] (§V: 4000).
+        kd_range: Δk_d [N·m·s/rad] ∈ [−kd_range, kd_range] (§V: 40).
         output_scale: (kp_scale, kd_scale) gain per unit normalised output; None gives
             (kp_range, kd_range) / 0.3.
         joint_controller: controller index of each joint; its length is the joint count.

@@ -16,7 +16,7 @@ One iteration ``n = 1, 2, …`` for all bats ``i`` at once (``x_*``/``g_*``: bes
 with ``β_i, ρ_i, λ_i ~ U[0, 1)``, ``ε_i ~ U[-1, 1)^d`` (per coordinate), ``Ā`` the mean
 loudness before the iteration, ``s = local_scale`` and ``(u - l)`` the box widths. Then
 ``x_*, g_*`` take the best candidate of the iteration if it beats ``g_*`` (greedy: the best
-ever evaluated point). Choices (also in ``BatResult.settings`` and docs/paper-notes-bat.md):
+ever evaluated point). Choices (also in ``BatResult.settings`` and docs/paper-notes.md):
 
 * **(42) uses the previous position** ``x_i^{n-1}``: the paper prints ``x_i^n``, which is the
   quantity being computed; Yang's reference code uses the current (previous-step) solution.

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -22,6 +23,9 @@ from ..control.fuzzy import N_WIDTHS
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .loop import SimulationSettings
 from .result import SimulationResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import Robot
 
 
 class FastClosedLoop:
@@ -40,12 +44,12 @@ class FastClosedLoop:
         self,
         controller: str = "tffpd",
         *,
-        robot=None,
+        robot: Robot | None = None,
         trajectory: Trajectory | PickAndPlaceSpec | None = None,
         settings: SimulationSettings | None = None,
         compiled: bool = True,
-        **controller_options,
-    ):
+        **controller_options: Any,
+    ) -> None:
         from ..robot import Robot
 
         self.robot = robot if robot is not None else Robot.default()

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from ..control import CONTROLLERS, Reference, make_controller, saturate, uncerta
 from ..errors import ConvergenceError
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .result import SimulationResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import Robot
 
 PLANTS = ("simplified", "complete")
 #: Largest rod-length violation of the simplified plant's forward kinematics [m].
@@ -97,10 +100,10 @@ def simulate(
     plant: str = "simplified",
     *,
     widths: Any = None,
-    robot=None,
+    robot: Robot | None = None,
     trajectory: Trajectory | PickAndPlaceSpec | None = None,
     settings: SimulationSettings | None = None,
-    **controller_options,
+    **controller_options: Any,
 ) -> SimulationResult:
     """Run one closed-loop simulation by names, in the paper's setting (§V).
 

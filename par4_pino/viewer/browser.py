@@ -103,7 +103,8 @@ class HeadlessChromium:
     """One headless Chromium with one page, driven over the DevTools protocol.
 
     Args:
-        width, height: the page's viewport [CSS px].
+        width: the page's viewport width [CSS px].
+        height: the page's viewport height [CSS px].
         executable: Chromium (default: :func:`find_chromium`).
         timeout: default seconds for a command, a page load or a wait.
         extra_flags: more command-line switches.
@@ -409,7 +410,8 @@ def headless_screenshot(
     Args:
         url: the page (``http://``, ``file://``).
         path: the PNG to write.
-        width, height: viewport [px].
+        width: viewport width [px].
+        height: viewport height [px].
         ready: a JavaScript predicate to wait for before the shot (e.g. the scene is built).
         settle: extra seconds to wait before the shot (rendering, animation).
         timeout: seconds for the load and for ``ready``.

@@ -29,6 +29,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
+from numpy.typing import ArrayLike
 from pinocchio.visualize import MeshcatVisualizer
 
 from .._io import atomic_write_text
@@ -39,6 +40,7 @@ from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
 from .errors import ViewerError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..complete import Assembly
     from ..robot import Robot
     from ..simulation import SimulationResult
     from ..trajectory import Trajectory
@@ -318,7 +320,7 @@ class RobotViewer:
         self._meshcat[PATH_NODE].delete()
         self._meshcat[ERROR_NODE].delete()
 
-    def display(self, theta, *, chi=None):
+    def display(self, theta: ArrayLike, *, chi: ArrayLike | None = None) -> Assembly:
         """Show the closed configuration at joint angles θ (stops any animation).
 
         Args:
@@ -339,12 +341,12 @@ class RobotViewer:
 
     def animate(
         self,
-        times,
-        theta,
+        times: ArrayLike,
+        theta: ArrayLike,
         *,
-        chi=None,
-        path=None,
-        error=None,
+        chi: ArrayLike | None = None,
+        path: ArrayLike | None = None,
+        error: ArrayLike | None = None,
         fps: float = DEFAULT_FPS,
         speed: float = 1.0,
         loop: bool = True,
