@@ -26,14 +26,19 @@ nav:
       - par4_pino.simplified.model: api/simplified.md
       - par4_pino.trajectory.pick_and_place: api/trajectory.md
       - par4_pino.params.robot: api/params.md
+      - par4_pino.errors: api/errors.md
+      - par4_pino.codegen: api/codegen.md
+      - par4_pino.complete: api/complete.md
+      - par4_pino.control: api/control.md
+      - par4_pino.simulation: api/simulation.md
+      - par4_pino.optimisation: api/optimisation.md
+      - par4_pino.analysis: api/analysis.md
+      - par4_pino.report: api/report.md
+      - par4_pino.viewer: api/viewer.md
 
 # docs/_hooks holds build code, not pages.
 exclude_docs: |
   /_hooks/
-
-# Fragments of the paper notes written alongside the modules; merged into paper-notes.md.
-not_in_nav: |
-  /paper-notes-*.md
 
 hooks:
   - docs/_hooks/parameters_table.py

@@ -120,7 +120,15 @@ def test_paper_notes(site):
     text = page_text(site, "paper-notes")
     for item in "abcdefghijk":
         assert f"({item})" in text, f"paper note ({item}) missing"
-    assert "paper-notes-*.md" in text  # the fragments are merged here
+    for section in (
+        "Fuzzy gain tuner",
+        "Bat algorithm",
+        "complete multibody model",
+        "Evaluation of the simplified dynamic model",
+        "optimiser study",
+        "sign conventions of eqs (27), (31) and (49)",
+    ):
+        assert section in text, f"paper notes: section {section!r} missing"
 
 
 def test_performance_page_has_figures(site):

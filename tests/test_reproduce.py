@@ -162,3 +162,19 @@ def test_report_page_renders_in_headless_chromium(run_dir):
         assert not page.exceptions
         stats = image_stats(page.screenshot())
         assert stats.std > 5 and stats.distinct > 50
+
+
+def test_broken_compiler_is_one_line_and_non_zero(tmp_path):
+    """A compiler that exists but fails is an error (CodegenError), reported in one line; a
+    missing compiler is the visible fallback of the test above, not an error."""
+    env = {"CC": "/bin/false", "PAR4_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    r = subprocess.run(
+        [sys.executable, "-m", "par4_pino", "ik", "0", "0", "-0.45", "0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert r.returncode == 1
+    assert "compiling library" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
