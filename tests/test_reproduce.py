@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -51,6 +52,10 @@ def test_reproduce_writes_every_product(run_dir):
     html = (run_dir / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(figs)
     assert "http://" not in html and "https://" not in html  # opens offline
+    for table in re.findall(r"<table>(.*?)</table>", html, flags=re.S):
+        n_head = table.count("<th>")
+        rows = re.findall(r"<tr>(.*?)</tr>", table.split("</thead>")[1], flags=re.S)
+        assert rows and all(r.count("<td>") == n_head for r in rows)  # no cell split apart
     assert not list(run_dir.rglob(".*.tmp"))
 
 

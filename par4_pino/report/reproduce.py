@@ -13,6 +13,7 @@ import base64
 import html
 import json
 import platform
+import re
 import tempfile
 import time
 from collections.abc import Callable
@@ -199,7 +200,7 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
                 [
                     "objective (48)",
                     "‖max(e)‖₂",
-                    "max_after: ‖max_{t ≥ 0.1 s}|e|‖₂ (see docs/paper-notes.md)",
+                    "max_after: ‖max_{t ≥ 0.1 s} abs(e)‖₂ (see docs/paper-notes.md)",
                 ],
             ],
         ),
@@ -299,8 +300,9 @@ def render_markdown(blocks: list[Block]) -> str:
 
 
 def _md_table_to_html(text: str) -> str:
-    lines = [ln for ln in text.strip().splitlines() if ln.startswith("|")]
-    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.startswith("|")]
+    cell = re.compile(r"(?<!\\)\|")  # a pipe not escaped as \|
+    rows = [[c.strip().replace("\\|", "|") for c in cell.split(ln[1:-1])] for ln in lines]
     rows = [r for r in rows if not all(set(c) <= {"-", ":"} for c in r)]
     head, body = rows[0], rows[1:]
     h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
