@@ -112,7 +112,7 @@ def test_api_pages_render_the_docstrings(site, page):
 
 def test_theory_covers_every_equation_so_far(site):
     text = page_text(site, "theory")
-    missing = [n for n in range(1, 26) if f"({n})" not in text]
+    missing = [n for n in range(1, 51) if f"({n})" not in text]
     assert not missing, f"equations {missing} are not on the theory page"
 
 
