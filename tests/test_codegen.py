@@ -1015,3 +1015,13 @@ def test_codegen_imports_only_generic_modules():
                         or root in sys.stdlib_module_names
                         or root in {"__future__"}
                     ), (path, n)
+
+
+def test_generation_into_a_directory_named_after_the_library(tmp_path):
+    """CasADi's CodeGenerator rejects an output prefix containing "<name>.c"; the export must
+    work wherever the user points it (and whatever random name its temporary dir gets)."""
+    x = ca.SX.sym("x", 2)
+    funcs = {"twice": ca.Function("twice", [x], [2 * x])}
+    out = tmp_path / "demo.c.lib"
+    export_c_library(funcs, out, name="demo")
+    assert (out / "demo.c").is_file() and (out / "demo.h").is_file()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+import shutil
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -67,10 +69,17 @@ def generate_c(functions: Mapping[str, casadi.Function], directory: Path, name: 
         CodegenError: CasADi cannot generate code for one of the functions.
     """
     gen = casadi.CodeGenerator(f"{name}.c", dict(CODEGEN_OPTIONS))
-    try:
-        for fname in functions:
-            gen.add(functions[fname])
-        written = gen.generate(str(directory) + "/")
-    except RuntimeError as exc:
-        raise CodegenError(f"CasADi could not generate C code for library {name!r}: {exc}") from exc
-    return Path(written)
+    # CasADi refuses a prefix that contains "<name>.c" anywhere (a directory named after the
+    # library, a temporary name): generate into a neutral private directory, then move.
+    with tempfile.TemporaryDirectory(prefix="par4-codegen-") as scratch:
+        try:
+            for fname in functions:
+                gen.add(functions[fname])
+            gen.generate(scratch + "/")
+        except RuntimeError as exc:
+            raise CodegenError(
+                f"CasADi could not generate C code for library {name!r}: {exc}"
+            ) from exc
+        for produced in Path(scratch).iterdir():
+            shutil.move(produced, Path(directory) / produced.name)
+    return Path(directory) / f"{name}.c"

@@ -149,7 +149,9 @@ def export_c_library(
     except OSError as exc:
         raise ExportError(out, f"cannot create it: {exc}") from exc
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=out))
+        # not ".{name}.": a random part starting with "c" would put "{name}.c" in the prefix,
+        # which CasADi's CodeGenerator.generate rejects
+        tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", suffix=".tmp", dir=out))
     except OSError as exc:
         raise ExportError(out, f"not writable: {exc}") from exc
     try:
