@@ -30,10 +30,10 @@ machine and its load, printed first).
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import numpy as np
+from _common import environment, wall_and_cpu  # noqa: E402
 
 from par4_pino.control.fuzzy import DEFAULT_INPUT_SCALE, DEFAULT_WIDTHS, KD_RULES, KP_RULES
 from par4_pino.robot import Robot
@@ -44,34 +44,6 @@ TARGET_FAST_MS = 20.0
 TARGET_RATIO = 50.0
 TARGET_COMPLETE_S = 1.0
 AGREEMENT_RAD = 1e-6
-
-
-def environment() -> str:
-    """Cores, load average, BLAS threads and CasADi version: what the figures depend on."""
-    import casadi
-
-    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-    blas = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
-    return (
-        f"{os.cpu_count()} cores, load average {load}, OPENBLAS_NUM_THREADS={blas}, "
-        f"casadi {casadi.__version__}"
-    )
-
-
-def best_of(fn, repeat: int, *, warm_up: bool = True) -> tuple[float, float]:
-    """Best wall time and best CPU time of the process over ``repeat`` runs of ``fn()`` [s].
-
-    On a shared machine the wall time includes waiting for a core; the CPU time does not.
-    """
-    if warm_up:
-        fn()
-    wall, cpu = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return min(wall), min(cpu)
 
 
 def check_dynamics(loop: NumpyClosedLoop, robot: Robot, traj, n: int = 20) -> float:
@@ -263,15 +235,17 @@ def main() -> None:
         )
 
     slow = {"repeat": args.slow_repeat, "warm_up": False}
-    times = {"fast path, FastClosedLoop.run_theta": best_of(fast.run_theta, args.repeat)}
-    times["reference loop, simulate(tffpd, simplified)"] = best_of(
+
+    def best(fn, **kw):
+        return wall_and_cpu(fn, **kw)[:2]
+
+    times = {"fast path, FastClosedLoop.run_theta": best(fast.run_theta, repeat=args.repeat)}
+    times["reference loop, simulate(tffpd, simplified)"] = best(
         lambda: simulate("tffpd", "simplified", robot=robot, trajectory=traj), **slow
     )
-    times["numpy Python loop (this file)"] = best_of(
-        lambda: numpy_loop.run_theta(traj, tau_d), **slow
-    )
+    times["numpy Python loop (this file)"] = best(lambda: numpy_loop.run_theta(traj, tau_d), **slow)
     if not args.skip_complete:
-        times["complete plant, simulate(tfpd, complete)"] = best_of(
+        times["complete plant, simulate(tfpd, complete)"] = best(
             lambda: simulate("tfpd", "complete", robot=robot, trajectory=traj), **slow
         )
 

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
+from _common import wall_and_cpu  # noqa: E402
 
 from par4_pino.complete import CompleteModel
 from par4_pino.kinematics import KinematicModel
@@ -35,21 +35,6 @@ from par4_pino.trajectory import PickAndPlaceSpec
 TARGET_S = 0.5
 DT = 1e-4
 KP, KD = 2000.0, 40.0  # PD gains [N m/rad], [N m s/rad]
-
-
-def best_of(fn, repeat: int) -> tuple[float, float, object]:
-    """Best wall and process-CPU times of ``fn()`` over ``repeat`` runs [s], and its result.
-
-    The CPU time is what the run would take on an idle core; on a loaded machine the wall
-    time also contains the time slices given to other processes.
-    """
-    wall, cpu, out = np.inf, np.inf, None
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        out = fn()
-        wall = min(wall, time.perf_counter() - t0)
-        cpu = min(cpu, time.process_time() - c0)
-    return wall, cpu, out
 
 
 def joint_trajectory(params, n: int):
@@ -91,43 +76,60 @@ def main() -> None:
     n = args.n
     t, chi, th, dth, ddth = joint_trajectory(params, n)
 
-    t_fk, c_fk, tau_fk = best_of(lambda: cm.inverse_dynamics(th, dth, ddth), args.repeat)
-    t_chi, c_chi, tau_d = best_of(
-        lambda: cm.inverse_dynamics(th, dth, ddth, chi=chi), args.repeat
+    t_fk, c_fk, tau_fk = wall_and_cpu(
+        lambda: cm.inverse_dynamics(th, dth, ddth), args.repeat, warm_up=False
+    )
+    t_chi, c_chi, tau_d = wall_and_cpu(
+        lambda: cm.inverse_dynamics(th, dth, ddth, chi=chi), args.repeat, warm_up=False
     )
     assert np.abs(tau_fk - tau_d).max() <= 1e-9 * np.abs(tau_d).max()
-    t_sim, c_sim, (err, drift) = best_of(lambda: simulate(cm, th, dth, tau_d, n), args.repeat)
+    t_sim, c_sim, (err, drift) = wall_and_cpu(
+        lambda: simulate(cm, th, dth, tau_d, n), args.repeat, warm_up=False
+    )
 
     asm = cm.assemble(th[n // 2], dtheta=dth[n // 2], chi=chi[n // 2])
     zero = np.zeros(cm.n_tree_dofs)
     reps = 2000
-    t_cd, c_cd, _ = best_of(
+    t_cd, c_cd, _ = wall_and_cpu(
         lambda: [cm.closures.dynamics(cm.data, asm.q, asm.v, zero) for _ in range(reps)],
         args.repeat,
+        warm_up=False,
     )
     t_cd, c_cd = t_cd / reps, c_cd / reps
 
     us = 1e6
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"complete model, {n} samples of the pick-and-place cycle at dt = {DT:g} s "
-          f"(best of {args.repeat}; load average {load:.2f} on {os.cpu_count()} cores); "
-          f"peak |tau| = {np.abs(tau_d).max():.2f} N m")
+    print(
+        f"complete model, {n} samples of the pick-and-place cycle at dt = {DT:g} s "
+        f"(best of {args.repeat}; load average {load:.2f} on {os.cpu_count()} cores); "
+        f"peak |tau| = {np.abs(tau_d).max():.2f} N m"
+    )
     print("                 wall [s]  CPU [s]   wall per sample")
     print(f"  ID, FK      : {t_fk:8.3f} {c_fk:8.3f}   {t_fk / n * us:7.1f} us")
-    print(f"  ID, chi     : {t_chi:8.3f} {c_chi:8.3f}   {t_chi / n * us:7.1f} us   "
-          f"(FK share {1 - t_chi / t_fk:5.1%})")
-    print(f"  plant       : {t_sim:8.3f} {c_sim:8.3f}   {t_sim / n * us:7.1f} us/step "
-          f"({n * DT:g} s simulated: {t_sim / (n * DT):5.2f} x real time)")
+    print(
+        f"  ID, chi     : {t_chi:8.3f} {c_chi:8.3f}   {t_chi / n * us:7.1f} us   "
+        f"(FK share {1 - t_chi / t_fk:5.1%})"
+    )
+    print(
+        f"  plant       : {t_sim:8.3f} {c_sim:8.3f}   {t_sim / n * us:7.1f} us/step "
+        f"({n * DT:g} s simulated: {t_sim / (n * DT):5.2f} x real time)"
+    )
     print(f"  constraintDynamics alone: {t_cd * us:6.1f} us/call wall, {c_cd * us:6.1f} CPU")
-    print(f"  ratios: ID(FK) sample / plant step {t_fk / t_sim:5.2f}, "
-          f"ID(chi) / ID(FK) {t_chi / t_fk:5.2f}, "
-          f"plant step / constraintDynamics {t_sim / n / t_cd:5.2f}")
-    print(f"  tracking: max |theta_d - theta| = {err:.2e} rad after {n // 10 * DT:g} s (PD + "
-          f"complete feedforward, 1 mrad initial offset); max loop drift = {drift:.2e} m")
+    print(
+        f"  ratios: ID(FK) sample / plant step {t_fk / t_sim:5.2f}, "
+        f"ID(chi) / ID(FK) {t_chi / t_fk:5.2f}, "
+        f"plant step / constraintDynamics {t_sim / n / t_cd:5.2f}"
+    )
+    print(
+        f"  tracking: max |theta_d - theta| = {err:.2e} rad after {n // 10 * DT:g} s (PD + "
+        f"complete feedforward, 1 mrad initial offset); max loop drift = {drift:.2e} m"
+    )
     target = TARGET_S * n / 5000
     verdict = ["met" if x <= target else "NOT met" for x in (t_sim, c_sim)]
-    print(f"  target: {n}-step simulation <= {target:g} s wall: {verdict[0]} "
-          f"(in CPU time: {verdict[1]})")
+    print(
+        f"  target: {n}-step simulation <= {target:g} s wall: {verdict[0]} "
+        f"(in CPU time: {verdict[1]})"
+    )
 
 
 if __name__ == "__main__":

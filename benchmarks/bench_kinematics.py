@@ -27,38 +27,13 @@ its load.
 from __future__ import annotations
 
 import argparse
-import os
-import time
 
 import numpy as np
+from _common import best_of, environment  # noqa: E402
 
 from par4_pino.robot import Robot
 
 TARGET_MS = 5.0
-
-
-def environment() -> str:
-    """One line on what the figures depend on: cores, load, BLAS threads, CasADi version."""
-    import casadi
-
-    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-    blas = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
-    return (
-        f"{os.cpu_count()} cores, load average {load}, OPENBLAS_NUM_THREADS={blas}, "
-        f"casadi {casadi.__version__}"
-    )
-
-
-def best_of(fn, repeat: int, number: int = 1) -> float:
-    """Best wall time of ``number`` calls of ``fn`` over ``repeat`` runs [s per call]."""
-    fn()  # warm-up (caches the mapped functions and their buffers)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return min(times)
 
 
 def mapped_kernel(robot: Robot, name: str, n: int):

@@ -23,29 +23,17 @@ jobs for the same cores.
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _common import environment  # noqa: E402
 
 from par4_pino.control.fuzzy import DEFAULT_WIDTHS
 from par4_pino.optimisation import BACKEND_NAMES, bat_optimize, make_backend
 from par4_pino.optimisation.objective import WidthsObjective, default_bounds
 from par4_pino.optimisation.widths import optimize_widths
-
-
-def environment() -> str:
-    """Cores, load average and BLAS threads: what the figures depend on."""
-    import casadi
-
-    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-    blas = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
-    return (
-        f"{os.cpu_count()} cores, load average {load}, OPENBLAS_NUM_THREADS={blas}, "
-        f"casadi {casadi.__version__}"
-    )
 
 
 def end_to_end(iterations: int, bats: int) -> None:
