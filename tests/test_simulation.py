@@ -105,6 +105,7 @@ def test_result_saves_and_loads(robot, tmp_path):
     np.testing.assert_array_equal(back.theta, r.theta)
     assert back.controller == r.controller and back.settings == r.settings
     assert back.versions["casadi"] == r.versions["casadi"]
+    assert back.settings["robot_parameters"]["arms"]["rod_mass"] == robot.params.arms.rod_mass
     assert set(r.metrics().to_dict()) >= {"mean_error", "convergence_time", "peak_torque"}
     (tmp_path / "bad.npz").write_bytes(b"not a result")
     with pytest.raises(ValueError, match="not a par4_pino simulation result"):

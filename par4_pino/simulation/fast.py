@@ -180,6 +180,7 @@ class FastClosedLoop:
                 "trajectory": asdict(tr.spec),
                 "robot": self.robot.params.name,
                 "robot_fingerprint": self.robot.params.fingerprint(),
+                "robot_parameters": self.robot.params.to_dict(),
                 "fast_path": True,
             },
             timing={"simulation_s": wall},

@@ -180,6 +180,7 @@ def simulate(
             "trajectory": asdict(traj.spec),
             "robot": robot.params.name,
             "robot_fingerprint": robot.params.fingerprint(),
+            "robot_parameters": robot.params.to_dict(),
         },
         timing={"controller_s_per_step": ctrl_time / n},
     )
