@@ -169,6 +169,8 @@ def dask_cluster(tmp_path):
     """A real scheduler + two single-thread workers, as separate processes."""
     if not DASK.exists():  # pragma: no cover - dask[distributed] is a test dependency
         pytest.skip(f"no dask CLI at {DASK}")
+    from par4_pino._proc import popen_tied_to_parent
+
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     procs: list[subprocess.Popen] = []
     logs = []
@@ -176,7 +178,8 @@ def dask_cluster(tmp_path):
     def start(name, args):
         log = open(tmp_path / f"{name}.log", "wb")  # noqa: SIM115 - closed in teardown
         logs.append(log)
-        p = subprocess.Popen(
+        # SIGTERM to the process if pytest dies first (even SIGKILLed): no orphans
+        p = popen_tied_to_parent(
             [str(DASK), *args],
             cwd=REPO,
             env=env,

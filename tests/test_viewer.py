@@ -17,12 +17,15 @@ Browser checks go through the DevTools protocol (:mod:`par4_pino.viewer.browser`
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
@@ -36,6 +39,7 @@ from par4_pino.viewer import RobotViewer, ViewerError, animate_reference, animat
 from par4_pino.viewer._server import MeshcatServer
 from par4_pino.viewer.browser import (
     DEFAULT_CHROMIUM,
+    BrowserError,
     HeadlessChromium,
     changed_fraction,
     image_stats,
@@ -271,10 +275,17 @@ def test_viewer_on_an_external_server_leaves_it_running(symbolic_robot):
     finally:
         server.stop()
     assert not _alive(server.pid)
-    t0 = time.monotonic()
-    with pytest.raises(ViewerError, match="did not answer within 0.5 s"):
+    # The server is gone: a zmq REQ socket would wait for ever; the viewer gives up after its
+    # time-out and says so (only the no-answer path words it this way), starting nothing.
+    before = set(_meshcat_children())
+    with pytest.raises(ViewerError) as info:
         RobotViewer(symbolic_robot, zmq_url=server.zmq_url, timeout=0.5)
-    assert time.monotonic() - t0 < 5
+    assert type(info.value) is ViewerError
+    assert str(info.value) == (
+        f"the meshcat server at {server.zmq_url} did not answer within 0.5 s"
+    )
+    assert info.value.__cause__ is None and info.value.__suppress_context__  # no zmq.Again
+    assert set(_meshcat_children()) <= before
 
 
 def test_server_dies_with_its_process():
@@ -302,6 +313,75 @@ def test_server_dies_with_its_process():
         proc.wait()
         if pid is not None and _alive(pid):
             os.killpg(pid, signal.SIGKILL)
+
+
+def _group(pgid: int) -> list[int]:
+    """Running (not zombie) processes in process group ``pgid``."""
+    out = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit():
+            continue
+        try:
+            fields = (p / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(int(p.name))
+    return out
+
+
+def test_missing_browser_is_a_browser_error(tmp_path, monkeypatch):
+    """A Chromium path that does not exist fails at once, naming it; no profile is left."""
+    exe = tmp_path / "no-such-chromium"
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where the profile would go
+    with pytest.raises(BrowserError, match=f"cannot start {re.escape(str(exe))}: .*No such file"):
+        HeadlessChromium(executable=str(exe))
+    assert not list(scratch.iterdir())
+
+
+def test_browser_dies_with_its_process():
+    """A Chromium whose Python process is SIGKILLed exits too, with all its renderers."""
+    if not os.path.exists(DEFAULT_CHROMIUM):
+        pytest.skip(f"{DEFAULT_CHROMIUM} does not exist (Debian package 'chromium')")
+    script = (
+        "import sys, time\n"
+        "from par4_pino.viewer.browser import HeadlessChromium\n"
+        "b = HeadlessChromium(timeout=60.0)\n"
+        "b.navigate('data:text/html,<p>hello</p>')\n"
+        "assert b.evaluate('document.body.textContent') == 'hello'\n"
+        "sys.stdout.write(f'{b.pid} {b._profile}\\n'); sys.stdout.flush()\n"
+        "time.sleep(120)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    pid = profile = None
+    try:
+        line = proc.stdout.readline()
+        assert line, "the child process could not start Chromium"
+        first, profile = line.split(maxsplit=1)
+        pid, profile = int(first), profile.strip()
+        assert _alive(pid)
+        group = _group(pid)
+        assert pid in group and len(group) > 1  # the browser and its renderer/zygote/GPU
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        deadline = time.monotonic() + 30  # only bounds the wait; not asserted
+        while _group(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(pid), f"Chromium {pid} outlived its process"
+        assert not _group(pid), f"Chromium's processes {_group(pid)} outlived its process"
+    finally:
+        proc.kill()
+        proc.wait()
+        if pid is not None and _group(pid):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pid, signal.SIGKILL)
+            deadline = time.monotonic() + 10
+            while _group(pid) and time.monotonic() < deadline:
+                time.sleep(0.05)
+        if profile and Path(profile).name.startswith("par4-chromium-"):
+            shutil.rmtree(profile, ignore_errors=True)  # its owner could not remove it
 
 
 # ------------------------------------------------------------------------------ animate

@@ -5,7 +5,8 @@ to stdout and relies on ``atexit`` alone to stop it; its zmq REQ socket blocks f
 the server is gone. :class:`MeshcatServer` starts the same server, reads its addresses from a
 log file (never a pipe that could fill), and stops its whole process group on
 :meth:`MeshcatServer.stop`, on garbage collection and at interpreter exit; on Linux the
-server also receives SIGTERM if this process dies first. :class:`Window` is meshcat's
+server also receives SIGTERM if this process dies first
+(:func:`par4_pino._proc.popen_tied_to_parent`). :class:`Window` is meshcat's
 ``ViewerWindow`` with send/receive time-outs.
 """
 
@@ -25,6 +26,7 @@ from pathlib import Path
 import zmq
 from meshcat.visualizer import ViewerWindow
 
+from .._proc import popen_tied_to_parent
 from .errors import ViewerError
 
 #: Seconds to wait for the server to print its addresses.
@@ -35,21 +37,6 @@ COMMAND_TIMEOUT = 30.0
 STOP_GRACE = 5.0
 
 _URLS = re.compile(r"^zmq_url=(\S+)\s*$.*?^web_url=(\S+)\s*$", re.M | re.S)
-
-
-#: The server's entry point: on Linux it first asks for SIGTERM when its parent dies
-#: (prctl PR_SET_PDEATHSIG = 1) and exits if the parent is already gone, then runs meshcat's
-#: server module. Done in the child after exec: no ``preexec_fn`` in a threaded parent.
-_SERVER_MAIN = """
-import os, runpy, signal, sys
-parent = int(sys.argv.pop(1))
-if sys.platform.startswith("linux"):
-    import ctypes
-    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
-    if os.getppid() != parent:
-        sys.exit(0)
-runpy.run_module("meshcat.servers.zmqserver", run_name="__main__", alter_sys=True)
-"""
 
 
 def _stop_process(proc: subprocess.Popen, log: Path | None) -> None:
@@ -91,8 +78,9 @@ class MeshcatServer:
         fd, name = tempfile.mkstemp(prefix="par4-meshcat-", suffix=".log")
         self._log = Path(name)
         try:
-            self._proc = subprocess.Popen(
-                [sys.executable, "-u", "-c", _SERVER_MAIN, str(os.getpid())],
+            # SIGTERM if this process dies first (see par4_pino._proc)
+            self._proc = popen_tied_to_parent(
+                [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
                 stdin=subprocess.DEVNULL,
                 stdout=fd,
                 stderr=fd,

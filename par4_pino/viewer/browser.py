@@ -5,7 +5,9 @@ the way a person would see it. Chromium runs as on this project's machines: Debi
 ``chromium`` with ``--headless --no-sandbox --disable-gpu`` (WebGL through SwiftShader),
 the background-networking switches off, and a fresh profile directory that is removed on
 close. The browser is started in its own process group, and :meth:`HeadlessChromium.close`
-(also on leaving ``with``, on garbage collection and at exit) kills the whole group.
+(also on leaving ``with``, on garbage collection and at exit) kills the whole group; on Linux
+the browser also receives SIGTERM if this process dies first (even by SIGKILL), and takes its
+renderers down with it (:func:`par4_pino._proc.popen_tied_to_parent`).
 
 Example::
 
@@ -37,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._proc import popen_tied_to_parent
 from .errors import BrowserError
 
 __all__ = [
@@ -154,7 +157,9 @@ class HeadlessChromium:
             "about:blank",
         ]
         try:
-            self._proc = subprocess.Popen(
+            # SIGTERM if this process dies first (e.g. SIGKILLed): Chromium then shuts
+            # down with its renderers instead of being orphaned (see par4_pino._proc).
+            self._proc = popen_tied_to_parent(
                 args,
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
