@@ -115,3 +115,42 @@ def test_bad_widths_files(tmp_path, content, field):
     assert exc.value.field == field
     with pytest.raises(ParameterError, match="cannot read"):
         load_widths(tmp_path / "missing.json")
+
+
+def test_candidate_whose_plant_lost_forward_kinematics_scores_inf(objective, monkeypatch):
+    import par4_pino.optimisation.objective as obj_mod
+
+    monkeypatch.setattr(obj_mod, "FK_DRIFT_TOLERANCE", -1.0)
+    assert np.all(objective(np.full((2, 21), 0.1)) == np.inf)
+
+
+def test_objective_identifies_the_robot_by_value():
+    """Widths are optimised for the robot passed in, not for a file path it came from."""
+    from dataclasses import replace
+
+    from par4_pino.params import load_robot
+
+    p = load_robot()
+    heavier = replace(p, arms=replace(p.arms, rod_mass=0.5))
+    a, b = WidthsObjective(robot=p), WidthsObjective(robot=heavier)
+    assert a.fingerprint() != b.fingerprint()
+    assert b.robot.arms.rod_mass == 0.5
+    with pytest.raises(ValueError, match="not both"):
+        WidthsObjective(robot=p, robot_file="x.toml")
+
+
+def test_cli_optimize_resume_and_refusal(tmp_path, capsys):
+    from par4_pino.cli import main
+
+    out = tmp_path / "w.json"
+    args = ["optimize", "--iterations", "1", "--bats", "3", "--no-progress", "--out", str(out)]
+    assert main(args) == 0
+    first = json.loads(out.read_text())
+    assert len(first["widths"]) == 21 and first["n_evaluations"] == 6
+    assert main(args) == 2  # the checkpoint exists: refused, nothing overwritten
+    assert "--resume" in capsys.readouterr().err
+    assert json.loads(out.read_text()) == first
+    assert main([*args, "--resume"]) == 0  # a finished run resumes to the same result
+    assert json.loads(out.read_text())["widths"] == first["widths"]
+    assert main([*args[:2], "2", *args[3:], "--resume"]) == 0  # extended by one iteration
+    assert json.loads(out.read_text())["n_evaluations"] == 9

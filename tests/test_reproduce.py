@@ -48,7 +48,11 @@ def test_reproduce_writes_every_product(run_dir):
     assert len(doc["widths"]) == 21 and np.isfinite(doc["objective"])
     assert doc["seed"] == 0 and "versions" in doc
     md = (run_dir / "report.md").read_text()
-    assert "-0.41" in md and "0.8" in md  # the paper's numbers stand beside ours
+    # the paper's numbers stand beside ours: Table III's BA-TFFPD row, Fig. 7's errors
+    assert "-0.41, +0.41, -0.44, +0.48" in md
+    assert re.search(r"\| 1 \| [0-9.]+ \| 0\.8 \|", md) and re.search(
+        r"\| 4 \| [0-9.]+ \| 2\.3 \|", md
+    )
     html = (run_dir / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(figs)
     assert "http://" not in html and "https://" not in html  # opens offline

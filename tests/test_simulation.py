@@ -83,8 +83,40 @@ def test_fast_path_equals_reference_loop(robot, name):
     fast = loop.run(widths)
     ref = simulate(name, "simplified", robot=robot, widths=widths)
     assert np.max(np.abs(fast.theta - ref.theta)) <= 1e-9
-    np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-6)
+    for name_ in ("tau", "tau_command", "disturbance", "kp", "kd", "dtheta"):
+        np.testing.assert_allclose(
+            getattr(fast, name_), getattr(ref, name_), atol=1e-6, err_msg=name_
+        )
     np.testing.assert_allclose(loop.run_theta(widths), fast.theta, atol=0)
+
+
+def test_fast_path_equals_reference_loop_off_the_default_setting(robot):
+    """No saturation, a larger initial error, no uncertainty, and one widths set per fuzzy
+    controller (42 widths): the two loops still agree."""
+    settings = SimulationSettings(torque_limit=1e9, initial_offset=0.3, uncertainty=0.0)
+    widths = np.r_[np.linspace(0.05, 0.2, 21), np.linspace(0.2, 0.05, 21)]
+    loop = FastClosedLoop("tffpd", robot=robot, settings=settings, widths=np.full(42, 0.1))
+    assert loop.n_widths == 42  # the loop is built for the tuner it is given
+    fast = loop.run(widths)
+    ref = simulate("tffpd", "simplified", robot=robot, widths=widths, settings=settings)
+    assert np.max(np.abs(fast.theta - ref.theta)) <= 1e-9
+    np.testing.assert_allclose(fast.kp, ref.kp, atol=1e-6)
+
+
+def test_lost_forward_kinematics_is_reported_by_both_loops(robot, monkeypatch):
+    """The plant's FK error is checked in both loops (and a candidate of the bat algorithm
+    whose run lost it scores +inf): force the check to fail with a negative tolerance."""
+    import par4_pino.simulation.fast as fast_mod
+    import par4_pino.simulation.loop as loop_mod
+    from par4_pino.errors import ConvergenceError
+
+    loop = FastClosedLoop("tfpd", robot=robot)
+    monkeypatch.setattr(fast_mod, "FK_DRIFT_TOLERANCE", -1.0)
+    monkeypatch.setattr(loop_mod, "FK_DRIFT_TOLERANCE", -1.0)
+    with pytest.raises(ConvergenceError, match="forward kinematics"):
+        loop.run()
+    with pytest.raises(ConvergenceError, match="forward kinematics"):
+        simulate("tfpd", "simplified", robot=robot)
 
 
 def test_complete_plant_run_is_close_to_simplified(robot):

@@ -116,9 +116,18 @@ class ControllerComparison:
         return buf.getvalue()
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data: rows, widths and the paper's numbers."""
+        """Plain data (strict JSON: a never-converged time is None): rows, widths, provenance
+        and the paper's numbers."""
+        any_run = next(iter(self.results.values()))
+        rows = [
+            {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in r.items()}
+            for r in self.rows()
+        ]
         return {
-            "rows": self.rows(),
+            "rows": rows,
+            "robot": any_run.settings.get("robot"),
+            "robot_fingerprint": any_run.settings.get("robot_fingerprint"),
+            "versions": any_run.versions,
             "widths": None if self.widths is None else self.widths.tolist(),
             "paper_table_iii": PAPER_TABLE_III,
             "paper_convergence_joint2": PAPER_CONVERGENCE_JOINT2,
@@ -172,7 +181,7 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
     paths = []
     any_run = next(iter(comparison.results.values()))
     t = any_run.t
-    f = uncertainty(any_run.theta_d, any_run.dtheta_d)
+    f = uncertainty(any_run.theta_d, any_run.dtheta_d, any_run.settings["uncertainty"])
     p = out / "fig13_uncertainty.png"
     with png_figure(p, size=(7, 4)) as (fig, ax):
         for j in range(4):

@@ -119,7 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise
             hint = f"see '{PROG} {args.command} --help'"
             return _error(f"{args.command}: {_one_line(exc)} ({hint})", 2)
-        except (Par4Error, OSError) as exc:
+        except (Par4Error, OSError, ValueError) as exc:
+            # the library rejects bad input with Par4Error or ValueError (python-control's
+            # convention); --debug shows the traceback of anything else too
             if isinstance(exc, BrokenPipeError):
                 return _broken_pipe()
             if args.debug:

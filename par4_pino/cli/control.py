@@ -79,6 +79,7 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
         help="form of eq (48): max_after, signed_max, iae or abs_max",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="discard an existing checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", metavar="FILE", required=True, help="widths JSON to write")
 
@@ -104,8 +105,13 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
     out = Path(args.out)
     if not out.parent.is_dir():
         raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
-    robot_file = None if ctx.robot_file is None else str(ctx.robot_file)
-    objective = WidthsObjective(args.objective, robot_file=robot_file)
+    objective = WidthsObjective(args.objective, robot=ctx.robot.params)
+    checkpoint = out.with_suffix(".checkpoint.npz")
+    if checkpoint.exists() and not (args.resume or args.overwrite):
+        raise UsageError(
+            f"{checkpoint} exists (an earlier or interrupted run): pass --resume to continue it "
+            "or --overwrite to start again"
+        )
     result = optimize_widths(
         iterations=args.iterations,
         bats=args.bats,
@@ -114,8 +120,9 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         objective=objective,
-        checkpoint=out.with_suffix(".checkpoint.npz"),
+        checkpoint=checkpoint,
         resume=args.resume,
+        overwrite=args.overwrite,
         progress=not args.no_progress,
     )
     save_widths(result, out, objective)

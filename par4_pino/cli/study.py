@@ -103,10 +103,9 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    robot_file = None if ctx.robot_file is None else str(ctx.robot_file)
     trajectory = None if args.duration is None else {"duration": args.duration}
     objective = WidthsObjective(
-        args.objective, args.settle_time, robot_file=robot_file, trajectory=trajectory
+        args.objective, args.settle_time, robot=ctx.robot.params, trajectory=trajectory
     )
 
     def note(method: str, seed: int, result) -> None:

@@ -125,6 +125,7 @@ class TFFPD(TFPD):
             "input_scale": [list(s) for s in t.input_scale],
             "kp_range": t.kp_range,
             "kd_range": t.kd_range,
+            "output_scale": None if t.output_scale is None else list(t.output_scale),
             "joint_controller": list(t.joint_controller),
         }
 

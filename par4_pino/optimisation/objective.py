@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..control.fuzzy import N_WIDTHS
+from ..simulation.loop import FK_DRIFT_TOLERANCE
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..params import RobotParameters
 
 FORMS = ("max_after", "signed_max", "iae", "abs_max")
 #: Compiled closed loops of this process, by objective fingerprint: a worker that receives
@@ -67,7 +70,8 @@ class WidthsObjective:
     Args:
         form: see the module docstring.
         settle_time: t_s of ``"max_after"`` [s].
-        robot_file: parameter file of the robot (None: the default robot).
+        robot: the robot's parameters (default: ``robot_file``'s, or the default robot).
+        robot_file: parameter file of the robot, read once here.
         trajectory: options of :class:`~par4_pino.trajectory.PickAndPlaceSpec`.
         settings: options of :class:`~par4_pino.simulation.SimulationSettings`.
         threads: threads of the population map (CasADi ``thread`` map).
@@ -78,13 +82,17 @@ class WidthsObjective:
         form: str = "max_after",
         settle_time: float = 0.1,
         *,
+        robot: RobotParameters | None = None,
         robot_file: str | None = None,
         trajectory: dict | None = None,
         settings: dict | None = None,
         threads: int = 1,
     ):
+        from ..params import load_robot
         from ..trajectory import PickAndPlaceSpec
 
+        if robot is not None and robot_file is not None:
+            raise ValueError("give the robot or its robot_file, not both")
         if form not in FORMS:
             raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
         duration = PickAndPlaceSpec(**dict(trajectory or {})).duration
@@ -95,7 +103,8 @@ class WidthsObjective:
             )
         self.form = form
         self.settle_time = float(settle_time)
-        self.robot_file = robot_file
+        #: The robot, by value: what is optimised is what is compared, whatever its source.
+        self.robot = robot if robot is not None else load_robot(robot_file)
         self.trajectory = dict(trajectory or {})
         self.settings = dict(settings or {})
         self.threads = int(threads)
@@ -107,7 +116,8 @@ class WidthsObjective:
         return {
             "form": self.form,
             "settle_time": self.settle_time,
-            "robot_file": self.robot_file,
+            "robot": self.robot.name,
+            "robot_fingerprint": self.robot.fingerprint(),
             "trajectory": self.trajectory,
             "settings": self.settings,
             "controller": "tffpd",
@@ -134,10 +144,9 @@ class WidthsObjective:
             from ..simulation.fast import FastClosedLoop
             from ..trajectory import PickAndPlaceSpec
 
-            robot = Robot.default() if self.robot_file is None else Robot.from_file(self.robot_file)
             self._loop = FastClosedLoop(
                 "tffpd",
-                robot=robot,
+                robot=Robot(self.robot),
                 trajectory=PickAndPlaceSpec(**self.trajectory),
                 settings=SimulationSettings(**self.settings),
             )
@@ -154,8 +163,10 @@ class WidthsObjective:
             x0 = ca.MX.sym("x0", 12)
             ref = ca.MX.sym("reference", *base.sparsity_in(1).shape)
             w = ca.MX.sym("widths", N_WIDTHS, p)
-            states, _ = mapped(ca.repmat(x0, 1, p), ca.repmat(ref, 1, p), w)
-            fn = self._pop[p] = ca.Function("population", [x0, ref, w], [states[0:4, :]])
+            states, outputs = mapped(ca.repmat(x0, 1, p), ca.repmat(ref, 1, p), w)
+            fn = self._pop[p] = ca.Function(
+                "population", [x0, ref, w], [states[0:4, :], outputs[20, :]]
+            )
         return fn
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -172,18 +183,17 @@ class WidthsObjective:
         p = Xok.shape[0]
         fn = self._population(p)
         x0 = loop.initial_state()
-        th = np.asarray(fn(x0, loop.reference.T, Xok.T))  # (4, P*N): θ_1..θ_N per candidate
+        th, err = (np.asarray(v) for v in fn(x0, loop.reference.T, Xok.T))  # (4, P*N), (1, P*N)
         n = loop.n_samples
         theta = np.empty((p, n, 4))
         theta[:, 0] = x0[:4]
         theta[:, 1:] = th.reshape(4, p, n).transpose(1, 2, 0)[:, :-1]
         tr = loop.trajectory
-        out[ok] = score(theta, tr.theta, tr.t, self.form, self.settle_time)
+        g = score(theta, tr.theta, tr.t, self.form, self.settle_time)
+        # a run whose plant lost its forward kinematics is a failed simulation: +inf
+        drift = ~(err.reshape(p, n).max(axis=1) <= FK_DRIFT_TOLERANCE)
+        out[ok] = np.where(drift, np.inf, g)
         return out
-
-    def settings_dict(self) -> dict:
-        """Alias of :meth:`describe` (kept for result metadata)."""
-        return self.describe()
 
 
 def default_bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -191,4 +201,4 @@ def default_bounds() -> tuple[np.ndarray, np.ndarray]:
     return np.full(N_WIDTHS, WIDTH_BOUNDS[0]), np.full(N_WIDTHS, WIDTH_BOUNDS[1])
 
 
-__all__ = ["FORMS", "WIDTH_BOUNDS", "WidthsObjective", "default_bounds", "score", "asdict"]
+__all__ = ["FORMS", "WIDTH_BOUNDS", "WidthsObjective", "default_bounds", "score"]

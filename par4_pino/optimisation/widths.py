@@ -36,6 +36,7 @@ def optimize_widths(
     objective: WidthsObjective | None = None,
     checkpoint: str | os.PathLike | None = None,
     resume: bool = False,
+    overwrite: bool = False,
     progress: bool = False,
     **bat_options: Any,
 ) -> BatResult:
@@ -51,6 +52,8 @@ def optimize_widths(
         objective: the objective (default: :class:`WidthsObjective` with its defaults).
         checkpoint: checkpoint file, rewritten atomically after every iteration.
         resume: continue from ``checkpoint``.
+        overwrite: discard an existing ``checkpoint`` (otherwise it is refused unless
+            ``resume``).
         progress: show a progress bar on stderr.
         **bat_options: further options of :func:`~par4_pino.optimisation.bat_optimize`.
     """
@@ -70,7 +73,7 @@ def optimize_widths(
             backend=be,
             checkpoint=checkpoint,
             resume=resume,
-            overwrite=checkpoint is not None and not resume,
+            overwrite=overwrite,
             progress=progress,
             **bat_options,
         )

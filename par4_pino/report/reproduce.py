@@ -110,17 +110,21 @@ def reproduce(
 
     t0 = time.perf_counter()
     say(f"2/4 bat-algorithm optimisation: {s.bats} bats x {s.iterations} iterations")
-    robot_file = robot.params.source
-    objective = WidthsObjective(robot_file=robot_file)
+    objective = WidthsObjective(robot=robot.params)
+    # one checkpoint per budget, seed and robot: a re-run with other settings starts afresh
+    ckpt = out / (
+        f"widths.checkpoint-{s.bats}x{s.iterations}-seed{s.seed}-"
+        f"{robot.params.fingerprint()[:8]}.npz"
+    )
     ba = optimize_widths(
         iterations=s.iterations,
         bats=s.bats,
         seed=s.seed,
         backend=s.backend,
         objective=objective,
-        checkpoint=out / "widths.checkpoint.npz",
-        resume=(out / "widths.checkpoint.npz").exists(),
-        progress=True,
+        checkpoint=ckpt,
+        resume=ckpt.exists(),
+        progress=progress is not None,
     )
     save_widths(ba, out / "widths.json", objective)
     conv_fig = write_convergence_figure(ba.history_best, figs / "bat_convergence.png")
@@ -135,7 +139,7 @@ def reproduce(
         result.save(raw / f"{label.lower()}_{plant}.npz")
     _write(out / "table3.md", comparison.table_markdown())
     _write(out / "table3.csv", comparison.table_csv())
-    _write(out / "table3.json", json.dumps(comparison.to_dict(), indent=1))
+    _write(out / "table3.json", json.dumps(comparison.to_dict(), indent=1, allow_nan=False))
     ctrl_figs = write_control_figures(comparison, figs)
     clock["comparison_s"] = time.perf_counter() - t0
 
@@ -228,7 +232,7 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
         ),
         ("md", comparison.table_markdown()),
         ("h2", "What differs from the paper, and why"),
-        ("p", _discussion(rows)),
+        ("p", _discussion(rows, comparison, robot)),
         ("h2", "Figures"),
     ]
     for f in figures:
@@ -245,33 +249,45 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
     return b
 
 
-def _discussion(rows: list[dict]) -> str:
+def _discussion(rows: list[dict], comparison, robot) -> str:
+    """The report's comparison with the paper, every figure computed from this run."""
+    from ..analysis.comparison import PAPER_TABLE_III
+    from ..control import CTC, TFPD
+
     by = {(r["controller"], r["plant"]): r for r in rows}
-    parts = []
-    ref = by.get(("TFPD", "complete")) or next(iter(by.values()))
-    parts.append(
-        f"Our mean errors are about ten times the paper's (TFPD on the complete plant: "
-        f"{ref['mean_e1']:+.2f}, {ref['mean_e2']:+.2f}, {ref['mean_e3']:+.2f}, "
-        f"{ref['mean_e4']:+.2f} ×10⁻³ rad). They are dominated by the initial transient: the "
-        "0.2 rad initial error with K_p = 2·10⁴ asks for ~4000 N m, so every controller runs "
-        f"into the ±100 N m saturation for up to {ref['saturation_time_max'] * 1e3:.0f} ms and "
-        "converges in tens of milliseconds, not the paper's 5.6–14.7 ms (which needs far more "
-        "torque than 100 N m on arms of this inertia). Every joint starts with e = −0.2 rad, "
-        "so every signed mean is negative; the paper's positive means for joints 2 and 4 "
-        "suggest a mirrored angle convention on those joints."
-    )
+    key = ("TFPD", "complete") if ("TFPD", "complete") in by else next(iter(by))
+    ref = by[key]
+    ours = np.mean([abs(ref[f"mean_e{j}"]) for j in range(1, 5)])
+    paper = np.mean(np.abs(PAPER_TABLE_III.get(key[0], PAPER_TABLE_III["TFPD"])))
+    run = comparison.results[key]
+    kp0 = float(np.max(np.abs(run.tau_command[0])))
+    parts = [
+        f"Our signed mean errors are {ours / paper:.0f} times the paper's ({key[0]} on the "
+        f"{key[1]} plant: "
+        + ", ".join(f"{ref[f'mean_e{j}']:+.2f}" for j in range(1, 5))
+        + " ×10⁻³ rad). They are dominated by the initial transient: the 0.2 rad initial "
+        f"error asks for {kp0:.0f} N m at t = 0, so the actuators sit at the "
+        f"±{run.settings['torque_limit']:.0f} N m saturation for up to "
+        f"{ref['saturation_time_max'] * 1e3:.0f} ms and the error enters the 2·10⁻³ rad band "
+        f"after {ref['conv_time_max'] * 1e3:.0f} ms, not the paper's 5.6–14.7 ms. Every joint "
+        "starts with e = −0.2 rad, so every signed mean is negative; the paper's positive means "
+        "for joints 2 and 4 suggest a mirrored angle convention on those joints."
+    ]
     ba, tf, ctc = (by.get((k, "complete")) for k in ("BA-TFFPD", "TFPD", "CTC"))
     if ba and tf and ctc:
         order = sorted(
             (("BA-TFFPD", ba), ("TFPD", tf), ("CTC", ctc)), key=lambda kv: kv[1]["mean_abs_e"]
         )
+        m0 = float(np.trace(robot.mass_matrix(run.theta_d[0]))) / 4
+        stiff_ratio = float(TFPD().kp[0] / (m0 * CTC().kp[0]))
         parts.append(
             "Ranking by mean |e| on the complete plant: "
             + " < ".join(f"{k} ({v['mean_abs_e']:.3f})" for k, v in order)
-            + " ×10⁻³ rad (paper: BA-TFFPD < CTC < TFPD). CTC multiplies its gains by M(θ), so "
-            "its stiffness is ~M·K_cp ≈ 0.2·2·10⁴ N m/rad, five times below TFPD's K_p: it "
-            "rejects the uncertainty f less and tracks worse after the transient; its online "
-            f"cost is {ctc['controller_us_per_step']:.0f} µs per step against "
+            + " ×10⁻³ rad (paper: BA-TFFPD < CTC < TFPD). CTC multiplies its gains by M(θ): "
+            f"with a mean diagonal of M of {m0:.3f} kg m² its stiffness M·K_cp is "
+            f"{stiff_ratio:.1f} times below TFPD's K_p, so it rejects the uncertainty f less and "
+            "tracks worse after the transient; its online cost is "
+            f"{ctc['controller_us_per_step']:.0f} µs per step against "
             f"{tf['controller_us_per_step']:.0f} µs for TFPD in our Python loop."
         )
     return " ".join(parts)

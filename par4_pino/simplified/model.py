@@ -142,13 +142,16 @@ class SimplifiedModel:
         rhs = tau - self.coriolis_dtheta(chi, theta, dtheta) - self.gravity(chi, theta)
         return ca.solve(self.mass_matrix(chi, theta), rhs)
 
-    def plant_step(self, chi, theta, dtheta, tau, dt, newton_steps: int = 1) -> tuple:
+    def plant_step(
+        self, chi, theta, dtheta, tau, dt, newton_steps: int = 1, final_steps: int = 2
+    ) -> tuple:
         r"""One RK4 step of the simplified plant under a torque held over ``dt``.
 
         The state is (θ, θ̇); χ = FK(θ) is re-solved at every stage by ``newton_steps``
         Newton steps on eq (1) from the predicted pose χ + c·dt·χ̇ (c = ½, ½, 1, χ̇ = Jθ̇ at the
         step's start, ``chi`` must be FK(θ)): the prediction is within ½|χ̈|(c dt)² ≈ 10⁻⁸ m, so
-        one quadratic step lands at round-off.
+        one quadratic step lands near round-off. The pose carried to the next step gets
+        ``final_steps`` (2) steps, so the state stays on eq (1) even under extreme accelerations.
 
         Returns:
             (θ⁺, θ̇⁺, χ⁺, err): err is the rod-length violation at χ⁺ [m] (see ``fk_newton``).
@@ -165,7 +168,7 @@ class SimplifiedModel:
         k4 = rate(1.0, theta + dt * k3[0], dtheta + dt * k3[1])
         th = theta + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         dth = dtheta + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        x, err = self.kin.fk_newton(chi + dt * dchi, th, newton_steps)
+        x, err = self.kin.fk_newton(chi + dt * dchi, th, final_steps)
         return th, dth, x, err
 
     # -------------------------------------------------------------- Functions

@@ -19,9 +19,10 @@ import numpy as np
 
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, make_controller, saturate, uncertainty
-from ..control.fuzzy import N_WIDTHS
+from ..control.fuzzy import N_WIDTHS, _np_check_widths
+from ..errors import ConvergenceError
 from ..trajectory import PickAndPlaceSpec, Trajectory
-from .loop import SimulationSettings
+from .loop import FK_DRIFT_TOLERANCE, SimulationSettings
 from .result import SimulationResult
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -87,7 +88,7 @@ class FastClosedLoop:
         dt = float(self.trajectory.spec.dt)
         x = ca.SX.sym("x", 12)
         r = ca.SX.sym("r", 16)
-        w = ca.SX.sym("w", N_WIDTHS)
+        w = ca.SX.sym("w", self.n_widths)
         theta, dtheta, chi = x[0:4], x[4:8], x[8:12]
         ref = Reference(r[0:4], r[4:8], r[8:12], r[12:16])
 
@@ -97,16 +98,15 @@ class FastClosedLoop:
         cmd = self.controller.control(theta, dtheta, ref, dynamics=dynamics, widths=w)
         tau = saturate(cmd.tau, s.torque_limit)
         f = uncertainty(theta, dtheta, s.uncertainty)
-        th, dth, c, _ = sm.plant_step(chi, theta, dtheta, tau - f, dt)
-        kp = cmd.kp if cmd.kp.shape == (4, 1) else ca.repmat(cmd.kp, 1, 1)
-        y = ca.vertcat(tau, cmd.tau, f, kp, cmd.kd)
+        th, dth, c, err = sm.plant_step(chi, theta, dtheta, tau - f, dt)
+        y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, err)
         step = ca.Function("loop_step", [x, r, w], [ca.vertcat(th, dth, c), y], {"cse": True})
         n = self.n_samples
         acc = step.mapaccum("loop_acc", n)
         x0, refs, wp = (
             ca.MX.sym("x0", 12),
             ca.MX.sym("reference", 16, n),
-            ca.MX.sym("widths", N_WIDTHS),
+            ca.MX.sym("widths", self.n_widths),
         )
         xs, ys = acc(x0, refs, ca.repmat(wp, 1, n))
         return ca.Function(
@@ -124,20 +124,37 @@ class FastClosedLoop:
         chi0 = self.robot.forward_kinematics(theta0, guess=tr.chi[0])
         return np.concatenate([theta0, np.zeros(4), chi0])
 
+    @property
+    def n_widths(self) -> int:
+        """Widths the loop takes: the tuner's (21, or 21 per fuzzy controller); 21 otherwise."""
+        tuner = getattr(self.controller, "tuner", None)
+        return N_WIDTHS if tuner is None else len(tuner.widths)
+
     def _widths(self, widths) -> np.ndarray:
+        tuner = getattr(self.controller, "tuner", None)
         if widths is None:
-            tuner = getattr(self.controller, "tuner", None)
             return np.asarray(tuner.widths if tuner is not None else np.full(N_WIDTHS, 0.1))
-        w = np.asarray(widths, dtype=float)
-        if w.shape[-1:] != (N_WIDTHS,):
-            raise ValueError(f"widths must have {N_WIDTHS} entries (eq 47), got shape {w.shape}")
-        if not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise ValueError("widths must be finite and positive")
-        return w
+        return np.array(_np_check_widths(widths, self.n_widths))
+
+    def _check_drift(self, err: np.ndarray) -> None:
+        worst = float(np.max(err))
+        if not worst <= FK_DRIFT_TOLERANCE:
+            k = int(np.argmax(~(err <= FK_DRIFT_TOLERANCE)))
+            raise ConvergenceError(
+                "simplified plant forward kinematics",
+                worst,
+                2,
+                detail=f"first at t = {self.trajectory.t[k]:.6g} s (the reference loop raises too)",
+            )
 
     def run_theta(self, widths=None) -> np.ndarray:
-        """θ(t) of one run, (N, 4) [rad]; cheapest call, for optimisation."""
-        states, _ = self._run(self.initial_state(), self.reference.T.copy(), self._widths(widths))
+        """θ(t) of one run, (N, 4) [rad]; cheapest call, for optimisation.
+
+        Raises:
+            ConvergenceError: if the plant's forward kinematics failed (as the reference loop).
+        """
+        states, ys = self._run(self.initial_state(), self.reference.T.copy(), self._widths(widths))
+        self._check_drift(ys[20])
         return self._theta(states)
 
     def _theta(self, states: np.ndarray) -> np.ndarray:
@@ -154,6 +171,7 @@ class FastClosedLoop:
         t0 = time.perf_counter()
         states, ys = self._run(x0, self.reference.T.copy(), w)
         wall = time.perf_counter() - t0
+        self._check_drift(ys[20])
         tr = self.trajectory
         th = np.vstack([x0[None, 0:8], states[0:8, :-1].T])
         ys = ys.T

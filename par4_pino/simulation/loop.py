@@ -74,12 +74,19 @@ class _SimplifiedPlant:
     def __init__(self, robot, theta0, dtheta0, chi0):
         self._step = robot.library.evaluator("plant_step")
         self.theta, self.dtheta, self.chi = theta0.copy(), dtheta0.copy(), chi0.copy()
+        self.t = 0.0
 
     def step(self, tau, dt):
         th, dth, chi, err = self._step(self.chi, self.theta, self.dtheta, tau, dt)
         if not err <= FK_DRIFT_TOLERANCE:
-            raise ConvergenceError("simplified plant forward kinematics", float(err), 2)
+            raise ConvergenceError(
+                "simplified plant forward kinematics",
+                float(err),
+                2,
+                detail=f"at t = {self.t:.6g} s",
+            )
         self.theta, self.dtheta, self.chi = th, dth, chi
+        self.t += dt
 
 
 def _ctc_dynamics(robot, chi0):
