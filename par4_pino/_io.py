@@ -19,15 +19,21 @@ from par4_pino.errors import OutputError
 __all__ = ["OutputError", "atomic_open", "atomic_write_bytes", "atomic_write_text"]
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)  # the only way to read it; done once, at import
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 def _file_mode(target: Path) -> int:
     """Permission bits for the new file: the target's if it exists, else 0o666 less umask."""
     try:
         return target.stat().st_mode & 0o7777
     except OSError:
-        pass
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
+        return 0o666 & ~_UMASK
 
 
 def _fsync_dir(directory: Path) -> None:

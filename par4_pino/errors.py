@@ -11,8 +11,21 @@ import os
 from pathlib import Path
 
 
+def _rebuild(cls: type, state: dict, args: tuple) -> Par4Error:
+    err = cls.__new__(cls)
+    Exception.__init__(err, *args)
+    err.__dict__.update(state)
+    return err
+
+
 class Par4Error(Exception):
-    """Base class of every par4_pino error."""
+    """Base class of every par4_pino error.
+
+    Errors pickle with their evidence (they cross process and Dask worker boundaries).
+    """
+
+    def __reduce__(self):
+        return _rebuild, (type(self), dict(self.__dict__), self.args)
 
 
 class ParameterError(Par4Error, ValueError):

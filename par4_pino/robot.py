@@ -30,6 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover
 DEFAULT_SINGULARITY_LIMIT = 1e3
 #: Forward kinematics stops when every rod length is within this of l [m].
 FK_TOLERANCE = 1e-12
+#: A given χ must satisfy eq (1) for θ to within this rod-length error [m].
+CHI_TOLERANCE = 1e-8
 FK_MAX_CALLS = 12
 
 
@@ -54,7 +56,9 @@ class SingularityMeasures:
 
     Attributes:
         cond_chi: cond(J̃_χ), parallel (forward) singularity measure, () or (N,).
-        cond_theta: cond(J̃_θ) = max|w̃| / min|w̃|, serial singularity measure, () or (N,).
+        cond_theta: ‖J̃_θ⁻¹‖₂ = 1 / min|w̃|, serial singularity measure, () or (N,). Since
+            |w̃_i| ≤ 1 it bounds cond(J̃_θ) = max|w̃| / min|w̃| from above, and unlike that
+            ratio it also grows when every limb reaches its serial singularity at once.
         w: w̃_i, cosine between rod i and its elbow's velocity, (4,) or (N, 4).
     """
 
@@ -102,6 +106,10 @@ class Robot:
         self._compiled = compiled
         self._cache_dir = cache_dir
         self.singularity_limit = float(singularity_limit)
+        if not (np.isfinite(self.singularity_limit) and self.singularity_limit > 1):
+            raise ValueError(
+                f"singularity_limit must be a finite number > 1, got {singularity_limit!r}"
+            )
 
     @classmethod
     def default(cls, **kwargs) -> Robot:
@@ -114,7 +122,7 @@ class Robot:
         return cls(load_robot(path), **kwargs)
 
     def __repr__(self) -> str:
-        return f"Robot({self.params.name!r}, compiled={self.library.compiled})"
+        return f"Robot({self.params.name!r}, compiled={self._compiled})"
 
     # ------------------------------------------------------------------ model functions
     @cached_property
@@ -185,15 +193,32 @@ class Robot:
         )
 
     def _pose(self, theta, chi):
-        return self.forward_kinematics(theta) if chi is None else np.asarray(chi, dtype=float)
+        """χ for θ: solved by forward kinematics, or the given one checked against eq (1)."""
+        if chi is None:
+            return self.forward_kinematics(theta)
+        chi, theta = np.asarray(chi, dtype=float), np.asarray(theta, dtype=float)
+        if chi.shape != theta.shape:
+            raise ValueError(
+                f"chi must have the shape of theta {theta.shape} (one pose per sample), "
+                f"got {chi.shape}"
+            )
+        r = np.atleast_2d(self._eval("constraints", chi, theta))
+        miss = np.abs(r) / (2 * self.params.arms.rod_length)  # rod-length error [m]
+        bad = ~(miss <= CHI_TOLERANCE)
+        if bad.any():
+            k, limb = np.argwhere(bad)[0]
+            raise ValueError(
+                f"chi does not close limb {limb + 1}'s loop for theta (sample {k}): rod length "
+                f"off by {miss[k, limb]:.3g} m > {CHI_TOLERANCE:g} m (eq 1)"
+            )
+        return chi
 
     def singularity(self, theta: np.ndarray, chi: np.ndarray | None = None) -> SingularityMeasures:
-        """Condition numbers of the normalised J_χ and J_θ at θ (or the known pair (χ, θ))."""
+        """Singularity measures of the normalised J_χ and J_θ at θ (or the known pair (χ, θ))."""
         chi = self._pose(theta, chi)
         jc, w = self._eval("normalized_jac", chi, theta)
-        aw = np.abs(w)
         with np.errstate(divide="ignore"):
-            ct = np.max(aw, axis=-1) / np.min(aw, axis=-1)
+            ct = 1.0 / np.min(np.abs(w), axis=-1)
         sv = np.linalg.svd(jc, compute_uv=False)  # cheaper than np.linalg.cond's full SVD
         with np.errstate(divide="ignore"):
             cc = sv[..., 0] / sv[..., -1]

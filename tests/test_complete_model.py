@@ -305,7 +305,8 @@ def test_inverse_dynamics_batch_layout_and_warm_start(complete, kin):
 
 def test_lumped_complete_model_equals_the_simplified_model(lumped, complete, kin, params):
     """Both are the same physics (rods = end point masses, thin arms, translating platforms,
-    no shaft inertia), so they agree to round-off; 1e-8 relative is the issue's bound."""
+    no shaft inertia), so they agree to round-off: measured ~2e-14 relative; the test holds
+    1e-12 (the issue's bound is 1e-8)."""
     sid = SimplifiedModel(params).functions()["inverse_dynamics"]
     worst = 0.0
     states = random_states(kin, 20, seed=23)
@@ -313,7 +314,7 @@ def test_lumped_complete_model_equals_the_simplified_model(lumped, complete, kin
         ref = _vec(sid(chi, th, dth, ddth))
         tau = lumped.inverse_dynamics(th, dth, ddth, chi=chi)
         worst = max(worst, np.abs(tau - ref).max() / np.abs(ref).max())
-    assert worst <= 1e-8
+    assert worst <= 1e-12
     # and the complete model is measurably different (rod inertia, arm radius, shaft)
     chi, _, _, th, dth, ddth = states[0]
     ref = _vec(sid(chi, th, dth, ddth))

@@ -149,9 +149,11 @@ reachable = st.tuples(
 def test_property_fk_ik_roundtrip(robot, pose):
     chi = np.array(pose)
     theta, margin = robot._eval("ik", chi)
-    if np.min(margin) <= 1e-6:
+    if np.min(margin) < 0:
         with pytest.raises(WorkspaceError):
             robot.inverse_kinematics(chi)
+        return
+    if np.min(margin) <= 1e-6:  # reachable but at the serial singularity: FK is ill-posed
         return
     np.testing.assert_allclose(robot.forward_kinematics(theta, guess=chi + 1e-4), chi, atol=1e-10)
     pts = robot.joint_positions(chi, theta)
@@ -228,3 +230,44 @@ def test_path_across_the_branch_switch_is_refused(robot):
     assert exc.value.limb in (1, 2, 3, 4) and 0 < exc.value.time < 0.5
     assert abs(exc.value.jump) > 0.5
     assert isinstance(exc.value, WorkspaceError)  # a workspace problem for callers
+
+
+def test_every_limb_singular_at_once_is_detected(robot):
+    """x = y = 0 with both sub-platforms at one height (φ = −Δz0/p) is symmetric: lowering the
+    platform stretches all four limbs together, every w̃_i → 0 at once. The ratio
+    max|w̃|/min|w̃| stays ~1 there; the measure 1/min|w̃| does not."""
+    p = robot.params
+    phi = -p.platform.height_offset / p.pitch
+    lo, hi = -0.45, -1.2
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        _, margin = robot._eval("ik", np.array([0.0, 0.0, mid, phi]))
+        lo, hi = (mid, hi) if np.min(margin) > 0 else (lo, mid)
+    chi = np.array([0.0, 0.0, lo, phi])
+    theta = robot.inverse_kinematics(chi)
+    s = robot.singularity(theta, chi)
+    assert np.all(np.abs(s.w) < 1e-3)  # all four limbs stretched
+    assert np.max(np.abs(s.w)) / np.min(np.abs(s.w)) < 10  # what the ratio would have said
+    with pytest.raises(SingularityError) as exc:
+        robot.jacobian(theta, chi)
+    assert exc.value.which == "J_theta"
+
+
+def test_a_given_chi_is_checked_against_theta(robot):
+    chi, theta = workspace_sample(robot, 3, seed=21)
+    with pytest.raises(ValueError, match="shape of theta"):
+        robot.mass_matrix(theta, chi=chi[0])
+    with pytest.raises(ValueError, match="does not close"):
+        robot.gravity(theta[0], chi=chi[1])
+    np.testing.assert_allclose(robot.gravity(theta, chi=chi), robot.gravity(theta), atol=1e-9)
+
+
+def test_bad_robot_options():
+    from par4_pino.robot import Robot
+
+    for limit in (float("nan"), 1.0, -5.0):
+        with pytest.raises(ValueError, match="singularity_limit"):
+            Robot(singularity_limit=limit)
+    km = Robot(compiled=False).kinematic_model
+    with pytest.raises(ValueError, match="'up' or 'low'"):
+        km.jac_sub(km.chi, km.theta, "middle")

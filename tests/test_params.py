@@ -87,3 +87,29 @@ def test_bad_files(tmp_path):
     with pytest.raises(ParameterError, match="not valid TOML"):
         load_robot(bad)
     assert isinstance(ParameterError("x", "y"), ValueError)
+
+
+def test_every_error_pickles_with_its_evidence():
+    """Errors cross process-pool and Dask boundaries: they must unpickle intact."""
+    import pickle
+
+    from par4_pino.errors import (
+        BranchSwitchError,
+        ConvergenceError,
+        OutputError,
+        SingularityError,
+        WorkspaceError,
+    )
+
+    errors = [
+        ParameterError("arms.rod_mass", "must be positive", "x.toml"),
+        WorkspaceError(2, (0.0, 0.1, -0.9, 0.0), time=0.25),
+        SingularityError("J_theta", 2e3, 1e3, limb=3, time=0.1, pose=(0, 0, -0.7, 0)),
+        ConvergenceError("forward kinematics", 1e-3, 48),
+        BranchSwitchError(3, (0.0, 0.23, -0.45, 0.0), 0.26, 2.6),
+        OutputError("/x/y", "no such directory"),
+    ]
+    for err in errors:
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err)
+        assert back.__dict__ == err.__dict__

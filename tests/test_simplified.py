@@ -89,7 +89,6 @@ def _lagrange_oracle(robot):
     """τ from the constrained Lagrangian in q = (χ, θ), by automatic differentiation only."""
     p = robot.params
     km = robot.kinematic_model
-    sm = robot.simplified_model
     q, dq, ddq = ca.SX.sym("q", 8), ca.SX.sym("dq", 8), ca.SX.sym("ddq", 8)
     chi, theta = q[:4], q[4:]
     p_low, p_up = km.platform_centres(chi)
@@ -99,10 +98,15 @@ def _lagrange_oracle(robot):
     v_up = ca.jtimes(p_up, q, dq)
     arms = p.arms
     i_arm = arms.inner_mass * arms.inner_length**2 / 3
-    kin = 0.5 * sm.m_low * ca.sumsqr(v_low) + 0.5 * sm.m_up * ca.sumsqr(v_up)
+    # the lumped masses from the parameters, not from the model under test: each limb leaves
+    # m_l (two rods × m_l/2) at its sub-platform and m_l at its elbow
+    n_up = sum(1 for k in p.platform.limb_platform if k == "upper")
+    m_up = p.platform.upper_mass + n_up * p.arms.rod_mass
+    m_low = p.platform.lower_mass + (4 - n_up) * p.arms.rod_mass
+    kin = 0.5 * m_low * ca.sumsqr(v_low) + 0.5 * m_up * ca.sumsqr(v_up)
     kin += 0.5 * i_arm * ca.sumsqr(dq[4:])
     kin += 0.5 * arms.rod_mass * ca.sumsqr(ca.jtimes(ca.vec(elbows), q, dq))
-    pot = p.gravity * (sm.m_low * p_low[2] + sm.m_up * p_up[2])
+    pot = p.gravity * (m_low * p_low[2] + m_up * p_up[2])
     pot += p.gravity * ca.sum2(
         (0.5 * arms.inner_mass * (elbows[2, :] + ca.DM(p.a.T)[2, :])) + arms.rod_mass * elbows[2, :]
     )
@@ -178,3 +182,35 @@ def test_model_of_theta_alone_solves_fk(robot):
         rtol=1e-10,
         atol=1e-10,
     )
+
+
+def test_plant_step_is_rk4_on_the_exact_closed_chain(robot):
+    """One step of the compiled simplified plant against classical RK4 written here with
+    exact forward kinematics (Robot.forward_kinematics, to 1e-12 m) at every stage; the
+    difference is the plant's one-Newton-step stage poses, ≲ 1e-12 rad. A big step
+    (1e-3 s) under a large torque makes the stage predictions far from the manifold."""
+    chi, theta, dtheta, _ = _states(robot, 5, 18)
+    tau = np.random.default_rng(18).normal(size=(5, 4)) * 20.0
+    for h in (1e-4, 1e-3):
+        for n in range(5):
+
+            def rate(th, dth, n=n):
+                c = robot.forward_kinematics(th, guess=chi[n])
+                return dth, robot.forward_dynamics(th, dth, tau[n], chi=c)
+
+            k1 = rate(theta[n], dtheta[n])
+            k2 = rate(theta[n] + h / 2 * k1[0], dtheta[n] + h / 2 * k1[1])
+            k3 = rate(theta[n] + h / 2 * k2[0], dtheta[n] + h / 2 * k2[1])
+            k4 = rate(theta[n] + h * k3[0], dtheta[n] + h * k3[1])
+            th = theta[n] + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            dth = dtheta[n] + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            th_p, dth_p, chi_p, err = robot._eval(
+                "plant_step", chi[n], theta[n], dtheta[n], tau[n], h
+            )
+            tol = 1e-12 if h == 1e-4 else 1e-8
+            np.testing.assert_allclose(th_p, th, atol=tol)
+            np.testing.assert_allclose(dth_p, dth, atol=tol / h)
+            np.testing.assert_allclose(
+                chi_p, robot.forward_kinematics(th_p, guess=chi[n]), atol=1e-10
+            )
+            assert err <= 1e-9

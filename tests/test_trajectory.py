@@ -247,3 +247,9 @@ def test_singular_trajectory_raises_singularity_error(robot):
 
     lenient = Robot(robot.params, singularity_limit=10 * worst.max())
     assert len(lenient.trajectory(spec)) == len(t)
+
+
+def test_dt_must_divide_the_duration():
+    with pytest.raises(ValueError, match="must divide"):
+        PickAndPlaceSpec(duration=0.5, dt=0.3)
+    assert PickAndPlaceSpec(duration=0.5, dt=0.1).times()[-1] == pytest.approx(0.5)

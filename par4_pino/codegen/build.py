@@ -49,6 +49,8 @@ logger = logging.getLogger("par4_pino.codegen")
 #: and the key records only ``platform.machine()``) and no ``-ffast-math`` (it breaks IEEE
 #: semantics: NaN propagation and agreement with the CasADi VM to 1e-12).
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
+#: Longest a compilation may take [s] before it is abandoned with a CodegenError.
+COMPILE_TIMEOUT = 600.0
 
 #: Samples per compiled block kernel. Mapping a ``casadi.external`` over N samples costs
 #: ~0.12 µs of CasADi call overhead per sample; the block kernels loop in C instead.
@@ -402,9 +404,21 @@ def _build(
         out = tmp / f"lib{name}.so"
         cmd = [*tool.argv, *flags, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, errors="replace", cwd=tmp)
+            proc = subprocess.run(
+                cmd,
+                capture_output=True,
+                text=True,
+                errors="replace",
+                cwd=tmp,
+                timeout=COMPILE_TIMEOUT,
+            )
         except (FileNotFoundError, PermissionError) as exc:
             raise _FallbackError(f"compiler {cmd[0]!r} cannot be run: {exc}") from exc
+        except subprocess.TimeoutExpired as exc:
+            # a hung compiler must not hold the build lock (and every waiting process) forever
+            raise CodegenError(
+                f"compiling library {name!r} took more than {COMPILE_TIMEOUT:.0f} s", command=cmd
+            ) from exc
         t2 = time.perf_counter()
         if proc.returncode != 0:
             raise CodegenError(

@@ -167,6 +167,8 @@ class KinematicModel:
         sub-platform's coordinates (eq 9) and s_i = σ_i for the lower's (eq 10).
         """
         d = self.attachments(chi) - self.elbows(theta)
+        if which not in ("up", "low"):
+            raise ValueError(f"which must be 'up' or 'low', got {which!r}")
         s = -(1 - self.sigma) if which == "up" else self.sigma
         rows = [ca.horzcat(d[:, i].T, s[i] * self.pitch * d[2, i]) for i in range(4)]
         return ca.vertcat(*rows)

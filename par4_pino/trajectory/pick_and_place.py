@@ -75,6 +75,12 @@ class PickAndPlaceSpec:
             raise ValueError(
                 f"trajectory dt must be in (0, duration = {self.duration}] [s], got {self.dt!r}"
             )
+        steps = self.duration / self.dt
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ValueError(
+                f"trajectory dt = {self.dt!r} s must divide duration = {self.duration!r} s "
+                "(the samples include both ends)"
+            )
 
     @property
     def n_samples(self) -> int:
