@@ -10,7 +10,7 @@ from par4_pino.robot import Robot
 
 @pytest.fixture(scope="session")
 def robot() -> Robot:
-    """The default robot, compiled (cached under a per-session directory)."""
+    """The default robot, compiled (cached in ``PAR4_CACHE_DIR``, or ~/.cache/par4_pino)."""
     return Robot.default()
 
 

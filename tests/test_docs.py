@@ -28,7 +28,11 @@ API_MODULES = {
     "trajectory": ("par4_pino.trajectory.pick_and_place", ["PickAndPlaceSpec", "poly4567"]),
     "params": ("par4_pino.params.robot", ["RobotParameters", "load_robot"]),
 }
-CLI_COMMANDS = ("info", "ik", "fk", "trajectory", "feedforward", "codegen")
+from par4_pino.cli import build_parser  # noqa: E402
+from par4_pino.cli._core import REGISTRY  # noqa: E402
+
+build_parser()  # registers every command module
+CLI_COMMANDS = tuple(REGISTRY)  # every command the CLI has
 
 
 @pytest.fixture(scope="module")

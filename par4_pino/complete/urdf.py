@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write_text
 from ..params import RobotParameters, load_robot
 
 #: Directory of the committed URDF files (repository root / urdf).
@@ -485,7 +486,7 @@ def write_urdf(
     paths = []
     for fname, text in generated_files(params).items():
         p = out / fname
-        p.write_text(text, encoding="utf-8")
+        atomic_write_text(p, text)
         paths.append(p)
     return paths
 
