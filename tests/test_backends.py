@@ -13,12 +13,25 @@ import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from par4_pino.optimisation import BACKEND_NAMES, Backend, Pointwise, bat_optimize, make_backend
+from par4_pino.errors import Par4Error
+from par4_pino.optimisation import (
+    BACKEND_NAMES,
+    Backend,
+    MissingDependencyError,
+    OptimisationInputError,
+    Pointwise,
+    bat_optimize,
+    differential_evolution,
+    make_backend,
+    nevergrad_optimize,
+)
+from par4_pino.optimisation.backends import ExecutorBackend, InlineExecutor
 from par4_pino.optimisation.testfunctions import (
     ChunkSize,
     Raises,
@@ -49,8 +62,9 @@ def process_backend():
 
 
 def test_unknown_backend_lists_allowed_names():
-    with pytest.raises(ValueError, match="unknown backend 'ray'; allowed: serial, batched"):
+    with pytest.raises(ValueError, match="unknown backend 'ray'; allowed: serial, batched") as e:
         make_backend("ray")
+    assert isinstance(e.value, OptimisationInputError) and isinstance(e.value, Par4Error)
     assert BACKEND_NAMES == ("serial", "batched", "process", "dask")
 
 
@@ -62,11 +76,191 @@ def test_unknown_backend_lists_allowed_names():
         ("process", {"scheduler": "tcp://127.0.0.1:1"}, "scheduler applies"),
         ("process", {"workers": 0}, "positive integer"),
         ("process", {"workers": True}, "positive integer"),
+        ("dask", {"workers": -1}, "positive integer"),
     ],
 )
 def test_bad_backend_arguments(name, kwargs, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=match) as info:  # `except ValueError` keeps working
         make_backend(name, **kwargs)
+    assert isinstance(info.value, OptimisationInputError) and isinstance(info.value, Par4Error)
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["--backend", "batched", "--workers", "2"], "workers applies to 'process' and 'dask'"),
+        (["--seed", "-1"], "seed must be an integer >= 0, got -1"),
+    ],
+)
+def test_cli_turns_bad_optimisation_input_into_one_line(argv, fragment, tmp_path, capsys):
+    from par4_pino.cli import main
+
+    out = tmp_path / "w.json"
+    status = main(["optimize", "--out", str(out), "--no-progress", *argv])
+    captured = capsys.readouterr()
+    assert status != 0 and captured.out == ""
+    assert captured.err.count("\n") == 1 and fragment in captured.err, captured.err
+    assert "Traceback" not in captured.err and not out.exists()
+
+
+# --------------------------------------------------------------------------- optional packages
+
+
+@pytest.mark.parametrize(
+    ("blocked", "call", "package", "extra"),
+    [
+        (("distributed",), lambda: make_backend("dask"), "dask[distributed]", "distributed"),
+        (
+            ("nevergrad",),
+            lambda: nevergrad_optimize(Sphere(), [0.0], [1.0], 10),
+            "nevergrad",
+            "optim",
+        ),
+        (
+            ("scipy", "scipy.optimize"),
+            lambda: differential_evolution(Sphere(), [0.0], [1.0], 40),
+            "scipy",
+            "optim",
+        ),
+    ],
+    ids=["dask", "nevergrad", "scipy"],
+)
+def test_missing_optional_package_names_the_extra(monkeypatch, blocked, call, package, extra):
+    for module in blocked:  # None in sys.modules: the next import raises ImportError
+        monkeypatch.setitem(sys.modules, module, None)
+    with pytest.raises(ImportError) as info:  # `except ImportError` keeps working
+        call()
+    err = info.value
+    assert isinstance(err, MissingDependencyError) and isinstance(err, Par4Error)
+    assert err.package == package and err.extra == extra and err.name == package
+    assert f"pip install 'par4_pino[{extra}]'" in str(err) and package in str(err)
+    assert isinstance(err.__cause__, ImportError)
+
+
+def test_optimisation_errors_pickle_with_their_evidence():
+    """They cross process-pool and Dask boundaries like every Par4Error."""
+    for err in (
+        OptimisationInputError("seed must be an integer >= 0, got -1"),
+        MissingDependencyError("nevergrad", "optim", "nevergrad_optimize", "No module named x"),
+    ):
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err)
+        assert back.__dict__ == err.__dict__ and back.args == err.args
+    assert back.name == "nevergrad"
+
+
+# --------------------------------------------------------------------------- releasing resources
+
+
+class _Log:
+    """Records which fake resources were closed, in order."""
+
+    def __init__(self):
+        self.events: list[str] = []
+
+
+def _fake_distributed(log: _Log, *, fail: str = "", close_fails: str = "") -> types.ModuleType:
+    """A stand-in for ``distributed`` whose steps raise on request (``fail``: "cluster",
+    "client", "nthreads", "executor"; ``close_fails``: "client", "cluster")."""
+
+    def step(name):
+        log.events.append(name)
+        if fail == name:
+            raise RuntimeError(f"{name} failed")
+
+    def closer(name):
+        def close():
+            log.events.append(f"{name}.close")
+            if close_fails == name:
+                raise OSError(f"{name}.close failed")
+
+        return close
+
+    class LocalCluster:
+        def __init__(self, **kwargs):
+            step("cluster")
+            self.close = closer("cluster")
+
+    class Client:
+        def __init__(self, address):
+            step("client")
+            self.close = closer("client")
+
+        def nthreads(self):
+            step("nthreads")
+            return {"w0": 1, "w1": 1}
+
+        def get_executor(self, pure):
+            step("executor")
+            return InlineExecutor()
+
+    mod = types.ModuleType("distributed")
+    mod.LocalCluster, mod.Client = LocalCluster, Client
+    return mod
+
+
+@pytest.mark.parametrize(
+    ("fail", "scheduler", "closed"),
+    [
+        ("cluster", None, []),
+        ("client", None, ["cluster.close"]),
+        ("nthreads", None, ["client.close", "cluster.close"]),
+        ("executor", None, ["client.close", "cluster.close"]),
+        ("client", "tcp://127.0.0.1:1", []),
+        ("nthreads", "tcp://127.0.0.1:1", ["client.close"]),
+    ],
+)
+def test_dask_setup_failure_releases_what_was_started(monkeypatch, fail, scheduler, closed):
+    log = _Log()
+    monkeypatch.setitem(sys.modules, "distributed", _fake_distributed(log, fail=fail))
+    with pytest.raises(RuntimeError, match=f"^{fail} failed$"):
+        make_backend("dask", scheduler=scheduler)
+    assert [e for e in log.events if e.endswith(".close")] == closed
+
+
+def test_dask_setup_failure_with_failing_cleanup_raises_the_original(monkeypatch):
+    log = _Log()
+    fake = _fake_distributed(log, fail="nthreads", close_fails="client")
+    monkeypatch.setitem(sys.modules, "distributed", fake)
+    with pytest.raises(RuntimeError, match="nthreads failed") as info:
+        make_backend("dask")
+    assert log.events[-2:] == ["client.close", "cluster.close"]  # the cluster despite it
+    assert any("client.close failed" in note for note in info.value.__notes__)
+
+
+def test_dask_close_releases_client_then_cluster_even_if_one_fails(monkeypatch):
+    log = _Log()
+    monkeypatch.setitem(sys.modules, "distributed", _fake_distributed(log, close_fails="client"))
+    be = make_backend("dask")
+    assert be.n_chunks == 2 and log.events == ["cluster", "client", "nthreads", "executor"]
+    np.testing.assert_array_equal(be.evaluate(FirstCoordinate(), X7), X7[:, 0])
+    with pytest.raises(OSError, match="client.close failed"):
+        be.close()
+    assert log.events[-2:] == ["client.close", "cluster.close"]
+    be.close()  # idempotent: nothing runs twice
+    assert log.events.count("cluster.close") == 1
+
+
+def test_close_runs_every_closer_and_raises_the_first_error():
+    calls: list[str] = []
+
+    def ok(name):
+        return lambda: calls.append(name)
+
+    def bad(name):
+        def fn():
+            calls.append(name)
+            raise RuntimeError(f"{name} broke")
+
+        return fn
+
+    be = ExecutorBackend(InlineExecutor(), "serial", None, on_close=[bad("a"), ok("b"), bad("c")])
+    with pytest.raises(RuntimeError, match="^a broke") as info:
+        be.close()
+    assert calls == ["a", "b", "c"]
+    assert info.value.__notes__ == ["also failed while closing: RuntimeError: c broke"]
+    with pytest.raises(RuntimeError, match="closed"):
+        be.evaluate(Sphere(), X7)
 
 
 @pytest.mark.parametrize("name", ["serial", "batched"])

@@ -1,12 +1,15 @@
 """Bat algorithm (§IV-C, eqs 41-46, Fig. 11), checkpoints and baselines.
 
-Tolerances: convergence bounds are ~10x (d=5) and ~4x (d=21) above the worst of 20 seeds
-measured when they were written; all other checks are exact (bit-for-bit) equalities.
+Tolerances: convergence bounds are ~8x (d=5) and ~4x (d=21) above the worst of 20 seeds
+(re-measured with the pulse rate starting at 0: worst 1.2e-3 and 1.2e-2; Rosenbrock ratio
+0.032 < 0.05); the replay of eqs (41)-(46) is bit for bit with clipping and to round-off
+(1e-14) with reflection; all other checks are exact (bit-for-bit) equalities.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -21,6 +24,7 @@ from par4_pino.errors import Par4Error
 from par4_pino.optimisation import (
     BatResult,
     CheckpointError,
+    OptimisationInputError,
     OptimisationResult,
     bat_optimize,
     differential_evolution,
@@ -28,7 +32,7 @@ from par4_pino.optimisation import (
     random_search,
 )
 from par4_pino.optimisation.bat import apply_bounds
-from par4_pino.optimisation.checkpoint import read_checkpoint
+from par4_pino.optimisation.checkpoint import read_checkpoint, settings_digest, write_checkpoint
 from par4_pino.optimisation.testfunctions import NaNOutside, Rosenbrock, Slow, Sphere
 
 REPO = Path(__file__).resolve().parents[1]
@@ -149,23 +153,245 @@ def test_initial_population_follows_the_documented_rng_order():
     np.testing.assert_array_equal(res.evaluations[:6], lo + rng.random((6, 3)) * (hi - lo))
 
 
-def test_first_global_move_is_towards_the_best():
-    """(43) with the paper's minus sign: c - x_* = (1 - f)(x - x_*), |1 - f| <= 1 for f in [0, 2].
-
-    With pulse_rate0 = 1 no local walk happens (rho > r never holds), so iteration 1 is the
-    pure global move from v = 0, then clipped (a projection: never farther from x_*)."""
+def test_first_iteration_is_the_local_walk_around_the_initial_best():
+    """r_i starts at 0 ((46) at n = 0), so rho > r_i for every bat in iteration 1: every
+    candidate is the (44) walk x_* + eps * A0 * local_scale * (u - l), clipped."""
     P, d = 10, 3
-    lo, hi = box(d, 100.0)
-    res = bat_optimize(Sphere(), lo, hi, n_bats=P, n_iterations=1, seed=4, pulse_rate0=1.0)
+    lo, hi = np.array([-1.0, 0.0, 10.0]), np.array([1.0, 5.0, 11.0])
+    res = bat_optimize(Sphere(), lo, hi, n_bats=P, n_iterations=1, seed=4)
     X0, C1 = res.evaluations[:P], res.evaluations[P:]
     best = X0[np.argmin(res.values[:P])]
     rng = np.random.Generator(np.random.PCG64(4))
     rng.random((P, d))
-    freq = 0.0 + 2.0 * rng.random(P)
-    predicted = np.clip(best + (1.0 - freq)[:, None] * (X0 - best), lo, hi)
-    np.testing.assert_allclose(C1, predicted, rtol=0, atol=1e-12)
-    dist0 = np.linalg.norm(X0 - best, axis=1)
-    assert np.all(np.linalg.norm(C1 - best, axis=1) <= dist0 + 1e-12)
+    rng.random(P)  # beta
+    assert np.all(rng.random(P) > 0.0)  # rho > r = 0 for every bat
+    eps = rng.uniform(-1.0, 1.0, (P, d))
+    predicted = np.clip(best + eps * (0.25 * 0.1) * (hi - lo), lo, hi)
+    np.testing.assert_allclose(C1, predicted, rtol=0, atol=1e-15)
+
+
+def test_global_move_has_the_papers_sign(tmp_path):
+    """(42)-(43) with the paper's minus sign: c - x_* = (1 - f)(x - x_*) - v_prev, the form of
+    the analysis in the module docstring (|1 - f| <= 1: towards x_* from rest). Checked on the
+    bats that fly the global move (rho <= r_i, so only after they accepted once); Yang's
+    ``x + v`` would give x_* + (1 + f)(x - x_*) + v_prev."""
+    lo, hi = box(4, 100.0)
+    kw = {"n_bats": 10, "seed": 4}
+    checked = 0
+    for prev, nxt in _consecutive_checkpoints(tmp_path, Sphere(), lo, hi, 25, **kw):
+        a = prev.arrays
+        rng = _rng_of(prev)
+        P = len(a["positions"])
+        freq = 0.0 + 2.0 * rng.random(P)
+        glob = rng.random(P) <= a["pulse_rate"]
+        x, v, best = a["positions"], a["velocities"], a["best_x"]
+        e = x - best
+        cand = nxt.arrays["evaluations"][-P:]
+        paper = np.clip(best + (1.0 - freq)[:, None] * e - v, lo, hi)
+        yang = np.clip(best + (1.0 + freq)[:, None] * e + v, lo, hi)
+        np.testing.assert_allclose(cand[glob], paper[glob], rtol=1e-13, atol=1e-12)
+        moved = glob & np.any(np.abs(e) > 1e-9, axis=1)
+        assert not np.any(np.all(np.isclose(cand[moved], yang[moved]), axis=1))
+        checked += int(np.count_nonzero(glob))
+    assert checked >= 10  # the global move did happen, often enough to be a test
+
+
+# --------------------------------------------------------------------------- update equations
+
+
+def _consecutive_checkpoints(tmp_path, objective, lo, hi, n_iterations, **kw):
+    """Run one iteration at a time (resuming the checkpoint); yield (state n-1, state n)."""
+    ck = tmp_path / "step.npz"
+    bat_optimize(objective, lo, hi, n_iterations=0, checkpoint=ck, **kw)
+    prev = read_checkpoint(ck)
+    for n in range(1, n_iterations + 1):
+        bat_optimize(objective, lo, hi, n_iterations=n, checkpoint=ck, resume=True, **kw)
+        nxt = read_checkpoint(ck)
+        assert nxt.meta["iteration"] == n
+        yield prev, nxt
+        prev = nxt
+
+
+def _rng_of(ckpt) -> np.random.Generator:
+    rng = np.random.Generator(np.random.PCG64())
+    rng.bit_generator.state = ckpt.meta["rng_state"]
+    return rng
+
+
+def _reflect(c: float, lo: float, hi: float) -> float:
+    while c < lo or c > hi:  # mirror at the faces until inside
+        c = 2.0 * lo - c if c < lo else 2.0 * hi - c
+    return c
+
+
+def _replay(ckpt, objective):
+    """One bat-algorithm iteration from a checkpoint's state, written from the paper's
+    equations bat by bat (independently of bat.py's vectorised code). Returns the next state,
+    the candidates and which bats took the local walk / accepted."""
+    s, a = ckpt.meta["settings"], ckpt.arrays
+    n = ckpt.meta["iteration"] + 1
+    rng = _rng_of(ckpt)
+    x, v = a["positions"].copy(), a["velocities"].copy()
+    fit, A, r = a["fitness"].copy(), a["loudness"].copy(), a["pulse_rate"].copy()
+    best_x, best_f = a["best_x"].copy(), float(a["best_f"])
+    P, d = x.shape
+    lo, hi = np.array(s["lower"]), np.array(s["upper"])
+    # Draw order of the module docstring: beta, rho, eps, lambda.
+    beta, rho = rng.random(P), rng.random(P)
+    eps, lam = rng.uniform(-1.0, 1.0, (P, d)), rng.random(P)
+    loud_mean = float(np.mean(A))  # mean loudness before the iteration
+    cand = np.empty((P, d))
+    local = np.zeros(P, dtype=bool)
+    for i in range(P):
+        f = s["f_min"] + (s["f_max"] - s["f_min"]) * beta[i]  # (41)
+        v[i] = v[i] + (x[i] - best_x) * f  # (42)
+        if rho[i] > r[i]:  # (44): local walk around the best
+            local[i] = True
+            c = best_x + eps[i] * (loud_mean * s["local_scale"]) * (hi - lo)
+        else:  # (43)
+            c = x[i] - v[i]
+        for k in range(d):
+            if s["bounds"] == "clip":
+                c[k] = min(max(c[k], lo[k]), hi[k])
+            else:
+                c[k] = _reflect(c[k], lo[k], hi[k])
+        cand[i] = c
+    raw = np.asarray(objective(cand), dtype=float)
+    g = [math.inf if math.isnan(val) else float(val) for val in raw]
+    accepted = np.zeros(P, dtype=bool)
+    ties = 0
+    for i in range(P):
+        ref = fit[i] if s["acceptance"] == "own" else best_f  # best before the iteration
+        ties += bool(lam[i] < A[i] and g[i] == ref)  # strict <: a tie is rejected
+        if lam[i] < A[i] and g[i] < ref:  # Fig. 11 acceptance
+            accepted[i] = True
+            x[i], fit[i] = cand[i], g[i]
+            A[i] = s["alpha"] * A[i]  # (45)
+            r[i] = s["pulse_rate0"] * (1.0 - math.exp(-s["gamma"] * n))  # (46)
+    k = min(range(P), key=lambda i: (g[i], i))  # first of the smallest
+    if g[k] < best_f:
+        best_x, best_f = cand[k].copy(), g[k]
+    state = {
+        "positions": x,
+        "velocities": v,
+        "fitness": np.array(fit),
+        "loudness": A,
+        "pulse_rate": r,
+        "best_x": best_x,
+        "best_f": np.array(best_f),
+    }
+    return state, cand, raw, local, accepted, ties, rng.bit_generator.state
+
+
+class Terraced:
+    """Piecewise-constant sphere around 0.3 (terraces of height ``step``) with NaN where
+    x_0 > 1: ties are common, so the strictness of the acceptance comparison is observable."""
+
+    def __init__(self, step: float):
+        self.step = step
+
+    def __call__(self, X):
+        X = np.asarray(X, dtype=float)
+        out = self.step * np.floor(np.sum(np.square(X - 0.3), axis=1) / self.step)
+        return np.where(X[:, 0] > 1.0, np.nan, out)
+
+    def fingerprint(self):
+        return f"Terraced({self.step!r})"
+
+
+@pytest.mark.parametrize(
+    ("acceptance", "bounds", "objective"),
+    [
+        ("own", "clip", NaNOutside(0.0)),
+        ("global", "clip", NaNOutside(0.0)),
+        ("own", "reflect", NaNOutside(0.0)),
+        ("own", "clip", Terraced(0.1)),
+        ("global", "clip", Terraced(0.02)),  # finer: the global best can still be beaten
+    ],
+    ids=["own-clip", "global-clip", "own-reflect", "own-ties", "global-ties"],
+)
+def test_each_iteration_replays_the_update_equations(tmp_path, acceptance, bounds, objective):
+    """Eqs (41)-(46) and the acceptance mask, replayed independently from every checkpoint
+    and compared with the next checkpoint: RNG state, local/global choice and acceptance mask
+    exactly; the floats bit for bit with clipping, to round-off with reflection (the replay
+    mirrors face by face, bat.py folds with a modulo). NaN (a failed simulation) in part of the
+    box: never accepted; with the terraced objective, ties: never accepted (strict <)."""
+    lo, hi = box(3, 1.5)
+    kw = {"n_bats": 8, "seed": 21, "acceptance": acceptance, "bounds": bounds}
+    seen = {"local": 0, "global": 0, "accepted": 0, "rejected": 0, "nan": 0, "ties": 0}
+    for prev, nxt in _consecutive_checkpoints(tmp_path, objective, lo, hi, 30, **kw):
+        state, cand, raw, local, accepted, ties, rng_state = _replay(prev, objective)
+        b = nxt.arrays
+        P = len(cand)
+        assert nxt.meta["rng_state"] == rng_state  # exactly P + P + P*d + P draws
+        tol = {"rtol": 0, "atol": 0} if bounds == "clip" else {"rtol": 1e-14, "atol": 1e-15}
+        np.testing.assert_allclose(b["evaluations"][-P:], cand, **tol)
+        np.testing.assert_allclose(b["values"][-P:], raw, **tol)  # the objective's, NaN kept
+        np.testing.assert_array_equal(b["evaluations"][:-P], prev.arrays["evaluations"])
+        for name, want in state.items():
+            np.testing.assert_allclose(b[name], want, err_msg=name, **tol)
+        # The acceptance mask, read off the checkpoint: exactly the bats that moved.
+        moved = b["loudness"] != prev.arrays["loudness"]
+        np.testing.assert_array_equal(moved, accepted)
+        np.testing.assert_array_equal(b["positions"][~moved], prev.arrays["positions"][~moved])
+        assert np.all(np.isfinite(b["fitness"][moved]))
+        seen["local"] += int(local.sum())
+        seen["global"] += int((~local).sum())
+        seen["accepted"] += int(accepted.sum())
+        seen["rejected"] += int((~accepted).sum())
+        seen["nan"] += int(np.isnan(raw).sum())
+        seen["ties"] += ties
+    if not isinstance(objective, Terraced):
+        del seen["ties"]
+    assert min(seen.values()) >= 5, seen  # every branch was exercised
+
+
+def test_loudness_decreases_and_pulse_rate_increases_towards_r0(tmp_path):
+    """(45)-(46) on acceptance: A_i <- alpha A_i only ever lowers the loudness from A0, and
+    r_i = r0 (1 - exp(-gamma n)) only ever raises the pulse rate from 0 (its n = 0 value)
+    towards r0 (the paper's "increase r_i and reduce A_i", Fig. 11)."""
+    r0, alpha, gamma, A0 = 0.5, 0.9, 0.9, 0.25
+    kw = {"n_bats": 10, "seed": 2, "pulse_rate0": r0, "alpha": alpha, "gamma": gamma}
+    states = []
+    for prev, nxt in _consecutive_checkpoints(tmp_path, Sphere(0.3), *box(4), 40, **kw):
+        if not states:
+            states.append(prev)
+        states.append(nxt)
+    A = np.array([c.arrays["loudness"] for c in states])  # (iterations + 1, P)
+    r = np.array([c.arrays["pulse_rate"] for c in states])
+    np.testing.assert_array_equal(A[0], A0)
+    np.testing.assert_array_equal(r[0], 0.0)
+    assert np.all(np.diff(A, axis=0) <= 0) and np.all(np.diff(r, axis=0) >= 0)
+    for n in range(1, len(states)):
+        acc = A[n] != A[n - 1]
+        np.testing.assert_array_equal(A[n][acc], alpha * A[n - 1][acc])
+        np.testing.assert_array_equal(r[n][acc], r0 * (1.0 - math.exp(-gamma * n)))
+        assert np.all(r[n][acc] > r[n - 1][acc])  # every acceptance raises it
+        np.testing.assert_array_equal(r[n][~acc], r[n - 1][~acc])
+    assert np.all(r <= r0) and np.all(A > 0)
+    late = A[-1] < A0  # bats that accepted: after a late acceptance r is within 1 % of r0
+    assert late.any() and r[-1][late].max() > 0.99 * r0
+    assert np.count_nonzero(A[-1] < A0) >= len(A[-1]) // 2  # most bats did accept
+
+
+def test_initial_pulse_rate_is_recorded_and_old_checkpoints_are_refused(tmp_path):
+    """A checkpoint written under the earlier rule (r_i = r0 at start, no
+    "initial_pulse_rate" setting) has another settings digest and is refused on resume."""
+    ck = tmp_path / "run.npz"
+    kw = {"n_bats": 4, "n_iterations": 3, "seed": 1, "checkpoint": ck}
+    res = bat_optimize(Sphere(0.3), *box(3), **kw)
+    assert res.settings["initial_pulse_rate"] == "eq46_n0 (0)"
+    c = read_checkpoint(ck)
+    old_settings = {k: v for k, v in c.meta["settings"].items() if k != "initial_pulse_rate"}
+    assert settings_digest(old_settings) != c.meta["settings_digest"]
+    meta = {k: v for k, v in c.meta.items() if k != "format"}
+    meta.update(settings=old_settings, settings_digest=settings_digest(old_settings))
+    arrays = {**c.arrays, "pulse_rate": np.full(4, 0.5)}
+    write_checkpoint(ck, arrays, meta)
+    before = ck.read_bytes()
+    with pytest.raises(CheckpointError, match="initial_pulse_rate: checkpoint '<absent>'"):
+        bat_optimize(Sphere(0.3), *box(3), resume=True, **kw)
+    assert ck.read_bytes() == before
 
 
 # --------------------------------------------------------------------------- reproducibility
@@ -271,8 +497,10 @@ def test_all_nan_gives_inf_best():
 def test_bad_input_is_named(kwargs, match):
     args = {"lower": [0.0, 0.0], "upper": [1.0, 1.0], "n_iterations": 2, **kwargs}
     lo, hi = args.pop("lower"), args.pop("upper")
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=match) as info:  # `except ValueError` keeps working
         bat_optimize(Sphere(), lo, hi, **args)
+    assert isinstance(info.value, OptimisationInputError)
+    assert isinstance(info.value, Par4Error)  # the CLI's one-line error
 
 
 class WrongShape:
@@ -437,8 +665,10 @@ def test_resume_without_file_starts_fresh(tmp_path):
 
 
 def test_resume_needs_a_path():
-    with pytest.raises(ValueError, match="checkpoint path"):
+    with pytest.raises(OptimisationInputError, match="checkpoint path"):
         bat_optimize(Sphere(), *box(2), n_iterations=1, resume=True)
+    with pytest.raises(OptimisationInputError, match="contradict"):
+        bat_optimize(Sphere(), *box(2), checkpoint="x.npz", resume=True, overwrite=True)
 
 
 # --------------------------------------------------------------------------- baselines
@@ -480,12 +710,36 @@ def test_established_baselines_beat_random_search_and_bat_is_comparable():
     assert max(bat.f, cma.f, de.f) < 0.1 * rs.f
 
 
-def test_baselines_bad_input():
-    with pytest.raises(ValueError, match="budget"):
-        random_search(Sphere(), [0.0], [1.0], 0)
-    with pytest.raises(ValueError, match="unknown nevergrad optimizer"):
-        nevergrad_optimize(Sphere(), [0.0], [1.0], 10, optimizer="NoSuchThing")
-    with pytest.raises(ValueError, match=">= 5"):
-        differential_evolution(Sphere(), [0.0], [1.0], 10, batch=3)
-    with pytest.raises(ValueError, match="inverted"):
-        random_search(Sphere(), [1.0], [0.0], 10)
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: random_search(Sphere(), [0.0], [1.0], 0), "budget"),
+        (lambda: random_search(Sphere(), [0.0], [1.0], 10, seed=-1), "seed"),
+        (lambda: random_search(Sphere(), [1.0], [0.0], 10), "inverted"),
+        (lambda: random_search(Sphere(), [0.0], [1.0], 10, batch=0), "batch"),
+        (lambda: random_search(3, [0.0], [1.0], 10), "callable"),
+        (lambda: random_search(Sphere(), [0.0], [1.0], 10, backend=1), "backend must be"),
+        (
+            lambda: nevergrad_optimize(Sphere(), [0.0], [1.0], 10, optimizer="NoSuchThing"),
+            "unknown nevergrad optimizer",
+        ),
+        (lambda: differential_evolution(Sphere(), [0.0], [1.0], 10, batch=3), ">= 5"),
+        (lambda: differential_evolution(Sphere(), [0.0], [1.0], 10, batch=20), "budget must"),
+    ],
+)
+def test_baselines_bad_input(call, match):
+    with pytest.raises(ValueError, match=match) as info:
+        call()
+    assert isinstance(info.value, OptimisationInputError) and isinstance(info.value, Par4Error)
+
+
+@pytest.mark.parametrize(
+    "method",
+    [random_search, pytest.param(nevergrad_optimize, id="nevergrad_cma"), differential_evolution],
+)
+def test_baseline_progress_bar_counts_evaluations(method, capsys):
+    """The bar's total is the budget in evaluations: it advances by the batch size per call."""
+    method(Sphere(), *box(2), 60, 0, progress=True)  # batch 20: three calls
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "60/60" in err and "eval" in err and "best=" in err

@@ -1,10 +1,20 @@
 """Generic, robot-independent optimisation: the bat algorithm, baselines, backends, checkpoints.
 
 Layer: imports only numpy/stdlib (dask, nevergrad and scipy lazily); an objective is any
-picklable batched callable ``(P, d) -> (P,)`` (see :mod:`.backends`).
+picklable batched callable ``(P, d) -> (P,)`` (see :mod:`.backends`). Bad arguments raise
+:class:`OptimisationInputError` (a ``ValueError``), a missing optional package
+:class:`MissingDependencyError` (an ``ImportError``); both are ``Par4Error``.
 """
 
-from .backends import BACKEND_NAMES, Backend, Objective, Pointwise, make_backend
+from .backends import (
+    BACKEND_NAMES,
+    Backend,
+    MissingDependencyError,
+    Objective,
+    OptimisationInputError,
+    Pointwise,
+    make_backend,
+)
 from .baselines import differential_evolution, nevergrad_optimize, random_search
 from .bat import BatResult, OptimisationResult, bat_optimize
 from .checkpoint import CheckpointError
@@ -14,7 +24,9 @@ __all__ = [
     "Backend",
     "BatResult",
     "CheckpointError",
+    "MissingDependencyError",
     "Objective",
+    "OptimisationInputError",
     "OptimisationResult",
     "Pointwise",
     "bat_optimize",

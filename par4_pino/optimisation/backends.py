@@ -27,19 +27,92 @@ Backends (one interface, :class:`Backend`; make them with :func:`make_backend`):
 ``dask``    ``dask.distributed.Client(scheduler).get_executor()``, same chunking; without a
             scheduler address a ``LocalCluster(processes=True, threads_per_worker=1)``
 ========== =============================================================================
+
+Errors: a bad argument (to :func:`make_backend`, the optimisers or the baselines) raises
+:class:`OptimisationInputError`; a missing optional package raises
+:class:`MissingDependencyError` naming the extra to install. Both are
+:class:`~par4_pino.errors.Par4Error` (one line from the CLI) and also the builtin a caller
+would catch (``ValueError``, ``ImportError``).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from types import ModuleType
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import Par4Error
+
 BACKEND_NAMES: tuple[str, ...] = ("serial", "batched", "process", "dask")
+
+
+class OptimisationInputError(Par4Error, ValueError):
+    """A bad argument to a backend, an optimiser or a baseline (the message names it)."""
+
+
+class MissingDependencyError(Par4Error, ImportError):
+    """An optional package is not installed.
+
+    Attributes:
+        package: the missing distribution (``"dask[distributed]"``, ``"nevergrad"``, ...).
+        extra: the par4_pino extra that installs it (``"distributed"``, ``"optim"``).
+        needed_by: what needs it (``"the 'dask' backend"``).
+        detail: the underlying ImportError's message.
+    """
+
+    def __init__(self, package: str, extra: str, needed_by: str, detail: str = ""):
+        self.package = package
+        self.extra = extra
+        self.needed_by = needed_by
+        self.detail = detail
+        why = f" ({detail})" if detail else ""
+        super().__init__(
+            f"{needed_by} needs the optional package {package}, which is not installed{why}: "
+            f"pip install 'par4_pino[{extra}]'",
+            name=package,
+        )
+
+    def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
+        return type(self), (self.package, self.extra, self.needed_by, self.detail)
+
+
+def require(module: str, *, package: str, extra: str, needed_by: str) -> ModuleType:
+    """Import an optional module, or raise :class:`MissingDependencyError`.
+
+    Args:
+        module: the module to import (``"distributed"``, ``"scipy.optimize"``).
+        package: the distribution to name in the message.
+        extra: the par4_pino extra that installs it.
+        needed_by: what needs it (``"the 'dask' backend"``).
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingDependencyError(package, extra, needed_by, str(exc)) from exc
+
+
+def close_all(closers: Iterable[Callable[[], Any]]) -> None:
+    """Call every closer, even when some raise; then raise the first error (if any).
+
+    Later errors are attached to the first as notes, so none is silently lost.
+    """
+    first: BaseException | None = None
+    for fn in closers:
+        try:
+            fn()
+        except BaseException as exc:  # noqa: BLE001 - re-raised below, after the rest ran
+            if first is None:
+                first = exc
+            else:
+                first.add_note(f"also failed while closing: {type(exc).__name__}: {exc}")
+    if first is not None:
+        raise first
 
 
 @runtime_checkable
@@ -61,7 +134,7 @@ class Pointwise:
 
     def __init__(self, fn: Callable[[np.ndarray], float]):
         if not callable(fn):
-            raise ValueError(f"Pointwise: fn must be callable, got {type(fn).__name__}")
+            raise OptimisationInputError(f"Pointwise: fn must be callable, got {type(fn).__name__}")
         self.fn = fn
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -177,7 +250,8 @@ class ExecutorBackend(Backend):
         executor: any :class:`concurrent.futures.Executor`.
         name: the backend's name.
         n_chunks: number of chunks (tasks) per population; ``None``: one per row.
-        on_close: callables run by :meth:`close` (shut the executor, cluster, client down).
+        on_close: callables run by :meth:`close` in order (shut the executor, client, cluster
+            down); every one runs even if an earlier one raises, then the first error is raised.
     """
 
     def __init__(
@@ -206,8 +280,7 @@ class ExecutorBackend(Backend):
         if self._closed:
             return
         self._closed = True
-        for fn in self._on_close:
-            fn()
+        close_all(self._on_close)
 
 
 def _default_workers() -> int:
@@ -221,7 +294,7 @@ def _check_workers(workers: int | None) -> int | None:
     if workers is None:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
-        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
+        raise OptimisationInputError(f"workers must be a positive integer or None, got {workers!r}")
     return int(workers)
 
 
@@ -238,16 +311,19 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
             local cluster that :meth:`Backend.close` shuts down (a remote one is left running).
 
     Raises:
-        ValueError: unknown name (the message lists the allowed ones), or an argument the
-            backend does not take.
+        OptimisationInputError: (a ``ValueError``) unknown name (the message lists the allowed
+            ones), or an argument the backend does not take.
+        MissingDependencyError: (an ``ImportError``) ``dask`` without dask[distributed].
     """
     if name not in BACKEND_NAMES:
-        raise ValueError(f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}")
+        raise OptimisationInputError(
+            f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}"
+        )
     workers = _check_workers(workers)
     if scheduler is not None and name != "dask":
-        raise ValueError(f"scheduler applies to the 'dask' backend only, not {name!r}")
+        raise OptimisationInputError(f"scheduler applies to the 'dask' backend only, not {name!r}")
     if name in ("serial", "batched") and workers is not None:
-        raise ValueError(f"workers applies to 'process' and 'dask' only, not {name!r}")
+        raise OptimisationInputError(f"workers applies to 'process' and 'dask' only, not {name!r}")
     if name == "serial":
         return ExecutorBackend(InlineExecutor(), "serial", n_chunks=None)
     if name == "batched":
@@ -255,10 +331,14 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
     if name == "process":
         n = workers or _default_workers()
         pool = ProcessPoolExecutor(max_workers=n)
-        # Start every worker now (before progress bars or other threads exist): with the
-        # fork start method the pool would otherwise fork lazily at the first submission.
-        for f in [pool.submit(int) for _ in range(n)]:
-            f.result()
+        try:
+            # Start every worker now (before progress bars or other threads exist): with the
+            # fork start method the pool would otherwise fork lazily at the first submission.
+            for f in [pool.submit(int) for _ in range(n)]:
+                f.result()
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
         return ExecutorBackend(
             pool, "process", n_chunks=n, on_close=[lambda: pool.shutdown(wait=True)]
         )
@@ -266,26 +346,35 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
 
 
 def _make_dask_backend(workers: int | None, scheduler: str | None) -> Backend:
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - optional dependency
-        raise ImportError(
-            "the 'dask' backend needs dask[distributed]: pip install 'par4_pino[distributed]'"
-        ) from exc
+    distributed = require(
+        "distributed",
+        package="dask[distributed]",
+        extra="distributed",
+        needed_by="the 'dask' backend",
+    )
+    # Closers of what exists so far, in closing order (client before its cluster). If any
+    # step raises, everything already started is closed before the error propagates.
     on_close: list[Callable[[], Any]] = []
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or 2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
-        client = Client(cluster)
-        on_close = [client.close, cluster.close]
-    else:
-        client = Client(scheduler)
-        on_close = [client.close]
-    n_chunks = workers or max(1, sum(client.nthreads().values()))
-    # pure=False: every chunk is a fresh task (no key deduplication across iterations).
-    executor = client.get_executor(pure=False)
+    try:
+        if scheduler is None:
+            cluster = distributed.LocalCluster(
+                n_workers=workers or 2,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            on_close.append(cluster.close)
+            client = distributed.Client(cluster)
+        else:
+            client = distributed.Client(scheduler)
+        on_close.insert(0, client.close)
+        n_chunks = workers or max(1, sum(client.nthreads().values()))
+        # pure=False: every chunk is a fresh task (no key deduplication across iterations).
+        executor = client.get_executor(pure=False)
+    except BaseException as exc:
+        try:
+            close_all(on_close)
+        except BaseException as cleanup:  # noqa: BLE001 - the original error wins
+            exc.add_note(f"while cleaning up: {type(cleanup).__name__}: {cleanup}")
+        raise
     return ExecutorBackend(executor, "dask", n_chunks=n_chunks, on_close=on_close)

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .backends import Backend, Objective, objective_identity
+from .backends import Backend, Objective, OptimisationInputError, objective_identity, require
 from .bat import (
     OptimisationResult,
     Progress,
@@ -67,7 +67,7 @@ class _Recorder:
         self.n += len(X)
         self.history.append(self.best_f)
         self.counts.append(self.n)
-        self.progress.update(self.best_f, self.n)
+        self.progress.update(self.best_f, self.n, steps=len(X))  # the bar counts evaluations
         return fit
 
     def result(self, settings: dict[str, Any], wall: float, extra_versions=None):
@@ -95,7 +95,7 @@ def _common(objective, lower, upper, budget, seed, batch):
     seed = check_int("seed", seed, 0)
     batch = check_int("batch", batch, 1)
     if not callable(objective):
-        raise ValueError(f"objective must be callable, got {type(objective).__name__}")
+        raise OptimisationInputError(f"objective must be callable, got {type(objective).__name__}")
     settings = {
         "dimension": lo.size,
         "lower": lo.tolist(),
@@ -137,7 +137,7 @@ def random_search(
     settings = {"algorithm": "random_search", **settings}
     rng = np.random.Generator(np.random.PCG64(seed))
     t0 = time.perf_counter()
-    bar = Progress(progress, budget, 0, "random")
+    bar = Progress(progress, budget, 0, "random", unit="eval")
     try:
         with resolved_backend(backend) as be:
             rec = _Recorder(be, objective, lo, hi, bar)
@@ -180,16 +180,14 @@ def nevergrad_optimize(
         progress: tqdm bar on stderr.
 
     Raises:
-        ValueError: unknown optimizer name, or a bad argument.
-        ImportError: nevergrad is not installed (extra ``optim``).
+        OptimisationInputError: (a ``ValueError``) unknown optimizer name, or a bad argument.
+        MissingDependencyError: (an ``ImportError``) nevergrad is not installed (extra
+            ``optim``).
     """
     lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
-    try:
-        import nevergrad as ng
-    except ImportError as exc:  # pragma: no cover - optional dependency
-        raise ImportError("nevergrad_optimize needs pip install 'par4_pino[optim]'") from exc
+    ng = require("nevergrad", package="nevergrad", extra="optim", needed_by="nevergrad_optimize")
     if optimizer not in ng.optimizers.registry:
-        raise ValueError(f"unknown nevergrad optimizer {optimizer!r}")
+        raise OptimisationInputError(f"unknown nevergrad optimizer {optimizer!r}")
     settings = {
         "algorithm": f"nevergrad.{optimizer}",
         **settings,
@@ -201,7 +199,7 @@ def nevergrad_optimize(
     param.random_state = np.random.RandomState(seed)
     opt = ng.optimizers.registry[optimizer](parametrization=param, budget=budget, num_workers=batch)
     t0 = time.perf_counter()
-    bar = Progress(progress, budget, 0, optimizer)
+    bar = Progress(progress, budget, 0, optimizer, unit="eval")
     try:
         with resolved_backend(backend) as be:
             rec = _Recorder(be, objective, lo, hi, bar)
@@ -244,14 +242,24 @@ def differential_evolution(
         batch: population size (≥ 5, scipy's minimum).
         strategy: scipy's mutation strategy.
         progress: tqdm bar on stderr.
+
+    Raises:
+        OptimisationInputError: (a ``ValueError``) a bad argument.
+        MissingDependencyError: (an ``ImportError``) scipy is not installed (extra
+            ``optim``).
     """
     lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
     if batch < 5:
-        raise ValueError(f"batch (the DE population) must be >= 5, got {batch}")
+        raise OptimisationInputError(f"batch (the DE population) must be >= 5, got {batch}")
     if budget < batch:
-        raise ValueError(f"budget must be >= batch for differential evolution, got {budget}")
-    import scipy
-    from scipy.optimize import differential_evolution as _de
+        raise OptimisationInputError(
+            f"budget must be >= batch for differential evolution, got {budget}"
+        )
+    needed_by = "differential_evolution"
+    scipy = require("scipy", package="scipy", extra="optim", needed_by=needed_by)
+    _de = require(
+        "scipy.optimize", package="scipy", extra="optim", needed_by=needed_by
+    ).differential_evolution
 
     generations = (budget - batch) // batch
     settings = {
@@ -265,7 +273,7 @@ def differential_evolution(
     rng = np.random.Generator(np.random.PCG64(seed))
     init = lo + rng.random((batch, lo.size)) * (hi - lo)
     t0 = time.perf_counter()
-    bar = Progress(progress, batch * (1 + generations), 0, "DE")
+    bar = Progress(progress, batch * (1 + generations), 0, "DE", unit="eval")
     try:
         with resolved_backend(backend) as be:
             rec = _Recorder(be, objective, lo, hi, bar)

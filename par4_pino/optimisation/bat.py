@@ -13,6 +13,9 @@ One iteration ``n = 1, 2, …`` for all bats ``i`` at once (``x_*``/``g_*``: bes
           x_i \\leftarrow c_i,\\; A_i \\leftarrow \\alpha A_i,\\;
           r_i \\leftarrow r_i^0 (1 - e^{-\\gamma n})                       && (45, 46)
 
+starting from ``A_i = A^0`` and ``r_i = r_i^0 (1 - e^0) = 0`` ((46) at ``n = 0``), so the
+loudness only decreases and the pulse rate only increases, towards ``r_i^0``.
+
 with ``β_i, ρ_i, λ_i ~ U[0, 1)``, ``ε_i ~ U[-1, 1)^d`` (per coordinate), ``Ā`` the mean
 loudness before the iteration, ``s = local_scale`` and ``(u - l)`` the box widths. Then
 ``x_*, g_*`` take the best candidate of the iteration if it beats ``g_*`` (greedy: the best
@@ -43,8 +46,15 @@ ever evaluated point). Choices (also in ``BatResult.settings`` and docs/paper-no
 * **Bounds**: every candidate is clipped (``bounds="clip"``, default) or reflected
   (``"reflect"``) into ``[l, u]`` before evaluation, so no evaluated point violates them;
   velocities are left as (42) makes them.
-* **Pulse rate**: ``r_i`` starts at ``r_i^0`` (Fig. 11, "initialise pulse rates"); (46)'s
-  ``n`` is the 1-based iteration in which the bat accepts.
+* **Pulse rate**: ``r_i`` starts at ``0``, the value of (46) at ``n = 0``, and each acceptance
+  sets it to ``r_i^0 (1 - e^{-γ n})`` with ``n`` the 1-based iteration in which the bat
+  accepts: it grows towards ``r_i^0`` as Fig. 11 says ("increase r_i and reduce A_i") and as
+  in Yang's BA (``r_i^n → r_i^0`` as ``n → ∞``). Starting at ``r_i^0`` instead would make
+  every acceptance *lower* the rate. A bat with ``r_i = 0`` always takes the local walk (44)
+  (``ρ_i > 0`` almost surely), so the first iteration searches around the initial best, and a
+  bat flies the global move (43) only after it has accepted (with probability ``r_i``).
+  Recorded as ``settings["initial_pulse_rate"] = "eq46_n0 (0)"``, so a checkpoint written
+  with the earlier rule (``r_i = r_i^0`` at start) is refused on resume.
 * **NaN** from the objective (a failed simulation) counts as ``+inf``: never accepted, never
   best. ``values`` keep the NaN; ``n_nan`` counts them.
 * **RNG**: ``Generator(PCG64(seed))``; initial positions ``l + U[0,1)^{P×d} (u - l)``,
@@ -71,7 +81,14 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._io import atomic_write_text
-from .backends import Backend, Objective, check_values, make_backend, objective_identity
+from .backends import (
+    Backend,
+    Objective,
+    OptimisationInputError,
+    check_values,
+    make_backend,
+    objective_identity,
+)
 from .checkpoint import (
     CheckpointError,
     compare_settings,
@@ -82,6 +99,8 @@ from .checkpoint import (
 )
 
 ACCEPTANCE_RULES = ("own", "global")
+#: How r_i starts (module docstring, "Pulse rate"); part of the settings, so of the checkpoints.
+INITIAL_PULSE_RATE = "eq46_n0 (0)"
 BOUND_RULES = ("clip", "reflect")
 _CHECKPOINT_ARRAYS = (
     "positions",
@@ -226,25 +245,31 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
         ``(lower, upper)`` as float arrays of shape ``(d,)``.
 
     Raises:
-        ValueError: not 1-D, different shapes, empty, non-finite, or ``upper <= lower``
-            somewhere (the message names the coordinate).
+        OptimisationInputError: (a ``ValueError``) not 1-D, different shapes, empty,
+            non-finite, or ``upper <= lower`` somewhere (the message names the coordinate).
     """
     lo = np.array(lower, dtype=float, ndmin=1)
     hi = np.array(upper, dtype=float, ndmin=1)
     if lo.ndim != 1 or hi.ndim != 1:
-        raise ValueError(f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}")
+        raise OptimisationInputError(
+            f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}"
+        )
     if lo.shape != hi.shape:
-        raise ValueError(f"lower and upper have different shapes: {lo.shape} vs {hi.shape}")
+        raise OptimisationInputError(
+            f"lower and upper have different shapes: {lo.shape} vs {hi.shape}"
+        )
     if lo.size == 0:
-        raise ValueError("lower and upper are empty (dimension 0)")
+        raise OptimisationInputError("lower and upper are empty (dimension 0)")
     for name, a in (("lower", lo), ("upper", hi)):
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
-            raise ValueError(f"{name} bound is not finite at index {int(bad[0])}: {a[bad[0]]}")
+            raise OptimisationInputError(
+                f"{name} bound is not finite at index {int(bad[0])}: {a[bad[0]]}"
+            )
     bad = np.flatnonzero(~(hi > lo))
     if bad.size:
         k = int(bad[0])
-        raise ValueError(
+        raise OptimisationInputError(
             f"bounds inverted or equal at index {k}: lower={lo[k]!r} >= upper={hi[k]!r}"
         )
     return lo, hi
@@ -252,7 +277,7 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def check_int(name: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise OptimisationInputError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
@@ -260,15 +285,20 @@ def _check_real(name: str, value: Any) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+        raise OptimisationInputError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise OptimisationInputError(f"{name} must be finite, got {value!r}")
     return v
 
 
 def fitness_from_values(values: np.ndarray) -> np.ndarray:
     """Values as used for comparisons: NaN -> ``+inf``."""
     return np.where(np.isnan(values), np.inf, values)
+
+
+def pulse_rate(r0: float, gamma: float, n: int) -> float:
+    """Eq (46): ``r0 (1 - exp(-gamma n))``; 0 at ``n = 0``, rising to ``r0`` as ``n`` grows."""
+    return r0 * (1.0 - math.exp(-gamma * n))
 
 
 def apply_bounds(X: np.ndarray, lower: np.ndarray, upper: np.ndarray, rule: str) -> np.ndarray:
@@ -291,7 +321,9 @@ def resolved_backend(backend: str | Backend) -> Iterator[Backend]:
         yield backend
         return
     if not isinstance(backend, str):
-        raise ValueError(f"backend must be a name or a Backend, got {type(backend).__name__}")
+        raise OptimisationInputError(
+            f"backend must be a name or a Backend, got {type(backend).__name__}"
+        )
     made = make_backend(backend)
     try:
         yield made
@@ -308,9 +340,13 @@ def evaluate_population(
 
 
 class Progress:
-    """A tqdm bar on stderr (iteration, best value, evaluations/s); a no-op when disabled."""
+    """A tqdm bar on stderr (progress, best value, evaluations/s); a no-op when disabled.
 
-    def __init__(self, enabled: bool, total: int, initial: int, desc: str):
+    ``total``, ``initial`` and the ``steps`` of :meth:`update` are in ``unit``s: iterations
+    (``"it"``) for the bat algorithm, evaluations (``"eval"``) for the baselines.
+    """
+
+    def __init__(self, enabled: bool, total: int, initial: int, desc: str, unit: str = "it"):
         self._bar = None
         self._t0 = time.perf_counter()
         self._n0 = 0
@@ -318,7 +354,7 @@ class Progress:
             from tqdm import tqdm
 
             self._bar = tqdm(
-                total=total, initial=initial, desc=desc, unit="it", file=sys.stderr, leave=True
+                total=total, initial=initial, desc=desc, unit=unit, file=sys.stderr, leave=True
             )
 
     def update(self, best: float, n_evals_segment: int, steps: int = 1) -> None:
@@ -374,7 +410,8 @@ def bat_optimize(
         alpha: loudness decay α of (45), in (0, 1).
         gamma: pulse-rate growth γ of (46), > 0.
         loudness0: initial loudness A_i⁰ (> 0); also the acceptance probability (Fig. 11).
-        pulse_rate0: initial and limiting pulse rate r_i⁰ of (46), in [0, 1].
+        pulse_rate0: limiting pulse rate r_i⁰ of (46), in [0, 1] (the rate starts at 0, (46)
+            at n = 0, and rises towards r_i⁰ with every acceptance).
         f_min: lowest frequency of (41).
         f_max: highest frequency of (41), ≥ ``f_min``.
         local_scale: s in (44): the walk is ``ε Ā s (upper - lower)`` (> 0).
@@ -397,7 +434,8 @@ def bat_optimize(
         resumed or not.
 
     Raises:
-        ValueError: a bad argument (named), or an objective returning the wrong shape.
+        OptimisationInputError: (a ``ValueError``) a bad argument (named).
+        ValueError: an objective returning the wrong shape.
         CheckpointError: corrupt/incompatible checkpoint, or one that would be overwritten.
     """
     lo, hi = check_box(lower, upper)
@@ -406,30 +444,34 @@ def bat_optimize(
     N = check_int("n_iterations", n_iterations, 0)
     alpha = _check_real("alpha", alpha)
     if not 0.0 < alpha < 1.0:
-        raise ValueError(f"alpha must lie in (0, 1), got {alpha!r}")
+        raise OptimisationInputError(f"alpha must lie in (0, 1), got {alpha!r}")
     gamma = _check_real("gamma", gamma)
     if gamma <= 0.0:
-        raise ValueError(f"gamma must be > 0, got {gamma!r}")
+        raise OptimisationInputError(f"gamma must be > 0, got {gamma!r}")
     loudness0 = _check_real("loudness0", loudness0)
     if loudness0 <= 0.0:
-        raise ValueError(f"loudness0 must be > 0, got {loudness0!r}")
+        raise OptimisationInputError(f"loudness0 must be > 0, got {loudness0!r}")
     pulse_rate0 = _check_real("pulse_rate0", pulse_rate0)
     if not 0.0 <= pulse_rate0 <= 1.0:
-        raise ValueError(f"pulse_rate0 must lie in [0, 1], got {pulse_rate0!r}")
+        raise OptimisationInputError(f"pulse_rate0 must lie in [0, 1], got {pulse_rate0!r}")
     f_min = _check_real("f_min", f_min)
     f_max = _check_real("f_max", f_max)
     if f_min > f_max:
-        raise ValueError(f"f_min must be <= f_max, got f_min={f_min!r} > f_max={f_max!r}")
+        raise OptimisationInputError(
+            f"f_min must be <= f_max, got f_min={f_min!r} > f_max={f_max!r}"
+        )
     local_scale = _check_real("local_scale", local_scale)
     if local_scale <= 0.0:
-        raise ValueError(f"local_scale must be > 0, got {local_scale!r}")
+        raise OptimisationInputError(f"local_scale must be > 0, got {local_scale!r}")
     if acceptance not in ACCEPTANCE_RULES:
-        raise ValueError(f"acceptance must be one of {ACCEPTANCE_RULES}, got {acceptance!r}")
+        raise OptimisationInputError(
+            f"acceptance must be one of {ACCEPTANCE_RULES}, got {acceptance!r}"
+        )
     if bounds not in BOUND_RULES:
-        raise ValueError(f"bounds must be one of {BOUND_RULES}, got {bounds!r}")
+        raise OptimisationInputError(f"bounds must be one of {BOUND_RULES}, got {bounds!r}")
     seed = check_int("seed", seed, 0)
     if not callable(objective):
-        raise ValueError(f"objective must be callable, got {type(objective).__name__}")
+        raise OptimisationInputError(f"objective must be callable, got {type(objective).__name__}")
 
     identity = objective_identity(objective)
     settings: dict[str, Any] = {
@@ -443,6 +485,7 @@ def bat_optimize(
         "gamma": gamma,
         "loudness0": loudness0,
         "pulse_rate0": pulse_rate0,
+        "initial_pulse_rate": INITIAL_PULSE_RATE,
         "f_min": f_min,
         "f_max": f_max,
         "local_scale": local_scale,
@@ -482,7 +525,7 @@ def bat_optimize(
                 "velocities": np.zeros((P, d)),
                 "fitness": fit,
                 "loudness": np.full(P, loudness0),
-                "pulse_rate": np.full(P, pulse_rate0),
+                "pulse_rate": np.full(P, pulse_rate(pulse_rate0, gamma, 0)),  # (46) at n = 0: 0
                 "best_x": X[j].copy(),
                 "best_f": float(fit[j]),
                 "history_best": [float(fit[j])],
@@ -521,7 +564,7 @@ def bat_optimize(
                 x = np.where(accept[:, None], cand, x)
                 fit = np.where(accept, cand_fit, fit)
                 A = np.where(accept, alpha * A, A)  # (45)
-                r = np.where(accept, pulse_rate0 * (1.0 - math.exp(-gamma * n)), r)  # (46)
+                r = np.where(accept, pulse_rate(pulse_rate0, gamma, n), r)  # (46)
 
                 j = int(np.argmin(cand_fit))
                 if cand_fit[j] < best_f:

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._io import atomic_write_bytes
 from ..errors import Par4Error
+from .backends import OptimisationInputError
 
 FORMAT = "par4_pino.checkpoint/1"
 _META_KEY = "__meta__"
@@ -165,14 +166,15 @@ def prepare_checkpoint(
 
     Raises:
         CheckpointError: existing file without ``resume``/``overwrite``, or a bad file.
-        ValueError: ``resume`` or ``overwrite`` without a checkpoint path, or both at once.
+        OptimisationInputError: (a ``ValueError``) ``resume`` or ``overwrite`` without a
+            checkpoint path, or both at once.
     """
     if path is None:
         if resume or overwrite:
-            raise ValueError("resume/overwrite need a checkpoint path")
+            raise OptimisationInputError("resume/overwrite need a checkpoint path")
         return None
     if resume and overwrite:
-        raise ValueError("resume=True and overwrite=True contradict each other")
+        raise OptimisationInputError("resume=True and overwrite=True contradict each other")
     p = Path(path)
     if p.is_dir():
         raise CheckpointError(p, "is a directory")
