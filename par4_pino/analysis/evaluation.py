@@ -33,8 +33,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import __version__
 from .._io import atomic_write_bytes, atomic_write_text
+from .._versions import versions
 from ..errors import OutputError
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .figures import (
@@ -109,18 +109,6 @@ def _dir(path: str | os.PathLike) -> Path:
     except OSError as exc:
         raise OutputError(out, exc.strerror or str(exc)) from None
     return out
-
-
-def _versions() -> dict[str, str]:
-    import casadi
-    import pinocchio
-
-    return {
-        "par4_pino": __version__,
-        "numpy": np.__version__,
-        "casadi": casadi.__version__,
-        "pinocchio": pinocchio.__version__,
-    }
 
 
 def _local_peaks(a: np.ndarray) -> np.ndarray:
@@ -462,7 +450,7 @@ def evaluate_models(
         tau_complete=tau_c,
         tau_lumped=tau_l,
         robot=_robot_info(robot),
-        versions=_versions(),
+        versions=versions(),
     )
 
 

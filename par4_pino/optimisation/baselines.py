@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .._versions import versions
 from .backends import Backend, Objective, OptimisationInputError, objective_identity, require
 from .bat import (
     OptimisationResult,
@@ -34,7 +35,6 @@ from .bat import (
     check_int,
     evaluate_population,
     resolved_backend,
-    versions,
 )
 
 # What nevergrad is told for a NaN/inf evaluation: it clips losses >= 5e20 itself, with a

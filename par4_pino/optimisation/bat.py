@@ -69,7 +69,6 @@ import dataclasses
 import json
 import math
 import os
-import platform
 import sys
 import time
 from collections.abc import Iterator
@@ -81,6 +80,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._io import atomic_write_text
+from .._versions import versions
 from .backends import (
     Backend,
     Objective,
@@ -132,13 +132,6 @@ def _decode_array(doc: dict[str, Any]) -> np.ndarray:
 def _encode_float(v: float) -> float | str:
     v = float(v)
     return v if math.isfinite(v) else repr(v)
-
-
-def versions() -> dict[str, str]:
-    """Versions of python, numpy and par4_pino (recorded in every result)."""
-    from .. import __version__
-
-    return {"python": platform.python_version(), "numpy": np.__version__, "par4_pino": __version__}
 
 
 @dataclass

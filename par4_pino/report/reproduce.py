@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import platform
 import re
 import tempfile
 import time
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_text
+from .._versions import versions
 from ..errors import Par4Error
 
 
@@ -157,10 +157,7 @@ Block = tuple[str, Any]
 
 
 def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) -> list[Block]:
-    import casadi
-    import pinocchio
 
-    from .. import __version__
     from ..analysis.comparison import PAPER_CONVERGENCE_JOINT2
 
     rows = comparison.rows()
@@ -171,9 +168,9 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
         ),
         (
             "p",
-            f"par4_pino {__version__}, Python {platform.python_version()}, casadi "
-            f"{casadi.__version__}, Pinocchio {pinocchio.__version__}, numpy {np.__version__}."
-            f" Robot: {robot.params.name} ({robot.params.source}).",
+            ", ".join(f"{k} {v}" for k, v in versions().items())
+            + f". Robot: {robot.params.name} ({robot.params.source or 'given in code'}, "
+            f"fingerprint {robot.params.fingerprint()}).",
         ),
         ("h2", "Conditions: the paper's and ours"),
         (

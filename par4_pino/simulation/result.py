@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import platform
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_open
+from .._versions import versions
 
 ARRAYS = (
     "t",
@@ -26,27 +26,6 @@ ARRAYS = (
     "kp",
     "kd",
 )
-
-
-def versions() -> dict[str, str]:
-    """Versions of Python and the numerical dependencies, saved with every result."""
-    import casadi
-
-    from .. import __version__
-
-    out = {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "casadi": casadi.__version__,
-        "par4_pino": __version__,
-    }
-    try:
-        import pinocchio
-
-        out["pinocchio"] = pinocchio.__version__
-    except ImportError:  # pragma: no cover
-        pass
-    return out
 
 
 def plain(obj: Any) -> Any:
