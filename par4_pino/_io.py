@@ -128,3 +128,21 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, make_parents: bool = Fa
     with atomic_open(path, "wb", encoding=None, make_parents=make_parents) as fh:
         fh.write(data)
     return Path(path)
+
+
+def output_dir(path: str | os.PathLike) -> Path:
+    """``path`` as a writable directory, created with its parents if missing.
+
+    Checked before long work starts, so a bad output path fails at once.
+
+    Raises:
+        OutputError: the directory cannot be created or written.
+    """
+    out = Path(path).expanduser()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".par4-probe."):
+            pass
+    except OSError as exc:
+        raise OutputError(out, exc.strerror or str(exc)) from None
+    return out

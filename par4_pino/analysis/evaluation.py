@@ -33,9 +33,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_text
+from .._io import atomic_write_bytes, atomic_write_text, output_dir
 from .._versions import versions
-from ..errors import OutputError
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .figures import (
     annotate_max,
@@ -99,16 +98,6 @@ _UNITS = {
     "peak_abs_tau": "N m",
     "relative_error": "1",
 }
-
-
-def _dir(path: str | os.PathLike) -> Path:
-    """``path`` as an existing directory (created with its parents if missing)."""
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(out, exc.strerror or str(exc)) from None
-    return out
 
 
 def _local_peaks(a: np.ndarray) -> np.ndarray:
@@ -362,7 +351,7 @@ class ModelEvaluation:
         Raises:
             OutputError: a file or the directory cannot be written.
         """
-        out = _dir(directory)
+        out = output_dir(directory)
         tr = self.trajectory
         buf = io.BytesIO()
         np.savez(
@@ -665,7 +654,7 @@ def write_evaluation_figures(evaluation: ModelEvaluation, out_dir: str | os.Path
     Raises:
         OutputError: the directory or a file cannot be written.
     """
-    out = _dir(out_dir)
+    out = output_dir(out_dir)
     paths = []
     for key, draw in (("fig4", _fig4), ("fig5", _fig5), ("fig6", _fig6), ("fig7", _fig7)):
         path = out / FIGURE_FILES[key]

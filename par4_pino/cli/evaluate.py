@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from par4_pino._io import output_dir
 from par4_pino.cli._core import Context, command, dump_json
-from par4_pino.errors import OutputError
 
 #: Default output directory of ``par4 evaluate``.
 DEFAULT_OUT = Path("results") / "evaluation"
@@ -20,22 +20,6 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         help=f"output directory, created if missing (default {DEFAULT_OUT})",
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-
-
-def _output_dir(path: str) -> Path:
-    """``path`` created and checked writable before the (seconds-long) evaluation starts."""
-    out = Path(path).expanduser()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(out, exc.strerror or str(exc)) from None
-    probe = out / ".par4-evaluate-probe"
-    try:
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(out, exc.strerror or str(exc)) from None
-    return out
 
 
 @command(
@@ -53,7 +37,7 @@ def evaluate(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.analysis import LUMPED_RTOL, evaluate_models, write_evaluation_figures
 
     robot = ctx.robot  # a bad --robot file fails here, before DIR is created
-    out = _output_dir(args.out)
+    out = output_dir(args.out)
     ev = evaluate_models(robot)
     files = ev.save(out) + write_evaluation_figures(ev, out)
     if args.json:

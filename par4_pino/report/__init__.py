@@ -1,5 +1,5 @@
 """The product: ``par4 reproduce`` and its report."""
 
-from .reproduce import OutputDirError, ReproduceSettings, reproduce
+from .reproduce import ReproduceSettings, reproduce
 
-__all__ = ["OutputDirError", "ReproduceSettings", "reproduce"]
+__all__ = ["ReproduceSettings", "reproduce"]

@@ -13,7 +13,6 @@ import base64
 import html
 import json
 import re
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,35 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_text
+from .._io import atomic_write_bytes, atomic_write_text, output_dir
 from .._versions import versions
-from ..errors import Par4Error
-
-
-class OutputDirError(Par4Error, OSError):
-    """The output directory cannot be created or written."""
 
 
 def _write(path: Path, data: str | bytes) -> Path:
     return (atomic_write_bytes if isinstance(data, bytes) else atomic_write_text)(path, data)
-
-
-def prepare_dir(out: str | Path) -> Path:
-    """Create ``out`` (and parents) and check it is writable.
-
-    Raises:
-        OutputDirError: naming the directory and the reason.
-    """
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=out, prefix=".probe.", delete=True)
-        probe.close()
-    except OSError as exc:
-        raise OutputDirError(
-            f"cannot write to output directory {out}: {exc.strerror or exc}"
-        ) from None
-    return out
 
 
 @dataclass(frozen=True)
@@ -96,8 +72,8 @@ def reproduce(
 
     s = settings if settings is not None else ReproduceSettings()
     say = progress if progress is not None else (lambda _msg: None)
-    out = prepare_dir(out)
-    figs, raw = prepare_dir(out / "figures"), prepare_dir(out / "raw")
+    out = output_dir(out)
+    figs, raw = output_dir(out / "figures"), output_dir(out / "raw")
     robot = robot if robot is not None else Robot.default()
     clock = {}
 
