@@ -173,9 +173,15 @@ class Robot:
     def forward_kinematics(self, theta: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """χ of θ by Newton's method on eq (1), warm-started from ``guess`` if given.
 
+        Eq (1) has several solutions (assembly modes). Newton converges to the one nearest its
+        start: the default start (``fk_guess``) hangs the platforms below the elbows, the
+        working mode; a warm start from a nearby pose (the previous sample) stays in its mode.
+        The mode of the result is not checked.
+
         Raises:
             ConvergenceError: if the rod lengths are not within 1e-12 m of l after the
-                iteration budget (an unreachable θ, or a guess in another assembly mode).
+                iteration budget (an unreachable θ, or a start too far from any solution),
+                naming the worst sample of a batch and its θ.
         """
         theta = np.asarray(theta, dtype=float)
         chi = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
@@ -185,11 +191,15 @@ class Robot:
             worst = float(np.max(err)) if np.all(np.isfinite(err)) else np.inf
             if worst <= FK_TOLERANCE:
                 return chi
+        err = np.atleast_1d(err)
+        k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
+        th = np.atleast_2d(theta)[k]
+        where = f"sample {k}, " if theta.ndim == 2 else ""
         raise ConvergenceError(
             "forward kinematics",
             worst,
             FK_MAX_CALLS * FK_STEPS_PER_CALL,
-            detail="theta may be unreachable or the guess in another assembly mode",
+            detail=f"{where}theta = ({', '.join(f'{v:.6g}' for v in th)}) may be unreachable",
         )
 
     def _pose(self, theta, chi):

@@ -1,8 +1,10 @@
-"""Generic, robot-independent optimisation: the bat algorithm, baselines, backends, checkpoints.
+"""Optimisation: the bat algorithm, baselines, backends, checkpoints, and the eq (48) objective.
 
-Layer: imports only numpy/stdlib (dask, nevergrad and scipy lazily); an objective is any
-picklable batched callable ``(P, d) -> (P,)`` (see :mod:`.backends`). Bad arguments raise
-:class:`OptimisationInputError` (a ``ValueError``), a missing optional package
+The bat algorithm, the baselines, the backends and the checkpoints are generic (numpy and the
+standard library; dask, nevergrad and scipy lazily): an objective is any picklable batched
+callable ``(P, d) -> (P,)`` (see :mod:`.backends`). :mod:`.objective` and :mod:`.widths` are
+the robot's: the closed-loop objective of the fuzzy widths and the BA-TFFPD study. Bad
+arguments raise :class:`OptimisationInputError` (a ``ValueError``), a missing optional package
 :class:`MissingDependencyError` (an ``ImportError``); both are ``Par4Error``.
 """
 
