@@ -17,7 +17,7 @@ import numpy as np
 
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
 from .errors import BranchSwitchError, ConvergenceError, SingularityError, WorkspaceError
-from .kinematics import FK_STEPS_PER_CALL, KinematicModel
+from .kinematics import FK_STEPS_PER_CALL, KinematicModel, newton_fk
 from .params import RobotParameters, load_robot
 from .simplified import SimplifiedModel
 from .trajectory import PickAndPlaceSpec, Trajectory
@@ -184,14 +184,12 @@ class Robot:
                 naming the worst sample of a batch and its θ.
         """
         theta = np.asarray(theta, dtype=float)
-        chi = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
-        worst = np.inf
-        for _ in range(FK_MAX_CALLS):
-            chi, err = self._eval("fk_newton", chi, theta)
-            worst = float(np.max(err)) if np.all(np.isfinite(err)) else np.inf
-            if worst <= FK_TOLERANCE:
-                return chi
-        err = np.atleast_1d(err)
+        start = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
+        step = self.library.evaluator("fk_newton")
+        chi, worst, ok = newton_fk(step, theta, [start], tol=FK_TOLERANCE, max_calls=FK_MAX_CALLS)
+        if ok:
+            return chi
+        err = np.atleast_1d(step(chi, theta)[1])
         k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
         th = np.atleast_2d(theta)[k]
         where = f"sample {k}, " if theta.ndim == 2 else ""

@@ -31,7 +31,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import Par4Error
-from ..kinematics import KinematicModel
+from ..kinematics import KinematicModel, newton_fk
 from ..params import RobotParameters
 from .constraints import LoopClosures, frame_index
 from .urdf import (
@@ -262,26 +262,23 @@ class CompleteModel:
 
     def _fk(self, theta: np.ndarray, chi0) -> np.ndarray:
         F = self._kin
-        err, chi = np.inf, None
-        for k in range(2):
-            if k == 0:
-                if chi0 is None:
-                    continue
-                chi = np.asarray(chi0, dtype=float)
-            else:
-                chi = np.array(F["fk_guess"](theta)).ravel()
-            for _ in range(FK_MAX_CALLS):
-                chi_dm, err_dm = F["fk_newton"](chi, theta)
-                chi, err = np.array(chi_dm).ravel(), float(err_dm)
-                if not np.all(np.isfinite(chi)):
-                    break
-                if err < FK_TOL:
-                    return chi
-        if chi is not None and np.all(np.isfinite(chi)):
+
+        def step(chi, th):
+            chi_dm, err_dm = F["fk_newton"](chi, th)
+            return np.array(chi_dm).ravel(), float(err_dm)
+
+        def starts():
+            if chi0 is not None:
+                yield np.asarray(chi0, dtype=float)
+            yield np.array(F["fk_guess"](theta)).ravel()  # then the default start
+
+        chi, err, ok = newton_fk(step, theta, starts(), tol=FK_TOL, max_calls=FK_MAX_CALLS)
+        if ok:
+            return chi
+        limb = None
+        if np.all(np.isfinite(chi)):
             miss = self._rod_violation(chi, theta)
             limb, err = int(np.argmax(miss)) + 1, float(np.max(miss))
-        else:
-            limb = None
         raise AssemblyError(
             theta,
             err,
@@ -295,7 +292,10 @@ class CompleteModel:
         return np.abs(np.linalg.norm(C - B, axis=1) - self.params.arms.rod_length)
 
     def _points(self, chi: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Elbows B_i and attachments C_i, each (4, 3) [m] (the kinematics' conventions)."""
+        """Elbows B_i and attachments C_i, each (4, 3) [m] (the kinematics' conventions).
+
+        In numpy on purpose: it runs once per assembled sample, where a CasADi VM call of
+        ``points`` would cost about half of the whole inverse dynamics."""
         b = self.params.arms.inner_length
         arm = np.stack([b * np.cos(theta), b * np.sin(theta), np.zeros(4)], axis=1)
         B = self._A + np.einsum("kij,kj->ki", self._R, arm)
