@@ -6,10 +6,10 @@ The default cycle (T = 0.5 s at dt = 1e-4 s: 5001 samples, 5000 control steps) w
 the default widths in the §V setting (saturation ±100 N m, uncertainty of eq 50,
 θ(0) = θ_d(0) − 0.2 rad), timed as:
 
-1. ``fast``: ``FastClosedLoop("tffpd").run_theta()``: the whole loop as one compiled C
+1. ``fast``: ``ClosedLoop("tffpd").compiled().run_theta()``: the whole loop as one compiled C
    function (``mapaccum`` over the samples), numpy in and out;
 2. ``reference``: ``simulate("tffpd", "simplified")``: the Python loop of
-   :mod:`par4_pino.simulation.loop` calling the compiled plant step and the numpy fuzzy tuner
+   :mod:`par4_pino.simulation.reference` calling the compiled plant step and the numpy fuzzy tuner
    once per sample;
 3. ``numpy``: the same maths in plain numpy, written here (:class:`NumpyClosedLoop`): fuzzy
    tuner (eqs 35–40, Table II), TFFPD (eqs 31, 33–34), saturation, eq (50), and one RK4 step
@@ -37,8 +37,7 @@ from _common import environment, wall_and_cpu  # noqa: E402
 
 from par4_pino.control.fuzzy import DEFAULT_INPUT_SCALE, DEFAULT_WIDTHS, KD_RULES, KP_RULES
 from par4_pino.robot import Robot
-from par4_pino.simulation import SimulationSettings, simulate
-from par4_pino.simulation.fast import FastClosedLoop
+from par4_pino.simulation import ClosedLoop, SimulationSettings, simulate
 
 TARGET_FAST_MS = 20.0
 TARGET_RATIO = 50.0
@@ -216,7 +215,7 @@ def main() -> None:
     traj = robot.trajectory()
     n = len(traj)
     t0 = time.perf_counter()
-    fast = FastClosedLoop("tffpd", robot=robot, trajectory=traj)
+    fast = ClosedLoop("tffpd", robot=robot, trajectory=traj).compiled()
     build = time.perf_counter() - t0
     numpy_loop = NumpyClosedLoop(robot)
     tau_d = robot.feedforward(traj)
@@ -239,7 +238,7 @@ def main() -> None:
     def best(fn, **kw):
         return wall_and_cpu(fn, **kw)[:2]
 
-    times = {"fast path, FastClosedLoop.run_theta": best(fast.run_theta, repeat=args.repeat)}
+    times = {"fast path, CompiledLoop.run_theta": best(fast.run_theta, repeat=args.repeat)}
     times["reference loop, simulate(tffpd, simplified)"] = best(
         lambda: simulate("tffpd", "simplified", robot=robot, trajectory=traj), **slow
     )

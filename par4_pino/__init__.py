@@ -7,19 +7,18 @@ model), :func:`load_robot`, :func:`pick_and_place` (the paper's cycle) and :func
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
-from .errors import (  # noqa: E402
+from ._version import __version__
+from .errors import (
     ConvergenceError,
     Par4Error,
     ParameterError,
     SingularityError,
     WorkspaceError,
 )
-from .params import load_robot  # noqa: E402
-from .robot import Robot  # noqa: E402
-from .simulation import simulate  # noqa: E402
-from .trajectory import PickAndPlaceSpec, Trajectory  # noqa: E402
+from .params import load_robot
+from .robot import Robot
+from .simulation import simulate
+from .trajectory import PickAndPlaceSpec, Trajectory
 
 
 def pick_and_place(robot: Robot | None = None, **spec) -> Trajectory:

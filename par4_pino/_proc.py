@@ -17,6 +17,7 @@ systems the child is started unchanged (the caller's own clean-up still applies)
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import shutil
@@ -24,7 +25,10 @@ import signal
 import subprocess
 import sys
 
-__all__ = ["launcher_argv", "popen_tied_to_parent"]
+__all__ = ["launcher_argv", "popen_tied_to_parent", "stop_process_group"]
+
+#: Seconds between SIGTERM and SIGKILL when stopping a process group.
+STOP_GRACE = 5.0
 
 #: The launcher: ``-c <code> <parent pid> <signal> <program> <args...>``. PR_SET_PDEATHSIG
 #: is 1. The parent check closes the race of the parent dying before the ``prctl``.
@@ -105,3 +109,23 @@ def popen_tied_to_parent(
             raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), prog)
         path = found
     return subprocess.Popen(launcher_argv([path, *args[1:]], death_signal=death_signal), **kwargs)
+
+
+def stop_process_group(proc: subprocess.Popen, *, grace: float = STOP_GRACE) -> None:
+    """Stop the process group led by ``proc`` and reap the leader.
+
+    SIGTERM, then SIGKILL if the leader has not exited after ``grace`` seconds; then a
+    final SIGKILL to the group, so that no child of the leader (sharing its group) is left.
+    The child must have been started with ``start_new_session=True``.
+    """
+    if proc.poll() is None:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, sig)
+            try:
+                proc.wait(grace)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, signal.SIGKILL)

@@ -10,7 +10,7 @@ def versions() -> dict[str, str]:
     import casadi
     import numpy as np
 
-    from . import __version__
+    from ._version import __version__
 
     out = {
         "python": platform.python_version(),

@@ -117,6 +117,74 @@ class ConvergenceError(Par4Error, RuntimeError):
         )
 
 
+class ForwardKinematicsError(ConvergenceError, ValueError):
+    """Forward kinematics found no pose for the joint angles (Newton on eq 1 did not converge).
+
+    Raised by every forward kinematics of the package (the :class:`~par4_pino.Robot`'s and
+    the complete model's): θ is unreachable, singular, or too far from the start. Both a
+    ``ConvergenceError`` (a ``RuntimeError``) and a ``ValueError`` (bad joint angles).
+
+    Attributes:
+        theta: the joint angles θ [rad] of the worst sample, (n,).
+        residual: the largest rod-length violation left [m] (inf if Newton diverged).
+        iterations: Newton steps spent.
+        limb: 1-based limb whose rod misses most, if known.
+        sample: index of the worst sample of a batch, if a batch was given.
+    """
+
+    def __init__(
+        self,
+        theta,
+        residual: float,
+        iterations: int,
+        *,
+        limb: int | None = None,
+        sample: int | None = None,
+    ):
+        self.theta = tuple(float(t) for t in theta)
+        self.limb = limb
+        self.sample = sample
+        where = f"sample {sample}, " if sample is not None else ""
+        rod = f", limb {limb}" if limb is not None else ""
+        txt = ", ".join(f"{t:.6g}" for t in self.theta)
+        super().__init__(
+            "forward kinematics",
+            residual,
+            iterations,
+            detail=f"{where}theta = ({txt}){rod} may be unreachable or singular",
+        )
+
+
+class DriftError(Par4Error, RuntimeError):
+    """A simulated plant left its constraint manifold by more than its tolerance.
+
+    The simplified plant measures the rod-length violation of its forward kinematics (eq 1),
+    the complete plants the closure residual of their loops.
+
+    Attributes:
+        residual: the drift found [m].
+        tolerance: the largest drift accepted [m].
+        time: simulation time [s] of the state where it was found.
+        where: what drifted (a closure ``"rod1_plus_end=C1_plus"``, or ``"forward
+            kinematics"``).
+    """
+
+    def __init__(
+        self, residual: float, tolerance: float, time: float, where: str = "", hint: str = ""
+    ):
+        self.residual = float(residual)
+        self.tolerance = float(tolerance)
+        self.time = float(time)
+        self.where = where
+        self.closure = where  # the complete plant's name for it
+        at = f" at {where}" if where else ""
+        extra = f" ({hint})" if hint else ""
+        super().__init__(
+            f"constraint drift {self.residual:.3g} m exceeds the tolerance {self.tolerance:.3g} m "
+            f"at t = {self.time:.6g} s{at}{extra}"
+        )
+
+
 class BranchSwitchError(WorkspaceError):
     """Along a path, the elbow-out IK branch of limb ``limb`` switches (θ would jump).
 

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
-from .errors import BranchSwitchError, ConvergenceError, SingularityError, WorkspaceError
-from .kinematics import FK_STEPS_PER_CALL, KinematicModel, newton_fk
+from .errors import BranchSwitchError, SingularityError, WorkspaceError
+from .kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from .params import RobotParameters, load_robot
 from .simplified import SimplifiedModel
 from .trajectory import PickAndPlaceSpec, Trajectory
@@ -28,11 +28,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Largest condition number of the normalised J_χ or J_θ accepted before a
 #: :class:`SingularityError` (see :meth:`KinematicModel.normalized_jacobians`).
 DEFAULT_SINGULARITY_LIMIT = 1e3
-#: Forward kinematics stops when every rod length is within this of l [m].
-FK_TOLERANCE = 1e-12
-#: A given χ must satisfy eq (1) for θ to within this rod-length error [m].
-CHI_TOLERANCE = 1e-8
-FK_MAX_CALLS = 12
+#: The dynamic models of a robot, by name (``Robot.model``, ``feedforward(model=)``).
+MODELS = ("simplified",)
 
 
 @dataclass(frozen=True)
@@ -80,6 +77,60 @@ class SingularityMeasures:
             limb = int(np.argmin(np.abs(w[k]))) + 1
             raise SingularityError("J_theta", ct[k], limit, limb=limb, time=t, pose=pose)
         raise SingularityError("J_chi", cc[k], limit, time=t, pose=pose)
+
+
+class CompiledModel:
+    """A compiled dynamic model on numpy arrays: the :class:`~par4_pino.control.Model`
+    protocol over a library of functions named like ``SimplifiedModel.functions()``.
+
+    Every method takes one sample or a batch (time first) of a known (χ, θ) pair.
+
+    Args:
+        name: the model's name (``"simplified"``).
+        library: its compiled (or symbolic) functions.
+    """
+
+    def __init__(self, name: str, library: FunctionLibrary):
+        self.name = name
+        self.library = library
+
+    def __repr__(self) -> str:
+        return f"CompiledModel({self.name!r}, compiled={self.library.compiled})"
+
+    def _call(self, fn: str, *args):
+        return self.library.evaluator(fn)(*args)
+
+    def mass_matrix(self, chi, theta) -> np.ndarray:
+        """M [kg m²], (n, n) or (N, n, n)."""
+        return self._call("mass_matrix", chi, theta)
+
+    def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
+        """C θ̇ [N m], (n,) or (N, n)."""
+        return self._call("coriolis_dtheta", chi, theta, dtheta)
+
+    def gravity(self, chi, theta) -> np.ndarray:
+        """G [N m], (n,) or (N, n)."""
+        return self._call("gravity", chi, theta)
+
+    def terms(self, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
+        return self._call("model_terms", chi, theta, dtheta)
+
+    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+        """τ = M θ̈ + C θ̇ + G [N m], (n,) or (N, n)."""
+        return self._call("inverse_dynamics", chi, theta, dtheta, ddtheta)
+
+    def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
+        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
+        return self._call("forward_dynamics", chi, theta, dtheta, tau)
+
+
+def check_model(name: str) -> str:
+    """Normalise a model name, or raise ValueError listing the valid ones."""
+    key = str(name).lower()
+    if key not in MODELS:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
+    return key
 
 
 class Robot:
@@ -151,6 +202,23 @@ class Robot:
     def _eval(self, name: str, *args):
         return self.library.evaluator(name)(*args)
 
+    def symbolic_model(self, name: str = "simplified") -> SimplifiedModel:
+        """A dynamic model as CasADi expressions of (χ, θ, …) (:data:`MODELS`)."""
+        check_model(name)
+        return self.simplified_model
+
+    def model(self, name: str = "simplified") -> CompiledModel:
+        """A dynamic model, compiled, on numpy arrays (:data:`MODELS`).
+
+        Raises:
+            ValueError: an unknown model name.
+        """
+        key = check_model(name)
+        models = self.__dict__.setdefault("_models", {})
+        if key not in models:
+            models[key] = CompiledModel(key, self.library)
+        return models[key]
+
     # ------------------------------------------------------------------ kinematics
     def inverse_kinematics(self, chi: np.ndarray) -> np.ndarray:
         """Closed-form IK, elbow-out branch: θ of χ, (4,) or (N, 4) [rad].
@@ -179,26 +247,20 @@ class Robot:
         The mode of the result is not checked.
 
         Raises:
-            ConvergenceError: if the rod lengths are not within 1e-12 m of l after the
-                iteration budget (an unreachable θ, or a start too far from any solution),
-                naming the worst sample of a batch and its θ.
+            ForwardKinematicsError: if the rod lengths are not within
+                :data:`~par4_pino.kinematics.FK_TOLERANCE` of l after the iteration budget (an
+                unreachable θ, or a start too far from any solution), naming the worst sample
+                of a batch, its θ and the limb that misses most.
         """
         theta = np.asarray(theta, dtype=float)
         start = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
-        step = self.library.evaluator("fk_newton")
-        chi, worst, ok = newton_fk(step, theta, [start], tol=FK_TOLERANCE, max_calls=FK_MAX_CALLS)
-        if ok:
-            return chi
-        err = np.atleast_1d(step(chi, theta)[1])
-        k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
-        th = np.atleast_2d(theta)[k]
-        where = f"sample {k}, " if theta.ndim == 2 else ""
-        raise ConvergenceError(
-            "forward kinematics",
-            worst,
-            FK_MAX_CALLS * FK_STEPS_PER_CALL,
-            detail=f"{where}theta = ({', '.join(f'{v:.6g}' for v in th)}) may be unreachable",
+        return solve_fk(
+            self.library.evaluator("fk_newton"), theta, [start], rod_violation=self._rod_violation
         )
+
+    def _rod_violation(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """|‖C_i − B_i‖ − l| per limb [m] (to first order, |r_i| / 2l with r of eq 1)."""
+        return np.abs(self._eval("constraints", chi, theta)) / (2 * self.params.arms.rod_length)
 
     def _pose(self, theta, chi):
         """χ for θ: solved by forward kinematics, or the given one checked against eq (1)."""
@@ -210,8 +272,7 @@ class Robot:
                 f"chi must have the shape of theta {theta.shape} (one pose per sample), "
                 f"got {chi.shape}"
             )
-        r = np.atleast_2d(self._eval("constraints", chi, theta))
-        miss = np.abs(r) / (2 * self.params.arms.rod_length)  # rod-length error [m]
+        miss = np.atleast_2d(self._rod_violation(chi, theta))
         bad = ~(miss <= CHI_TOLERANCE)
         if bad.any():
             k, limb = np.argwhere(bad)[0]
@@ -319,17 +380,19 @@ class Robot:
             spec=spec,
         )
 
-    def feedforward(self, trajectory: Trajectory) -> np.ndarray:
-        """Offline feedforward τ_d = M(θ_d)θ̈_d + C(θ_d, θ̇_d)θ̇_d + G(θ_d) (eq 31), (N, 4) [N m].
+    def feedforward(self, trajectory: Trajectory, model: str = "simplified") -> np.ndarray:
+        """Offline feedforward τ_d = M(θ_d)θ̈_d + C(θ_d, θ̇_d)θ̇_d + G(θ_d) (eq 31), (N, n) [N m].
 
-        One batched call of the compiled inverse dynamics over the whole trajectory.
+        One batched call of the compiled inverse dynamics of ``model`` (:data:`MODELS`) over
+        the whole trajectory.
         """
         tr = trajectory
-        return self._eval("inverse_dynamics", tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+        return self.model(model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
 
     # ------------------------------------------------------------------ complete model
     def complete_model(self, lumped: bool = False) -> CompleteModel:
-        """The complete closed-chain multibody model (Pinocchio), from the same parameters.
+        """The complete closed-chain multibody model (Pinocchio), from the same parameters
+        (built once per variant).
 
         Args:
             lumped: replace every rod by point masses at its ends, the inner arms by thin
@@ -337,7 +400,11 @@ class Robot:
         """
         from .complete import CompleteModel
 
-        return CompleteModel(self.params, lumped=lumped)
+        models = self.__dict__.setdefault("_complete_models", {})
+        key = bool(lumped)
+        if key not in models:
+            models[key] = CompleteModel(self.params, lumped=key)
+        return models[key]
 
 
 #: A step of θ that differs from the trapezoidal integral of θ̇ by more than this [rad]

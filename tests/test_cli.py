@@ -213,7 +213,12 @@ def test_trajectory_csv_default_cycle(capsys, robot):
     assert data.shape == (5001, 25)
     tr = robot.trajectory()
     expected = np.column_stack([tr.t, tr.chi, tr.dchi, tr.ddchi, tr.theta, tr.dtheta, tr.ddtheta])
-    np.testing.assert_array_equal(data, expected)  # repr round-trips float64 exactly
+    np.testing.assert_array_equal(data[:, 1:], expected[:, 1:])  # repr round-trips float64
+    np.testing.assert_array_equal(data[:, 0], np.round(tr.t, 4))  # times at the sample time
+    assert np.max(np.abs(data[:, 0] - tr.t)) < 1e-15
+    times = [line.split(",", 1)[0] for line in out.splitlines()[1:]]
+    assert times[:4] == ["0.0", "0.0001", "0.0002", "0.0003"] and times[-1] == "0.5"
+    assert ",-0.0," not in out and not any(line.startswith("-0.0,") for line in out.splitlines())
 
 
 def test_trajectory_options_and_out_file(capsys, robot, tmp_path):
@@ -234,7 +239,7 @@ def test_trajectory_options_and_out_file(capsys, robot, tmp_path):
     )  # fmt: skip
     tr = robot.trajectory(spec)
     assert data.shape == (301, 25)
-    np.testing.assert_array_equal(data[:, 0], tr.t)
+    np.testing.assert_array_equal(data[:, 0], np.round(tr.t, 3))
     np.testing.assert_array_equal(data[:, 1:5], tr.chi)
     np.testing.assert_array_equal(data[:, 13:17], tr.theta)
     np.testing.assert_array_equal(data[:, 21:25], tr.ddtheta)
@@ -261,7 +266,7 @@ def test_feedforward_csv_equals_library(capsys, robot):
     tr = robot.trajectory()
     tau = robot.feedforward(tr)
     assert data.shape == (5001, 5)
-    np.testing.assert_array_equal(data[:, 0], tr.t)
+    np.testing.assert_array_equal(data[:, 0], np.round(tr.t, 4))
     np.testing.assert_array_equal(data[:, 1:], tau)
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("par4: peak |tau| per joint [N m]: ")

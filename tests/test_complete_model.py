@@ -30,7 +30,7 @@ from par4_pino.complete import (
 )
 from par4_pino.complete.constraints import LoopClosures
 from par4_pino.complete.urdf import closure_pairs
-from par4_pino.errors import Par4Error
+from par4_pino.errors import ConvergenceError, ForwardKinematicsError, Par4Error
 from par4_pino.kinematics import KinematicModel
 from par4_pino.params import load_robot
 from par4_pino.simplified import SimplifiedModel
@@ -443,20 +443,25 @@ def test_run_equals_stepping_and_state_properties(complete, kin):
 # ----------------------------------------------------------------------------- bad inputs
 
 
-def test_unreachable_joint_angles_raise_assembly_error(complete, kin):
+def test_unreachable_joint_angles_raise_the_forward_kinematics_error(complete, kin, robot):
     """The screw absorbs any height difference of the sub-platforms (φ is unbounded), so an
-    unclosable θ needs limbs that cannot meet: here elbows 2 and 4 swung apart."""
+    unclosable θ needs limbs that cannot meet: here elbows 2 and 4 swung apart. The complete
+    model and the Robot raise the same error type for it (one failure vocabulary)."""
     th = _vec(kin["ik"](HOME)[0])
     th[1], th[3] = -np.pi / 2, 0.0
-    with pytest.raises(AssemblyError) as info:
+    with pytest.raises(ForwardKinematicsError) as info:
         complete.assemble(th)
     err = info.value
     assert isinstance(err, Par4Error) and isinstance(err, ValueError)
+    assert isinstance(err, ConvergenceError)
     assert err.theta == tuple(th) and err.residual > 1e-6
     assert "theta" in str(err) and err.limb in (1, 2, 3, 4)
+    with pytest.raises(ForwardKinematicsError) as again:
+        robot.forward_kinematics(th)
+    assert again.value.theta == err.theta and again.value.limb in (1, 2, 3, 4)
     with pytest.raises(AssemblyError, match="chi"):
         complete.assemble(_vec(kin["ik"](HOME)[0]), chi=HOME + [0.01, 0, 0, 0])
-    with pytest.raises(AssemblyError):
+    with pytest.raises(ForwardKinematicsError):
         complete.inverse_dynamics(th, np.zeros(4), np.zeros(4))
 
 

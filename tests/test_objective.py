@@ -118,9 +118,15 @@ def test_bad_widths_files(tmp_path, content, field):
 
 
 def test_candidate_whose_plant_lost_forward_kinematics_scores_inf(objective, monkeypatch):
-    import par4_pino.optimisation.objective as obj_mod
+    import dataclasses
 
-    monkeypatch.setattr(obj_mod, "FK_DRIFT_TOLERANCE", -1.0)
+    from par4_pino.simulation import PLANTS
+
+    kind = objective.loop.loop.plant_kind
+    monkeypatch.setattr(
+        objective.loop.loop, "plant_kind", dataclasses.replace(kind, drift_tolerance=-1.0)
+    )
+    assert PLANTS["simplified"].drift_tolerance > 0  # only this loop's copy is strict
     assert np.all(objective(np.full((2, 21), 0.1)) == np.inf)
 
 
@@ -147,9 +153,15 @@ def test_cli_optimize_resume_and_refusal(tmp_path, capsys):
     assert main(args) == 0
     first = json.loads(out.read_text())
     assert len(first["widths"]) == 21 and first["n_evaluations"] == 6
-    assert main(args) == 2  # the checkpoint exists: refused, nothing overwritten
+    capsys.readouterr()
+    assert main(args) == 0  # the same finished run again: its result, said so
+    assert "already complete" in capsys.readouterr().err
+    assert json.loads(out.read_text())["widths"] == first["widths"]
+    assert main([*args[:2], "2", *args[3:]]) == 2  # more iterations: refused, nothing lost
     assert "--resume" in capsys.readouterr().err
-    assert json.loads(out.read_text()) == first
+    assert main([*args, "--seed", "5"]) == 2  # another run's finished checkpoint: refused
+    assert "--overwrite" in capsys.readouterr().err
+    assert json.loads(out.read_text())["widths"] == first["widths"]
     assert main([*args, "--resume"]) == 0  # a finished run resumes to the same result
     assert json.loads(out.read_text())["widths"] == first["widths"]
     assert main([*args[:2], "2", *args[3:], "--resume"]) == 0  # extended by one iteration

@@ -199,8 +199,8 @@ def test_cli_writes_its_files(tmp_path, capsys):
     ("argv", "fragment"),
     [
         (["--methods", "bat,pso"], "unknown method 'pso'"),
-        (["--budget", "3"], "--budget (3) must be >= --population (20)"),
-        (["--duration", "0.05"], "--settle-time must lie in [0, duration = 0.05 s)"),
+        (["--budget", "3"], "budget (3) must be at least population (20)"),
+        (["--duration", "0.05"], "settle_time must be in [0, 0.05) s"),
     ],
 )
 def test_cli_usage_errors_are_one_line(argv, fragment, capsys, tmp_path):

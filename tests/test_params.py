@@ -96,6 +96,8 @@ def test_every_error_pickles_with_its_evidence():
     from par4_pino.errors import (
         BranchSwitchError,
         ConvergenceError,
+        DriftError,
+        ForwardKinematicsError,
         OutputError,
         SingularityError,
         WorkspaceError,
@@ -106,6 +108,8 @@ def test_every_error_pickles_with_its_evidence():
         WorkspaceError(2, (0.0, 0.1, -0.9, 0.0), time=0.25),
         SingularityError("J_theta", 2e3, 1e3, limb=3, time=0.1, pose=(0, 0, -0.7, 0)),
         ConvergenceError("forward kinematics", 1e-3, 48),
+        ForwardKinematicsError((0.1, 0.2, 0.3, 0.4), 1e-3, 48, limb=2, sample=7),
+        DriftError(2e-6, 1e-6, 0.25, "closure rod1_plus_end=C1_plus", "reduce dt"),
         BranchSwitchError(3, (0.0, 0.23, -0.45, 0.0), 0.26, 2.6),
         OutputError("/x/y", "no such directory"),
     ]

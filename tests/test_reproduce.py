@@ -103,7 +103,7 @@ def _cli(*args):
         (["simulate", "--controller", "pid"], "unknown controller"),
         (["simulate", "--plant", "real"], "unknown plant"),
         (["optimize", "--backend", "gpu", "--out", "x.json"], "unknown backend"),
-        (["optimize", "--bats", "0", "--out", "x.json"], "--bats"),
+        (["optimize", "--bats", "0", "--out", "x.json"], "bats must be"),
     ],
 )
 def test_cli_user_errors_are_one_line(args, needle):
@@ -154,7 +154,7 @@ def test_report_paths_are_relative(run_dir):
 def test_report_page_renders_in_headless_chromium(run_dir):
     """The self-contained report opens from file:// with every figure decoded and visible,
     requests nothing but file: and data: URLs, and its screenshot is not blank."""
-    from par4_pino.viewer.browser import HeadlessChromium, find_chromium, image_stats
+    from .browser import HeadlessChromium, find_chromium, image_stats
 
     if find_chromium() is None:
         pytest.skip("no Chromium at /usr/bin/chromium (CI installs it with apt)")

@@ -3,13 +3,15 @@ the compiled fast path against the reference loop, results that save and load, b
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from par4_pino.control import make_controller, saturate, uncertainty
 from par4_pino.errors import ParameterError
-from par4_pino.simulation import SimulationResult, SimulationSettings, simulate
-from par4_pino.simulation.fast import FastClosedLoop
+from par4_pino.simulation import ClosedLoop, SimulationResult, SimulationSettings, simulate
 from par4_pino.simulation.metrics import convergence_times
 
 QUIET = SimulationSettings(uncertainty=0.0)
@@ -79,7 +81,7 @@ def test_fast_path_equals_reference_loop(robot, name):
     """The compiled closed loop and the Python reference loop (numpy controllers, compiled
     plant step) agree to ≤ 1e-9 rad along the whole cycle, widths other than the default."""
     widths = np.linspace(0.05, 0.2, 21) if name == "tffpd" else None
-    loop = FastClosedLoop(name, robot=robot)
+    loop = ClosedLoop(name, robot=robot).compiled()
     fast = loop.run(widths)
     ref = simulate(name, "simplified", robot=robot, widths=widths)
     assert np.max(np.abs(fast.theta - ref.theta)) <= 1e-9
@@ -95,28 +97,32 @@ def test_fast_path_equals_reference_loop_off_the_default_setting(robot):
     controller (42 widths): the two loops still agree."""
     settings = SimulationSettings(torque_limit=1e9, initial_offset=0.3, uncertainty=0.0)
     widths = np.r_[np.linspace(0.05, 0.2, 21), np.linspace(0.2, 0.05, 21)]
-    loop = FastClosedLoop("tffpd", robot=robot, settings=settings, widths=np.full(42, 0.1))
-    assert loop.n_widths == 42  # the loop is built for the tuner it is given
-    fast = loop.run(widths)
+    spine = ClosedLoop("tffpd", robot=robot, settings=settings, widths=np.full(42, 0.1))
+    assert spine.layout.n_parameters == 42  # the loop is built for the tuner it is given
+    fast = spine.compiled().run(widths)
     ref = simulate("tffpd", "simplified", robot=robot, widths=widths, settings=settings)
     assert np.max(np.abs(fast.theta - ref.theta)) <= 1e-9
     np.testing.assert_allclose(fast.kp, ref.kp, atol=1e-6)
 
 
 def test_lost_forward_kinematics_is_reported_by_both_loops(robot, monkeypatch):
-    """The plant's FK error is checked in both loops (and a candidate of the bat algorithm
+    """The plant's FK error is checked in both engines (and a candidate of the bat algorithm
     whose run lost it scores +inf): force the check to fail with a negative tolerance."""
-    import par4_pino.simulation.fast as fast_mod
-    import par4_pino.simulation.loop as loop_mod
-    from par4_pino.errors import ConvergenceError
+    import dataclasses
 
-    loop = FastClosedLoop("tfpd", robot=robot)
-    monkeypatch.setattr(fast_mod, "FK_DRIFT_TOLERANCE", -1.0)
-    monkeypatch.setattr(loop_mod, "FK_DRIFT_TOLERANCE", -1.0)
-    with pytest.raises(ConvergenceError, match="forward kinematics"):
-        loop.run()
-    with pytest.raises(ConvergenceError, match="forward kinematics"):
-        simulate("tfpd", "simplified", robot=robot)
+    import par4_pino.simulation.plants as plants
+    from par4_pino.errors import DriftError
+
+    strict = dataclasses.replace(plants.PLANTS["simplified"], drift_tolerance=-1.0)
+    monkeypatch.setitem(plants.PLANTS, "simplified", strict)
+    monkeypatch.setattr(plants, "FK_DRIFT_TOLERANCE", -1.0)
+    loop = ClosedLoop("tfpd", robot=robot)
+    with pytest.raises(DriftError, match="forward kinematics"):
+        loop.run("compiled")
+    with pytest.raises(DriftError, match="forward kinematics"):
+        loop.run("reference")
+    runs = loop.compiled().population(np.zeros((2, 0)))
+    assert not runs.ok.any()
 
 
 def test_complete_plant_run_is_close_to_simplified(robot):
@@ -187,3 +193,35 @@ def test_bad_gains():
         make_controller("tfpd", kp=-1.0)
     with pytest.raises(ValueError, match="torque_limit"):
         SimulationSettings(torque_limit=0.0)
+
+
+FIRST_LANDING = json.loads((Path(__file__).parent / "data" / "first_landing_runs.json").read_text())
+
+
+@pytest.mark.parametrize("key", sorted(k for k in FIRST_LANDING if "/" in k))
+def test_numbers_are_those_of_the_first_landing(robot, key):
+    """The spine changed no number: θ, τ and K_p at eight samples of every controller on
+    both plants (and TFFPD with other widths) equal what the first landing's separate loops
+    computed (``tests/data/first_landing_runs.json``, written by that code). The simplified
+    plant to 1e-9 rad (the issue's bound; in fact bit-equal); the complete plant to 1e-9 rad
+    too (its start is assembled by Newton to 1e-13 m, the first landing's FK stopped at
+    1e-13 m of rod length and now stops at 1e-12 m before the same polish)."""
+    ref = FIRST_LANDING[key]
+    controller, plant = key.split("/")[:2]
+    widths = np.linspace(0.05, 0.2, 21) if key.endswith("widths") else None
+    r = simulate(controller, plant, robot=robot, widths=widths)
+    idx = ref["idx"]
+    np.testing.assert_allclose(r.theta[idx], ref["theta"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.tau[idx], ref["tau"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r.kp[idx], ref["kp"], rtol=0, atol=1e-6)
+
+
+def test_feedforward_and_objective_are_those_of_the_first_landing(robot):
+    from par4_pino.optimisation.objective import WidthsObjective
+
+    tau = robot.feedforward(robot.trajectory())
+    ff = FIRST_LANDING["feedforward"]
+    np.testing.assert_allclose(tau[ff["idx"]], ff["tau"], rtol=0, atol=1e-12)
+    w = np.linspace(0.05, 0.2, 21)
+    X = np.vstack([np.full(21, 0.1), w, np.linspace(0.3, 0.01, 21)])
+    np.testing.assert_allclose(WidthsObjective()(X), FIRST_LANDING["objective"], rtol=1e-12)

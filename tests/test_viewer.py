@@ -1,7 +1,7 @@
 """The Meshcat viewer seen by a real headless Chromium (no mocks), its server's lifetime, the
 self-contained export and ``par4 view``.
 
-Browser checks go through the DevTools protocol (:mod:`par4_pino.viewer.browser`):
+Browser checks go through the DevTools protocol (:mod:`tests.browser`):
 
 * not blank: a screenshot with the robot differs from one with only the robot's group hidden
   in more than ``MIN_ROBOT_PIXELS`` of the pixels (so the robot itself is drawn, not only the
@@ -35,16 +35,18 @@ import pinocchio as pin
 import pytest
 
 from par4_pino.simulation import SimulationResult
-from par4_pino.viewer import RobotViewer, ViewerError, animate_reference, animate_result, probe
+from par4_pino.viewer import RobotViewer, ViewerError, animate_reference, animate_result
 from par4_pino.viewer._server import MeshcatServer
-from par4_pino.viewer.browser import (
+from par4_pino.viewer.viewer import END_EFFECTOR_NODE, ERROR_NODE, PATH_NODE, frame_indices
+
+from . import probe
+from .browser import (
     DEFAULT_CHROMIUM,
     BrowserError,
     HeadlessChromium,
     changed_fraction,
     image_stats,
 )
-from par4_pino.viewer.viewer import END_EFFECTOR_NODE, ERROR_NODE, PATH_NODE, frame_indices
 
 #: Fraction of an 800 × 600 screenshot that must change when the robot is hidden (it covers
 #: about 8–10 % of the view; a blank or robot-less page changes nothing).
@@ -297,7 +299,10 @@ def test_server_dies_with_its_process():
         "sys.stdout.write(f'{s.pid}\\n'); sys.stdout.flush()\n"
         "time.sleep(60)\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    root = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
+    )
     pid = None
     try:
         pid = int(proc.stdout.readline())
@@ -347,14 +352,17 @@ def test_browser_dies_with_its_process():
         pytest.skip(f"{DEFAULT_CHROMIUM} does not exist (Debian package 'chromium')")
     script = (
         "import sys, time\n"
-        "from par4_pino.viewer.browser import HeadlessChromium\n"
+        "from tests.browser import HeadlessChromium\n"
         "b = HeadlessChromium(timeout=60.0)\n"
         "b.navigate('data:text/html,<p>hello</p>')\n"
         "assert b.evaluate('document.body.textContent') == 'hello'\n"
         "sys.stdout.write(f'{b.pid} {b._profile}\\n'); sys.stdout.flush()\n"
         "time.sleep(120)\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    root = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
+    )
     pid = profile = None
     try:
         line = proc.stdout.readline()

@@ -370,6 +370,33 @@ def _check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
     return tuple(out)
 
 
+def check_comparison(
+    methods: Sequence[str], seeds: Sequence[int], population: Any, budget: Any
+) -> tuple[tuple[str, ...], tuple[int, ...], int, int]:
+    """The arguments of :func:`compare_optimisers`, checked before any run.
+
+    Returns:
+        (methods, seeds, population, budget), normalised.
+
+    Raises:
+        ValueError: naming the bad argument (see :func:`compare_optimisers`).
+    """
+    methods = _check_methods(methods)
+    seeds = _check_seeds(seeds)
+    for name, v in (("budget", budget), ("population", population)):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    population, requested = int(population), int(budget)
+    if "de" in methods and population < _MIN_DE_POPULATION:
+        raise ValueError(
+            f"population must be >= {_MIN_DE_POPULATION} for differential evolution, "
+            f"got {population}"
+        )
+    if requested < population:
+        raise ValueError(f"budget ({requested}) must be at least population ({population})")
+    return methods, seeds, population, requested
+
+
 def _run_method(
     method: str,
     objective: Objective,
@@ -441,19 +468,7 @@ def compare_optimisers(
     from ..control.fuzzy import DEFAULT_WIDTHS, N_WIDTHS
     from ..optimisation.objective import WidthsObjective, default_bounds
 
-    methods = _check_methods(methods)
-    seeds = _check_seeds(seeds)
-    for name, v in (("budget", budget), ("population", population)):
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    population, requested = int(population), int(budget)
-    if "de" in methods and population < _MIN_DE_POPULATION:
-        raise ValueError(
-            f"population must be >= {_MIN_DE_POPULATION} for differential evolution, "
-            f"got {population}"
-        )
-    if requested < population:
-        raise ValueError(f"budget ({requested}) must be at least population ({population})")
+    methods, seeds, population, requested = check_comparison(methods, seeds, population, budget)
     budget = population * (requested // population)
     objective = objective if objective is not None else WidthsObjective()
     if not callable(objective):

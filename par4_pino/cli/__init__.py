@@ -15,7 +15,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from par4_pino import __version__
+from par4_pino._version import __version__
 from par4_pino.cli._core import PROG, REGISTRY, Context, Parser, UsageError, command
 from par4_pino.errors import Par4Error
 
@@ -27,7 +27,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.dynamics",
     "par4_pino.cli.evaluate",
     "par4_pino.cli.control",
-    "par4_pino.cli.study",
+    "par4_pino.cli.compare",
     "par4_pino.cli.reproduce",
     "par4_pino.cli.view",
 )

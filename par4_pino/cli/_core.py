@@ -24,7 +24,8 @@ import json
 import math
 import re
 import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -85,10 +86,28 @@ def command(
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-(inf|infinity|nan)$", re.I)
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Help that shows every option's default (taken from the library), not just some."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "%(default)" in text
+            or not action.option_strings
+            or default is None
+            or isinstance(default, bool)
+            or default is argparse.SUPPRESS
+        ):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line, ``par4: error: ...``, exit status 2."""
 
     def __init__(self, *args: Any, **kwargs: Any):
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
@@ -97,6 +116,85 @@ class Parser(argparse.ArgumentParser):
         where = f"{sub}: " if sub else ""
         hint = f"{PROG} {sub} --help" if sub else f"{PROG} --help"
         self.exit(2, f"{PROG}: error: {where}{message} (see '{hint}')\n")
+
+
+def one_of(what: str, names: Iterable[str]) -> Callable[[str], str]:
+    """argparse type: a name of a library registry (case-insensitive), or the library's
+    one-line refusal (``unknown plant 'x'; choose one of ...``)."""
+    names = tuple(names)
+
+    def parse(text: str) -> str:
+        key = text.lower()
+        if key not in names:
+            raise argparse.ArgumentTypeError(
+                f"unknown {what} {text!r}; choose one of {', '.join(names)}"
+            )
+        return key
+
+    parse.__name__ = what  # argparse names the type in some messages
+    return parse
+
+
+def add_choice(p: argparse.ArgumentParser, flag: str, what: str, names, default: str, help: str):
+    """An option taking one name of a registry, listed in its metavar."""
+    names = tuple(names)
+    p.add_argument(
+        flag,
+        type=one_of(what, names),
+        default=default,
+        metavar="{" + ",".join(names) + "}",
+        help=help,
+    )
+
+
+@contextmanager
+def usage_errors() -> Iterator[None]:
+    """Report the library's rejection of a command-line value as a usage error (exit 2)."""
+    try:
+        yield
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def add_json(p: argparse.ArgumentParser) -> None:
+    """The ``--json`` switch of every command that prints a report."""
+    p.add_argument("--json", action="store_true", help="machine-readable output (JSON)")
+
+
+def add_backend(p: argparse.ArgumentParser, *, scheduler: bool = True) -> None:
+    """``--backend``, ``--workers`` (and ``--scheduler``) of the optimisation backends."""
+    from par4_pino.optimisation import BACKEND_NAMES
+
+    add_choice(p, "--backend", "backend", BACKEND_NAMES, "batched", "where the bats are evaluated")
+    p.add_argument("--workers", type=int, help="workers of the process or dask backend")
+    if scheduler:
+        p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler, tcp://HOST:PORT")
+
+
+def add_objective(p: argparse.ArgumentParser) -> None:
+    """``--objective``: the form of eq (48)."""
+    from par4_pino.optimisation.objective import FORMS
+
+    add_choice(p, "--objective", "objective", FORMS, FORMS[0], "form of eq (48)")
+
+
+def check_backend(args: argparse.Namespace) -> None:
+    """The backend options, checked by the library before any work (a usage error)."""
+    from par4_pino.optimisation.backends import check_backend_options
+
+    with usage_errors():
+        check_backend_options(
+            args.backend, workers=args.workers, scheduler=getattr(args, "scheduler", None)
+        )
+
+
+def emit(ctx: Context, as_json: bool, data: Any, text: Callable[[], Iterable[str]]) -> int:
+    """Print ``data`` as JSON, or the lines of ``text()``; exit status 0."""
+    if as_json:
+        dump_json(data, ctx.stdout)
+    else:
+        ctx.stdout.writelines(f"{line}\n" for line in text())
+    return 0
 
 
 def finite_float(text: str) -> float:
@@ -180,17 +278,31 @@ def dump_json(obj: Any, stream: IO[str], *, compact: bool = False) -> None:
     stream.write(text + "\n")
 
 
-def write_csv(stream: IO[str], header: Sequence[str], columns: Iterable[np.ndarray]) -> None:
+def write_csv(
+    stream: IO[str],
+    header: Sequence[str],
+    columns: Iterable[np.ndarray],
+    *,
+    time_step: float | None = None,
+) -> None:
     """Write a CSV: one header row, then one row per sample of the (N,) or (N, k) columns.
 
     Numbers are written with ``repr`` (shortest round-trip), so reading them back gives the
-    same float64 values.
+    same float64 values; ``-0.0`` is written as ``0.0``. With ``time_step``, the first column
+    (time) is rounded to the decimals of the sample time (``0.0003``, not
+    ``0.00030000000000000003``).
     """
-    data = np.column_stack([np.asarray(c, dtype=float) for c in columns])
+    data = np.column_stack([np.asarray(c, dtype=float) for c in columns]) + 0.0  # no -0.0
     if data.shape[1] != len(header):
         raise ValueError(f"{len(header)} header names for {data.shape[1]} columns")
     stream.write(",".join(header) + "\n")
-    stream.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
+    fmt_t = repr
+    if time_step is not None:
+        digits = next((d for d in range(17) if round(time_step, d) == time_step), 16)
+        fmt_t = lambda v: repr(round(v, digits) + 0.0)  # noqa: E731
+    stream.writelines(
+        ",".join([fmt_t(row[0]), *map(repr, row[1:])]) + "\n" for row in data.tolist()
+    )
 
 
 def fmt_vec(values: Iterable[float], spec: str = ".6g") -> str:

@@ -80,6 +80,21 @@ def _output(path: str | None, stdout: IO[str]) -> Iterator[IO[str]]:
             yield fh
 
 
+def _write_samples(args, ctx: Context, compute) -> Any:
+    """Write one sampled quantity as CSV or JSON, to stdout or ``--out`` (opened first).
+
+    ``compute()`` returns (trajectory, CSV header, CSV columns, JSON data, result)."""
+    with _output(args.out, ctx.stdout) as out:
+        tr, header, columns, data, result = compute()
+        if args.json:
+            dump_json({"robot": ctx.robot_info(), **data}, out, compact=True)
+        else:
+            write_csv(out, header, columns, time_step=tr.spec.dt)
+    if args.out is not None:
+        ctx.note(f"wrote {len(tr)} samples to {args.out}")
+    return result
+
+
 @command(
     "trajectory",
     help="the sampled pick-and-place cycle (t, chi, dchi, ddchi, theta, dtheta, ddtheta)",
@@ -91,34 +106,31 @@ def _output(path: str | None, stdout: IO[str]) -> Iterator[IO[str]]:
 def trajectory(args: argparse.Namespace, ctx: Context) -> int:
     """Write the sampled cycle as CSV or JSON."""
     spec = spec_from_args(args)
-    with _output(args.out, ctx.stdout) as out:
+
+    def compute():
         tr = ctx.robot.trajectory(spec)
-        if args.json:
-            data = tr.to_dict()
-            data.pop("jerk")
-            data["robot"] = ctx.robot_info()
-            data["units"] = {
-                "t": "s",
-                "chi": "m, m, m, rad",
-                "dchi": "m/s, m/s, m/s, rad/s",
-                "ddchi": "m/s^2, m/s^2, m/s^2, rad/s^2",
-                "theta": "rad",
-                "dtheta": "rad/s",
-                "ddtheta": "rad/s^2",
-            }
-            dump_json(data, out, compact=True)
-        else:
-            cols = (tr.t, tr.chi, tr.dchi, tr.ddchi, tr.theta, tr.dtheta, tr.ddtheta)
-            write_csv(out, trajectory_header(), cols)
-    if args.out is not None:
-        ctx.note(f"wrote {len(tr)} samples to {args.out}")
+        data = tr.to_dict()
+        data.pop("jerk")
+        data["units"] = {
+            "t": "s",
+            "chi": "m, m, m, rad",
+            "dchi": "m/s, m/s, m/s, rad/s",
+            "ddchi": "m/s^2, m/s^2, m/s^2, rad/s^2",
+            "theta": "rad",
+            "dtheta": "rad/s",
+            "ddtheta": "rad/s^2",
+        }
+        cols = (tr.t, tr.chi, tr.dchi, tr.ddchi, tr.theta, tr.dtheta, tr.ddtheta)
+        return tr, trajectory_header(), cols, data, None
+
+    _write_samples(args, ctx, compute)
     return 0
 
 
 def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
     """Peak |τ| per joint [N m] and the time [s] of each peak."""
     k = np.argmax(np.abs(tau), axis=0)
-    return {"peak_abs_tau": np.abs(tau)[k, range(4)], "peak_time": t[k]}
+    return {"peak_abs_tau": np.abs(tau)[k, range(tau.shape[1])], "peak_time": t[k]}
 
 
 @command(
@@ -132,24 +144,21 @@ def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
 def feedforward(args: argparse.Namespace, ctx: Context) -> int:
     """Write t and τ_d as CSV or JSON, and the peak |τ| per joint."""
     spec = spec_from_args(args)
-    with _output(args.out, ctx.stdout) as out:
+
+    def compute():
         tr = ctx.robot.trajectory(spec)
         tau = ctx.robot.feedforward(tr)
         peaks = peak_torques(tr.t, tau)
-        if args.json:
-            data = {
-                "robot": ctx.robot_info(),
-                "spec": tr.to_dict()["spec"],
-                "t": tr.t,
-                "tau": tau,
-                **peaks,
-                "units": {"t": "s", "tau": "N m", "peak_abs_tau": "N m", "peak_time": "s"},
-            }
-            dump_json(data, out, compact=True)
-        else:
-            write_csv(out, FEEDFORWARD_HEADER, (tr.t, tau))
-    if args.out is not None:
-        ctx.note(f"wrote {len(tr)} samples to {args.out}")
+        data = {
+            "spec": tr.to_dict()["spec"],
+            "t": tr.t,
+            "tau": tau,
+            **peaks,
+            "units": {"t": "s", "tau": "N m", "peak_abs_tau": "N m", "peak_time": "s"},
+        }
+        return tr, FEEDFORWARD_HEADER, (tr.t, tau), data, peaks
+
+    peaks = _write_samples(args, ctx, compute)
     if not args.json:
         items = ", ".join(
             f"{v:.4g} (t = {t:.4g} s)" for v, t in zip(peaks["peak_abs_tau"], peaks["peak_time"])

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from par4_pino import __version__
+from par4_pino._version import __version__
 from par4_pino.cli._core import Context, command, dump_json, finite_float, fmt_vec
 
 #: The check value of ``par4 info``: IK at this pose χ = (x, y, z, φ) [m, m, m, rad].

@@ -7,13 +7,15 @@ lazily, so ``python -m par4_pino.complete.urdf`` runs without loading Pinocchio.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model
-    from .plant import CompletePlant, DriftError
-    from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily below
+    from ..errors import DriftError  # noqa: F401
+    from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model  # noqa: F401
+    from .plant import CompletePlant  # noqa: F401
+    from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf  # noqa: F401
 
 _WHERE = {
     "Assembly": "model",
@@ -21,7 +23,7 @@ _WHERE = {
     "CompleteModel": "model",
     "build_pinocchio_model": "model",
     "CompletePlant": "plant",
-    "DriftError": "plant",
+    "DriftError": "plant",  # par4_pino.errors.DriftError, re-exported
     "closure_pairs": "urdf",
     "frame_names": "urdf",
     "generate_closures": "urdf",
@@ -29,22 +31,5 @@ _WHERE = {
     "write_urdf": "urdf",
 }
 
-__all__ = [
-    "Assembly",
-    "AssemblyError",
-    "CompleteModel",
-    "CompletePlant",
-    "DriftError",
-    "build_pinocchio_model",
-    "closure_pairs",
-    "frame_names",
-    "generate_closures",
-    "generate_urdf",
-    "write_urdf",
-]
-
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__ = sorted(_WHERE)
+__getattr__ = lazy_exports(__name__, _WHERE)

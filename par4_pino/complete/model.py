@@ -31,7 +31,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import Par4Error
-from ..kinematics import KinematicModel, newton_fk
+from ..kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from ..params import RobotParameters
 from .constraints import LoopClosures, frame_index
 from .urdf import (
@@ -48,17 +48,13 @@ from .urdf import (
     rod_joint_names,
 )
 
-#: Forward-kinematics convergence: max rod-length violation [m] (eq 1, ``fk_newton``'s err).
-FK_TOL = 1e-13
-#: Calls of ``fk_newton`` (each 4 Newton steps) before giving up.
-FK_MAX_CALLS = 12
-#: Target of the Newton polish on the closure residual [m] (max over closures of ‖p₂ − p₁‖).
+#: Target of the Newton polish on the closure residual [m] (max over closures of ‖p₂ − p₁‖):
+#: tighter than forward kinematics' rod-length tolerance, since the 24 closure rows are what
+#: the plant's drift monitor and the reduced dynamics see.
 POLISH_TOL = 1e-13
 #: Largest closure residual accepted from an assembly [m].
 ASSEMBLY_TOL = 1e-10
 POLISH_MAX_ITER = 6
-#: Largest rod-length violation accepted for a user-given χ [m] (it is then polished).
-CHI_TOL = 1e-9
 
 
 class AssemblyError(Par4Error, ValueError):
@@ -247,15 +243,16 @@ class CompleteModel:
         """χ from θ by Newton on eq (1): the package's ``fk_guess`` and ``fk_newton``.
 
         ``fk_newton`` (4 Newton steps per call) is repeated until its rod-length error is below
-        ``FK_TOL``; a warm start ``chi0`` is tried first, then ``fk_guess(θ)``.
+        :data:`~par4_pino.kinematics.FK_TOLERANCE`; a warm start ``chi0`` is tried first, then
+        ``fk_guess(θ)``.
 
         Args:
             theta: actuated angles [rad], (4,).
             chi0: starting pose (a warm start, e.g. the previous sample's χ), or None.
 
         Raises:
-            AssemblyError: if Newton does not converge (θ unreachable or singular), naming θ,
-                the limb whose rod misses most and by how much.
+            ForwardKinematicsError: if Newton does not converge (θ unreachable or singular),
+                naming θ, the limb whose rod misses most and by how much.
         """
         theta = _as_angles(theta, "theta")
         return self._fk(theta, chi0)
@@ -272,19 +269,7 @@ class CompleteModel:
                 yield np.asarray(chi0, dtype=float)
             yield np.array(F["fk_guess"](theta)).ravel()  # then the default start
 
-        chi, err, ok = newton_fk(step, theta, starts(), tol=FK_TOL, max_calls=FK_MAX_CALLS)
-        if ok:
-            return chi
-        limb = None
-        if np.all(np.isfinite(chi)):
-            miss = self._rod_violation(chi, theta)
-            limb, err = int(np.argmax(miss)) + 1, float(np.max(miss))
-        raise AssemblyError(
-            theta,
-            err,
-            limb,
-            "forward kinematics did not converge (unreachable or singular joint angles)",
-        )
+        return solve_fk(step, theta, starts(), rod_violation=self._rod_violation)
 
     def _rod_violation(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """| ‖C_i − B_i‖ − l | per limb [m], (4,) (eq 1)."""
@@ -359,7 +344,8 @@ class CompleteModel:
             chi_guess: a warm start for forward kinematics (e.g. the previous sample's χ).
 
         Raises:
-            AssemblyError: θ unreachable, χ inconsistent with θ, or residual > ``ASSEMBLY_TOL``.
+            ForwardKinematicsError: θ unreachable (forward kinematics did not converge).
+            AssemblyError: χ inconsistent with θ, or residual > ``ASSEMBLY_TOL``.
             ValueError: wrong shapes or non-finite inputs.
         """
         theta = _as_angles(theta, "theta")
@@ -377,7 +363,7 @@ class CompleteModel:
             chi = self._fk(theta, chi_guess)
         else:
             miss = self._rod_violation(chi, theta)
-            if not np.max(miss) < CHI_TOL:
+            if not np.max(miss) <= CHI_TOLERANCE:
                 raise AssemblyError(
                     theta,
                     float(np.max(miss)),

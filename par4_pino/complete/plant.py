@@ -35,18 +35,15 @@ raised above ``drift_tol``.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..errors import Par4Error
+from ..errors import DriftError
 from .constraints import LoopClosures
 from .urdf import closure_pairs
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import CompleteModel
 
 #: Baumgarte gains (K_p [1/s²], K_d [1/s]): critically damped error dynamics, ë + K_d ė + K_p e
 #: = 0 with K_d = 2√K_p, time constant 1/√K_p = 10 ms.
@@ -55,34 +52,11 @@ DEFAULT_BAUMGARTE = (1e4, 2e2)
 DEFAULT_DRIFT_TOL = 1e-6
 
 
-class DriftError(Par4Error, RuntimeError):
-    """The loop-closure drift of a simulation exceeded its tolerance.
-
-    Attributes:
-        residual: the drift found, max over closures of ‖p₂ − p₁‖ [m].
-        tolerance: the largest drift accepted [m].
-        time: simulation time [s] of the state where it was found.
-        closure: name of the worst closure (``"rod1_plus_end=C1_plus"``).
-    """
-
-    def __init__(self, residual: float, tolerance: float, time: float, closure: str = ""):
-        self.residual = float(residual)
-        self.tolerance = float(tolerance)
-        self.time = float(time)
-        self.closure = closure
-        at = f" at closure {closure}" if closure else ""
-        super().__init__(
-            f"loop drift {self.residual:.3g} m exceeds the tolerance {self.tolerance:.3g} m "
-            f"at t = {self.time:.6g} s{at} (reduce dt, add substeps or raise the Baumgarte "
-            "gains)"
-        )
-
-
 class CompletePlant:
     """Simulator of the closed chain under actuator torques.
 
     Args:
-        model: the complete model.
+        model: the complete model (:class:`~par4_pino.complete.CompleteModel`).
         theta0: initial actuated angles [rad], (4,).
         dtheta0: initial actuated rates [rad/s], (4,); zeros if None.
         chi0: a pose consistent with ``theta0`` (skips forward kinematics), or None.
@@ -98,7 +72,7 @@ class CompletePlant:
 
     def __init__(
         self,
-        model: CompleteModel,
+        model: Any,
         theta0: ArrayLike,
         dtheta0: ArrayLike | None = None,
         *,
@@ -216,7 +190,13 @@ class CompletePlant:
             drift = cl.max_residual_after_dynamics()
             self._q, self._v, self._a, self._last_drift = q, v, a, drift
             if not drift <= self.drift_tol:
-                raise DriftError(drift, self.drift_tol, self._t, cl.worst_closure())
+                raise DriftError(
+                    drift,
+                    self.drift_tol,
+                    self._t,
+                    f"closure {cl.worst_closure()}",
+                    "reduce dt, add substeps or raise the Baumgarte gains",
+                )
 
     def run(self, tau, dt: float) -> np.ndarray:
         """Step through a torque sequence (N, 4), holding each row for ``dt``.

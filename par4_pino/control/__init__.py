@@ -1,17 +1,19 @@
-"""Controllers of §IV: TFPD (eq 31), fuzzy-tuned TFFPD (eqs 33–40) and CTC (eq 49)."""
+"""Controllers of §IV: TFPD (eq 31), fuzzy-tuned TFFPD (eqs 33–40) and CTC (eq 49), the
+:class:`Controller` and :class:`Model` protocols, and the registry :data:`CONTROLLERS`."""
 
-from .controllers import (
+from .base import (
     CONTROLLERS,
-    CTC,
-    TFFPD,
-    TFPD,
     Controller,
     ControlOutput,
+    Dynamics,
+    Model,
     Reference,
     make_controller,
+    register_controller,
     saturate,
     uncertainty,
 )
+from .controllers import CTC, TFFPD, TFPD
 from .fuzzy import DEFAULT_WIDTHS, FuzzyGains, FuzzyTuner, casadi_fuzzy_gains, fuzzy_gains
 
 __all__ = [
@@ -22,12 +24,15 @@ __all__ = [
     "TFPD",
     "ControlOutput",
     "Controller",
+    "Dynamics",
     "FuzzyGains",
     "FuzzyTuner",
+    "Model",
     "Reference",
     "casadi_fuzzy_gains",
     "fuzzy_gains",
     "make_controller",
+    "register_controller",
     "saturate",
     "uncertainty",
 ]

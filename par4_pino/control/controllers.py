@@ -1,7 +1,7 @@
 r"""The three controllers of §IV–V: TFPD (eq 31), fuzzy-tuned TFFPD (eqs 33–34) and CTC (eq 49).
 
-Each control law is written once and evaluates either on numpy arrays (the reference
-simulation loop) or on CasADi expressions (the compiled closed loop), chosen by ``ops``.
+Each control law is written once and evaluates on numpy arrays (the reference simulation
+loop) or on CasADi expressions (the compiled closed loop), through :func:`par4_pino._ops.backend`.
 
 Sign conventions (the paper's are inconsistent, see ``docs/paper-notes.md``): the tracking
 error is e = θ − θ_d (eq 27) for every controller. TFPD and TFFPD apply
@@ -12,111 +12,165 @@ the error dynamics ë + K_cd ė + K_cp e = 0 stable; the paper writes + for both
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
-import casadi as ca
 import numpy as np
 
-from ..errors import ParameterError
-from .fuzzy import DEFAULT_WIDTHS, FuzzyTuner
+from .._ops import backend, is_symbolic
+from ..params import N_LIMBS
+from .base import ControlOutput, Dynamics, Reference, gain_vector, register_controller
+from .fuzzy import DEFAULT_WIDTHS, FuzzyTuner, _np_check_widths
 
-#: The controller names understood by :func:`make_controller`.
-CONTROLLERS = ("tfpd", "tffpd", "ctc")
-
-
-class Reference(NamedTuple):
-    """One sample of the reference: θ_d, θ̇_d, θ̈_d [rad, /s, /s²] and τ_d [N m] (eq 31)."""
-
-    theta: Any
-    dtheta: Any
-    ddtheta: Any
-    tau: Any
+#: Options of :class:`FuzzyTuner` that :meth:`TFFPD.from_options` accepts by keyword.
+TUNER_OPTIONS = ("input_scale", "kp_range", "kd_range", "output_scale", "joint_controller")
 
 
-class ControlOutput(NamedTuple):
-    """A controller's output: torque command [N m] (before saturation) and the gains used."""
+class _PD:
+    """What the gain-based controllers share: gains sized to the joints, no parameters."""
 
-    tau: Any
-    kp: Any
-    kd: Any
+    name: ClassVar[str]
+    needs_model: ClassVar[bool] = False
+    has_widths: ClassVar[bool] = False
+    #: Units of the gains, for the CLI help and the docs.
+    units: ClassVar[tuple[str, str]] = ("N m/rad", "N m s/rad")
+
+    def __post_init__(self) -> None:
+        n = int(self.n_joints)
+        if n < 1:
+            raise ValueError(f"n_joints must be positive, got {self.n_joints!r}")
+        object.__setattr__(self, "n_joints", n)
+        object.__setattr__(self, "kp", gain_vector("kp", self.kp, n))
+        object.__setattr__(self, "kd", gain_vector("kd", self.kd, n))
+        if not isinstance(self.model, str) or not self.model:
+            raise ValueError(f"model must be a model name, got {self.model!r}")
+
+    @property
+    def n_parameters(self) -> int:
+        """No tunable parameters."""
+        return 0
+
+    def parameters(self) -> np.ndarray:
+        """The empty parameter vector."""
+        return np.zeros(0)
+
+    def check_parameters(self, values: Any) -> np.ndarray:
+        """Accept only an empty vector (or None)."""
+        v = np.zeros(0) if values is None else np.asarray(values, dtype=float).ravel()
+        if v.size:
+            raise ValueError(f"controller {self.name!r} takes no parameters, got {v.size}")
+        return v
+
+    def with_parameters(self, values: Any) -> Any:
+        """This controller with other parameter values (none here: itself)."""
+        self.check_parameters(values)
+        return self
+
+    def settings(self) -> dict[str, Any]:
+        """Plain-data description (saved with results)."""
+        return {
+            "name": self.name,
+            "kp": self.kp.tolist(),
+            "kd": self.kd.tolist(),
+            "model": self.model,
+        }
 
 
-#: Dynamics callback of CTC: (θ, θ̇) → (M, C θ̇, G) of the simplified model.
-Dynamics = Callable[[Any, Any], tuple[Any, Any, Any]]
-
-
-def _gain_vector(name: str, value: Any) -> np.ndarray:
-    v = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
-    if not np.all(np.isfinite(v)) or np.any(v < 0):
-        raise ParameterError(name, f"gains must be finite and non-negative, got {value!r}")
-    return v
-
-
-def _const(v: np.ndarray, symbolic: bool) -> Any:
-    return ca.DM(v) if symbolic else v
-
-
-def _is_symbolic(x: Any) -> bool:
-    return isinstance(x, ca.SX | ca.MX)
-
-
+@register_controller
 @dataclass(frozen=True)
-class TFPD:
+class TFPD(_PD):
     """PD with offline torque feedforward, eq (31): τ = τ_d − (K_p e + K_d ė).
 
     Attributes:
-        kp: K_p, (4,) or a scalar [N m/rad] (§V: 2·10⁴).
-        kd: K_d, (4,) or a scalar [N m s/rad] (§V: 2·10²).
+        kp: K_p, (n,) or a scalar [N m/rad] (§V: 2·10⁴).
+        kd: K_d, (n,) or a scalar [N m s/rad] (§V: 2·10²).
+        model: the model of the offline feedforward τ_d (eq 31).
+        n_joints: number of joints the gains are sized to.
     """
+
+    name: ClassVar[str] = "tfpd"
 
     kp: Any = 2e4
     kd: Any = 2e2
-    name: str = field(default="tfpd", init=False)
-    needs_model: bool = field(default=False, init=False)
+    model: str = "simplified"
+    n_joints: int = N_LIMBS
 
-    def __post_init__(self):
-        object.__setattr__(self, "kp", _gain_vector("kp", self.kp))
-        object.__setattr__(self, "kd", _gain_vector("kd", self.kd))
-
-    def _gains(self, e, de, widths):
-        sym = _is_symbolic(e)
-        return _const(self.kp, sym), _const(self.kd, sym)
+    def _gains(self, e: Any, de: Any, parameters: Any) -> tuple[Any, Any]:
+        b = backend(e)
+        return b.const(self.kp), b.const(self.kd)
 
     def control(
-        self, theta, dtheta, ref: Reference, *, dynamics=None, widths=None
+        self, theta, dtheta, ref: Reference, *, dynamics: Dynamics | None = None, parameters=None
     ) -> ControlOutput:
         """τ of eq (31) at the measured state (numpy or CasADi)."""
         e, de = theta - ref.theta, dtheta - ref.dtheta
-        kp, kd = self._gains(e, de, widths)
+        kp, kd = self._gains(e, de, parameters)
         return ControlOutput(ref.tau - (kp * e + kd * de), kp, kd)
 
-    def settings(self) -> dict:
-        """Plain-data description (saved with results)."""
-        return {"name": self.name, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
-
+@register_controller
 @dataclass(frozen=True)
 class TFFPD(TFPD):
     """TFPD with fuzzy-tuned gains, eqs (33)–(34): K'_p = K_p + diag(Δk_p), K'_d = K_d + diag(Δk_d).
+
+    Its parameters are the tuner's widths L (eq 47): 21 shared, or 21 per fuzzy controller.
 
     Attributes:
         tuner: the fuzzy tuner (its widths are the paper's 21 bottom widths, eq 47).
     """
 
+    name: ClassVar[str] = "tffpd"
+    has_widths: ClassVar[bool] = True
+
     tuner: FuzzyTuner = field(default_factory=FuzzyTuner)
-    name: str = field(default="tffpd", init=False)
 
-    def _gains(self, e, de, widths):
-        if _is_symbolic(e):
-            g = self.tuner.casadi_gains(e, de, widths)
-            return ca.DM(self.kp) + g.dkp, ca.DM(self.kd) + g.dkd
-        g = self.tuner.gains(e, de)
-        return self.kp + g.dkp, self.kd + g.dkd
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.tuner.n_joints != self.n_joints:
+            raise ValueError(
+                f"the fuzzy tuner drives {self.tuner.n_joints} joints, the gains {self.n_joints}"
+            )
 
-    def settings(self) -> dict:
+    @classmethod
+    def from_options(cls, *, widths: Any = None, **options: Any) -> TFFPD:
+        """A TFFPD from keyword options: gains, ``model``, ``widths`` and the tuner's options
+        (:data:`TUNER_OPTIONS`)."""
+        tuner_kw = {k: options.pop(k) for k in list(options) if k in TUNER_OPTIONS}
+        w = DEFAULT_WIDTHS if widths is None else widths
+        if "n_joints" in options and "joint_controller" not in tuner_kw:
+            n = int(options["n_joints"])
+            tuner_kw["joint_controller"] = tuple(j % 2 for j in range(n))
+        return cls(tuner=FuzzyTuner(widths=w, **tuner_kw), **options)
+
+    @property
+    def n_parameters(self) -> int:
+        """Number of widths: 21 shared, or 21 per fuzzy controller."""
+        return int(self.tuner.widths.shape[0])
+
+    def parameters(self) -> np.ndarray:
+        """The tuner's widths."""
+        return np.array(self.tuner.widths)
+
+    def check_parameters(self, values: Any) -> np.ndarray:
+        """Widths as a checked (n_parameters,) array (the default widths if None)."""
+        if values is None:
+            return self.parameters()
+        return np.array(_np_check_widths(values, self.n_parameters))
+
+    def with_parameters(self, values: Any) -> TFFPD:
+        """This controller with other widths."""
+        return replace(self, tuner=replace(self.tuner, widths=self.check_parameters(values)))
+
+    def _gains(self, e: Any, de: Any, parameters: Any) -> tuple[Any, Any]:
+        if is_symbolic(e):
+            g = self.tuner.casadi_gains(e, de, parameters)
+        else:
+            tuner = self.tuner if parameters is None else self.with_parameters(parameters).tuner
+            g = tuner.gains(e, de)
+        b = backend(e)
+        return b.const(self.kp) + g.dkp, b.const(self.kd) + g.dkd
+
+    def settings(self) -> dict[str, Any]:
         """Plain-data description (saved with results)."""
         t = self.tuner
         return {
@@ -130,78 +184,38 @@ class TFFPD(TFPD):
         }
 
 
+@register_controller
 @dataclass(frozen=True)
-class CTC:
-    """Computed-torque control, eq (49), on the simplified model evaluated online.
+class CTC(_PD):
+    """Computed-torque control, eq (49), on a model evaluated online.
 
     τ = M(θ) u + C(θ, θ̇) θ̇ + G(θ), u = θ̈_d − K_cd ė − K_cp e.
 
     Attributes:
         kp: K_cp [1/s²] (§V: 2·10⁴).
         kd: K_cd [1/s] (§V: 4·10²).
+        model: the model evaluated online.
+        n_joints: number of joints the gains are sized to.
     """
+
+    name: ClassVar[str] = "ctc"
+    needs_model: ClassVar[bool] = True
+    units: ClassVar[tuple[str, str]] = ("1/s^2", "1/s")
 
     kp: Any = 2e4
     kd: Any = 4e2
-    name: str = field(default="ctc", init=False)
-    needs_model: bool = field(default=True, init=False)
+    model: str = "simplified"
+    n_joints: int = N_LIMBS
 
-    def __post_init__(self):
-        object.__setattr__(self, "kp", _gain_vector("kp", self.kp))
-        object.__setattr__(self, "kd", _gain_vector("kd", self.kd))
-
-    def control(self, theta, dtheta, ref: Reference, *, dynamics: Dynamics, widths=None):
+    def control(
+        self, theta, dtheta, ref: Reference, *, dynamics: Dynamics | None = None, parameters=None
+    ) -> ControlOutput:
         """τ of eq (49) at the measured state; ``dynamics`` gives M, Cθ̇, G there."""
+        if dynamics is None:
+            raise ValueError("CTC evaluates the model online: pass dynamics=")
         e, de = theta - ref.theta, dtheta - ref.dtheta
-        sym = _is_symbolic(e)
-        kp, kd = _const(self.kp, sym), _const(self.kd, sym)
+        b = backend(e)
+        kp, kd = b.const(self.kp), b.const(self.kd)
         M, c, g = dynamics(theta, dtheta)
         u = ref.ddtheta - kd * de - kp * e
         return ControlOutput(M @ u + c + g, kp, kd)
-
-    def settings(self) -> dict:
-        """Plain-data description (saved with results)."""
-        return {"name": self.name, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
-
-
-Controller = TFPD | TFFPD | CTC
-
-
-def make_controller(name: str, *, widths: Any = None, **kwargs: Any) -> Controller:
-    """A controller by name: ``"tfpd"``, ``"tffpd"`` or ``"ctc"``.
-
-    Args:
-        name: the controller.
-        widths: the 21 fuzzy widths of TFFPD (default: Fig. 9/10's); rejected for others.
-        **kwargs: gains (``kp``, ``kd``) or, for TFFPD, ``tuner`` options.
-
-    Raises:
-        ValueError: unknown name, or widths given to a controller without fuzzy tuning.
-    """
-    key = str(name).lower()
-    if key not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
-    if key == "tffpd":
-        tuner_keys = {"input_scale", "kp_range", "kd_range", "output_scale", "joint_controller"}
-        tuner_kw = {k: kwargs.pop(k) for k in list(kwargs) if k in tuner_keys}
-        w = DEFAULT_WIDTHS if widths is None else widths
-        return TFFPD(tuner=FuzzyTuner(widths=w, **tuner_kw), **kwargs)
-    if widths is not None:
-        raise ValueError(f"controller {name!r} has no fuzzy widths; widths apply to 'tffpd'")
-    return TFPD(**kwargs) if key == "tfpd" else CTC(**kwargs)
-
-
-def saturate(tau: Any, limit: float) -> Any:
-    """The saturation block of Fig. 12: clip every torque to ±limit [N m]."""
-    if not (math.isfinite(limit) and limit > 0):
-        raise ValueError(f"torque limit must be finite and positive [N m], got {limit!r}")
-    if _is_symbolic(tau):
-        return ca.fmin(ca.fmax(tau, -limit), limit)
-    return np.clip(tau, -limit, limit)
-
-
-def uncertainty(theta: Any, dtheta: Any, amplitude: float = 2.0) -> Any:
-    """The un-modelled uncertainty of eq (50): f_i = 2 sin θ_i − 2 sin θ̇_i [N m]."""
-    if _is_symbolic(theta):
-        return amplitude * (ca.sin(theta) - ca.sin(dtheta))
-    return amplitude * (np.sin(theta) - np.sin(dtheta))

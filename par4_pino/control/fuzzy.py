@@ -52,6 +52,7 @@ from typing import Any, NamedTuple
 import casadi as ca
 import numpy as np
 
+from .._ops import CASADI, NUMPY, is_symbolic
 from ..errors import Par4Error, ParameterError
 
 __all__ = [
@@ -283,12 +284,8 @@ def _ca_group_sum(m: Any, groups: tuple[tuple[int, ...], ...]) -> Any:
     return ca.vertcat(*[ca.sum1(m[list(idx)]) for idx in groups])
 
 
-def _is_symbolic(x: Any) -> bool:
-    return isinstance(x, ca.SX | ca.MX)
-
-
 def _ca_check_input(x: Any, name: str) -> Any:
-    if _is_symbolic(x):
+    if is_symbolic(x):
         if x.numel() != 1:
             raise FuzzyInputError(
                 name,
@@ -303,7 +300,7 @@ def _ca_check_input(x: Any, name: str) -> Any:
 
 
 def _ca_check_widths(widths: Any, n: int = N_WIDTHS) -> Any:
-    if _is_symbolic(widths):
+    if is_symbolic(widths):
         if widths.numel() != n or min(widths.shape) != 1:
             raise ParameterError("widths", f"expected a vector of {n}, got shape {widths.shape}")
         return widths
@@ -312,8 +309,8 @@ def _ca_check_widths(widths: Any, n: int = N_WIDTHS) -> Any:
 
 NUMPY_OPS = Ops(
     name="numpy",
-    fmin=np.minimum,
-    fmax=np.maximum,
+    fmin=NUMPY.fmin,
+    fmax=NUMPY.fmax,
     vector=lambda values: np.asarray(values, dtype=float),
     against=lambda v, x: v.reshape(v.shape[:1] + (1,) * np.ndim(x)),
     concat=lambda stacks: np.concatenate(stacks, axis=0),
@@ -328,8 +325,8 @@ NUMPY_OPS = Ops(
 
 CASADI_OPS = Ops(
     name="casadi",
-    fmin=ca.fmin,
-    fmax=ca.fmax,
+    fmin=CASADI.fmin,
+    fmax=CASADI.fmax,
     vector=lambda values: ca.vertcat(*values),
     against=lambda v, x: v,
     concat=lambda stacks: ca.vertcat(*stacks),
@@ -603,7 +600,7 @@ def casadi_fuzzy_gains(
 
 
 def _as_casadi(x: Any, name: str) -> Any:
-    if _is_symbolic(x):
+    if is_symbolic(x):
         return x
     arr = _np_check_input(x, name)
     return ca.DM(np.atleast_1d(arr).reshape(arr.size, 1) if arr.ndim < 2 else arr)
@@ -664,14 +661,20 @@ class FuzzyTuner:
                     f"joint_controller[{j}]",
                     f"controller {c} does not exist ({n_c} input scales given)",
                 )
-        w = np.asarray(self.widths, dtype=float) if not _is_symbolic(self.widths) else None
+        w = np.asarray(self.widths, dtype=float) if not is_symbolic(self.widths) else None
         if w is None:
             raise ParameterError(
                 "widths",
                 "the tuner holds numeric widths; pass symbolic widths to casadi_gains instead",
             )
         w = w.ravel() if w.ndim == 2 else w
-        n_w = N_WIDTHS if w.shape == (N_WIDTHS,) else N_WIDTHS * n_c
+        allowed = sorted({N_WIDTHS, N_WIDTHS * n_c})
+        if w.shape not in [(n,) for n in allowed]:
+            per = f" or {N_WIDTHS * n_c} (one set per fuzzy controller)" if n_c > 1 else ""
+            raise ParameterError(
+                "widths", f"expected {N_WIDTHS} numbers (eq 47, shared){per}, got shape {w.shape}"
+            )
+        n_w = w.shape[0]
         w = np.array(_np_check_widths(w, n_w))
         w.setflags(write=False)
         kp_scale, kd_scale = _output_scale(self.kp_range, self.kd_range, self.output_scale)

@@ -1,7 +1,8 @@
-"""The forward-kinematics iteration shared by every caller of ``fk_guess``/``fk_newton``.
+"""Forward kinematics by Newton's method on eq (1), shared by every model of the package.
 
-Callers pass the two functions however they evaluate them (compiled and batched for the
-``Robot``, CasADi's VM for the complete model) and decide what a failure means.
+Callers pass ``fk_newton`` however they evaluate it (compiled and batched for the
+:class:`~par4_pino.Robot`, CasADi's VM for the complete model); failures are reported the
+same way everywhere, as :class:`~par4_pino.errors.ForwardKinematicsError`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,20 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
+from ..errors import ForwardKinematicsError
+from .symbolic import FK_STEPS_PER_CALL
+
 Step = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+#: Forward kinematics has converged when every rod length is within this of l [m] (eq 1):
+#: four orders above round-off on ~0.5 m lengths, and far below anything the models resolve.
+FK_TOLERANCE = 1e-12
+#: Calls of ``fk_newton`` (each :data:`FK_STEPS_PER_CALL` Newton steps) before a start is
+#: abandoned; Newton from ``fk_guess`` converges in about 8 steps on the workspace.
+FK_MAX_CALLS = 12
+#: A pose χ given together with θ must satisfy eq (1) to within this rod-length error [m].
+#: Looser than :data:`FK_TOLERANCE` so that poses written with ~9 significant digits pass.
+CHI_TOLERANCE = 1e-8
 
 
 def newton_fk(
@@ -18,8 +32,8 @@ def newton_fk(
     theta: np.ndarray,
     starts: Iterable[np.ndarray],
     *,
-    tol: float,
-    max_calls: int,
+    tol: float = FK_TOLERANCE,
+    max_calls: int = FK_MAX_CALLS,
 ) -> tuple[np.ndarray | None, float, bool]:
     """Iterate ``fk_newton`` (a few Newton steps on eq 1 per call) from each start in turn.
 
@@ -47,3 +61,45 @@ def newton_fk(
             if worst <= tol:
                 return chi, worst, True
     return chi, worst, False
+
+
+def solve_fk(
+    fk_newton: Step,
+    theta: np.ndarray,
+    starts: Iterable[np.ndarray],
+    *,
+    rod_violation: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    tol: float = FK_TOLERANCE,
+    max_calls: int = FK_MAX_CALLS,
+) -> np.ndarray:
+    """χ of θ (one sample (n,) or a batch (N, n)) by :func:`newton_fk`, or an error.
+
+    Args:
+        fk_newton, theta, starts, tol, max_calls: see :func:`newton_fk`.
+        rod_violation: ``(chi, theta) -> |‖C_i − B_i‖ − l|`` per limb [m], (n,) or (N, n),
+            to name the worst sample and limb of a failure.
+
+    Raises:
+        ForwardKinematicsError: no start converged; names θ of the worst sample, its
+            residual, the limb that misses most and, for a batch, the sample.
+    """
+    chi, worst, ok = newton_fk(fk_newton, theta, starts, tol=tol, max_calls=max_calls)
+    if ok:
+        return chi
+    theta = np.asarray(theta, dtype=float)
+    th = np.atleast_2d(theta)
+    k, limb = 0, None
+    if chi is not None and np.all(np.isfinite(chi)):
+        with np.errstate(invalid="ignore", over="ignore"):
+            miss = np.atleast_2d(rod_violation(chi, theta))
+        per = np.where(np.isfinite(miss), miss, np.inf)
+        k = int(np.argmax(np.max(per, axis=1)))
+        limb = int(np.argmax(per[k])) + 1
+        worst = float(per[k, limb - 1])
+    raise ForwardKinematicsError(
+        th[k],
+        worst,
+        max_calls * FK_STEPS_PER_CALL,
+        limb=limb,
+        sample=k if theta.ndim == 2 else None,
+    )

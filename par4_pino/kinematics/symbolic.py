@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..params import RobotParameters
+from ..params import POSE_DOF, RobotParameters
 
 #: Newton steps unrolled inside one call of ``fk_newton``.
 FK_STEPS_PER_CALL = 4
@@ -56,12 +56,14 @@ class KinematicModel:
 
     def __init__(self, params: RobotParameters):
         self.params = params
-        self.chi = ca.SX.sym("chi", 4)
-        self.theta = ca.SX.sym("theta", 4)
-        self.dtheta = ca.SX.sym("dtheta", 4)
-        self.a = ca.DM(params.a.T)  # 3x4
-        self.u = ca.DM(params.u.T)  # 3x4
-        self.c_local = ca.DM(params.c.T)  # 3x4
+        #: Limbs (= actuated joints, the length of θ) and pose coordinates (of χ).
+        self.n_limbs, self.n_pose = params.n_limbs, POSE_DOF
+        self.chi = ca.SX.sym("chi", self.n_pose)
+        self.theta = ca.SX.sym("theta", self.n_limbs)
+        self.dtheta = ca.SX.sym("dtheta", self.n_limbs)
+        self.a = ca.DM(params.a.T)  # 3 x n_limbs
+        self.u = ca.DM(params.u.T)
+        self.c_local = ca.DM(params.c.T)
         self.sigma = params.on_upper  # numpy (4,), 1 upper / 0 lower
         self.pitch = params.pitch
         self.dz0 = params.platform.height_offset
@@ -73,7 +75,7 @@ class KinematicModel:
         """B_i = A_i + R_i R_z(θ_i)(b, 0, 0)ᵀ, 3×4."""
         R = self.params.R
         cols = []
-        for i in range(4):
+        for i in range(self.n_limbs):
             arm = ca.vertcat(self.b_len * ca.cos(theta[i]), self.b_len * ca.sin(theta[i]), 0)
             cols.append(self.a[:, i] + ca.DM(R[i]) @ arm)
         return ca.horzcat(*cols)
@@ -88,7 +90,7 @@ class KinematicModel:
         """C_i = p_{k(i)} + c_i, 3×4."""
         p_low, p_up = self.platform_centres(chi)
         return ca.horzcat(
-            *[(p_up if self.sigma[i] else p_low) + self.c_local[:, i] for i in range(4)]
+            *[(p_up if self.sigma[i] else p_low) + self.c_local[:, i] for i in range(self.n_limbs)]
         )
 
     def points(self, chi: ca.SX, theta: ca.SX) -> LimbPoints:
@@ -117,7 +119,7 @@ class KinematicModel:
         R = self.params.R
         c = self.attachments(chi)
         theta, margin = [], []
-        for i in range(4):
+        for i in range(self.n_limbs):
             d = ca.DM(R[i].T) @ (c[:, i] - self.a[:, i])
             K = (ca.sumsqr(d) + self.b_len**2 - self.l_len**2) / (2 * self.b_len)
             rho2 = d[0] ** 2 + d[1] ** 2
@@ -146,14 +148,19 @@ class KinematicModel:
     def jac_chi(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
         r"""J_χ (eq 3): row i = [(c_i − b_i)ᵀ, σ_i (c_i − b_i)ᵀ k · h/2π]."""
         d = self.attachments(chi) - self.elbows(theta)
-        rows = [ca.horzcat(d[:, i].T, self.sigma[i] * self.pitch * d[2, i]) for i in range(4)]
+        rows = [
+            ca.horzcat(d[:, i].T, self.sigma[i] * self.pitch * d[2, i]) for i in range(self.n_limbs)
+        ]
         return ca.vertcat(*rows)
 
     def jac_theta(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
         r"""J_θ = diag(w_i), w_i = (c_i − b_i)ᵀ (u_i × (b_i − a_i)) (eq 4)."""
         d = self.attachments(chi) - self.elbows(theta)
         bb = self.elbows(theta)
-        w = [ca.dot(d[:, i], ca.cross(self.u[:, i], bb[:, i] - self.a[:, i])) for i in range(4)]
+        w = [
+            ca.dot(d[:, i], ca.cross(self.u[:, i], bb[:, i] - self.a[:, i]))
+            for i in range(self.n_limbs)
+        ]
         return ca.diag(ca.vertcat(*w))
 
     def jacobian(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
@@ -170,7 +177,7 @@ class KinematicModel:
         if which not in ("up", "low"):
             raise ValueError(f"which must be 'up' or 'low', got {which!r}")
         s = -(1 - self.sigma) if which == "up" else self.sigma
-        rows = [ca.horzcat(d[:, i].T, s[i] * self.pitch * d[2, i]) for i in range(4)]
+        rows = [ca.horzcat(d[:, i].T, s[i] * self.pitch * d[2, i]) for i in range(self.n_limbs)]
         return ca.vertcat(*rows)
 
     def jac_sub(self, chi: ca.SX, theta: ca.SX, which: str) -> ca.SX:
@@ -179,7 +186,7 @@ class KinematicModel:
 
     def t_up(self) -> ca.DM:
         """T_up (eq 6): maps χ̇ to the upper sub-platform's translational velocity (row 4 zero)."""
-        T = ca.DM.eye(4)
+        T = ca.DM.eye(self.n_pose)
         T[2, 3] = self.pitch
         T[3, 3] = 0
         return T
@@ -200,7 +207,7 @@ class KinematicModel:
         d = self.attachments(chi) - bb
         dchi = self.jacobian(chi, theta) @ dtheta
         q = []
-        for i in range(4):
+        for i in range(self.n_limbs):
             dc = dchi[0:3] + ca.vertcat(0, 0, self.sigma[i] * self.pitch * dchi[3])
             db = dtheta[i] * ca.cross(self.u[:, i], bb[:, i] - self.a[:, i])
             dd = dc - db
@@ -229,10 +236,11 @@ class KinematicModel:
         difference, z_up − z_low = Δz0 + pφ.
         """
         bb = self.elbows(theta)
-        lift = self.dz0 * ca.DM(self.sigma).T  # 1x4
-        anchor = bb - self.c_local - ca.vertcat(ca.DM.zeros(2, 4), lift)
-        pxy = ca.sum2(anchor[0:2, :]) / 4
-        gap = anchor[0:2, :] - ca.repmat(pxy, 1, 4)
+        n = self.n_limbs
+        lift = self.dz0 * ca.DM(self.sigma).T  # 1 x n
+        anchor = bb - self.c_local - ca.vertcat(ca.DM.zeros(2, n), lift)
+        pxy = ca.sum2(anchor[0:2, :]) / n
+        gap = anchor[0:2, :] - ca.repmat(pxy, 1, n)
         drop = ca.sqrt(ca.fmax(self.l_len**2 - ca.sum1(gap * gap), (0.5 * self.l_len) ** 2))
         zc = anchor[2, :] - drop  # height of the owning sub-platform's centre, less Δz0 if upper
         up = ca.DM(self.sigma).T
@@ -293,7 +301,7 @@ class KinematicModel:
         pts = self.points(x, t)
         jc, jt = self.normalized_jacobians(x, t)
         x_next, err = self.fk_newton(x, t)
-        dx, ddx = ca.SX.sym("dchi", 4), ca.SX.sym("ddchi", 4)
+        dx, ddx = ca.SX.sym("dchi", self.n_pose), ca.SX.sym("ddchi", self.n_pose)
         motion = self.joint_motion(x, dx, ddx)
         ct = ["chi", "theta"]
         fns = [

@@ -298,6 +298,26 @@ def _check_workers(workers: int | None) -> int | None:
     return int(workers)
 
 
+def check_backend_options(
+    name: str, *, workers: int | None = None, scheduler: str | None = None
+) -> int | None:
+    """Check a backend's name and options before anything starts; returns ``workers``.
+
+    Raises:
+        OptimisationInputError: see :func:`make_backend`.
+    """
+    if name not in BACKEND_NAMES:
+        raise OptimisationInputError(
+            f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}"
+        )
+    workers = _check_workers(workers)
+    if scheduler is not None and name != "dask":
+        raise OptimisationInputError(f"scheduler applies to the 'dask' backend only, not {name!r}")
+    if name in ("serial", "batched") and workers is not None:
+        raise OptimisationInputError(f"workers applies to 'process' and 'dask' only, not {name!r}")
+    return workers
+
+
 def make_backend(name: str, *, workers: int | None = None, scheduler: str | None = None) -> Backend:
     """Create an evaluation backend.
 
@@ -315,15 +335,7 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
             ones), or an argument the backend does not take.
         MissingDependencyError: (an ``ImportError``) ``dask`` without dask[distributed].
     """
-    if name not in BACKEND_NAMES:
-        raise OptimisationInputError(
-            f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}"
-        )
-    workers = _check_workers(workers)
-    if scheduler is not None and name != "dask":
-        raise OptimisationInputError(f"scheduler applies to the 'dask' backend only, not {name!r}")
-    if name in ("serial", "batched") and workers is not None:
-        raise OptimisationInputError(f"workers applies to 'process' and 'dask' only, not {name!r}")
+    workers = check_backend_options(name, workers=workers, scheduler=scheduler)
     if name == "serial":
         return ExecutorBackend(InlineExecutor(), "serial", n_chunks=None)
     if name == "batched":

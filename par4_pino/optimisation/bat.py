@@ -98,6 +98,9 @@ from .checkpoint import (
     write_checkpoint,
 )
 
+#: The paper's population (§V: 20 bats) and our iteration budget (the paper gives none: 50).
+DEFAULT_BATS = 20
+DEFAULT_ITERATIONS = 50
 ACCEPTANCE_RULES = ("own", "global")
 #: How r_i starts (module docstring, "Pulse rate"); part of the settings, so of the checkpoints.
 INITIAL_PULSE_RATE = "eq46_n0 (0)"
@@ -274,6 +277,15 @@ def check_int(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
+def check_budget(*, bats: Any, iterations: Any, seed: Any) -> tuple[int, int, int]:
+    """The bat algorithm's population, iterations and seed, checked (before any work)."""
+    return (
+        check_int("bats", bats, 1),
+        check_int("iterations", iterations, 0),
+        check_int("seed", seed, 0),
+    )
+
+
 def _check_real(name: str, value: Any) -> float:
     try:
         v = float(value)
@@ -370,8 +382,8 @@ def bat_optimize(
     lower: Any,
     upper: Any,
     *,
-    n_bats: int = 20,
-    n_iterations: int = 50,
+    n_bats: int = DEFAULT_BATS,
+    n_iterations: int = DEFAULT_ITERATIONS,
     alpha: float = 0.9,
     gamma: float = 0.9,
     loudness0: float = 0.25,

@@ -26,10 +26,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control.fuzzy import N_WIDTHS
-from ..simulation.loop import FK_DRIFT_TOLERANCE
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import RobotParameters
+    from ..simulation import CompiledLoop
 
 FORMS = ("max_after", "signed_max", "iae", "abs_max")
 #: Compiled closed loops of this process, by objective fingerprint: a worker that receives
@@ -109,7 +109,6 @@ class WidthsObjective:
         self.settings = dict(settings or {})
         self.threads = int(threads)
         self._loop = None
-        self._pop: dict[int, Any] = {}
 
     def describe(self) -> dict[str, Any]:
         """Plain-data identity of the objective (saved with results, hashed for checkpoints)."""
@@ -130,69 +129,48 @@ class WidthsObjective:
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_loop"], state["_pop"] = None, {}
+        state["_loop"] = None
         return state
 
     @property
-    def loop(self):
-        """The compiled closed loop (built on first use)."""
+    def loop(self) -> CompiledLoop:
+        """The compiled closed loop of TFFPD (built on first use, once per process)."""
         if self._loop is None:
             self._loop = _LOOPS.get(self.fingerprint())
         if self._loop is None:
             from ..robot import Robot
-            from ..simulation import SimulationSettings
-            from ..simulation.fast import FastClosedLoop
+            from ..simulation import ClosedLoop, SimulationSettings
             from ..trajectory import PickAndPlaceSpec
 
-            self._loop = FastClosedLoop(
+            self._loop = ClosedLoop(
                 "tffpd",
                 robot=Robot(self.robot),
                 trajectory=PickAndPlaceSpec(**self.trajectory),
                 settings=SimulationSettings(**self.settings),
-            )
+            ).compiled()
             _LOOPS[self.fingerprint()] = self._loop
         return self._loop
 
-    def _population(self, p: int):
-        fn = self._pop.get(p)
-        if fn is None:
-            import casadi as ca
-
-            base = self.loop.library.functions["closed_loop"]
-            mapped = base.map(p, "thread", self.threads) if self.threads > 1 else base.map(p)
-            x0 = ca.MX.sym("x0", 12)
-            ref = ca.MX.sym("reference", *base.sparsity_in(1).shape)
-            w = ca.MX.sym("widths", N_WIDTHS, p)
-            states, outputs = mapped(ca.repmat(x0, 1, p), ca.repmat(ref, 1, p), w)
-            fn = self._pop[p] = ca.Function(
-                "population", [x0, ref, w], [states[0:4, :], outputs[20, :]]
-            )
-        return fn
+    @property
+    def dimension(self) -> int:
+        """d, the number of widths a candidate holds (the loop's controller parameters)."""
+        return self.loop.loop.layout.n_parameters
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        """g for every row of X (P, 21); (P,)."""
+        """g for every row of X (P, d); (P,)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        if X.shape[1] != N_WIDTHS:
-            raise ValueError(f"expected candidates of {N_WIDTHS} widths, got shape {X.shape}")
-        loop = self.loop
+        d = self.dimension
+        if X.ndim != 2 or X.shape[1] != d:
+            raise ValueError(f"expected candidates of {d} widths, got shape {X.shape}")
         ok = np.all(np.isfinite(X), axis=1) & np.all(X > 0, axis=1)
         out = np.full(X.shape[0], np.inf)
         if not ok.any():
             return out
-        Xok = X[ok]
-        p = Xok.shape[0]
-        fn = self._population(p)
-        x0 = loop.initial_state()
-        th, err = (np.asarray(v) for v in fn(x0, loop.reference.T, Xok.T))  # (4, P*N), (1, P*N)
-        n = loop.n_samples
-        theta = np.empty((p, n, 4))
-        theta[:, 0] = x0[:4]
-        theta[:, 1:] = th.reshape(4, p, n).transpose(1, 2, 0)[:, :-1]
-        tr = loop.trajectory
-        g = score(theta, tr.theta, tr.t, self.form, self.settle_time)
+        runs = self.loop.population(X[ok], threads=self.threads)
+        tr = self.loop.trajectory
+        g = score(runs.theta, tr.theta, tr.t, self.form, self.settle_time)
         # a run whose plant lost its forward kinematics is a failed simulation: +inf
-        drift = ~(err.reshape(p, n).max(axis=1) <= FK_DRIFT_TOLERANCE)
-        out[ok] = np.where(drift, np.inf, g)
+        out[ok] = np.where(runs.ok, g, np.inf)
         return out
 
 

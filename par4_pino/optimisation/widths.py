@@ -19,7 +19,7 @@ import numpy as np
 from .._io import atomic_write_text
 from ..control.fuzzy import N_WIDTHS
 from ..errors import ParameterError
-from .bat import BatResult, bat_optimize
+from .bat import DEFAULT_BATS, DEFAULT_ITERATIONS, BatResult, bat_optimize
 from .objective import WidthsObjective, default_bounds
 
 WIDTHS_KIND = "par4_pino widths"
@@ -27,8 +27,8 @@ WIDTHS_KIND = "par4_pino widths"
 
 def optimize_widths(
     *,
-    iterations: int = 50,
-    bats: int = 20,
+    iterations: int = DEFAULT_ITERATIONS,
+    bats: int = DEFAULT_BATS,
     seed: int = 0,
     backend: str = "batched",
     scheduler: str | None = None,
@@ -43,8 +43,9 @@ def optimize_widths(
     """Optimise the fuzzy widths with the bat algorithm (paper's settings by default).
 
     Args:
-        iterations: bat-algorithm iterations (the paper does not give it; default 50).
-        bats: population size (§V: 20).
+        iterations: bat-algorithm iterations (the paper does not give it; default
+            :data:`~par4_pino.optimisation.bat.DEFAULT_ITERATIONS`).
+        bats: population size (§V: 20, :data:`~par4_pino.optimisation.bat.DEFAULT_BATS`).
         seed: the random seed; the same seed gives the same result on every backend.
         backend: ``serial``, ``batched``, ``process`` or ``dask``.
         scheduler: a Dask scheduler address (``tcp://HOST:PORT``) for ``dask``.

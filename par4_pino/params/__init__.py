@@ -2,6 +2,8 @@
 
 from .robot import (
     DEFAULT_ROBOT_FILE,
+    N_LIMBS,
+    POSE_DOF,
     ArmParameters,
     BaseParameters,
     PlatformParameters,
@@ -11,6 +13,8 @@ from .robot import (
 
 __all__ = [
     "DEFAULT_ROBOT_FILE",
+    "N_LIMBS",
+    "POSE_DOF",
     "ArmParameters",
     "BaseParameters",
     "PlatformParameters",

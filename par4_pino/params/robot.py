@@ -19,7 +19,10 @@ import numpy as np
 from ..errors import ParameterError
 
 DEFAULT_ROBOT_FILE = Path(__file__).with_name("default_robot.toml")
+#: Limbs of the robot, one actuated joint each (the file gives one entry per limb).
 N_LIMBS = 4
+#: Degrees of freedom of the platform, the pose χ = (x, y, z, φ) (Schönflies motion).
+POSE_DOF = 4
 PLATFORMS = ("upper", "lower")
 
 
@@ -112,6 +115,11 @@ class RobotParameters:
     source: str | None = field(default=None, compare=False)
 
     # ----- derived geometry (numpy, read-only views recomputed on demand) -----
+    @property
+    def n_limbs(self) -> int:
+        """Number of limbs = actuated joints, the length of θ."""
+        return len(self.base.joint_centres)
+
     @property
     def a(self) -> np.ndarray:
         """A_i, actuated joint centres [m], (4, 3)."""

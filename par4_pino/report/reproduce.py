@@ -23,6 +23,7 @@ import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_text, output_dir
 from .._versions import versions
+from ..optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS, check_budget
 
 
 def _write(path: Path, data: str | bytes) -> Path:
@@ -38,13 +39,20 @@ class ReproduceSettings:
         seed: random seed of the bat algorithm.
         plants: plants of the controller comparison.
         backend: evaluation backend of the optimisation.
+
+    Raises:
+        OptimisationInputError: a budget or seed the bat algorithm would refuse (checked
+            here, before any stage runs).
     """
 
-    bats: int = 20
-    iterations: int = 50
+    bats: int = DEFAULT_BATS
+    iterations: int = DEFAULT_ITERATIONS
     seed: int = 0
     plants: tuple[str, ...] = ("simplified", "complete")
     backend: str = "batched"
+
+    def __post_init__(self) -> None:
+        check_budget(bats=self.bats, iterations=self.iterations, seed=self.seed)
 
     @classmethod
     def quick(cls) -> ReproduceSettings:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..kinematics import KinematicModel, make_function
+from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
 
 
@@ -42,13 +42,14 @@ class SimplifiedModel:
         self.kin = KinematicModel(params)
         k = self.kin
         self.chi, self.theta, self.dtheta = k.chi, k.theta, k.dtheta
-        self.ddtheta = ca.SX.sym("ddtheta", 4)
-        self.tau = ca.SX.sym("tau", 4)
+        n = k.n_limbs
+        self.ddtheta = ca.SX.sym("ddtheta", n)
+        self.tau = ca.SX.sym("tau", n)
         arms, plat = params.arms, params.platform
         n_up = float(np.sum(params.on_upper))
         #: Lumped sub-platform masses m_k' = m_k + n_k m_l [kg] (eqs 15, 17).
         self.m_up = plat.upper_mass + n_up * arms.rod_mass
-        self.m_low = plat.lower_mass + (4.0 - n_up) * arms.rod_mass
+        self.m_low = plat.lower_mass + (n - n_up) * arms.rod_mass
         #: Arm inertia about its axis, elbow masses included [kg m²] (eq 16).
         self.i_b = arms.inner_mass * arms.inner_length**2 / 3 + arms.rod_mass * arms.inner_length**2
         #: Mass acting at the arm's potential lever b (eq 14): m_b/2 + m_l [kg].
@@ -85,7 +86,7 @@ class SimplifiedModel:
     def mass_matrix(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
         """M = J_lowᵀ M_low J_low + J_upᵀ M_up J_up + I_b (eq 23), 4×4 [kg m²]."""
         J = self.kin.jacobian(chi, theta)
-        return J.T @ self.weight @ J + self.i_b * ca.DM.eye(4)
+        return J.T @ self.weight @ J + self.i_b * ca.DM.eye(self.kin.n_limbs)
 
     def jacobian_rates(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX]:
         """J̇_low and J̇_up (eq 18): total time derivatives along θ̇ with χ̇ = J θ̇."""
@@ -94,7 +95,7 @@ class SimplifiedModel:
         for which in ("low", "up"):
             v = ca.vec(self.kin.jac_sub(chi, theta, which))
             dv = ca.jtimes(v, ca.vertcat(chi, theta), ca.vertcat(dchi, dtheta))
-            out.append(ca.reshape(dv, 4, 4))
+            out.append(ca.reshape(dv, *self.kin.jac_sub(chi, theta, which).shape))
         return out[0], out[1]
 
     def coriolis(self, chi, theta, dtheta) -> ca.SX:
@@ -117,6 +118,14 @@ class SimplifiedModel:
         """G = ∂V/∂θ (eq 25; arm term derived for tilted axes), 4×1 [N m]."""
         J = self.kin.jacobian(chi, theta)
         return J.T @ self.weight_gravity + self._arm_gravity(theta)
+
+    def terms(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(M, C θ̇, G), the online terms of computed-torque control (eq 49)."""
+        return (
+            self.mass_matrix(chi, theta),
+            self.coriolis_dtheta(chi, theta, dtheta),
+            self.gravity(chi, theta),
+        )
 
     def potential(self, chi, theta) -> ca.SX:
         """V [J] of the lumped masses (platforms, elbow masses, arm centres), up to a constant."""
@@ -142,34 +151,14 @@ class SimplifiedModel:
         rhs = tau - self.coriolis_dtheta(chi, theta, dtheta) - self.gravity(chi, theta)
         return ca.solve(self.mass_matrix(chi, theta), rhs)
 
-    def plant_step(
-        self, chi, theta, dtheta, tau, dt, newton_steps: int = 1, final_steps: int = 2
-    ) -> tuple:
-        r"""One RK4 step of the simplified plant under a torque held over ``dt``.
-
-        The state is (θ, θ̇); χ = FK(θ) is re-solved at every stage by ``newton_steps``
-        Newton steps on eq (1) from the predicted pose χ + c·dt·χ̇ (c = ½, ½, 1, χ̇ = Jθ̇ at the
-        step's start, ``chi`` must be FK(θ)): the prediction is within ½|χ̈|(c dt)² ≈ 10⁻⁸ m, so
-        one quadratic step lands near round-off. The pose carried to the next step gets
-        ``final_steps`` (2) steps, so the state stays on eq (1) even under extreme accelerations.
+    def plant_step(self, chi, theta, dtheta, tau, dt) -> tuple:
+        """One RK4 step of the simplified plant under a torque held over ``dt``
+        (:func:`~par4_pino.kinematics.rk4_step` on :meth:`forward_dynamics`).
 
         Returns:
             (θ⁺, θ̇⁺, χ⁺, err): err is the rod-length violation at χ⁺ [m] (see ``fk_newton``).
         """
-        dchi = self.kin.jacobian(chi, theta) @ dtheta
-
-        def rate(c, th, dth):
-            x, _ = self.kin.fk_newton(chi + c * dt * dchi, th, newton_steps)
-            return dth, self.forward_dynamics(x, th, dth, tau)
-
-        k1 = dtheta, self.forward_dynamics(chi, theta, dtheta, tau)
-        k2 = rate(0.5, theta + dt / 2 * k1[0], dtheta + dt / 2 * k1[1])
-        k3 = rate(0.5, theta + dt / 2 * k2[0], dtheta + dt / 2 * k2[1])
-        k4 = rate(1.0, theta + dt * k3[0], dtheta + dt * k3[1])
-        th = theta + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        dth = dtheta + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        x, err = self.kin.fk_newton(chi + dt * dchi, th, final_steps)
-        return th, dth, x, err
+        return rk4_step(self.kin, self.forward_dynamics, chi, theta, dtheta, tau, dt)
 
     # -------------------------------------------------------------- Functions
     def functions(self) -> dict[str, ca.Function]:
@@ -217,7 +206,7 @@ class SimplifiedModel:
             make_function(
                 "model_terms",
                 [x, t, dt],
-                [self.mass_matrix(x, t), self.coriolis_dtheta(x, t, dt), self.gravity(x, t)],
+                list(self.terms(x, t, dt)),
                 ctd,
                 ["M", "C_dtheta", "G"],
             ),

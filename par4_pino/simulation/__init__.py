@@ -1,12 +1,75 @@
-"""Closed-loop simulation (§V): the reference loop, the compiled fast path, results, metrics."""
+"""Closed-loop simulation (§V): one spine (:class:`ClosedLoop`), two engines (a Python
+reference loop and one compiled C function), plants, results and metrics."""
 
-from .loop import PLANTS, SimulationSettings, check_plant, simulate
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from .compiled import CompiledLoop, PopulationRuns
 from .metrics import Metrics, compute_metrics, convergence_times
+from .plants import FK_DRIFT_TOLERANCE, PLANTS, Plant, PlantKind, check_plant
 from .result import SimulationResult
+from .spine import ENGINES, ClosedLoop, Layout, LoopLayout, LoopState, SimulationSettings
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..control import Controller
+    from ..robot import Robot
+    from ..trajectory import PickAndPlaceSpec, Trajectory
+
+
+def simulate(
+    controller: str | Controller = "tffpd",
+    plant: str = "simplified",
+    *,
+    widths: Any = None,
+    robot: Robot | None = None,
+    trajectory: Trajectory | PickAndPlaceSpec | None = None,
+    settings: SimulationSettings | None = None,
+    engine: str = "reference",
+    **controller_options: Any,
+) -> SimulationResult:
+    """Run one closed-loop simulation by names, in the paper's setting (§V).
+
+    Args:
+        controller: a name of :data:`~par4_pino.control.CONTROLLERS` (``"ctc"``, ``"tfpd"``,
+            ``"tffpd"``) or a controller object.
+        plant: a name of :data:`PLANTS` (``"simplified"``, ``"complete"``).
+        widths: the 21 fuzzy widths (eq 47) for ``"tffpd"`` (default: Fig. 9/10's).
+        robot: a :class:`~par4_pino.robot.Robot` (default: the default robot).
+        trajectory: the reference (default: the paper's pick-and-place cycle).
+        settings: saturation, initial offset and uncertainty.
+        engine: ``"reference"`` (Python loop, measures the controller's online cost) or
+            ``"compiled"`` (one C function; same numbers to 1e-9 rad).
+        **controller_options: gains ``kp``, ``kd``, ``model``, or fuzzy tuner options.
+
+    Returns:
+        The :class:`SimulationResult`.
+    """
+    loop = ClosedLoop(
+        controller,
+        plant,
+        robot=robot,
+        trajectory=trajectory,
+        settings=settings,
+        widths=widths,
+        **controller_options,
+    )
+    return loop.run(engine)
+
 
 __all__ = [
+    "ENGINES",
+    "FK_DRIFT_TOLERANCE",
     "PLANTS",
+    "ClosedLoop",
+    "CompiledLoop",
+    "Layout",
+    "LoopLayout",
+    "LoopState",
     "Metrics",
+    "Plant",
+    "PlantKind",
+    "PopulationRuns",
     "SimulationResult",
     "SimulationSettings",
     "check_plant",

@@ -10,12 +10,9 @@ time the error sits at the band by construction, so that window would say nothin
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .result import SimulationResult
 
 DEFAULT_BAND = 2e-3
 DEFAULT_SETTLE_TIME = 0.1
@@ -23,7 +20,7 @@ DEFAULT_SETTLE_TIME = 0.1
 
 @dataclass(frozen=True)
 class Metrics:
-    """Per-joint metrics of one run; every array is (4,).
+    """Per-joint metrics of one run; every array is (n,), one entry per joint.
 
     Attributes:
         mean_error: signed mean of e over the run (Table III) [rad].
@@ -56,8 +53,20 @@ class Metrics:
         }
 
 
+class Run(Protocol):
+    """What the metrics read of a run (a :class:`~par4_pino.simulation.SimulationResult`)."""
+
+    t: np.ndarray
+    tau: np.ndarray
+    settings: dict[str, Any]
+    timing: dict[str, float]
+
+    @property
+    def error(self) -> np.ndarray: ...
+
+
 def convergence_times(t: np.ndarray, error: np.ndarray, band: float = DEFAULT_BAND) -> np.ndarray:
-    """First time after which |e_i| ≤ band for good, per joint, (4,) [s]; NaN if never."""
+    """First time after which |e_i| ≤ band for good, per joint, (n,) [s]; NaN if never."""
     outside = np.abs(error) > band
     out = np.full(error.shape[1], np.nan)
     for j in range(error.shape[1]):
@@ -70,14 +79,14 @@ def convergence_times(t: np.ndarray, error: np.ndarray, band: float = DEFAULT_BA
 
 
 def compute_metrics(
-    result: SimulationResult, band: float = DEFAULT_BAND, settle_time: float = DEFAULT_SETTLE_TIME
+    result: Run, band: float = DEFAULT_BAND, settle_time: float = DEFAULT_SETTLE_TIME
 ) -> Metrics:
     """The metrics of one run (see :class:`Metrics`)."""
     e, t = result.error, result.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     tc = convergence_times(t, e, band)
     window = t >= settle_time
-    after = np.max(np.abs(e[window]), axis=0) if window.any() else np.full(4, np.nan)
+    after = np.max(np.abs(e[window]), axis=0) if window.any() else np.full(e.shape[1], np.nan)
     limit = float(result.settings.get("torque_limit", np.inf))
     saturated = np.abs(result.tau) >= limit * (1 - 1e-12)
     return Metrics(

@@ -35,7 +35,7 @@ def plain(obj: Any) -> Any:
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """One closed-loop run. Arrays are time-first: ``t`` (N,), the others (N, 4).
+    """One closed-loop run. Arrays are time-first: ``t`` (N,), the others (N, n), n joints.
 
     Attributes:
         t: sample times [s].
@@ -73,12 +73,12 @@ class SimulationResult:
 
     @property
     def error(self) -> np.ndarray:
-        """Tracking error e = θ − θ_d (eq 27), (N, 4) [rad]."""
+        """Tracking error e = θ − θ_d (eq 27), (N, n) [rad]."""
         return self.theta - self.theta_d
 
     @property
     def derror(self) -> np.ndarray:
-        """ė = θ̇ − θ̇_d, (N, 4) [rad/s]."""
+        """ė = θ̇ − θ̇_d, (N, n) [rad/s]."""
         return self.dtheta - self.dtheta_d
 
     @property

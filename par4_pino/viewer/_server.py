@@ -15,7 +15,6 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -26,7 +25,7 @@ from pathlib import Path
 import zmq
 from meshcat.visualizer import ViewerWindow
 
-from .._proc import popen_tied_to_parent
+from .._proc import popen_tied_to_parent, stop_process_group
 from .errors import ViewerError
 
 #: Seconds to wait for the server to print its addresses.
@@ -40,20 +39,9 @@ _URLS = re.compile(r"^zmq_url=(\S+)\s*$.*?^web_url=(\S+)\s*$", re.M | re.S)
 
 
 def _stop_process(proc: subprocess.Popen, log: Path | None) -> None:
-    """SIGTERM the process group of ``proc``, SIGKILL after :data:`STOP_GRACE`; reap it."""
-    if proc.poll() is None:
-        for sig, grace in ((signal.SIGTERM, STOP_GRACE), (signal.SIGKILL, STOP_GRACE)):
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, sig)
-            try:
-                proc.wait(grace)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-    else:
-        # The leader is gone; its group may still hold children (it starts none today).
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(proc.pid, signal.SIGKILL)
+    """Stop the server's process group (:func:`par4_pino._proc.stop_process_group`) and
+    remove its log file."""
+    stop_process_group(proc, grace=STOP_GRACE)
     if log is not None:
         with contextlib.suppress(OSError):
             log.unlink()
@@ -187,8 +175,8 @@ class Window(ViewerWindow):
 
     def get_image(self):
         raise ViewerError(
-            "capturing an image needs a browser attached; use "
-            "par4_pino.viewer.browser.headless_screenshot instead"
+            "capturing an image needs a browser attached to the viewer's page (a headless "
+            "Chromium, as the project's tests do)"
         )
 
     def close(self) -> None:

@@ -7,7 +7,3 @@ from ..errors import Par4Error
 
 class ViewerError(Par4Error, RuntimeError):
     """The meshcat server cannot be started or reached, or a viewer call failed."""
-
-
-class BrowserError(ViewerError):
-    """Chromium cannot be started, a page does not load, or a script throws."""

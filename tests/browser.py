@@ -29,7 +29,6 @@ import itertools
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -39,8 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._proc import popen_tied_to_parent
-from .errors import BrowserError
+from par4_pino._proc import popen_tied_to_parent, stop_process_group
+from par4_pino.viewer.errors import ViewerError
 
 __all__ = [
     "CHROMIUM_FLAGS",
@@ -77,6 +76,10 @@ URL_CHARS = 200
 DEFAULT_CHROMIUM = "/usr/bin/chromium"
 
 
+class BrowserError(ViewerError):
+    """Chromium cannot be started, a page does not load, or a script throws."""
+
+
 def find_chromium() -> str | None:
     """Path of the Chromium executable (``$PAR4_CHROMIUM``, /usr/bin/chromium, PATH), or None."""
     env = os.environ.get("PAR4_CHROMIUM")
@@ -87,18 +90,9 @@ def find_chromium() -> str | None:
 
 
 def _kill_group(proc: subprocess.Popen, profile: str) -> None:
-    """SIGTERM then SIGKILL the browser's process group; remove its profile directory."""
-    for sig, grace in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(proc.pid, sig)
-        try:
-            proc.wait(grace)
-            break
-        except subprocess.TimeoutExpired:
-            continue
-    # Children (renderer, GPU, zygote) share the group; make sure none is left.
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(proc.pid, signal.SIGKILL)
+    """Stop the browser's process group (renderer, GPU, zygote share it); remove its profile
+    directory."""
+    stop_process_group(proc)
     shutil.rmtree(profile, ignore_errors=True)
 
 

@@ -1,4 +1,4 @@
-"""JavaScript probes of a meshcat page (live or exported), for :mod:`par4_pino.viewer.browser`.
+"""JavaScript probes of a meshcat page (live or exported), for :mod:`tests.browser`.
 
 meshcat's page keeps ``viewer`` global: ``viewer.scene_tree`` mirrors the scene paths
 (``find([...])``, ``children`` by name, each object drawn at the path's ``"<object>"`` child),
@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 
-from .viewer import ROBOT_NODE, VISUALS_NODE
+from par4_pino.viewer.viewer import ROBOT_NODE, VISUALS_NODE
 
 __all__ = ["hide", "node_path", "nodes", "ready", "seek", "transform"]
 

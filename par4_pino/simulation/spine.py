@@ -1,0 +1,325 @@
+r"""The closed loop of §V, owned once: its setup, its signal layout, its checks, its result.
+
+:class:`ClosedLoop` holds one controller, plant, robot, reference and setting; the two
+engines run it and give the same numbers (tested to ≤ 1e-9 rad):
+
+* the reference engine (:mod:`.reference`): a Python loop over numpy controllers and a
+  :class:`~par4_pino.simulation.plants.Plant` object;
+* the compiled engine (:mod:`.compiled`): one control period as a CasADi step function of
+  the state, repeated over the N samples by ``mapaccum`` and compiled to C.
+
+Setting (defaults of :class:`SimulationSettings`): the controller samples at the
+trajectory's sample time (10⁻⁴ s) and holds its torque over the period (zero-order hold);
+the torque is saturated at ±100 N m (Fig. 12); the un-modelled uncertainty f of eq (50),
+evaluated at the sample, acts on the plant as τ_plant = sat(τ) − f (eq 26);
+θ(0) = θ_d(0) − 0.2 rad on every joint, θ̇(0) = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..control import Controller, make_controller
+from ..errors import DriftError
+from ..params import POSE_DOF
+from ..trajectory import PickAndPlaceSpec, Trajectory
+from .plants import PLANTS, PlantKind, check_plant
+from .result import SimulationResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import Robot
+    from .compiled import CompiledLoop
+
+__all__ = ["ENGINES", "ClosedLoop", "Layout", "LoopLayout", "LoopState", "SimulationSettings"]
+
+#: The engines that run a :class:`ClosedLoop`.
+ENGINES = ("reference", "compiled")
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """The closed-loop setting of §V.
+
+    Attributes:
+        torque_limit: saturation of every actuator [N m] (Fig. 12: 100).
+        initial_offset: θ(0) = θ_d(0) − initial_offset [rad] (§V: 0.2).
+        uncertainty: amplitude of eq (50)'s f_i = a sin θ_i − a sin θ̇_i [N m] (§V: 2); 0 off.
+    """
+
+    torque_limit: float = 100.0
+    initial_offset: float = 0.2
+    uncertainty: float = 2.0
+
+    def __post_init__(self):
+        for k, v in asdict(self).items():
+            if not math.isfinite(v):
+                raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
+        if self.torque_limit <= 0:
+            raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
+
+
+class Layout:
+    """Named consecutive blocks of one signal vector (numpy or CasADi).
+
+    Args:
+        **sizes: block name -> length, in order.
+    """
+
+    def __init__(self, **sizes: int):
+        self.slices: dict[str, slice] = {}
+        offset = 0
+        for name, n in sizes.items():
+            self.slices[name] = slice(offset, offset + int(n))
+            offset += int(n)
+        #: Total length.
+        self.size = offset
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices[name]
+
+    def __iter__(self):
+        return iter(self.slices)
+
+    def split(self, v: Any) -> dict[str, Any]:
+        """The blocks of ``v`` (length :attr:`size` along its first axis), by name."""
+        return {name: v[s] for name, s in self.slices.items()}
+
+    def __repr__(self) -> str:
+        blocks = ", ".join(f"{k}={s.stop - s.start}" for k, s in self.slices.items())
+        return f"Layout({blocks})"
+
+
+@dataclass(frozen=True)
+class LoopLayout:
+    """The signals of one control period, sized from the robot and the controller.
+
+    Attributes:
+        state: x = (θ, θ̇, χ) carried from step to step (χ warm-starts forward kinematics).
+        reference: r = (θ_d, θ̇_d, θ̈_d, τ_d) of one sample.
+        outputs: y = (τ after saturation, τ command, f of eq 50, K_p, K_d, plant drift).
+        n_parameters: the controller's tunable parameters (the fuzzy widths), an input.
+    """
+
+    state: Layout
+    reference: Layout
+    outputs: Layout
+    n_parameters: int
+
+    @classmethod
+    def of(cls, n_joints: int, n_pose: int, n_parameters: int) -> LoopLayout:
+        """The layout of a robot with ``n_joints`` joints and ``n_pose`` pose coordinates."""
+        n = n_joints
+        return cls(
+            state=Layout(theta=n, dtheta=n, chi=n_pose),
+            reference=Layout(theta=n, dtheta=n, ddtheta=n, tau=n),
+            outputs=Layout(tau=n, tau_command=n, disturbance=n, kp=n, kd=n, drift=1),
+            n_parameters=int(n_parameters),
+        )
+
+
+@dataclass(frozen=True)
+class LoopState:
+    """The plant's state: θ, θ̇ [rad, rad/s], (n,), and its pose χ = FK(θ), (4,)."""
+
+    theta: np.ndarray
+    dtheta: np.ndarray
+    chi: np.ndarray
+
+    def vector(self) -> np.ndarray:
+        """x = (θ, θ̇, χ), the layout's state vector."""
+        return np.concatenate([self.theta, self.dtheta, self.chi])
+
+
+class ClosedLoop:
+    """One closed loop of §V: a controller on a plant, tracking a reference.
+
+    Args:
+        controller: a name of :data:`~par4_pino.control.CONTROLLERS` or a
+            :class:`~par4_pino.control.Controller` object.
+        plant: a name of :data:`~par4_pino.simulation.PLANTS`.
+        robot: the robot (default: the default robot).
+        trajectory: the reference, a :class:`Trajectory` or a :class:`PickAndPlaceSpec`
+            (default: the paper's pick-and-place cycle).
+        settings: saturation, initial offset and uncertainty (:class:`SimulationSettings`).
+        widths: the fuzzy widths (eq 47) of a controller given by name that takes them.
+        **controller_options: the controller's options (gains ``kp``, ``kd``, ``model``, ...).
+
+    Raises:
+        ValueError: unknown controller, plant or option; a controller sized to another robot.
+    """
+
+    def __init__(
+        self,
+        controller: str | Controller = "tffpd",
+        plant: str = "simplified",
+        *,
+        robot: Robot | None = None,
+        trajectory: Trajectory | PickAndPlaceSpec | None = None,
+        settings: SimulationSettings | None = None,
+        widths: Any = None,
+        **controller_options: Any,
+    ) -> None:
+        from ..robot import Robot
+
+        self.robot = robot if robot is not None else Robot.default()
+        n = self.robot.params.n_limbs
+        if isinstance(controller, str):
+            controller_options.setdefault("n_joints", n)
+            controller = make_controller(controller, widths=widths, **controller_options)
+        elif widths is not None or controller_options:
+            raise ValueError("options and widths go with a controller given by name")
+        if not isinstance(controller, Controller):
+            raise ValueError(f"not a controller: {controller!r} (see par4_pino.control)")
+        if getattr(controller, "n_joints", n) != n:
+            raise ValueError(
+                f"controller {controller.name!r} drives {controller.n_joints} joints, "
+                f"the robot has {n}"
+            )
+        self.controller = controller
+        self.plant_kind: PlantKind = PLANTS[check_plant(plant)]
+        self.settings = settings if settings is not None else SimulationSettings()
+        tr = trajectory
+        self.trajectory = tr if isinstance(tr, Trajectory) else self.robot.trajectory(tr)
+        self.layout = LoopLayout.of(n, POSE_DOF, controller.n_parameters)
+
+    # ------------------------------------------------------------------ setup
+    @property
+    def plant(self) -> str:
+        """The plant's name."""
+        return self.plant_kind.name
+
+    @property
+    def n_samples(self) -> int:
+        """N, the number of control samples."""
+        return len(self.trajectory)
+
+    @property
+    def dt(self) -> float:
+        """The control period [s] (the trajectory's sample time)."""
+        return float(self.trajectory.spec.dt)
+
+    @cached_property
+    def tau_d(self) -> np.ndarray:
+        """The offline feedforward τ_d (eq 31) of the controller's model, (N, n) [N m];
+        zero for a controller that evaluates its model online (CTC)."""
+        tr = self.trajectory
+        if self.controller.needs_model:
+            return np.zeros_like(tr.theta)
+        return self.robot.feedforward(tr, model=self.controller.model)
+
+    @cached_property
+    def reference(self) -> np.ndarray:
+        """r of every sample, (N, reference.size): θ_d, θ̇_d, θ̈_d, τ_d."""
+        tr = self.trajectory
+        return np.ascontiguousarray(np.hstack([tr.theta, tr.dtheta, tr.ddtheta, self.tau_d]))
+
+    @cached_property
+    def initial_state(self) -> LoopState:
+        """θ(0) = θ_d(0) − offset, θ̇(0) = 0, χ(0) = FK(θ(0)) warm-started at χ_d(0)."""
+        tr = self.trajectory
+        theta0 = tr.theta[0] - self.settings.initial_offset
+        chi0 = self.robot.forward_kinematics(theta0, guess=tr.chi[0])
+        return LoopState(theta0, np.zeros_like(theta0), chi0)
+
+    def parameters(self, values: Any = None) -> np.ndarray:
+        """The controller's parameters: ``values`` checked, or its own if None."""
+        if values is None:
+            return self.controller.parameters()
+        return self.controller.check_parameters(values)
+
+    # ------------------------------------------------------------------ checks
+    def check_drift(self, drift: np.ndarray) -> None:
+        """Raise :class:`DriftError` at the first sample whose plant drift is too large.
+
+        Args:
+            drift: the drift after each step [m], (N,) (the compiled engine's output).
+        """
+        tol = self.plant_kind.drift_tolerance
+        bad = ~(np.asarray(drift) <= tol)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise DriftError(
+                float(drift[k]),
+                tol,
+                float(self.trajectory.t[min(k + 1, self.n_samples - 1)]),
+                f"forward kinematics of the {self.plant} plant",
+            )
+
+    # ------------------------------------------------------------------ results
+    def result(
+        self,
+        signals: dict[str, np.ndarray],
+        *,
+        parameters: np.ndarray,
+        engine: str,
+        timing: dict[str, float],
+    ) -> SimulationResult:
+        """The :class:`SimulationResult` of one run.
+
+        Args:
+            signals: ``theta``, ``dtheta`` and the output blocks (``tau``, ``tau_command``,
+                ``disturbance``, ``kp``, ``kd``), each (N, n), time first.
+            parameters: the controller's parameters of the run.
+            engine: which engine ran it.
+            timing: wall-clock figures.
+        """
+        tr = self.trajectory
+        ctrl = self.controller.settings()
+        if self.controller.n_parameters and "widths" in ctrl:
+            ctrl["widths"] = np.asarray(parameters).tolist()
+        return SimulationResult(
+            t=tr.t,
+            theta=signals["theta"],
+            dtheta=signals["dtheta"],
+            theta_d=tr.theta,
+            dtheta_d=tr.dtheta,
+            tau=signals["tau"],
+            tau_command=signals["tau_command"],
+            tau_d=self.tau_d,
+            disturbance=signals["disturbance"],
+            kp=signals["kp"],
+            kd=signals["kd"],
+            controller=ctrl,
+            plant=self.plant,
+            settings={
+                **asdict(self.settings),
+                "dt": self.dt,
+                "trajectory": asdict(tr.spec),
+                "robot": self.robot.params.name,
+                "robot_fingerprint": self.robot.params.fingerprint(),
+                "robot_parameters": self.robot.params.to_dict(),
+                "engine": engine,
+            },
+            timing=timing,
+        )
+
+    # ------------------------------------------------------------------ engines
+    def compiled(self, *, compiled: bool = True) -> CompiledLoop:
+        """The compiled engine of this loop (built once; ``compiled=False``: CasADi's VM)."""
+        key = "_compiled_c" if compiled else "_compiled_vm"
+        engine = self.__dict__.get(key)
+        if engine is None:
+            from .compiled import CompiledLoop
+
+            engine = self.__dict__[key] = CompiledLoop(self, compiled=compiled)
+        return engine
+
+    def run(self, engine: str = "reference", parameters: Any = None) -> SimulationResult:
+        """One run on ``engine`` (``"reference"`` or ``"compiled"``).
+
+        Args:
+            engine: see :data:`ENGINES`.
+            parameters: the controller's parameters (default: its own).
+        """
+        if engine == "reference":
+            from .reference import run_reference
+
+            return run_reference(self, parameters)
+        if engine == "compiled":
+            return self.compiled().run(parameters)
+        raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
