@@ -293,14 +293,22 @@ def test_cli_writes_figures_and_tables_and_prints_json(tmp_path, capsys):
     assert [r["max_abs_error"] for r in d["joints"]] == list(back.max_abs_error)
 
 
-def test_cli_prints_the_markdown_table(evaluation, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(analysis, "evaluate_models", lambda robot: evaluation)
+def test_cli_prints_a_summary_and_writes_the_table(evaluation, tmp_path, capsys, monkeypatch):
+    def fake(robot, progress=None):
+        progress("a stage")
+        return evaluation
+
+    monkeypatch.setattr(analysis, "evaluate_models", fake)
     out = tmp_path / "out"
     assert main(["evaluate", "--out", str(out)]) == 0
     captured = capsys.readouterr()
-    assert captured.out == evaluation.table_markdown()
-    assert "wrote 8 files" in captured.err
-    assert (out / "evaluation_table.md").read_text(encoding="utf-8") == captured.out
+    assert captured.out.splitlines() == evaluation.summary()
+    for j in evaluation.joints:  # each joint's figure beside the paper's
+        line = captured.out.splitlines()[j.joint]
+        assert f"{j.max_abs_error:.3f} N m" in line and f"paper {j.paper_max_error:g}" in line
+    assert "par4: a stage" in captured.err and "wrote 8 files" in captured.err
+    table = (out / "evaluation_table.md").read_text(encoding="utf-8")
+    assert table == evaluation.table_markdown()
 
 
 def test_cli_unwritable_directory_is_one_error_line(tmp_path, capsys):

@@ -26,6 +26,7 @@ import io
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -308,6 +309,24 @@ class ModelEvaluation:
         ]
         return "\n".join(lines) + "\n"
 
+    def summary(self) -> list[str]:
+        """A few readable lines: each joint's largest torque difference beside the paper's,
+        and the lumped-model check."""
+        n = len(self.trajectory)
+        lines = [f"simplified vs complete model along {n} samples (t = 0 ... {self.t[-1]:g} s):"]
+        for j in self.joints:
+            lines.append(
+                f"  joint {j.joint}: max |dtau| = {j.max_abs_error:.3f} N m at t = "
+                f"{j.t_max_error:.4f} s ({100 * j.relative_error:.1f} % of its peak "
+                f"{j.peak_abs_tau:.2f} N m; paper {j.paper_max_error:g} N m)"
+            )
+        verdict = "ok" if self.lumped_ok else "FAILED"
+        lines.append(
+            f"lumped complete model = simplified model to {self.lumped_rel_diff:.1e} "
+            f"(relative; tolerance {LUMPED_RTOL:g}): {verdict}"
+        )
+        return lines
+
     # --------------------------------------------------------------------- persistence
     def to_dict(self, series: bool = False) -> dict[str, Any]:
         """Plain data for JSON: provenance, the lumped check, the table (and the series).
@@ -413,7 +432,10 @@ def _complete_tau(model, tr: Trajectory) -> np.ndarray:
 
 
 def evaluate_models(
-    robot: Robot | None = None, trajectory: Trajectory | None = None
+    robot: Robot | None = None,
+    trajectory: Trajectory | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
 ) -> ModelEvaluation:
     """Simplified vs complete (and lumped complete) actuator torques along a trajectory.
 
@@ -421,6 +443,7 @@ def evaluate_models(
         robot: the robot (default: ``Robot.default()``).
         trajectory: the motion (default: ``robot.trajectory()``, the paper's cycle); it must
             belong to ``robot`` (its χ and θ satisfy eq 1).
+        progress: called with one line before each stage.
 
     Raises:
         AssemblyError: a sample's χ and θ do not close the loops of ``robot``.
@@ -429,9 +452,13 @@ def evaluate_models(
         from ..robot import Robot
 
         robot = Robot.default()
+    say = progress if progress is not None else (lambda _line: None)
     tr = robot.trajectory() if trajectory is None else trajectory
+    say(f"simplified model (compiled) along {len(tr)} samples")
     tau_s = robot.feedforward(tr)
+    say("complete model (Pinocchio closed chain), exact inverse dynamics")
     tau_c = _complete_tau(robot.complete_model(), tr)
+    say("lumped complete model (the simplified model's masses), as a check")
     tau_l = _complete_tau(robot.complete_model(lumped=True), tr)
     return ModelEvaluation(
         trajectory=tr,

@@ -7,8 +7,9 @@ A command module registers its commands at import time::
     def _arguments(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    @command("hello", help="say hello", arguments=_arguments)
+    @command("hello", _arguments)
     def hello(args: argparse.Namespace, ctx: Context) -> int:
+        '''Say hello (the first paragraph is the help line of ``par4 --help``).'''
         ctx.stdout.write(f"hello from {ctx.robot.params.name}\\n")
         return 0
 
@@ -20,6 +21,7 @@ raising :class:`UsageError` (exit 2), a :class:`par4_pino.errors.Par4Error` or a
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import math
 import re
@@ -62,21 +64,37 @@ REGISTRY: dict[str, Command] = {}
 
 
 def command(
-    name: str, *, help: str, arguments: Configure | None = None, description: str | None = None
+    name: str,
+    arguments: Configure | None = None,
+    *,
+    help: str | None = None,
+    description: str | None = None,
 ) -> Callable[[Handler], Handler]:
     """Decorator registering ``run(args, ctx) -> exit status`` as subcommand ``name``.
 
+    The handler's docstring is the command's documentation: its first paragraph is the
+    one-line help of ``par4 --help``, the rest (or the whole) the text of ``par4 NAME --help``.
+
     Args:
         name: the subcommand (``par4 NAME``).
-        help: one line for ``par4 --help``.
         arguments: called with the subcommand's parser to add its arguments.
-        description: longer text for ``par4 NAME --help`` (default: ``help``).
+        help: one line for ``par4 --help`` (default: from the docstring).
+        description: longer text for ``par4 NAME --help`` (default: the docstring).
     """
 
     def register(run: Handler) -> Handler:
         if name in REGISTRY and REGISTRY[name].run is not run:
             raise ValueError(f"CLI command {name!r} is registered twice")
-        REGISTRY[name] = Command(name, help, arguments, run, description)
+        doc = inspect.getdoc(run) or ""
+        first, _, rest = doc.partition("\n\n")
+        summary = " ".join(first.split())
+        if summary[1:2].islower():  # "The cycle." -> "the cycle" (argparse's style)
+            summary = summary[0].lower() + summary[1:]
+        line = help or summary.removesuffix(".")
+        if not line:
+            raise ValueError(f"CLI command {name!r} needs a docstring or help=")
+        text = description or rest.strip() or doc or line
+        REGISTRY[name] = Command(name, line, arguments, run, text)
         return run
 
     return register

@@ -39,38 +39,20 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     )
     kd = ", ".join(f"{n} {c.kd:g} {c.units[1]}" for n, c in CONTROLLERS.items() if hasattr(c, "kd"))
     p.add_argument("--kd", type=finite_float, metavar="K", help=f"derivative gain (default {kd})")
-    p.add_argument(
-        "--duration", type=finite_float, metavar="S", default=spec.duration, help="cycle T [s]"
-    )
-    p.add_argument(
-        "--initial-error",
-        type=finite_float,
-        metavar="RAD",
-        default=s.initial_offset,
-        help="θ(0) = θ_d(0) − this, every joint [rad]",
-    )
-    p.add_argument(
-        "--torque-limit",
-        type=finite_float,
-        metavar="NM",
-        default=s.torque_limit,
-        help="saturation of every joint [N m]",
-    )
-    p.add_argument(
-        "--uncertainty",
-        type=finite_float,
-        metavar="NM",
-        default=s.uncertainty,
-        help="amplitude a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0 turns it off",
-    )
+    for flag, metavar, default, text in (
+        ("--duration", "S", spec.duration, "cycle time T [s]"),
+        ("--initial-error", "RAD", s.initial_offset, "θ(0) = θ_d(0) − this, every joint [rad]"),
+        ("--torque-limit", "NM", s.torque_limit, "saturation of every joint [N m]"),
+        ("--uncertainty", "NM", s.uncertainty, "a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off"),
+    ):
+        p.add_argument(flag, type=finite_float, metavar=metavar, default=default, help=text)
     p.add_argument("--out", metavar="FILE", help="save the result (.npz)")
     add_json(p)
 
 
-@command(
-    "simulate", help="one closed-loop run (paper §V) and its metrics", arguments=_simulate_arguments
-)
+@command("simulate", _simulate_arguments)
 def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
+    """One closed-loop run (paper §V) and its metrics."""
     from par4_pino.optimisation.widths import load_widths
     from par4_pino.simulation import SimulationSettings, simulate
     from par4_pino.trajectory import PickAndPlaceSpec
@@ -142,12 +124,9 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="FILE", required=True, help="widths JSON to write")
 
 
-@command(
-    "optimize",
-    help="bat-algorithm search of the 21 fuzzy widths (BA-TFFPD, §IV-C)",
-    arguments=_optimize_arguments,
-)
+@command("optimize", _optimize_arguments)
 def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
+    """Bat-algorithm search of the 21 fuzzy widths (BA-TFFPD, §IV-C)."""
     from par4_pino.optimisation.bat import check_budget
     from par4_pino.optimisation.checkpoint import CheckpointError, read_checkpoint
     from par4_pino.optimisation.objective import WidthsObjective

@@ -11,7 +11,15 @@ from typing import IO, Any
 import numpy as np
 
 from par4_pino._io import atomic_open
-from par4_pino.cli._core import Context, UsageError, command, dump_json, finite_float, write_csv
+from par4_pino.cli._core import (
+    Context,
+    UsageError,
+    add_json,
+    command,
+    dump_json,
+    finite_float,
+    write_csv,
+)
 from par4_pino.trajectory import PickAndPlaceSpec
 
 _TASK = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"))
@@ -56,7 +64,7 @@ def _spec_arguments(p: argparse.ArgumentParser) -> None:
             help=f"{doc} [{unit}] (default {getattr(d, name):g})",
         )
     p.add_argument("--out", metavar="FILE", help="write to FILE (atomically) instead of stdout")
-    p.add_argument("--json", action="store_true", help="JSON instead of CSV")
+    add_json(p)
 
 
 def spec_from_args(args: argparse.Namespace) -> PickAndPlaceSpec:
@@ -95,16 +103,14 @@ def _write_samples(args, ctx: Context, compute) -> Any:
     return result
 
 
-@command(
-    "trajectory",
-    help="the sampled pick-and-place cycle (t, chi, dchi, ddchi, theta, dtheta, ddtheta)",
-    arguments=_spec_arguments,
-    description="The pick-and-place cycle sampled at DT, in task space (chi = x, y, z, phi and "
-    "its derivatives) and joint space (theta and its derivatives), as CSV with a header row "
-    "(units in brackets) or as JSON.",
-)
+@command("trajectory", _spec_arguments)
 def trajectory(args: argparse.Namespace, ctx: Context) -> int:
-    """Write the sampled cycle as CSV or JSON."""
+    """The sampled pick-and-place cycle (t, chi, dchi, ddchi, theta, dtheta, ddtheta).
+
+    The pick-and-place cycle sampled at DT, in task space (chi = x, y, z, phi and its
+    derivatives) and joint space (theta and its derivatives), as CSV with a header row (units
+    in brackets) or as JSON.
+    """
     spec = spec_from_args(args)
 
     def compute():
@@ -133,16 +139,14 @@ def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
     return {"peak_abs_tau": np.abs(tau)[k, range(tau.shape[1])], "peak_time": t[k]}
 
 
-@command(
-    "feedforward",
-    help="the feedforward torques tau_d along the cycle (eq 31)",
-    arguments=_spec_arguments,
-    description="The offline feedforward torques tau_d = M theta_dd + C theta_d + G [N m] "
-    "along the pick-and-place cycle (same options as 'par4 trajectory'), as CSV or JSON; "
-    "the peak |tau| of each joint goes to stderr (or into the JSON).",
-)
+@command("feedforward", _spec_arguments)
 def feedforward(args: argparse.Namespace, ctx: Context) -> int:
-    """Write t and τ_d as CSV or JSON, and the peak |τ| per joint."""
+    """The feedforward torques tau_d along the cycle (eq 31).
+
+    The offline feedforward torques tau_d = M theta_dd + C theta_d + G [N m] along the pick-
+    and-place cycle (same options as 'par4 trajectory'), as CSV or JSON; the peak |tau| of each
+    joint goes to stderr (or into the JSON).
+    """
     spec = spec_from_args(args)
 
     def compute():
@@ -175,18 +179,16 @@ def _codegen_arguments(p: argparse.ArgumentParser) -> None:
         default="par4_model",
         help="library name: C file stem and symbol prefix (default par4_model)",
     )
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_json(p)
 
 
-@command(
-    "codegen",
-    help="write the model functions as a standalone C library",
-    arguments=_codegen_arguments,
-    description="Write the robot's kinematic and simplified-dynamics functions as a standalone "
-    "C library (NAME.c, NAME.h, build.sh, Makefile, README.txt) into OUTDIR.",
-)
+@command("codegen", _codegen_arguments)
 def codegen(args: argparse.Namespace, ctx: Context) -> int:
-    """Export the C library and list the files written."""
+    """Write the model functions as a standalone C library.
+
+    Write the robot's kinematic and simplified-dynamics functions as a standalone C library
+    (NAME.c, NAME.h, build.sh, Makefile, README.txt) into OUTDIR.
+    """
     from par4_pino.codegen import export_c_library
 
     functions = ctx.robot.symbolic_functions()

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from par4_pino._io import output_dir
-from par4_pino.cli._core import Context, command, dump_json
+from par4_pino.cli._core import Context, add_json, command, dump_json
 
 #: Default output directory of ``par4 evaluate``.
 DEFAULT_OUT = Path("results") / "evaluation"
@@ -19,31 +19,30 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         default=str(DEFAULT_OUT),
         help=f"output directory, created if missing (default {DEFAULT_OUT})",
     )
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_json(p)
 
 
-@command(
-    "evaluate",
-    help="compare the simplified and the complete model's torques along the cycle (Figs 4-7)",
-    arguments=_arguments,
-    description="Actuator torques of the simplified model (eq 22) and of the complete "
-    "closed-chain model (Pinocchio) along the paper's pick-and-place cycle: Figs 4-7 as PNG, "
-    "the table of max |torque difference| per joint (with the time and the joint's max "
-    "acceleration, beside the paper's 0.8/1.7/0.9/2.3 N m) as CSV and Markdown, a JSON summary "
-    "and the data (npz), all in DIR. Prints the table (or the JSON summary).",
-)
+@command("evaluate", _arguments)
 def evaluate(args: argparse.Namespace, ctx: Context) -> int:
-    """Run the evaluation, write its files, print the table; exit 1 if the lumped check fails."""
+    """Compare the simplified and the complete model's torques along the cycle (Figs 4-7).
+
+    Actuator torques of the simplified model (eq 22) and of the complete closed-chain model
+    (Pinocchio) along the paper's pick-and-place cycle: Figs 4-7 as PNG, the table of max
+    |torque difference| per joint (with the time and the joint's max acceleration, beside the
+    paper's 0.8/1.7/0.9/2.3 N m) as CSV and Markdown, a JSON summary and the data (npz), all in
+    DIR. Prints a summary (or the JSON summary); progress goes to stderr.
+    """
     from par4_pino.analysis import LUMPED_RTOL, evaluate_models, write_evaluation_figures
 
     robot = ctx.robot  # a bad --robot file fails here, before DIR is created
     out = output_dir(args.out)
-    ev = evaluate_models(robot)
+    ev = evaluate_models(robot, progress=ctx.note)
+    ctx.note(f"figures and tables into {out}")
     files = ev.save(out) + write_evaluation_figures(ev, out)
     if args.json:
         dump_json({**ev.to_dict(), "files": [str(f) for f in files]}, ctx.stdout)
     else:
-        ctx.stdout.write(ev.table_markdown())
+        ctx.stdout.writelines(f"{line}\n" for line in ev.summary())
         ctx.note(f"wrote {len(files)} files to {out}: " + ", ".join(f.name for f in files))
     if not ev.lumped_ok:
         ctx.note(

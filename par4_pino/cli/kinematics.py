@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from par4_pino._version import __version__
-from par4_pino.cli._core import Context, command, dump_json, finite_float, fmt_vec
+from par4_pino.cli._core import Context, add_json, command, dump_json, emit, finite_float, fmt_vec
 
 #: The check value of ``par4 info``: IK at this pose χ = (x, y, z, φ) [m, m, m, rad].
 CHECK_POSE = (0.0, 0.0, -0.45, 0.0)
@@ -137,17 +137,12 @@ def _nested(value: Any) -> str:
     return f"{float(value):.6g}"
 
 
-def _info_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-
-
-@command(
-    "info",
-    help="the robot's parameters, versions, compiled model and check value",
-    arguments=_info_arguments,
-)
+@command("info", add_json)
 def info(args: argparse.Namespace, ctx: Context) -> int:
-    """Print the robot's parameters, versions, the compiled model's status and IK check."""
+    """The robot's parameters, versions, compiled model and check value.
+
+    Print the robot's parameters, versions, the compiled model's status and IK check.
+    """
     params = ctx.robot.params
     report = {
         "robot": ctx.robot_info(),
@@ -156,29 +151,29 @@ def info(args: argparse.Namespace, ctx: Context) -> int:
         "model": compiled_model_status(ctx),
         "check": check_value(ctx),
     }
-    if args.json:
-        dump_json(report, ctx.stdout)
-        return 0
-    w = ctx.stdout.write
-    w(f"robot        {params.name}\n")
-    w(f"source       {params.source}\n")
-    w(f"fingerprint  {report['robot']['fingerprint']}\n\nparameters\n")
-    for row in report["parameters"]:
-        w(f"  {row['name']:<28} {_format_value(row['value'], row['unit'])}\n")
-    w("\nversions\n")
-    for dist, version in report["versions"].items():
-        w(f"  {dist:<12} {version or 'not installed'}\n")
-    m = report["model"]
-    w("\ncompiled model\n")
-    w(f"  status       {m['action']} in {m['seconds']:.3f} s ({m['functions']} functions)\n")
-    if m["path"]:
-        w(f"  path         {m['path']}\n")
-    if m["reason"]:
-        w(f"  reason       {m['reason']}\n")
-    c = report["check"]
-    w(f"\ncheck value: IK at chi = {fmt_vec(c['chi'], 'g')} [m, m, m, rad]\n")
-    w(f"  theta = {fmt_vec(c['theta_deg'], '.2f')} deg\n")
-    return 0
+
+    def text():
+        yield f"robot        {params.name}"
+        yield f"source       {params.source}"
+        yield f"fingerprint  {report['robot']['fingerprint']}"
+        yield "\nparameters"
+        for row in report["parameters"]:
+            yield f"  {row['name']:<28} {_format_value(row['value'], row['unit'])}"
+        yield "\nversions"
+        for dist, version in report["versions"].items():
+            yield f"  {dist:<12} {version or 'not installed'}"
+        m = report["model"]
+        yield "\ncompiled model"
+        yield f"  status       {m['action']} in {m['seconds']:.3f} s ({m['functions']} functions)"
+        if m["path"]:
+            yield f"  path         {m['path']}"
+        if m["reason"]:
+            yield f"  reason       {m['reason']}"
+        c = report["check"]
+        yield f"\ncheck value: IK at chi = {fmt_vec(c['chi'], 'g')} [m, m, m, rad]"
+        yield f"  theta = {fmt_vec(c['theta_deg'], '.2f')} deg"
+
+    return emit(ctx, args.json, report, text)
 
 
 # ---------------------------------------------------------------------------------- ik / fk
@@ -186,7 +181,7 @@ def _pose_arguments(p: argparse.ArgumentParser) -> None:
     for name, unit in (("X", "m"), ("Y", "m"), ("Z", "m"), ("PHI", "rad")):
         p.add_argument(name, type=finite_float, help=f"{name.lower()} [{unit}]")
     p.add_argument("--degrees", action="store_true", help="PHI is given in degrees")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_json(p)
 
 
 def ik_report(ctx: Context, chi: np.ndarray) -> dict[str, Any]:
@@ -213,40 +208,38 @@ def ik_report(ctx: Context, chi: np.ndarray) -> dict[str, Any]:
     }
 
 
-@command(
-    "ik",
-    help="inverse kinematics: joint angles theta of a pose (x, y, z, phi)",
-    arguments=_pose_arguments,
-    description="Inverse kinematics (elbow-out branch) of the pose chi = (X, Y, Z, PHI) "
-    "[m, m, m, rad]: joint angles, joint points A_i, B_i, C_i, singularity measures.",
-)
+@command("ik", _pose_arguments)
 def ik(args: argparse.Namespace, ctx: Context) -> int:
-    """Print θ (rad and deg), the joint points and the singularity measures of a pose."""
+    """Inverse kinematics: joint angles theta of a pose (x, y, z, phi).
+
+    Inverse kinematics (elbow-out branch) of the pose chi = (X, Y, Z, PHI) [m, m, m, rad]:
+    joint angles, joint points A_i, B_i, C_i, singularity measures.
+    """
     phi = math.radians(args.PHI) if args.degrees else args.PHI
     chi = np.array([args.X, args.Y, args.Z, phi])
     r = ik_report(ctx, chi)
-    if args.json:
-        dump_json(r, ctx.stdout)
-        return 0
-    w = ctx.stdout.write
-    w(f"chi   = {fmt_vec(chi, '.6g')} [m, m, m, rad]\n")
-    w(f"theta = {fmt_vec(r['theta'], '.9f')} rad\n")
-    w(f"      = {fmt_vec(r['theta_deg'], '.4f')} deg\n")
-    w(
-        "joint points [m]   A_i (actuated joint)         B_i (elbow)                  "
-        "C_i (platform)\n"
-    )
-    for k in range(4):
-        a, b, c = (r["joints"][key][k] for key in "ABC")
-        w(f"  limb {k + 1}  {fmt_vec(a, '8.5f')}  {fmt_vec(b, '8.5f')}  {fmt_vec(c, '8.5f')}\n")
-    s = r["singularity"]
-    flag = "  NEAR SINGULAR" if s["singular"] else ""
-    w(
-        f"singularity: cond(J_chi) = {s['cond_chi']:.4g}, cond(J_theta) = {s['cond_theta']:.4g}"
-        f" (limit {s['limit']:.3g}){flag}\n"
-    )
-    w(f"  w = {fmt_vec(s['w'], '.4f')}\n")
-    return 0
+
+    def text():
+        yield f"chi   = {fmt_vec(chi, '.6g')} [m, m, m, rad]"
+        yield f"theta = {fmt_vec(r['theta'], '.9f')} rad"
+        yield f"      = {fmt_vec(r['theta_deg'], '.4f')} deg"
+        yield (
+            "joint points [m]   A_i (actuated joint)         B_i (elbow)                  "
+            "C_i (platform)"
+        )
+        for k in range(len(r["theta"])):
+            a, b, c = (r["joints"][key][k] for key in "ABC")
+            points = "  ".join(fmt_vec(v, "8.5f") for v in (a, b, c))
+            yield f"  limb {k + 1}  {points}"
+        s = r["singularity"]
+        flag = "  NEAR SINGULAR" if s["singular"] else ""
+        yield (
+            f"singularity: cond(J_chi) = {s['cond_chi']:.4g}, "
+            f"cond(J_theta) = {s['cond_theta']:.4g} (limit {s['limit']:.3g}){flag}"
+        )
+        yield f"  w = {fmt_vec(s['w'], '.4f')}"
+
+    return emit(ctx, args.json, r, text)
 
 
 def _fk_arguments(p: argparse.ArgumentParser) -> None:
@@ -260,18 +253,16 @@ def _fk_arguments(p: argparse.ArgumentParser) -> None:
         help="initial pose for Newton's method [m, m, m, rad] (default: a built-in guess)",
     )
     p.add_argument("--degrees", action="store_true", help="T1..T4 (and the guess's PHI) in deg")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_json(p)
 
 
-@command(
-    "fk",
-    help="forward kinematics: the pose (x, y, z, phi) of joint angles theta",
-    arguments=_fk_arguments,
-    description="Forward kinematics by Newton's method: the pose chi = (x, y, z, phi) "
-    "[m, m, m, rad] of the joint angles T1..T4 [rad].",
-)
+@command("fk", _fk_arguments)
 def fk(args: argparse.Namespace, ctx: Context) -> int:
-    """Print χ of θ (raises ConvergenceError if Newton's method fails)."""
+    """Forward kinematics: the pose (x, y, z, phi) of joint angles theta.
+
+    Forward kinematics by Newton's method: the pose chi = (x, y, z, phi) [m, m, m, rad] of the
+    joint angles T1..T4 [rad].
+    """
     theta = np.array([args.T1, args.T2, args.T3, args.T4])
     guess = None if args.guess is None else np.array(args.guess)
     if args.degrees:

@@ -19,12 +19,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="bat-algorithm seed (0)")
 
 
-@command(
-    "reproduce",
-    help="the whole paper: Figs 4-7, 13-15, Table III, report.md/html",
-    arguments=_arguments,
-)
+@command("reproduce", _arguments)
 def reproduce_command(args: argparse.Namespace, ctx: Context) -> int:
+    """The whole paper: Figs 4-7, 13-15, Table III, report.md/html."""
     from dataclasses import replace
 
     from par4_pino.cli._core import UsageError

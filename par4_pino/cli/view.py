@@ -73,18 +73,16 @@ def _check(args: argparse.Namespace) -> None:
             raise UsageError(f"argument --{name}: must be positive, got {getattr(args, name):g}")
 
 
-@command(
-    "view",
-    help="show the complete robot animated in a Meshcat viewer (or export it as HTML)",
-    arguments=_arguments,
-    description="Start a Meshcat viewer of the complete robot (every arm, rod, sub-platform "
-    "and the shaft), print its URL and play the reference pick-and-place cycle, or the "
-    "motion of a saved simulation result with its tracking error, in the browser until "
-    "Ctrl-C or --seconds; the server is then stopped. With --html FILE, write the animated "
-    "scene as one self-contained page instead (it opens offline) and exit.",
-)
+@command("view", _arguments)
 def view(args: argparse.Namespace, ctx: Context) -> int:
-    """Run the viewer, or export its page."""
+    """Show the complete robot animated in a Meshcat viewer (or export it as HTML).
+
+    Start a Meshcat viewer of the complete robot (every arm, rod, sub-platform and the shaft),
+    print its URL and play the reference pick-and-place cycle, or the motion of a saved
+    simulation result with its tracking error, in the browser until Ctrl-C or --seconds; the
+    server is then stopped. With --html FILE, write the animated scene as one self- contained
+    page instead (it opens offline) and exit.
+    """
     _check(args)
     result = None
     if args.result is not None:

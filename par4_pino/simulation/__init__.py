@@ -8,8 +8,18 @@ from typing import TYPE_CHECKING, Any
 from .compiled import CompiledLoop, PopulationRuns
 from .metrics import Metrics, compute_metrics, convergence_times
 from .plants import FK_DRIFT_TOLERANCE, PLANTS, Plant, PlantKind, check_plant
+from .reference import ReferenceEngine
 from .result import SimulationResult
-from .spine import ENGINES, ClosedLoop, Layout, LoopLayout, LoopState, SimulationSettings
+from .spine import (
+    ENGINES,
+    ClosedLoop,
+    Engine,
+    Layout,
+    LoopLayout,
+    LoopState,
+    SimulationSettings,
+    register_engine,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control import Controller
@@ -63,6 +73,7 @@ __all__ = [
     "PLANTS",
     "ClosedLoop",
     "CompiledLoop",
+    "Engine",
     "Layout",
     "LoopLayout",
     "LoopState",
@@ -70,10 +81,12 @@ __all__ = [
     "Plant",
     "PlantKind",
     "PopulationRuns",
+    "ReferenceEngine",
     "SimulationResult",
     "SimulationSettings",
     "check_plant",
     "compute_metrics",
     "convergence_times",
+    "register_engine",
     "simulate",
 ]

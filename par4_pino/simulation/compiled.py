@@ -19,10 +19,10 @@ import numpy as np
 
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
+from .spine import ClosedLoop, register_engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
-    from .spine import ClosedLoop
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,7 @@ class PopulationRuns:
     ok: np.ndarray
 
 
+@register_engine("compiled")
 class CompiledLoop:
     """The compiled engine of one :class:`~.spine.ClosedLoop` (build with ``loop.compiled()``).
 

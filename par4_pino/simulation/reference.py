@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control import Reference, saturate, uncertainty
+from .spine import ClosedLoop, register_engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control import Dynamics
     from .result import SimulationResult
-    from .spine import ClosedLoop
 
 
 def online_dynamics(loop: ClosedLoop) -> Dynamics:
@@ -32,6 +32,18 @@ def online_dynamics(loop: ClosedLoop) -> Dynamics:
         return model.terms(chi, theta, dtheta)
 
     return dynamics
+
+
+@register_engine("reference")
+class ReferenceEngine:
+    """The reference engine of one :class:`~.spine.ClosedLoop` (see the module docstring)."""
+
+    def __init__(self, loop: ClosedLoop) -> None:
+        self.loop = loop
+
+    def run(self, parameters: Any = None) -> SimulationResult:
+        """One run, as a :class:`~par4_pino.simulation.SimulationResult`."""
+        return run_reference(self.loop, parameters)
 
 
 def run_reference(loop: ClosedLoop, parameters: Any = None) -> SimulationResult:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -33,12 +33,38 @@ from .result import SimulationResult
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
-    from .compiled import CompiledLoop
 
-__all__ = ["ENGINES", "ClosedLoop", "Layout", "LoopLayout", "LoopState", "SimulationSettings"]
+__all__ = [
+    "ENGINES",
+    "ClosedLoop",
+    "Engine",
+    "Layout",
+    "LoopLayout",
+    "LoopState",
+    "SimulationSettings",
+    "register_engine",
+]
 
-#: The engines that run a :class:`ClosedLoop`.
-ENGINES = ("reference", "compiled")
+
+class Engine(Protocol):
+    """What runs a :class:`ClosedLoop`: built as ``cls(loop, **options)``, then ``run``."""
+
+    def run(self, parameters: Any = None) -> SimulationResult:
+        """One run with the controller's ``parameters`` (default: its own)."""
+
+
+#: The engines by name (the modules :mod:`.reference` and :mod:`.compiled` register theirs).
+ENGINES: dict[str, type] = {}
+
+
+def register_engine(name: str):
+    """Class decorator adding an engine to :data:`ENGINES`."""
+
+    def register(cls: type) -> type:
+        ENGINES[name] = cls
+        return cls
+
+    return register
 
 
 @dataclass(frozen=True)
@@ -299,27 +325,30 @@ class ClosedLoop:
         )
 
     # ------------------------------------------------------------------ engines
-    def compiled(self, *, compiled: bool = True) -> CompiledLoop:
-        """The compiled engine of this loop (built once; ``compiled=False``: CasADi's VM)."""
-        key = "_compiled_c" if compiled else "_compiled_vm"
-        engine = self.__dict__.get(key)
-        if engine is None:
-            from .compiled import CompiledLoop
+    def engine(self, name: str = "compiled", **options: Any) -> Engine:
+        """The engine ``name`` of this loop (:data:`ENGINES`), built once per options.
 
-            engine = self.__dict__[key] = CompiledLoop(self, compiled=compiled)
-        return engine
+        Raises:
+            ValueError: an unknown engine, or one that cannot run this loop's plant.
+        """
+        if name not in ENGINES:
+            raise ValueError(f"unknown engine {name!r}; choose one of {', '.join(ENGINES)}")
+        cache = self.__dict__.setdefault("_engines", {})
+        key = (name, tuple(sorted(options.items())))
+        if key not in cache:
+            cache[key] = ENGINES[name](self, **options)
+        return cache[key]
+
+    def compiled(self, *, compiled: bool = True) -> Any:
+        """The compiled engine (:class:`~par4_pino.simulation.CompiledLoop`); ``compiled=False``
+        evaluates it in CasADi's virtual machine."""
+        return self.engine("compiled", compiled=compiled)
 
     def run(self, engine: str = "reference", parameters: Any = None) -> SimulationResult:
         """One run on ``engine`` (``"reference"`` or ``"compiled"``).
 
         Args:
-            engine: see :data:`ENGINES`.
+            engine: a name of :data:`ENGINES`.
             parameters: the controller's parameters (default: its own).
         """
-        if engine == "reference":
-            from .reference import run_reference
-
-            return run_reference(self, parameters)
-        if engine == "compiled":
-            return self.compiled().run(parameters)
-        raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+        return self.engine(engine).run(parameters)
