@@ -20,6 +20,7 @@ nav:
   - CLI: cli.md
   - Performance: performance.md
   - Paper notes: paper-notes.md
+  - Contributing: contributing.md
   - Python API:
       - par4_pino.robot: api/robot.md
       - par4_pino.kinematics.symbolic: api/kinematics.md

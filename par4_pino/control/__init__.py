@@ -1,6 +1,7 @@
 """Controllers of §IV: TFPD (eq 31), fuzzy-tuned TFFPD (eqs 33–40) and CTC (eq 49), the
 :class:`Controller` and :class:`Model` protocols, and the registry :data:`CONTROLLERS`."""
 
+from .._ops import backend
 from .base import (
     CONTROLLERS,
     Controller,
@@ -13,7 +14,7 @@ from .base import (
     saturate,
     uncertainty,
 )
-from .controllers import CTC, TFFPD, TFPD
+from .controllers import CTC, TFFPD, TFPD, GainController
 from .fuzzy import DEFAULT_WIDTHS, FuzzyGains, FuzzyTuner, casadi_fuzzy_gains, fuzzy_gains
 
 __all__ = [
@@ -27,8 +28,10 @@ __all__ = [
     "Dynamics",
     "FuzzyGains",
     "FuzzyTuner",
+    "GainController",
     "Model",
     "Reference",
+    "backend",
     "casadi_fuzzy_gains",
     "fuzzy_gains",
     "make_controller",

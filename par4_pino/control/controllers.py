@@ -26,8 +26,10 @@ from .fuzzy import DEFAULT_WIDTHS, FuzzyTuner, _np_check_widths
 TUNER_OPTIONS = ("input_scale", "kp_range", "kd_range", "output_scale", "joint_controller")
 
 
-class _PD:
-    """What the gain-based controllers share: gains sized to the joints, no parameters."""
+class GainController:
+    """Base of the gain-based controllers: gains K_p, K_d sized to the joints, no tunable
+    parameters. A subclass is a frozen dataclass with fields ``kp``, ``kd``, ``model`` and
+    ``n_joints``, a ``name`` and a ``control`` method (see ``docs/contributing.md``)."""
 
     name: ClassVar[str]
     needs_model: ClassVar[bool] = False
@@ -78,7 +80,7 @@ class _PD:
 
 @register_controller
 @dataclass(frozen=True)
-class TFPD(_PD):
+class TFPD(GainController):
     """PD with offline torque feedforward, eq (31): τ = τ_d − (K_p e + K_d ė).
 
     Attributes:
@@ -186,7 +188,7 @@ class TFFPD(TFPD):
 
 @register_controller
 @dataclass(frozen=True)
-class CTC(_PD):
+class CTC(GainController):
     """Computed-torque control, eq (49), on a model evaluated online.
 
     τ = M(θ) u + C(θ, θ̇) θ̇ + G(θ), u = θ̈_d − K_cd ė − K_cp e.
