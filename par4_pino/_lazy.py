@@ -7,13 +7,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 
-def lazy_exports(package: str, where: Mapping[str, str]) -> Callable[[str], Any]:
-    """A module ``__getattr__`` that imports ``name`` from ``package.<where[name]>``.
+def lazy_exports(package: str, modules: Mapping[str, tuple[str, ...]]) -> Callable[[str], Any]:
+    """A module ``__getattr__`` that imports each name of ``modules[m]`` from ``package.m``.
 
     Keeps ``import package`` cheap when its modules load heavy libraries (Pinocchio,
     meshcat) that only some names need.
     """
-    where = dict(where)
+    where = {name: module for module, names in modules.items() for name in names}
 
     def __getattr__(name: str) -> Any:  # noqa: N807 - it becomes the module's
         if name in where:

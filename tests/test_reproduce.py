@@ -130,15 +130,19 @@ def test_bad_widths_file_and_unwritable_output(tmp_path):
     assert r.returncode == 1 and "Traceback" not in r.stderr
 
 
-def test_missing_compiler_is_one_visible_warning_not_an_error(tmp_path):
-    env = {"PAR4_NO_COMPILE": "1", "PAR4_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    r = subprocess.run(
+def _ik_with(env: dict[str, str]) -> subprocess.CompletedProcess:
+    """``par4 ik`` at the home pose in a fresh process with only ``env``."""
+    return subprocess.run(
         [sys.executable, "-m", "par4_pino", "ik", "0", "0", "-0.45", "0"],
         capture_output=True,
         text=True,
         timeout=300,
-        env=env,
+        env={"PATH": "/usr/bin:/bin", **env},
     )
+
+
+def test_missing_compiler_is_one_visible_warning_not_an_error(tmp_path):
+    r = _ik_with({"PAR4_NO_COMPILE": "1", "PAR4_CACHE_DIR": str(tmp_path)})
     assert r.returncode == 0, r.stderr
     assert r.stderr.lower().count("compil") >= 1 and "Traceback" not in r.stderr
 
@@ -176,14 +180,7 @@ def test_report_page_renders_in_headless_chromium(run_dir):
 def test_broken_compiler_is_one_line_and_non_zero(tmp_path):
     """A compiler that exists but fails is an error (CodegenError), reported in one line; a
     missing compiler is the visible fallback of the test above, not an error."""
-    env = {"CC": "/bin/false", "PAR4_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    r = subprocess.run(
-        [sys.executable, "-m", "par4_pino", "ik", "0", "0", "-0.45", "0"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-    )
+    r = _ik_with({"CC": "/bin/false", "PAR4_CACHE_DIR": str(tmp_path)})
     assert r.returncode == 1
     assert "compiling library" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1

@@ -290,6 +290,14 @@ def test_viewer_on_an_external_server_leaves_it_running(symbolic_robot):
     assert set(_meshcat_children()) <= before
 
 
+def _python(script: str) -> subprocess.Popen:
+    """A Python child running ``script`` from the repository root, stdout piped."""
+    root = str(Path(__file__).resolve().parents[1])
+    return subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
+    )
+
+
 def test_server_dies_with_its_process():
     """A server whose Python process is SIGKILLed (no atexit, no finaliser) exits too."""
     script = (
@@ -299,10 +307,7 @@ def test_server_dies_with_its_process():
         "sys.stdout.write(f'{s.pid}\\n'); sys.stdout.flush()\n"
         "time.sleep(60)\n"
     )
-    root = str(Path(__file__).resolve().parents[1])
-    proc = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
-    )
+    proc = _python(script)
     pid = None
     try:
         pid = int(proc.stdout.readline())
@@ -359,10 +364,7 @@ def test_browser_dies_with_its_process():
         "sys.stdout.write(f'{b.pid} {b._profile}\\n'); sys.stdout.flush()\n"
         "time.sleep(120)\n"
     )
-    root = str(Path(__file__).resolve().parents[1])
-    proc = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
-    )
+    proc = _python(script)
     pid = profile = None
     try:
         line = proc.stdout.readline()

@@ -17,19 +17,11 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
     from .plant import CompletePlant  # noqa: F401
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf  # noqa: F401
 
-_WHERE = {
-    "Assembly": "model",
-    "AssemblyError": "model",
-    "CompleteModel": "model",
-    "build_pinocchio_model": "model",
-    "CompletePlant": "plant",
-    "DriftError": "plant",  # par4_pino.errors.DriftError, re-exported
-    "closure_pairs": "urdf",
-    "frame_names": "urdf",
-    "generate_closures": "urdf",
-    "generate_urdf": "urdf",
-    "write_urdf": "urdf",
+_MODULES = {
+    "model": ("Assembly", "AssemblyError", "CompleteModel", "build_pinocchio_model"),
+    "plant": ("CompletePlant", "DriftError"),  # DriftError: par4_pino.errors', re-exported
+    "urdf": ("closure_pairs", "frame_names", "generate_closures", "generate_urdf", "write_urdf"),
 }
 
-__all__ = sorted(_WHERE)
-__getattr__ = lazy_exports(__name__, _WHERE)
+__all__ = sorted(n for names in _MODULES.values() for n in names)
+__getattr__ = lazy_exports(__name__, _MODULES)

@@ -35,15 +35,17 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         frame_indices,
     )
 
-_WHERE = {
-    "DEFAULT_FPS": "viewer",
-    "AnimationInfo": "viewer",
-    "RobotViewer": "viewer",
-    "ViewerError": "errors",
-    "animate_reference": "viewer",
-    "animate_result": "viewer",
-    "frame_indices": "viewer",
+_MODULES = {
+    "errors": ("ViewerError",),
+    "viewer": (
+        "DEFAULT_FPS",
+        "AnimationInfo",
+        "RobotViewer",
+        "animate_reference",
+        "animate_result",
+        "frame_indices",
+    ),
 }
 
-__all__ = sorted(_WHERE)
-__getattr__ = lazy_exports(__name__, _WHERE)
+__all__ = sorted(n for names in _MODULES.values() for n in names)
+__getattr__ = lazy_exports(__name__, _MODULES)

@@ -515,11 +515,20 @@ def animate_reference(
     Returns:
         The viewer.
     """
+
+    def play(v: RobotViewer) -> None:
+        tr = trajectory if trajectory is not None else (robot or v.robot).trajectory()
+        v.animate(tr.t, tr.theta, chi=tr.chi, **kwargs)
+
+    return _with_viewer(viewer, robot, play)
+
+
+def _with_viewer(viewer: RobotViewer | None, robot: Robot | None, play) -> RobotViewer:
+    """``play(v)`` on ``viewer``, or on a new viewer closed again if ``play`` fails."""
     own = viewer is None
     v = RobotViewer(robot) if own else viewer
     try:
-        tr = trajectory if trajectory is not None else (robot or v.robot).trajectory()
-        v.animate(tr.t, tr.theta, chi=tr.chi, **kwargs)
+        play(v)
     except BaseException:
         if own:
             v.close()
@@ -545,12 +554,6 @@ def animate_result(
     Returns:
         The viewer.
     """
-    own = viewer is None
-    v = RobotViewer(robot) if own else viewer
-    try:
-        v.animate(result.t, result.theta, error=result.error, **kwargs)
-    except BaseException:
-        if own:
-            v.close()
-        raise
-    return v
+    return _with_viewer(
+        viewer, robot, lambda v: v.animate(result.t, result.theta, error=result.error, **kwargs)
+    )
