@@ -282,7 +282,7 @@ class CompleteModel:
         In numpy on purpose: it runs once per assembled sample, where a CasADi VM call of
         ``points`` would cost about half of the whole inverse dynamics."""
         b = self.params.arms.inner_length
-        arm = np.stack([b * np.cos(theta), b * np.sin(theta), np.zeros(4)], axis=1)
+        arm = np.stack([b * np.cos(theta), b * np.sin(theta), np.zeros_like(theta)], axis=1)
         B = self._A + np.einsum("kij,kj->ki", self._R, arm)
         lift = self.params.platform.height_offset + self.params.pitch * chi[3]
         C = chi[:3] + self._c + np.outer(self._sigma * lift, (0.0, 0.0, 1.0))
@@ -418,13 +418,13 @@ class CompleteModel:
         Raises:
             AssemblyError: if K_p is singular (a serial or parallel singularity).
         """
-        S = np.zeros((self.model.nv, 4))
-        S[self.idx_theta_v] = np.eye(4)
+        S = np.zeros((self.model.nv, len(self.idx_theta_v)))
+        S[self.idx_theta_v] = np.eye(len(self.idx_theta_v))
         Kp = K[:, self.idx_passive_v]
         try:
             S[self.idx_passive_v] = -np.linalg.solve(Kp, K[:, self.idx_theta_v])
         except np.linalg.LinAlgError as exc:
-            th = np.full(4, np.nan) if theta is None else theta
+            th = np.full(len(self.idx_theta_v), np.nan) if theta is None else theta
             raise AssemblyError(
                 th, np.nan, None, f"passive closure Jacobian is singular ({exc})"
             ) from None

@@ -140,7 +140,7 @@ class RobotParameters:
         """c_i, attachment points relative to their sub-platform's centre [m], (4, 3)."""
         r = self.platform.attachment_radius
         g = np.array(self.platform.attachment_angle)
-        return np.stack([r * np.cos(g), r * np.sin(g), np.zeros(4)], axis=1)
+        return np.stack([r * np.cos(g), r * np.sin(g), np.zeros_like(g)], axis=1)
 
     @property
     def on_upper(self) -> np.ndarray:

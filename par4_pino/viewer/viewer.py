@@ -409,8 +409,8 @@ class RobotViewer:
                 fv[node].set_transform(T)
             fv[END_EFFECTOR_NODE].set_transform(ee)
             if err is not None:
-                h = np.abs(err[i]) / e_max if e_max > 0 else np.zeros(4)
-                for j in range(4):
+                h = np.abs(err[i]) / e_max if e_max > 0 else np.zeros_like(err[i])
+                for j in range(len(h)):
                     fv[f"{ERROR_NODE}/theta{j + 1}"].set_property(
                         "scale", "vector3", [1.0, 1.0, max(float(h[j]), BAR_FLOOR)]
                     )
@@ -448,8 +448,9 @@ class RobotViewer:
         cx, cy, _ = CAMERA_OFFSET
         yaw = math.atan2(cx, -cy)  # turn the panel's −y normal towards the camera
         vis[ERROR_NODE].set_transform(facing((ox, oy, oz), yaw))
-        for j in range(4):
-            x = (j - 1.5) * BAR_STEP
+        n = self.robot.params.n_limbs
+        for j in range(n):
+            x = (j - (n - 1) / 2) * BAR_STEP
             node = f"{ERROR_NODE}/theta{j + 1}"
             vis[node].set_transform(translation(x, 0.0, 0.0))
             vis[f"{node}/bar"].set_object(
