@@ -6,6 +6,8 @@ import os
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 
 def environment() -> str:
     """One line on what the figures depend on: cores, load, BLAS threads, CasADi version."""
@@ -52,3 +54,35 @@ def wall_and_cpu(
         wall = min(wall, time.perf_counter() - t0)
         cpu = min(cpu, time.process_time() - c0)
     return wall, cpu, out
+
+
+def mapped_kernel(robot, name: str, n: int):
+    """The compiled ``name`` mapped serially over (up to) ``n`` samples, and that count.
+
+    The 64-sample block kernel mapped over ``n // block_size`` blocks when the library has one
+    for ``name``; otherwise the single-sample function mapped ``n`` times.
+    """
+    lib = robot.library
+    block = lib.blocks.get(name)
+    if block is not None and lib.block_size and n >= lib.block_size:
+        chunks = n // lib.block_size
+        return block.map(chunks, "serial"), chunks * lib.block_size
+    return lib[name].map(n, "serial"), n
+
+
+def bound_buffer(fn, args: list[np.ndarray]):
+    """``fn.buffer()`` with every argument and result bound once.
+
+    Returns:
+        (trigger, keep): calling ``trigger()`` evaluates ``fn``; ``keep`` holds the bound
+        arrays (results last) and the buffer itself, which must stay alive as long as
+        ``trigger`` is used.
+    """
+    buf, trigger = fn.buffer()
+    keep = [np.ascontiguousarray(a) for a in args]
+    keep += [np.empty(fn.nnz_out(i)) for i in range(fn.n_out())]
+    for i in range(fn.n_in()):
+        buf.set_arg(i, memoryview(keep[i]))
+    for i in range(fn.n_out()):
+        buf.set_res(i, memoryview(keep[fn.n_in() + i]))
+    return trigger, [*keep, buf]

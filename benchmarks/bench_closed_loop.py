@@ -11,20 +11,21 @@ the default widths in the §V setting (saturation ±100 N m, uncertainty of eq 5
 2. ``reference``: ``simulate("tffpd", "simplified")``: the Python loop of
    :mod:`par4_pino.simulation.reference` calling the compiled plant step and the numpy fuzzy tuner
    once per sample;
-3. ``numpy``: the same maths in plain numpy, written here (:class:`NumpyClosedLoop`): fuzzy
-   tuner (eqs 35–40, Table II), TFFPD (eqs 31, 33–34), saturation, eq (50), and one RK4 step
-   of the simplified plant (eqs 22–25, with forward kinematics re-solved by two Newton steps
-   on eq (1) at every stage), one sample at a time in a Python loop;
+3. ``numpy``: the same maths in plain numpy, one sample at a time in a Python loop: the loop
+   written here (:class:`NumpyClosedLoop`: TFFPD, eqs 31, 33–34, saturation, eq 50) on the
+   benchmarks' one numpy port of the model (``benchmarks/_numpy_model.py``): fuzzy tuner
+   (eqs 35–40, Table II) and one RK4 step of the simplified plant (eqs 22–25, with forward
+   kinematics re-solved by two Newton steps on eq (1) at every stage);
 4. ``complete``: ``simulate("tfpd", "complete")``, the Pinocchio closed-chain plant.
 
 The numpy loop is checked against the reference loop (max |Δθ| ≤ 1e-6 rad) and the fast path
-against the reference before anything is timed (and the numpy forward dynamics against the
-compiled one at seeded states: the loops agree to the last bit because dt = 1e-4 s makes the
-~1e-14 differences in θ̈ vanish below the resolution of θ and θ̇). Targets: ≤ 20 ms per
-simplified run and ≥ 50× the numpy loop; ≤ 1 s on the complete plant. Figures are the best
-wall and the best CPU time (of this process) over the runs, measured in this run; on a shared
-machine the CPU time is the fair figure. Nothing is asserted about time (it depends on the
-machine and its load, printed first).
+against the reference before anything is timed, and the numpy forward dynamics against the
+compiled one at seeded states (relative difference < 1e-10); the differences found are
+printed (θ̈ ~1e-15 relative, θ(t) ~1e-13 rad). Targets: ≤ 20 ms per simplified run and ≥ 50×
+the numpy loop; ≤ 1 s on the complete plant. Figures are the best wall and the best CPU time
+(of this process) over the runs, measured in this run; on a shared machine the CPU time is the
+fair figure. Nothing is asserted about time (it depends on the machine and its load, printed
+first).
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ import time
 
 import numpy as np
 from _common import environment, wall_and_cpu  # noqa: E402
+from _numpy_model import NumpyFuzzy, NumpyModel  # noqa: E402
 
-from par4_pino.control.fuzzy import DEFAULT_INPUT_SCALE, DEFAULT_WIDTHS, KD_RULES, KP_RULES
 from par4_pino.robot import Robot
 from par4_pino.simulation import ClosedLoop, SimulationSettings, simulate
 
@@ -52,55 +53,17 @@ def check_dynamics(loop: NumpyClosedLoop, robot: Robot, traj, n: int = 20) -> fl
     for k in rng.integers(0, len(traj), n):
         th, chi = traj.theta[k], traj.chi[k]
         dth, tau = rng.normal(size=4) * 5.0, rng.normal(size=4) * 20.0
-        a = loop.forward_dynamics(chi, th, dth, tau)
+        a = loop.model.forward_dynamics(chi, th, dth, tau)
         b = robot.forward_dynamics(th, dth, tau, chi)
         worst = max(worst, float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
     return worst
 
 
-class NumpyFuzzy:
-    """The fuzzy tuner of §IV-B for all four joints in numpy (written here, not the package's).
-
-    Seven shouldered triangular terms per input with vertices from the 6 gaps (Z at 0), rule
-    strength min(μ_e, μ_ė), centre-average defuzzification, linear output map
-    Δk = (range/0.3)·y clipped to ±range.
-    """
-
-    def __init__(self, widths=DEFAULT_WIDTHS, input_scale=DEFAULT_INPUT_SCALE):
-        g = np.asarray(widths, dtype=float)
-
-        def vertices(gaps):
-            ns, nm = gaps[2], gaps[1] + gaps[2]
-            nb, pm = gaps[0] + nm, gaps[3] + gaps[4]
-            return np.array([-nb, -nm, -ns, 0.0, gaps[3], pm, pm + gaps[5]])
-
-        self.qe, self.qde = vertices(g[0:6]), vertices(g[6:12])
-        c_kp = np.array([0.0, g[12], g[12] + g[13], g[12] + g[13] + g[14]])
-        c_kd = vertices(g[15:21])
-        self.h_kp = c_kp[KP_RULES]  # (7, 7): centre of each rule's Δk_p term
-        self.h_kd = c_kd[KD_RULES]
-        self.s_e, self.s_de = input_scale
-        self.kp_range, self.kd_range = 4000.0, 40.0
-
-    @staticmethod
-    def _mu(x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        r = np.clip((x[:, None] - q[None, :-1]) / np.diff(q)[None, :], 0.0, 1.0)  # (4, 6)
-        return np.concatenate([1.0 - r[:, :1], r[:, :-1] - r[:, 1:], r[:, -1:]], axis=1)
-
-    def gains(self, e: np.ndarray, de: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Δk_p, Δk_d) for the four joints, (4,) each."""
-        mu_e, mu_de = self._mu(e * self.s_e, self.qe), self._mu(de * self.s_de, self.qde)
-        w = np.minimum(mu_e[:, :, None], mu_de[:, None, :])  # (4, 7, 7)
-        den = w.sum(axis=(1, 2))
-        y_p = (w * self.h_kp).sum(axis=(1, 2)) / den
-        y_d = (w * self.h_kd).sum(axis=(1, 2)) / den
-        kp = np.clip(self.kp_range / 0.3 * y_p, -self.kp_range, self.kp_range)
-        kd = np.clip(self.kd_range / 0.3 * y_d, -self.kd_range, self.kd_range)
-        return kp, kd
-
-
 class NumpyClosedLoop:
     """TFFPD on the simplified plant, one sample at a time in numpy (eqs 1–5, 22–25, 31–40, 50).
+
+    The plant and the fuzzy tuner are the benchmarks' numpy port (:mod:`_numpy_model`); the
+    control law, saturation and eq (50) are here.
 
     Args:
         robot: the robot (its parameters).
@@ -109,79 +72,11 @@ class NumpyClosedLoop:
     """
 
     def __init__(self, robot: Robot, kp=2e4, kd=2e2, settings: SimulationSettings | None = None):
-        p = robot.params
         self.robot = robot
-        self.a, self.R, self.u, self.c = p.a, p.R, p.u, p.c
-        self.sigma, self.pitch = p.on_upper, p.pitch
-        self.dz0, self.b = p.platform.height_offset, p.arms.inner_length
-        self.l2 = p.arms.rod_length**2
-        arms, plat = p.arms, p.platform
-        n_up = float(np.sum(self.sigma))
-        m_up = plat.upper_mass + n_up * arms.rod_mass
-        m_low = plat.lower_mass + (4.0 - n_up) * arms.rod_mass
-        self.i_b = arms.inner_mass * arms.inner_length**2 / 3 + arms.rod_mass * arms.inner_length**2
-        self.m_arm_g = (0.5 * arms.inner_mass + arms.rod_mass) * p.gravity
-        S = np.diag([1.0, 1.0, 1.0, 0.0])
-        T_up = np.eye(4)
-        T_up[2, 3], T_up[3, 3] = self.pitch, 0.0
-        self.W = m_low * S + m_up * T_up.T @ T_up
-        e_z = np.array([0.0, 0.0, 1.0, 0.0])
-        self.W_g = p.gravity * (m_low * e_z + m_up * T_up.T @ e_z)
+        self.model = NumpyModel(robot.params)
         self.kp, self.kd = float(kp), float(kd)
         self.settings = settings if settings is not None else SimulationSettings()
         self.fuzzy = NumpyFuzzy()
-
-    # ---------------------------------------------------------------- kinematics
-    def _arm(self, theta):
-        """(b_i − a_i) (4, 3) and u_i × (b_i − a_i) (4, 3)."""
-        local = np.stack([self.b * np.cos(theta), self.b * np.sin(theta), np.zeros(4)], axis=1)
-        r = np.einsum("ijk,ik->ij", self.R, local)
-        return r, np.cross(self.u, r)
-
-    def _rod(self, chi, r):
-        """d_i = c_i − b_i (4, 3) and J_χ (eq 3)."""
-        cc = chi[:3] + self.c
-        cc[:, 2] += self.sigma * (self.dz0 + self.pitch * chi[3])
-        d = cc - (self.a + r)
-        return d, np.column_stack([d, self.sigma * self.pitch * d[:, 2]])
-
-    def fk_newton(self, chi, theta, steps: int = 2):
-        """Newton on eq (1) from ``chi``: χ ← χ − (2 J_χ)⁻¹ r."""
-        r, _ = self._arm(theta)
-        x = chi
-        for _ in range(steps):
-            d, jac = self._rod(x, r)
-            x = x - np.linalg.solve(2.0 * jac, np.einsum("ij,ij->i", d, d) - self.l2)
-        return x
-
-    def forward_dynamics(self, chi, theta, dtheta, tau):
-        """θ̈ = M⁻¹(τ − Cθ̇ − G) with M = JᵀWJ + I_b, Cθ̇ = JᵀW J̇θ̇, G = JᵀW_g + G_b."""
-        r, t = self._arm(theta)
-        d, jac = self._rod(chi, r)
-        J = np.linalg.solve(jac, np.diag(np.einsum("ij,ij->i", d, t)))
-        dchi = J @ dtheta
-        dc = np.tile(dchi[:3], (4, 1))
-        dc[:, 2] += self.sigma * self.pitch * dchi[3]
-        dd = dc - dtheta[:, None] * t
-        q = -np.einsum("ij,ij->i", dd, dd) - dtheta**2 * np.einsum("ij,ij->i", d, r)
-        jdot_dtheta = np.linalg.solve(jac, q)
-        M = J.T @ self.W @ J + self.i_b * np.eye(4)
-        rhs = tau - J.T @ (self.W @ jdot_dtheta) - (J.T @ self.W_g + self.m_arm_g * t[:, 2])
-        return np.linalg.solve(M, rhs)
-
-    def plant_step(self, chi, theta, dtheta, tau, dt):
-        """One RK4 step under a held torque; χ re-solved from θ at every stage."""
-
-        def rate(th, dth):
-            return dth, self.forward_dynamics(self.fk_newton(chi, th), th, dth, tau)
-
-        k1 = rate(theta, dtheta)
-        k2 = rate(theta + dt / 2 * k1[0], dtheta + dt / 2 * k1[1])
-        k3 = rate(theta + dt / 2 * k2[0], dtheta + dt / 2 * k2[1])
-        k4 = rate(theta + dt * k3[0], dtheta + dt * k3[1])
-        th = theta + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        dth = dtheta + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        return th, dth, self.fk_newton(chi, th)
 
     # ---------------------------------------------------------------- the loop
     def run_theta(self, traj, tau_d) -> np.ndarray:
@@ -199,7 +94,7 @@ class NumpyClosedLoop:
             tau = np.clip(tau, -s.torque_limit, s.torque_limit)
             f = s.uncertainty * (np.sin(theta) - np.sin(dtheta))
             if k + 1 < n:
-                theta, dtheta, chi = self.plant_step(chi, theta, dtheta, tau - f, dt)
+                theta, dtheta, chi = self.model.plant_step(chi, theta, dtheta, tau - f, dt)
         return out
 
 

@@ -14,8 +14,9 @@ For ``n`` seeded random poses of the working box (|x|, |y| ≤ 0.15 m, z ∈ [�
 3. ``raw C``: the compiled 64-sample block kernels alone, mapped over the batch and called
    through a pre-bound ``Function.buffer()`` (no numpy conversion, no checks), for the first
    ``64·⌊n/64⌋`` poses, reported per pose;
-4. ``numpy loop``: the same maths written here in numpy, one pose at a time in a Python loop
-   (closed-form elbow-out IK, J_χ and J_θ of eqs 3–4, J = J_χ⁻¹J_θ of eq 5).
+4. ``numpy loop``: the same maths in numpy (the benchmarks' one port of the model,
+   ``benchmarks/_numpy_model.py``), one pose at a time in a Python loop (closed-form
+   elbow-out IK, J_χ and J_θ of eqs 3–4, J = J_χ⁻¹J_θ of eq 5).
 
 All are checked to agree before timing. Prints milliseconds per batch and the ratios
 measured in the same run; the target is ≤ 5 ms for the batch (``raw``). On a small, loaded
@@ -29,99 +30,23 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _common import best_of, environment  # noqa: E402
+from _common import best_of, bound_buffer, environment, mapped_kernel  # noqa: E402
+from _numpy_model import NumpyModel  # noqa: E402
 
 from par4_pino.robot import Robot
 
 TARGET_MS = 5.0
 
 
-def mapped_kernel(robot: Robot, name: str, n: int):
-    """The compiled ``name`` mapped serially over (up to) ``n`` samples, and that count.
-
-    The 64-sample block kernel mapped over ``n // block_size`` blocks when the library has one
-    for ``name``; otherwise the single-sample function mapped ``n`` times.
-    """
-    lib = robot.library
-    block = lib.blocks.get(name)
-    if block is not None and lib.block_size and n >= lib.block_size:
-        chunks = n // lib.block_size
-        return block.map(chunks, "serial"), chunks * lib.block_size
-    return lib[name].map(n, "serial"), n
-
-
 def raw_c_call(robot: Robot, name: str, args: list[np.ndarray], repeat: int) -> float:
     """Time of the compiled kernel of ``name`` mapped over the batch [s per sample].
 
-    See :func:`mapped_kernel`; every argument and result is bound once to a
-    ``Function.buffer()``, so only the C call is timed.
+    See :func:`_common.mapped_kernel`; every argument and result is bound once to a
+    ``Function.buffer()`` (:func:`_common.bound_buffer`), so only the C call is timed.
     """
     fn, count = mapped_kernel(robot, name, len(args[0]))
-    buf, trigger = fn.buffer()
-    keep = [np.ascontiguousarray(a[:count]) for a in args]
-    keep += [np.empty(fn.nnz_out(i)) for i in range(fn.n_out())]
-    for i in range(fn.n_in()):
-        buf.set_arg(i, memoryview(keep[i]))
-    for i in range(fn.n_out()):
-        buf.set_res(i, memoryview(keep[fn.n_in() + i]))
+    trigger, _keep = bound_buffer(fn, [a[:count] for a in args])
     return best_of(trigger, repeat) / count
-
-
-class NumpyKinematics:
-    """Eqs (1)–(5) for one pose at a time in numpy, written independently of the package.
-
-    Args:
-        robot: the robot whose parameters to use.
-    """
-
-    def __init__(self, robot: Robot):
-        p = robot.params
-        self.a, self.R, self.u, self.c = p.a, p.R, p.u, p.c
-        self.sigma = p.on_upper
-        self.pitch = p.pitch
-        self.dz0 = p.platform.height_offset
-        self.b = p.arms.inner_length
-        self.l = p.arms.rod_length
-
-    def attachments(self, chi: np.ndarray) -> np.ndarray:
-        """C_i (4, 3) [m]: lower centre, upper centre raised by Δz0 + pφ."""
-        lift = self.sigma * (self.dz0 + self.pitch * chi[3])
-        centres = np.tile(chi[:3], (4, 1))
-        centres[:, 2] += lift
-        return centres + self.c
-
-    def elbows(self, theta: np.ndarray) -> np.ndarray:
-        """B_i = A_i + R_i R_z(θ_i)(b, 0, 0)ᵀ, (4, 3) [m]."""
-        arm = np.stack([self.b * np.cos(theta), self.b * np.sin(theta), np.zeros(4)], axis=1)
-        return self.a + np.einsum("ijk,ik->ij", self.R, arm)
-
-    def ik(self, chi: np.ndarray) -> np.ndarray:
-        """Closed-form IK, elbow-out root (elbow farther from the z axis), (4,) [rad]."""
-        c = self.attachments(chi)
-        theta = np.empty(4)
-        for i in range(4):
-            d = self.R[i].T @ (c[i] - self.a[i])
-            k = (d @ d + self.b**2 - self.l**2) / (2 * self.b)
-            rho = np.hypot(d[0], d[1])
-            psi = np.arctan2(d[1], d[0])
-            delta = np.arccos(np.clip(k / rho, -1.0, 1.0))
-            best, best_r = 0.0, -1.0
-            for t in (psi + delta, psi - delta):
-                t = np.arctan2(np.sin(t), np.cos(t))
-                e = self.a[i] + self.R[i] @ np.array([self.b * np.cos(t), self.b * np.sin(t), 0.0])
-                r = e[0] ** 2 + e[1] ** 2
-                if r > best_r:  # the package keeps the first root on ties
-                    best, best_r = t, r
-            theta[i] = best
-        return theta
-
-    def jacobian(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """J = J_χ⁻¹ J_θ (eqs 3–5), (4, 4)."""
-        bb = self.elbows(theta)
-        d = self.attachments(chi) - bb
-        jac_chi = np.column_stack([d, self.sigma * self.pitch * d[:, 2]])
-        w = np.einsum("ij,ij->i", d, np.cross(self.u, bb - self.a))
-        return np.linalg.solve(jac_chi, np.diag(w))
 
 
 def main() -> None:
@@ -137,7 +62,7 @@ def main() -> None:
     lo = np.array([-0.15, -0.15, -0.50, -2 * np.pi])
     hi = np.array([0.15, 0.15, -0.40, 2 * np.pi])
     chi = lo + (hi - lo) * rng.random((args.n, 4))
-    ref = NumpyKinematics(robot)
+    ref = NumpyModel(robot.params)
 
     def raw():
         theta, _margin = robot._eval("ik", chi)
