@@ -80,7 +80,10 @@ class SimplifiedModel:
 
     def _arm_gravity(self, theta) -> ca.SX:
         bb = self.kin.elbows(theta)
-        lever = [ca.cross(self.kin.u[:, i], bb[:, i] - self.kin.a[:, i])[2] for i in range(self.kin.n_limbs)]
+        lever = [
+            ca.cross(self.kin.u[:, i], bb[:, i] - self.kin.a[:, i])[2]
+            for i in range(self.kin.n_limbs)
+        ]
         return self.m_arm * self.g * ca.vertcat(*lever)
 
     def mass_matrix(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
