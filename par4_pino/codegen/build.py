@@ -15,30 +15,31 @@ artefact and moved into place with :func:`os.replace`, so readers never see a pa
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import logging
-import os
 import platform
-import shlex
-import shutil
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import casadi
 
 from par4_pino.codegen._generate import CODEGEN_OPTIONS, check_functions, check_name, generate_c
-from par4_pino.codegen.errors import CodegenError, CodegenWarning
+from par4_pino.codegen.cache import (
+    Artefact,
+    cache_directory,
+    cached_build,
+    default_cache_dir,
+    env_true,
+    read_sidecar,
+)
+from par4_pino.codegen.errors import CodegenError, CodegenWarning, ToolchainUnavailableError
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
+from par4_pino.codegen.toolchain import Compiler, find_compiler, run_compiler
 
 __all__ = ["BLOCK_MAX_IO", "BLOCK_SIZE", "DEFAULT_FLAGS", "compile_functions", "default_cache_dir"]
 
@@ -62,95 +63,9 @@ BLOCK_MAX_IO = 4096
 
 _FORMAT = "par4_pino.codegen/1"
 _BLOCK_SUFFIX = f"_par4blk{BLOCK_SIZE}"
-_TRUE = {"1", "true", "yes", "on"}
 
 _warn_lock = threading.Lock()
 _fallback_warned = False
-
-
-def default_cache_dir() -> Path:
-    """Cache directory: ``$PAR4_CACHE_DIR``, else ``$XDG_CACHE_HOME/par4_pino/codegen``, else
-    ``~/.cache/par4_pino/codegen``."""
-    env = os.environ.get("PAR4_CACHE_DIR", "").strip()
-    if env:
-        return Path(env).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "par4_pino" / "codegen"
-
-
-class _FallbackError(Exception):
-    """No usable compiler or cache directory: the reason is the message."""
-
-
-@dataclass(frozen=True)
-class _Compiler:
-    argv: tuple[str, ...]  # resolved executable followed by any arguments from CC
-    version: str  # `--version` output and exit status
-
-
-_version_cache: dict[tuple, str] = {}
-
-
-def _find_compiler(compiler: str | None) -> _Compiler:
-    """Resolve the compiler: the ``compiler`` argument, else ``$CC``, else cc / gcc / clang."""
-    spec, origin = compiler, "the compiler argument"
-    if spec is None:
-        spec, origin = os.environ.get("CC"), "CC"
-    if spec is not None and spec.strip():
-        tokens = shlex.split(spec)
-        exe = shutil.which(tokens[0])
-        if exe is None:
-            raise _FallbackError(
-                f"compiler {tokens[0]!r} (from {origin}) not found or not executable"
-            )
-        argv = (exe, *tokens[1:])
-    else:
-        for candidate in ("cc", "gcc", "clang"):
-            exe = shutil.which(candidate)
-            if exe is not None:
-                break
-        else:
-            raise _FallbackError("no C compiler found on PATH (tried cc, gcc, clang; set CC)")
-        argv = (exe,)
-    return _Compiler(argv=argv, version=_compiler_version(argv))
-
-
-def _compiler_version(argv: tuple[str, ...]) -> str:
-    try:
-        st = os.stat(argv[0])
-    except OSError as exc:
-        raise _FallbackError(f"compiler {argv[0]!r} cannot be inspected: {exc}") from exc
-    cache_key = (argv, st.st_mtime_ns, st.st_size, st.st_ino)
-    text = _version_cache.get(cache_key)
-    if text is None:
-        try:
-            proc = subprocess.run(
-                [*argv, "--version"], capture_output=True, text=True, errors="replace", timeout=60
-            )
-            text = f"{proc.stdout}{proc.stderr}[exit {proc.returncode}]"
-        except subprocess.TimeoutExpired:
-            text = "[--version timed out]"
-        except OSError as exc:
-            raise _FallbackError(f"compiler {argv[0]!r} cannot be run: {exc}") from exc
-        _version_cache[cache_key] = text
-    return text
-
-
-@dataclass(frozen=True)
-class _Artefact:
-    so: Path
-    meta: Path
-    lock: Path
-
-    @classmethod
-    def at(cls, directory: Path, name: str, key: str) -> _Artefact:
-        stem = directory / f"{name}-{key}"
-        return cls(stem.with_suffix(".so"), stem.with_suffix(".json"), stem.with_suffix(".lock"))
-
-
-def _env_true(name: str) -> bool:
-    return os.environ.get(name, "").strip().lower() in _TRUE
 
 
 def _fallback(functions: Mapping[str, casadi.Function], name: str, reason: str) -> FunctionLibrary:
@@ -163,22 +78,6 @@ def _fallback(functions: Mapping[str, casadi.Function], name: str, reason: str) 
     else:
         logger.info("%s", message)
     return symbolic_library(functions, name)
-
-
-@contextmanager
-def _locked(path: Path) -> Iterator[None]:
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    except OSError as exc:
-        raise _FallbackError(f"cache directory {str(path.parent)!r} is unusable: {exc}") from exc
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
 
 
 def compile_functions(
@@ -223,56 +122,21 @@ def compile_functions(
     if isinstance(flags, str) or not all(isinstance(f, str) for f in flags):
         raise TypeError(f"flags must be a sequence of strings, got {flags!r}")
     flags = tuple(flags)
-    if _env_true("PAR4_NO_COMPILE"):
+    if env_true("PAR4_NO_COMPILE"):
         return _fallback(funcs, name, "PAR4_NO_COMPILE is set")
     try:
-        tool = _find_compiler(compiler)
-    except _FallbackError as exc:
+        tool = find_compiler(compiler)
+        blocks = _blocks(funcs)
+        key = _key(name, funcs, blocks, tool, flags)
+        art = Artefact.at(cache_directory(cache_dir), name, key, ".so")
+        return cached_build(
+            art,
+            lambda: _load(art, name, key, funcs, blocks),
+            lambda scratch: _build(scratch, name, key, {**funcs, **blocks}, tool, flags),
+            what=repr(name),
+        )
+    except ToolchainUnavailableError as exc:
         return _fallback(funcs, name, str(exc))
-
-    blocks = _blocks(funcs)
-    key = _key(name, funcs, blocks, tool, flags)
-    directory = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return _fallback(funcs, name, f"cache directory {str(directory)!r} is unusable: {exc}")
-    art = _Artefact.at(directory, name, key)
-
-    lib, _ = _load(art, name, key, funcs, blocks)
-    if lib is not None:
-        logger.debug("cache hit for %r: %s", name, art.so)
-        return lib
-    try:
-        with _locked(art.lock):
-            return _load_or_build(art, name, key, funcs, blocks, tool, flags)
-    except _FallbackError as exc:
-        return _fallback(funcs, name, str(exc))
-
-
-def _load_or_build(
-    art: _Artefact,
-    name: str,
-    key: str,
-    funcs: Mapping[str, casadi.Function],
-    blocks: Mapping[str, casadi.Function],
-    tool: _Compiler,
-    flags: tuple[str, ...],
-) -> FunctionLibrary:
-    """Under the lock: reuse an artefact another process just built, else (re)build it."""
-    lib, why = _load(art, name, key, funcs, blocks)
-    if lib is not None:
-        logger.debug("reusing %s built by another process", art.so)
-        return lib
-    if art.so.exists() or art.meta.exists():
-        logger.warning("rebuilding %s: %s", art.so, why)
-    else:
-        logger.info("compiling %r into %s", name, art.so)
-    _build(art, name, key, {**funcs, **blocks}, tool, flags)
-    lib, why = _load(art, name, key, funcs, blocks)
-    if lib is None:
-        raise CodegenError(f"freshly built library {art.so} cannot be used: {why}")
-    return lib
 
 
 def _blocks(funcs: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:
@@ -293,7 +157,7 @@ def _key(
     name: str,
     funcs: Mapping[str, casadi.Function],
     blocks: Mapping[str, casadi.Function],
-    tool: _Compiler,
+    tool: Compiler,
     flags: tuple[str, ...],
 ) -> str:
     parts = [
@@ -317,35 +181,28 @@ def _key(
 
 
 def _load(
-    art: _Artefact,
+    art: Artefact,
     name: str,
     key: str,
     funcs: Mapping[str, casadi.Function],
     blocks: Mapping[str, casadi.Function],
 ) -> tuple[FunctionLibrary | None, str]:
     """Load a cached artefact; return (library, "") or (None, why it cannot be used)."""
-    if not art.so.exists():
-        return None, "no artefact"
+    meta, why = read_sidecar(art, key)
+    if meta is None:
+        return None, why
     try:
-        meta = json.loads(art.meta.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return None, f"sidecar {art.meta.name} is missing"
-    except (OSError, ValueError) as exc:
-        return None, f"sidecar {art.meta.name} is unreadable: {exc}"
-    if not isinstance(meta, dict) or meta.get("key") != key:
-        return None, "stale artefact: the sidecar records a different key"
-    try:
-        data = art.so.read_bytes()
+        data = art.path.read_bytes()
     except OSError as exc:
-        return None, f"cannot read {art.so.name}: {exc}"
+        return None, f"cannot read {art.path.name}: {exc}"
     if hashlib.sha256(data).hexdigest() != meta.get("so_sha256"):
         return None, (
             f"checksum mismatch ({len(data)} bytes on disk, {meta.get('so_size')} recorded): "
             "truncated or corrupt"
         )
     try:
-        loaded = {n: casadi.external(n, str(art.so)) for n in funcs}
-        loaded_blocks = {n: casadi.external(n, str(art.so)) for n in blocks}
+        loaded = {n: casadi.external(n, str(art.path)) for n in funcs}
+        loaded_blocks = {n: casadi.external(n, str(art.path)) for n in blocks}
     except RuntimeError as exc:
         return None, f"casadi.external failed: {exc}"
     for n in funcs:
@@ -357,7 +214,7 @@ def _load(
         name=name,
         functions=loaded,
         compiled=True,
-        path=art.so,
+        path=art.path,
         key=key,
         blocks=block_map,
         block_size=BLOCK_SIZE,
@@ -379,88 +236,56 @@ def _interface_difference(a: casadi.Function, b: casadi.Function) -> str:
     return ""
 
 
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _build(
-    art: _Artefact,
+    scratch: Path,
     name: str,
     key: str,
     funcs: Mapping[str, casadi.Function],
-    tool: _Compiler,
+    tool: Compiler,
     flags: tuple[str, ...],
-) -> None:
-    """Generate, compile and atomically install the artefact and its sidecar."""
-    tmp = Path(tempfile.mkdtemp(prefix=f".{art.so.stem}.", suffix=".tmp", dir=art.so.parent))
-    try:
-        t0 = time.perf_counter()
-        source = generate_c(funcs, tmp, name)
-        t1 = time.perf_counter()
-        out = tmp / f"lib{name}.so"
-        cmd = [*tool.argv, *flags, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"]
-        try:
-            proc = subprocess.run(
-                cmd,
-                capture_output=True,
-                text=True,
-                errors="replace",
-                cwd=tmp,
-                timeout=COMPILE_TIMEOUT,
-            )
-        except (FileNotFoundError, PermissionError) as exc:
-            raise _FallbackError(f"compiler {cmd[0]!r} cannot be run: {exc}") from exc
-        except subprocess.TimeoutExpired as exc:
-            # a hung compiler must not hold the build lock (and every waiting process) forever
-            raise CodegenError(
-                f"compiling library {name!r} took more than {COMPILE_TIMEOUT:.0f} s", command=cmd
-            ) from exc
-        t2 = time.perf_counter()
-        if proc.returncode != 0:
-            raise CodegenError(
-                f"compiling library {name!r} failed",
-                command=cmd,
-                returncode=proc.returncode,
-                stderr=proc.stderr,
-            )
-        if not out.is_file() or out.stat().st_size == 0:
-            raise CodegenError(
-                f"the compiler exited 0 but wrote no shared library for {name!r}",
-                command=cmd,
-                returncode=proc.returncode,
-                stderr=proc.stderr,
-            )
-        if proc.stderr.strip():
-            logger.debug("compiler messages for %r:\n%s", name, proc.stderr)
-        data = out.read_bytes()
-        meta = {
-            "format": _FORMAT,
-            "key": key,
-            "name": name,
-            "so_sha256": hashlib.sha256(data).hexdigest(),
-            "so_size": len(data),
-            "functions": sorted(funcs),
-            "casadi_version": casadi.__version__,
-            "compiler": list(tool.argv),
-            "compiler_version": tool.version,
-            "flags": list(flags),
-            "machine": platform.machine(),
-            "system": platform.system(),
-            "python": sys.implementation.cache_tag,
-            "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "generate_seconds": round(t1 - t0, 4),
-            "compile_seconds": round(t2 - t1, 4),
-        }
-        _fsync(out)
-        os.replace(out, art.so)
-        meta_tmp = tmp / "meta.json"
-        meta_tmp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-        _fsync(meta_tmp)
-        os.replace(meta_tmp, art.meta)
-        logger.info("compiled %r in %.2f s: %s", name, t2 - t0, art.so)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+) -> tuple[Path, dict]:
+    """Generate and compile the library in ``scratch``; return it and its sidecar."""
+    t0 = time.perf_counter()
+    source = generate_c(funcs, scratch, name)
+    t1 = time.perf_counter()
+    out = scratch / f"lib{name}.so"
+    cmd = [*tool.argv, *flags, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"]
+    run = run_compiler(cmd, cwd=scratch, timeout=COMPILE_TIMEOUT, what=f"library {name!r}")
+    if run.returncode != 0:
+        raise CodegenError(
+            f"compiling library {name!r} failed",
+            command=cmd,
+            returncode=run.returncode,
+            stderr=run.stderr,
+        )
+    if not out.is_file() or out.stat().st_size == 0:
+        raise CodegenError(
+            f"the compiler exited 0 but wrote no shared library for {name!r}",
+            command=cmd,
+            returncode=run.returncode,
+            stderr=run.stderr,
+        )
+    if run.stderr.strip():
+        logger.debug("compiler messages for %r:\n%s", name, run.stderr)
+    data = out.read_bytes()
+    meta = {
+        "format": _FORMAT,
+        "key": key,
+        "name": name,
+        "so_sha256": hashlib.sha256(data).hexdigest(),
+        "so_size": len(data),
+        "functions": sorted(funcs),
+        "casadi_version": casadi.__version__,
+        "compiler": list(tool.argv),
+        "compiler_version": tool.version,
+        "flags": list(flags),
+        "machine": platform.machine(),
+        "system": platform.system(),
+        "python": sys.implementation.cache_tag,
+        "built_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "generate_seconds": round(t1 - t0, 4),
+        "compile_seconds": round(run.seconds, 4),
+        "compile_max_rss_mb": round(run.max_rss_mb, 1),
+    }
+    logger.info("compiled %r in %.2f s", name, t1 - t0 + run.seconds)
+    return out, meta

@@ -11,15 +11,32 @@ from pathlib import Path
 
 from par4_pino.errors import Par4Error
 
-__all__ = ["CodegenError", "CodegenWarning", "ExportError"]
+__all__ = ["CodegenError", "CodegenWarning", "ExportError", "ToolchainUnavailableError"]
 
 
 class CodegenWarning(UserWarning):
-    """Compiled code is unavailable; the symbolic (CasADi VM) functions are used instead.
+    """Compiled code is unavailable; an uncompiled path is used instead (the symbolic
+    CasADi VM functions, or for the exact complete model the numeric Pinocchio model).
 
-    Emitted at most once per process, naming the reason (no compiler found, ``PAR4_NO_COMPILE``
-    set, unusable cache directory).
+    Emitted at most once per process and per kind of artefact, naming the reason (no compiler
+    found, missing headers, ``PAR4_NO_COMPILE`` set, unusable cache directory).
     """
+
+
+class ToolchainUnavailableError(Par4Error, RuntimeError):
+    """Nothing can be compiled here: no compiler, missing headers, an unusable cache directory,
+    or compilation disabled with ``PAR4_NO_COMPILE``.
+
+    Callers that have an uncompiled path take it after one :class:`CodegenWarning`; the message
+    is the reason.
+
+    Attributes:
+        reason: why (the message).
+    """
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(reason)
 
 
 class CodegenError(Par4Error, RuntimeError):

@@ -1,0 +1,395 @@
+r"""Pinocchio's own algorithms on CasADi symbols, for any tree model: the tree functions.
+
+The PyPI ``pin`` wheel has no ``pinocchio.casadi`` module, but it ships Pinocchio's C++
+headers, ``pinocchio/autodiff/casadi.hpp`` included. A small C++ program shipped with the
+package, ``pinocchio_casadi.cpp``, runs the templated algorithms on ``casadi::SX`` and saves
+the resulting CasADi Functions:
+
+==================== ================== ===============================================
+Function             inputs             outputs
+==================== ================== ===============================================
+``tree_mass_matrix`` q (nq)             M (nv×nv, both triangles; ``crba``)
+``tree_bias``        q, v (nv)          b = C(q, v)v + g(q) (nv; ``nonLinearEffects``)
+``tree_gravity``     q                  g (nv; ``computeGeneralizedGravity``)
+``tree_rnea``        q, v, a (nv)       τ = M a + b (nv; ``rnea``)
+``tree_frames``      q, v               p (3×k world positions of the k frames), J (3k×nv
+                                        linear ``LOCAL_WORLD_ALIGNED`` Jacobians,
+                                        frame-major rows), γ (3×k classical linear
+                                        accelerations at a = 0: the drift J̇v)
+``tree_regressor``   q, v, a            Y (nv×10(njoints−1); τ = Y π,
+                                        ``computeJointTorqueRegressor``)
+``tree_energy``      q, v               T, V (kinetic and potential energy [J])
+==================== ================== ===============================================
+
+They are SX Functions: called on SX symbols they inline into larger expressions (see
+:mod:`par4_pino.complete.reduction`).
+
+Two cached steps (both in the compiled-artefact cache of :mod:`par4_pino.codegen`):
+
+1. :func:`generator` compiles the program once per (source, Pinocchio and CasADi versions,
+   compiler, flags, include and library directories): ~2 minutes and ~4.4 GB on 2 cores, with
+   progress shown on stderr. The include and library directories are found from the
+   installed wheels (the cmeel prefix holding Pinocchio, the casadi package directory).
+2. :func:`tree_functions` runs it on a model serialised by ``Model.saveToBinary`` (a merged
+   helical joint or any other code-made edit included) and loads the Functions; keyed by
+   the model's bytes, the frames and the program. A new robot needs no new C++ build.
+
+Without a C++ compiler or without the headers, both raise
+:class:`~par4_pino.codegen.ToolchainUnavailableError`; callers with a numeric path take it
+(see :class:`par4_pino.complete.exact.ExactDynamics`).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import pinocchio as pin
+
+from ..codegen.cache import (
+    Artefact,
+    cache_directory,
+    cached_build,
+    read_sidecar,
+    sha256_file,
+    sha256_tree,
+)
+from ..codegen.errors import CodegenError, ToolchainUnavailableError
+from ..codegen.library import digest
+from ..codegen.program import Program, build_program
+from .constraints import frame_index
+
+__all__ = [
+    "GENERATOR_FLAGS",
+    "GENERATOR_SOURCE",
+    "TREE_FUNCTIONS",
+    "TreeFunctions",
+    "generator",
+    "toolchain_paths",
+    "tree_functions",
+]
+
+#: The generator's C++ source (package data).
+GENERATOR_SOURCE = Path(__file__).with_name("pinocchio_casadi.cpp")
+GENERATOR_NAME = "par4_tree_generator"
+#: Compiler flags of the generator. ``-O1``: measured 1 min 58 s and 4.4 GB peak on 2 cores
+#: (``-O0`` was no faster and no smaller); the program runs for ~0.3 s per model, so more
+#: optimisation buys nothing. The Boost MPL/Fusion limits are those Pinocchio is built with.
+GENERATOR_FLAGS: tuple[str, ...] = (
+    "-std=c++17",
+    "-O1",
+    "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+    "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+    "-Wno-deprecated-declarations",
+)
+_LIBRARIES = ("pinocchio_default", "boost_serialization", "casadi")
+#: The Functions every tree function set holds.
+TREE_FUNCTIONS = (
+    "tree_bias",
+    "tree_energy",
+    "tree_frames",
+    "tree_gravity",
+    "tree_mass_matrix",
+    "tree_regressor",
+    "tree_rnea",
+)
+_FORMAT = "par4_pino.tree_functions/1"
+#: Longest one run of the generator may take [s] (it takes ~0.3 s for the 28-DoF tree).
+RUN_TIMEOUT = 600.0
+
+
+# ------------------------------------------------------------------------------- toolchain
+@dataclass(frozen=True)
+class ToolchainPaths:
+    """Where the installed wheels keep what the generator is compiled against.
+
+    Attributes:
+        include_dirs: Pinocchio (+ Boost, from the cmeel prefix), CasADi and its Eigen.
+        library_dirs: the directories of libpinocchio_default/libboost_serialization and of
+            libcasadi (also written as rpaths).
+    """
+
+    include_dirs: tuple[Path, ...]
+    library_dirs: tuple[Path, ...]
+
+
+def _cmeel_prefix() -> Path | None:
+    """The cmeel prefix holding Pinocchio's headers: the first parent of the ``pinocchio``
+    Python package with ``include/pinocchio`` (the wheel installs the package below it)."""
+    for parent in Path(pin.__file__).resolve().parents:
+        if (parent / "include" / "pinocchio").is_dir():
+            return parent
+    return None
+
+
+def toolchain_paths() -> ToolchainPaths:
+    """Include and library directories of the installed ``pin`` and ``casadi`` wheels.
+
+    Raises:
+        ToolchainUnavailableError: the headers (``pinocchio/autodiff/casadi.hpp``,
+            ``casadi/casadi.hpp``, Eigen) or the libraries are not installed, naming what is
+            missing.
+    """
+    prefix = _cmeel_prefix()
+    cas = Path(ca.__file__).resolve().parent
+    missing = []
+    if prefix is None:
+        missing.append(f"Pinocchio's C++ headers (no include/pinocchio above {pin.__file__})")
+        prefix = Path("/nonexistent")
+    checks = {
+        prefix / "include" / "pinocchio" / "autodiff" / "casadi.hpp": "Pinocchio's CasADi header",
+        cas / "include" / "casadi" / "casadi.hpp": "CasADi's C++ headers",
+        cas / "include" / "eigen3" / "Eigen" / "Core": "Eigen's headers",
+    }
+    missing += [f"{what} ({p})" for p, what in checks.items() if not p.is_file()]
+    libdirs = []
+    for lib, where in (
+        ("pinocchio_default", prefix / "lib"),
+        ("boost_serialization", prefix / "lib"),
+        ("casadi", cas),
+    ):
+        if not any(where.glob(f"lib{lib}.so*")) and not any(where.glob(f"lib{lib}.dylib")):
+            missing.append(f"lib{lib} (in {where})")
+        if where not in libdirs:
+            libdirs.append(where)
+    if missing:
+        raise ToolchainUnavailableError(
+            "cannot build the Pinocchio-CasADi generator: missing " + "; ".join(missing)
+        )
+    return ToolchainPaths(
+        include_dirs=(prefix / "include", cas / "include", cas / "include" / "eigen3"),
+        library_dirs=tuple(libdirs),
+    )
+
+
+def generator(
+    cache_dir: str | Path | None = None, *, compiler: str | None = None, show_progress: bool = True
+) -> Program:
+    """The compiled generator program (built once per toolchain, then cached).
+
+    Args:
+        cache_dir: artefact directory; default :func:`par4_pino.codegen.default_cache_dir`.
+        compiler: C++ compiler command; default ``$CXX``, else c++, g++, clang++.
+        show_progress: show progress on stderr during the build (or the wait for another
+            process's build).
+
+    Returns:
+        The :class:`~par4_pino.codegen.program.Program`; its ``meta`` holds the build's
+        ``compile_seconds`` and ``compile_max_rss_mb``.
+
+    Raises:
+        ToolchainUnavailableError: no C++ compiler, no headers, ``PAR4_NO_COMPILE`` set, or an
+            unusable cache directory.
+        CodegenError: the compilation fails (with the compiler's stderr).
+    """
+    paths = toolchain_paths()
+    return build_program(
+        GENERATOR_SOURCE,
+        name=GENERATOR_NAME,
+        include_dirs=paths.include_dirs,
+        library_dirs=paths.library_dirs,
+        libraries=_LIBRARIES,
+        flags=GENERATOR_FLAGS,
+        key_parts=(f"pinocchio {pin.__version__}", f"casadi {ca.__version__}"),
+        cache_dir=cache_dir,
+        compiler=compiler,
+        show_progress=show_progress,
+    )
+
+
+# ------------------------------------------------------------------------------- functions
+@dataclass(frozen=True, eq=False)
+class TreeFunctions:
+    """The CasADi Functions of one tree model (see the module docstring for their ports).
+
+    Attributes:
+        model_name: the Pinocchio model's name.
+        nq, nv: configuration and velocity dimensions (nq exceeds nv by one per free-flyer:
+            its orientation is a quaternion).
+        frames: the frame names, in the column order of ``tree_frames``' p and γ.
+        functions: name -> SX Function (:data:`TREE_FUNCTIONS`).
+        key: content key of the set (model bytes, frames, generator).
+        path: the cached directory of the saved Functions.
+        meta: its sidecar (``n_instructions`` of each Function, generator run time).
+    """
+
+    model_name: str
+    nq: int
+    nv: int
+    frames: tuple[str, ...]
+    functions: dict[str, ca.Function] = field(repr=False)
+    key: str = field(repr=False)
+    path: Path = field(repr=False)
+    meta: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def mass_matrix(self) -> ca.Function:
+        """(q) -> M."""
+        return self.functions["tree_mass_matrix"]
+
+    @property
+    def bias(self) -> ca.Function:
+        """(q, v) -> b."""
+        return self.functions["tree_bias"]
+
+    @property
+    def gravity(self) -> ca.Function:
+        """(q) -> g."""
+        return self.functions["tree_gravity"]
+
+    @property
+    def rnea(self) -> ca.Function:
+        """(q, v, a) -> tau."""
+        return self.functions["tree_rnea"]
+
+    @property
+    def frame_kinematics(self) -> ca.Function:
+        """(q, v) -> p, J, gamma."""
+        return self.functions["tree_frames"]
+
+    @property
+    def regressor(self) -> ca.Function:
+        """(q, v, a) -> Y."""
+        return self.functions["tree_regressor"]
+
+    @property
+    def energy(self) -> ca.Function:
+        """(q, v) -> T, V."""
+        return self.functions["tree_energy"]
+
+    def frame_column(self, name: str) -> int:
+        """Column of frame ``name`` in p and γ (rows 3c..3c+2 of J).
+
+        Raises:
+            KeyError: the frame was not requested when the set was generated.
+        """
+        try:
+            return self.frames.index(name)
+        except ValueError:
+            raise KeyError(
+                f"frame {name!r} is not among the generated frames {list(self.frames)}"
+            ) from None
+
+
+def tree_functions(
+    model: pin.Model,
+    frames: Sequence[str],
+    *,
+    cache_dir: str | Path | None = None,
+    compiler: str | None = None,
+    show_progress: bool = True,
+) -> TreeFunctions:
+    """Pinocchio's algorithms on CasADi symbols for ``model`` (cached per model and frames).
+
+    Args:
+        model: the tree model (any joints Pinocchio serialises; code-made edits included).
+        frames: names of the frames whose position, Jacobian and drift ``tree_frames``
+            returns, in that order (duplicates are kept).
+        cache_dir, compiler, show_progress: as for :func:`generator`.
+
+    Raises:
+        KeyError: a frame is not in the model.
+        ToolchainUnavailableError: the generator cannot be built here.
+        CodegenError: building or running the generator fails (its stderr attached).
+    """
+    frames = tuple(str(f) for f in frames)
+    for f in frames:
+        frame_index(model, f)  # KeyError naming the frame
+    program = generator(cache_dir, compiler=compiler, show_progress=show_progress)
+    with tempfile.TemporaryDirectory(prefix="par4-model-") as tmp:
+        model_bin = Path(tmp) / "model.bin"
+        model.saveToBinary(str(model_bin))
+        model_sha = sha256_file(model_bin)
+        key = digest([_FORMAT, program.key, model_sha, json.dumps(list(frames))])
+        name = f"tree_{_safe(model.name)}"
+        art = Artefact.at(cache_directory(cache_dir), name, key)
+
+        def load() -> tuple[TreeFunctions | None, str]:
+            meta, why = read_sidecar(art, key)
+            if meta is None:
+                return None, why
+            if sha256_tree(art.path) != meta.get("files"):
+                return None, "checksum mismatch: a saved Function is missing or corrupt"
+            try:
+                fns = {n: ca.Function.load(str(art.path / f"{n}.casadi")) for n in TREE_FUNCTIONS}
+            except RuntimeError as exc:
+                return None, f"casadi.Function.load failed: {exc}"
+            tf = TreeFunctions(
+                model_name=model.name,
+                nq=int(model.nq),
+                nv=int(model.nv),
+                frames=frames,
+                functions=fns,
+                key=key,
+                path=art.path,
+                meta=meta,
+            )
+            return tf, ""
+
+        def build(scratch: Path) -> tuple[Path, dict]:
+            out = scratch / "functions"
+            out.mkdir()
+            cmd = [str(program.path), str(model_bin), str(out), *frames]
+            t0 = time.perf_counter()
+            try:
+                proc = subprocess.run(
+                    cmd, capture_output=True, text=True, errors="replace", timeout=RUN_TIMEOUT
+                )
+            except subprocess.TimeoutExpired as exc:
+                raise CodegenError(
+                    f"the generator took more than {RUN_TIMEOUT:.0f} s", command=cmd
+                ) from exc
+            seconds = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise CodegenError(
+                    f"the generator failed on model {model.name!r}",
+                    command=cmd,
+                    returncode=proc.returncode,
+                    stderr=proc.stderr,
+                )
+            counts = {}
+            for line in proc.stdout.splitlines():
+                parts = line.split()
+                if len(parts) == 3 and parts[0] == "wrote":
+                    counts[parts[1]] = int(parts[2])
+            if sorted(counts) != sorted(TREE_FUNCTIONS):
+                raise CodegenError(
+                    f"the generator wrote {sorted(counts)}, expected {list(TREE_FUNCTIONS)}",
+                    command=cmd,
+                    returncode=proc.returncode,
+                    stderr=proc.stderr,
+                )
+            meta = {
+                "format": _FORMAT,
+                "key": key,
+                "model": model.name,
+                "model_sha256": model_sha,
+                "nq": int(model.nq),
+                "nv": int(model.nv),
+                "frames": list(frames),
+                "generator": str(program.path),
+                "generator_key": program.key,
+                "pinocchio_version": pin.__version__,
+                "casadi_version": ca.__version__,
+                "machine": platform.machine(),
+                "run_seconds": round(seconds, 3),
+                "n_instructions": counts,
+                "files": sha256_tree(out),
+            }
+            return out, meta
+
+        return cached_build(art, load, build, what=f"tree functions of {model.name!r}")
+
+
+def _safe(name: str) -> str:
+    out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+    return out or "model"
