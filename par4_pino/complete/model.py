@@ -147,6 +147,25 @@ def _merge_helix(raw: pin.Model, pitch: float, gravity: float) -> pin.Model:
     return new
 
 
+def universal_joint_angles(n, cos_theta, sin_theta, atan2, asin):
+    r"""Angles (α₁, α₂) of a rod's universal joint from the rod's unit direction.
+
+    With n = R_iᵀ(C_i − B_i)/l the rod direction in the frame R_i of limb i (before the arm's
+    rotation θ_i), the joint's two revolutes (α₁ about u_i, then α₂ about the rotated y) give
+    R_z(α₁) R_y(α₂) e_x = (cα₁cα₂, sα₁cα₂, −sα₂) = R_z(θ_i)ᵀ n, hence α₁ = atan2(n'_y, n'_x),
+    α₂ = −asin(n_z). Elementwise: the same code serves numpy arrays (the numeric assembly) and
+    CasADi expressions (:class:`par4_pino.complete.exact.ExactModel`).
+
+    Args:
+        n: (n_x, n_y, n_z), each a number, array or expression.
+        cos_theta, sin_theta: cos θ_i, sin θ_i, of the same kind.
+        atan2, asin: the backend's functions.
+    """
+    nx = cos_theta * n[0] + sin_theta * n[1]
+    ny = -sin_theta * n[0] + cos_theta * n[1]
+    return atan2(ny, nx), -asin(n[2])
+
+
 def build_pinocchio_model(params: RobotParameters, *, lumped: bool = False) -> pin.Model:
     """The tree model: the generated URDF, helical pair merged, gravity g along −z.
 
@@ -306,16 +325,14 @@ class CompleteModel:
     def _configuration(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The analytic closed configuration q (nq,) of a pose χ and angles θ.
 
-        Universal joints: with n the rod direction (C_i − B_i)/l in the arm's frame
-        R_i R_z(θ_i), R_z(α₁) R_y(α₂) e_x = (cα₁cα₂, sα₁cα₂, −sα₂) = n gives
-        α₁ = atan2(n_y, n_x), α₂ = −asin(n_z) (both rods of a parallelogram are parallel).
+        Universal joints: see :func:`universal_joint_angles` (both rods of a parallelogram are
+        parallel, so they share the angles).
         """
         B, C = self._points(chi, theta)
         n = np.einsum("kji,kj->ki", self._R, C - B) / self.params.arms.rod_length
-        ct, st = np.cos(theta), np.sin(theta)
-        nx, ny = ct * n[:, 0] + st * n[:, 1], -st * n[:, 0] + ct * n[:, 1]
-        a1 = np.arctan2(ny, nx)
-        a2 = -np.arcsin(np.clip(n[:, 2], -1.0, 1.0))
+        a1, a2 = universal_joint_angles(
+            n.T, np.cos(theta), np.sin(theta), np.arctan2, lambda x: np.arcsin(np.clip(x, -1, 1))
+        )
         q = np.zeros(self.model.nq)
         q[self.idx_theta_q] = theta
         q[self._idx_u1_q] = np.repeat(a1, len(SIDES))
