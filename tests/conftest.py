@@ -37,3 +37,21 @@ def workspace_sample(robot: Robot, n: int, seed: int = 0) -> tuple[np.ndarray, n
     ok = (s.cond_chi < 100) & (s.cond_theta < 100)
     assert ok.sum() >= n, "workspace sample too small"
     return chi[ok][:n], theta[ok][:n]
+
+
+@pytest.fixture(scope="session")
+def tree_generator():
+    """The Pinocchio-CasADi generator program, compiled at most once per session.
+
+    Cached on disk like every compiled artefact (``PAR4_CACHE_DIR`` or ~/.cache/par4_pino):
+    on a cold cache the first request compiles it (~2-3 min, ~4.4 GB on 2 cores) under a lock,
+    later requests and processes reuse it. Tests needing it skip only when the machine truly
+    has no C++ compiler or no Pinocchio/CasADi headers; a failing build fails them.
+    """
+    from par4_pino.codegen import ToolchainUnavailableError
+    from par4_pino.complete.generator import generator
+
+    try:
+        return generator()
+    except ToolchainUnavailableError as exc:
+        pytest.skip(f"no C++ toolchain for the Pinocchio-CasADi generator: {exc}")

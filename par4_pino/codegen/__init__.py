@@ -9,6 +9,9 @@
   ``(r,)`` or a batch ``(N, r)``, time first; ``lib.evaluator(name)`` gives a cached one.
 * :func:`export_c_library` writes a standalone C library (source, header, build script,
   README).
+* :func:`build_program` compiles a one-file C++ program once into the same cache (content
+  key, lock, atomic install, progress on stderr); :class:`ToolchainUnavailableError` says
+  that nothing can be compiled here.
 
 This package depends only on casadi, numpy, the standard library and :mod:`par4_pino.errors`.
 """
@@ -20,10 +23,16 @@ from par4_pino.codegen.build import (
     compile_functions,
     default_cache_dir,
 )
-from par4_pino.codegen.errors import CodegenError, CodegenWarning, ExportError
+from par4_pino.codegen.errors import (
+    CodegenError,
+    CodegenWarning,
+    ExportError,
+    ToolchainUnavailableError,
+)
 from par4_pino.codegen.evaluator import BatchEvaluator
 from par4_pino.codegen.export import export_c_library
 from par4_pino.codegen.library import FunctionLibrary, symbolic_library
+from par4_pino.codegen.program import Program, build_program
 
 __all__ = [
     "BLOCK_MAX_IO",
@@ -34,6 +43,9 @@ __all__ = [
     "CodegenWarning",
     "ExportError",
     "FunctionLibrary",
+    "Program",
+    "ToolchainUnavailableError",
+    "build_program",
     "compile_functions",
     "default_cache_dir",
     "export_c_library",

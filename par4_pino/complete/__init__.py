@@ -1,8 +1,9 @@
 """The complete multibody model (the paper's Simscape "complete" model): URDF and Pinocchio.
 
-Layering: this package builds on the parameters and the kinematics only; it never imports
-:mod:`par4_pino.simplified` (the two models meet in tests and analysis). Names are imported
-lazily, so ``python -m par4_pino.complete.urdf`` runs without loading Pinocchio.
+Layering: this package builds on the parameters, the kinematics and the code-generation layer
+only; it never imports :mod:`par4_pino.simplified` (the two models meet in tests and
+analysis). Names are imported lazily, so ``python -m par4_pino.complete.urdf`` runs without
+loading Pinocchio.
 """
 
 from __future__ import annotations
@@ -11,11 +12,21 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
+    from .exact import ExactDynamics, ExactModel
+    from .generator import TreeFunctions, tree_functions
     from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model
     from .plant import CompletePlant, DriftError
+    from .reduction import ClosedChain, ReducedDynamics, reduce_closed_chain
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf
 
 _WHERE = {
+    "ClosedChain": "reduction",
+    "ExactDynamics": "exact",
+    "ExactModel": "exact",
+    "ReducedDynamics": "reduction",
+    "TreeFunctions": "generator",
+    "reduce_closed_chain": "reduction",
+    "tree_functions": "generator",
     "Assembly": "model",
     "AssemblyError": "model",
     "CompleteModel": "model",
@@ -32,14 +43,21 @@ _WHERE = {
 __all__ = [
     "Assembly",
     "AssemblyError",
+    "ClosedChain",
     "CompleteModel",
     "CompletePlant",
     "DriftError",
+    "ExactDynamics",
+    "ExactModel",
+    "ReducedDynamics",
+    "TreeFunctions",
     "build_pinocchio_model",
     "closure_pairs",
     "frame_names",
     "generate_closures",
     "generate_urdf",
+    "reduce_closed_chain",
+    "tree_functions",
     "write_urdf",
 ]
 
