@@ -52,7 +52,9 @@ def _link(name: str, mass: float = 0.0, com=(0, 0, 0), inertia=(0, 0, 0)) -> str
 
 def _joint(name, kind, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=None) -> str:
     ax = f'<axis xyz="{_v(axis)}"/>' if axis is not None else ""
-    lim = '<limit lower="-10" upper="10" effort="100" velocity="100"/>' if kind == "revolute" else ""
+    lim = (
+        '<limit lower="-10" upper="10" effort="100" velocity="100"/>' if kind == "revolute" else ""
+    )
     return (
         f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
         f'<origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>{ax}{lim}</joint>'
@@ -147,7 +149,9 @@ def delta_urdf() -> str:
                 _link(f"rod{i}_{s}", *_rod(0.05, LD)),
                 _joint(f"u2_{i}_{s}", "revolute", f"cross{i}_{s}", f"rod{i}_{s}", axis=(0, 1, 0)),
                 _link(f"rod{i}_{s}_end"),
-                _joint(f"rod{i}_{s}_end_fixed", "fixed", f"rod{i}_{s}", f"rod{i}_{s}_end", (LD, 0, 0)),
+                _joint(
+                    f"rod{i}_{s}_end_fixed", "fixed", f"rod{i}_{s}", f"rod{i}_{s}_end", (LD, 0, 0)
+                ),
             ]
     parts += [
         _link("platform", 0.4, (0, 0, 0), (0.4 * RP**2 / 4, 0.4 * RP**2 / 4, 0.4 * RP**2 / 2)),

@@ -45,7 +45,6 @@ from par4_pino.codegen import (
 from par4_pino.complete import AssemblyError, CompleteModel
 from par4_pino.complete.exact import ExactDynamics, ExactModel
 from par4_pino.complete.generator import TREE_FUNCTIONS, tree_functions
-from par4_pino.complete.urdf import closure_pairs
 from par4_pino.params import load_robot
 from par4_pino.simplified import SimplifiedModel
 

@@ -94,7 +94,9 @@ class Artefact:
     def at(cls, directory: Path, name: str, key: str, suffix: str = "") -> Artefact:
         """The artefact ``<name>-<key><suffix>`` in ``directory``."""
         stem = f"{name}-{key}"
-        return cls(directory / (stem + suffix), directory / f"{stem}.json", directory / f"{stem}.lock")
+        return cls(
+            directory / (stem + suffix), directory / f"{stem}.json", directory / f"{stem}.lock"
+        )
 
 
 def sha256_file(path: Path) -> str:
@@ -141,7 +143,9 @@ def read_sidecar(art: Artefact, key: str) -> tuple[dict | None, str]:
 
 
 @contextmanager
-def locked(path: Path, waiting: Callable[[], AbstractContextManager] | None = None) -> Iterator[None]:
+def locked(
+    path: Path, waiting: Callable[[], AbstractContextManager] | None = None
+) -> Iterator[None]:
     """Hold an exclusive flock(2) on ``path`` (created if missing).
 
     Args:

@@ -210,7 +210,12 @@ def run_compiler(
         t0 = time.monotonic()
         try:
             proc = subprocess.Popen(
-                cmd, cwd=cwd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, start_new_session=True
+                cmd,
+                cwd=cwd,
+                stdout=out,
+                stderr=err,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
             )
         except (FileNotFoundError, PermissionError) as exc:
             raise ToolchainUnavailableError(f"compiler {cmd[0]!r} cannot be run: {exc}") from exc

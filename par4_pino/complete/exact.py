@@ -124,7 +124,9 @@ class ExactModel:
         q = ca.SX.zeros(c.model.nq)
         for i in range(4):
             n = ca.DM(self.params.R[i]).T @ (C[:, i] - B[:, i]) / l
-            a1, a2 = universal_joint_angles(n, ca.cos(theta[i]), ca.sin(theta[i]), ca.atan2, ca.asin)
+            a1, a2 = universal_joint_angles(
+                n, ca.cos(theta[i]), ca.sin(theta[i]), ca.atan2, ca.asin
+            )
             q[int(c.idx_theta_q[i])] = theta[i]
             for k in range(len(SIDES)):
                 q[int(c._idx_u1_q[len(SIDES) * i + k])] = a1
