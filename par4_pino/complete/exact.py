@@ -48,7 +48,7 @@ from .model import FK_MAX_CALLS, FK_TOL, AssemblyError, CompleteModel, universal
 from .reduction import ClosedChain, ReducedDynamics
 from .urdf import SIDES, closure_pairs
 
-__all__ = ["VELOCITY_MAPS", "ExactDynamics", "ExactModel"]
+__all__ = ["VELOCITY_MAPS", "ExactDynamics", "ExactModel", "library_functions", "library_name"]
 
 #: The two exact ways of forming S and s (see the module docstring).
 VELOCITY_MAPS = ("assembly", "closures")
@@ -274,6 +274,21 @@ def _batch(name: str, x, n: int | None) -> np.ndarray:
     return a
 
 
+def library_functions(model: ExactModel) -> dict[str, ca.Function]:
+    """What :class:`ExactDynamics` compiles: the model's :meth:`~ExactModel.functions` plus
+    the kinematics' ``fk_guess``, ``fk_newton`` and ``constraints`` (eq 1)."""
+    kin = model.kin.functions()
+    return {**model.functions(), **{k: kin[k] for k in ("fk_guess", "fk_newton", "constraints")}}
+
+
+def library_name(model: ExactModel) -> str:
+    """The compiled library's name: robot fingerprint, variant and velocity map."""
+    suffix = ("_lumped" if model.lumped else "") + (
+        "_closures" if model.velocity_map == "closures" else ""
+    )
+    return f"par4_exact_{model.params.fingerprint()}{suffix}"
+
+
 class ExactDynamics:
     """Numpy entry points of the exact complete model, compiled when possible.
 
@@ -327,11 +342,8 @@ class ExactDynamics:
             self._numeric = CompleteModel(params, lumped=lumped)
             _warn_numeric(self.reason)
             return
-        kin = self.model.kin.functions()
-        fns = {**self.model.functions(), **{k: kin[k] for k in ("fk_guess", "fk_newton")}}
-        fns["constraints"] = kin["constraints"]
-        suffix = ("_lumped" if lumped else "") + ("_closures" if velocity_map == "closures" else "")
-        name = f"par4_exact_{params.fingerprint()}{suffix}"
+        fns = library_functions(self.model)
+        name = library_name(self.model)
         if compiled:
             self.library: FunctionLibrary | None = compile_functions(
                 fns, name=name, cache_dir=cache_dir
