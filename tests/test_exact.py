@@ -192,7 +192,7 @@ def test_tree_functions_are_cached_per_model_and_frames(exact, exact_lumped, mon
     def no_run(*args, **kwargs):
         raise AssertionError("the generator must not run on a cache hit")
 
-    monkeypatch.setattr(gen_mod.subprocess, "run", no_run)
+    monkeypatch.setattr(gen_mod, "run_compiler", no_run)
     again = tree_functions(m, frames)
     assert again.key == exact.tree.key and again.path == exact.tree.path
     assert exact_lumped.tree.key != exact.tree.key

@@ -37,7 +37,7 @@ from par4_pino.codegen.cache import (
     env_true,
     read_sidecar,
 )
-from par4_pino.codegen.errors import CodegenError, CodegenWarning, ToolchainUnavailableError
+from par4_pino.codegen.errors import CodegenWarning, ToolchainUnavailableError
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
 from par4_pino.codegen.toolchain import Compiler, find_compiler, run_compiler
 
@@ -252,19 +252,9 @@ def _build(
     cmd = [*tool.argv, *flags, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"]
     run = run_compiler(cmd, cwd=scratch, timeout=COMPILE_TIMEOUT, what=f"library {name!r}")
     if run.returncode != 0:
-        raise CodegenError(
-            f"compiling library {name!r} failed",
-            command=cmd,
-            returncode=run.returncode,
-            stderr=run.stderr,
-        )
+        raise run.error(f"compiling library {name!r} failed")
     if not out.is_file() or out.stat().st_size == 0:
-        raise CodegenError(
-            f"the compiler exited 0 but wrote no shared library for {name!r}",
-            command=cmd,
-            returncode=run.returncode,
-            stderr=run.stderr,
-        )
+        raise run.error(f"the compiler exited 0 but wrote no shared library for {name!r}")
     if run.stderr.strip():
         logger.debug("compiler messages for %r:\n%s", name, run.stderr)
     data = out.read_bytes()

@@ -28,7 +28,7 @@ from par4_pino.codegen.cache import (
     read_sidecar,
     sha256_file,
 )
-from par4_pino.codegen.errors import CodegenError, ToolchainUnavailableError
+from par4_pino.codegen.errors import ToolchainUnavailableError
 from par4_pino.codegen.library import digest
 from par4_pino.codegen.toolchain import CXX_COMPILERS, find_compiler, progress, run_compiler
 
@@ -150,12 +150,7 @@ def build_program(
             show=label if show_progress else None,
         )
         if run.returncode != 0 or not out.is_file():
-            raise CodegenError(
-                f"compiling program {name!r} failed",
-                command=cmd,
-                returncode=run.returncode,
-                stderr=run.stderr,
-            )
+            raise run.error(f"compiling program {name!r} failed")
         meta = {
             "format": _FORMAT,
             "key": key,

@@ -120,20 +120,28 @@ def _compiler_version(argv: tuple[str, ...]) -> str:
 
 @dataclass(frozen=True)
 class CompilerRun:
-    """What a finished compiler run produced.
+    """What a finished compiler (or generator) run produced.
 
     Attributes:
+        command: the command that ran.
         returncode: exit status (negative: killed by that signal).
         stdout, stderr: its output.
         seconds: wall time [s].
         max_rss_mb: peak resident memory of the largest process of its tree [MB].
     """
 
+    command: tuple[str, ...]
     returncode: int
     stdout: str
     stderr: str
     seconds: float
     max_rss_mb: float
+
+    def error(self, message: str) -> CodegenError:
+        """A :class:`CodegenError` carrying this run's command, exit status and stderr."""
+        return CodegenError(
+            message, command=self.command, returncode=self.returncode, stderr=self.stderr
+        )
 
 
 @contextmanager
@@ -191,7 +199,7 @@ def run_compiler(
     what: str,
     show: str | None = None,
 ) -> CompilerRun:
-    """Run a compiler command, measured, and return what it did.
+    """Run a compiler (or any build step's) command, measured, and return what it did.
 
     Args:
         cmd: the command.
@@ -228,7 +236,7 @@ def run_compiler(
         err.seek(0)
         text_out, text_err = out.read(), err.read()
     code = os.waitstatus_to_exitcode(status)
-    return CompilerRun(code, text_out, text_err, seconds, usage.ru_maxrss / 1024.0)
+    return CompilerRun(tuple(cmd), code, text_out, text_err, seconds, usage.ru_maxrss / 1024.0)
 
 
 def _wait(proc: subprocess.Popen, deadline: float):

@@ -43,9 +43,7 @@ from __future__ import annotations
 
 import json
 import platform
-import subprocess
 import tempfile
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,9 +59,10 @@ from ..codegen.cache import (
     sha256_file,
     sha256_tree,
 )
-from ..codegen.errors import CodegenError, ToolchainUnavailableError
+from ..codegen.errors import ToolchainUnavailableError
 from ..codegen.library import digest
 from ..codegen.program import Program, build_program
+from ..codegen.toolchain import run_compiler
 from .constraints import frame_index
 
 __all__ = [
@@ -339,34 +338,19 @@ def tree_functions(
             out = scratch / "functions"
             out.mkdir()
             cmd = [str(program.path), str(model_bin), str(out), *frames]
-            t0 = time.perf_counter()
-            try:
-                proc = subprocess.run(
-                    cmd, capture_output=True, text=True, errors="replace", timeout=RUN_TIMEOUT
-                )
-            except subprocess.TimeoutExpired as exc:
-                raise CodegenError(
-                    f"the generator took more than {RUN_TIMEOUT:.0f} s", command=cmd
-                ) from exc
-            seconds = time.perf_counter() - t0
-            if proc.returncode != 0:
-                raise CodegenError(
-                    f"the generator failed on model {model.name!r}",
-                    command=cmd,
-                    returncode=proc.returncode,
-                    stderr=proc.stderr,
-                )
+            run = run_compiler(
+                cmd, cwd=scratch, timeout=RUN_TIMEOUT, what=f"the tree functions of {model.name!r}"
+            )
+            if run.returncode != 0:
+                raise run.error(f"the generator failed on model {model.name!r}")
             counts = {}
-            for line in proc.stdout.splitlines():
+            for line in run.stdout.splitlines():
                 parts = line.split()
                 if len(parts) == 3 and parts[0] == "wrote":
                     counts[parts[1]] = int(parts[2])
             if sorted(counts) != sorted(TREE_FUNCTIONS):
-                raise CodegenError(
-                    f"the generator wrote {sorted(counts)}, expected {list(TREE_FUNCTIONS)}",
-                    command=cmd,
-                    returncode=proc.returncode,
-                    stderr=proc.stderr,
+                raise run.error(
+                    f"the generator wrote {sorted(counts)}, expected {list(TREE_FUNCTIONS)}"
                 )
             meta = {
                 "format": _FORMAT,
@@ -381,7 +365,7 @@ def tree_functions(
                 "pinocchio_version": pin.__version__,
                 "casadi_version": ca.__version__,
                 "machine": platform.machine(),
-                "run_seconds": round(seconds, 3),
+                "run_seconds": round(run.seconds, 3),
                 "n_instructions": counts,
                 "files": sha256_tree(out),
             }
