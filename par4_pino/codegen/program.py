@@ -77,7 +77,8 @@ def build_program(
     Args:
         source: path of the C++ source file.
         name: program name (letters, digits, ``_``; starts with a letter).
-        include_dirs, library_dirs: ``-I`` and ``-L`` directories.
+        include_dirs: ``-I`` directories.
+        library_dirs: ``-L`` directories (also written as rpaths).
         libraries: names given as ``-l<name>``.
         flags: compiler flags (standard, optimisation, defines).
         key_parts: anything else the program depends on (e.g. library versions).

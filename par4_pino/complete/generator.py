@@ -293,7 +293,9 @@ def tree_functions(
         model: the tree model (any joints Pinocchio serialises; code-made edits included).
         frames: names of the frames whose position, Jacobian and drift ``tree_frames``
             returns, in that order (duplicates are kept).
-        cache_dir, compiler, show_progress: as for :func:`generator`.
+        cache_dir: artefact directory (as for :func:`generator`).
+        compiler: C++ compiler command (as for :func:`generator`).
+        show_progress: progress on stderr while the generator is built.
 
     Raises:
         KeyError: a frame is not in the model.

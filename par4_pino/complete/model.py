@@ -25,6 +25,7 @@ being the constrained acceleration at zero actuation (one ``constraintDynamics``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -147,7 +148,9 @@ def _merge_helix(raw: pin.Model, pitch: float, gravity: float) -> pin.Model:
     return new
 
 
-def universal_joint_angles(n, cos_theta, sin_theta, atan2, asin):
+def universal_joint_angles(
+    n: Any, cos_theta: Any, sin_theta: Any, atan2: Any, asin: Any
+) -> tuple[Any, Any]:
     r"""Angles (α₁, α₂) of a rod's universal joint from the rod's unit direction.
 
     With n = R_iᵀ(C_i − B_i)/l the rod direction in the frame R_i of limb i (before the arm's
@@ -158,8 +161,13 @@ def universal_joint_angles(n, cos_theta, sin_theta, atan2, asin):
 
     Args:
         n: (n_x, n_y, n_z), each a number, array or expression.
-        cos_theta, sin_theta: cos θ_i, sin θ_i, of the same kind.
-        atan2, asin: the backend's functions.
+        cos_theta: cos θ_i, of the same kind.
+        sin_theta: sin θ_i.
+        atan2: the backend's two-argument arctangent.
+        asin: the backend's arcsine.
+
+    Returns:
+        (α₁, α₂) [rad], of the kind of the inputs.
     """
     nx = cos_theta * n[0] + sin_theta * n[1]
     ny = -sin_theta * n[0] + cos_theta * n[1]
