@@ -214,7 +214,8 @@ def run_compiler(
             lock, and every process waiting on it, forever).
     """
     cmd = [str(c) for c in cmd]
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+    files = {"mode": "w+", "encoding": "utf-8", "errors": "replace"}
+    with tempfile.TemporaryFile(**files) as out, tempfile.TemporaryFile(**files) as err:
         t0 = time.monotonic()
         try:
             proc = subprocess.Popen(
@@ -227,8 +228,12 @@ def run_compiler(
             )
         except (FileNotFoundError, PermissionError) as exc:
             raise ToolchainUnavailableError(f"compiler {cmd[0]!r} cannot be run: {exc}") from exc
-        with progress(show or "", enabled=show is not None):
-            status, usage = _wait(proc, t0 + timeout)
+        try:
+            with progress(show or "", enabled=show is not None):
+                status, usage = _wait(proc, t0 + timeout)
+        except BaseException:  # e.g. KeyboardInterrupt: do not leave a compiler running
+            _kill(proc)
+            raise
         seconds = time.monotonic() - t0
         if status is None:
             raise CodegenError(f"compiling {what} took more than {timeout:.0f} s", command=cmd)
@@ -249,12 +254,19 @@ def _wait(proc: subprocess.Popen, deadline: float):
             proc.returncode = os.waitstatus_to_exitcode(status)  # Popen must not wait again
             return status, usage
         if time.monotonic() > deadline:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            os.wait4(proc.pid, 0)
-            proc.returncode = -signal.SIGKILL
+            _kill(proc)
             return None, None
         time.sleep(pause)
         pause = min(2 * pause, 0.05)  # short compilations are not slowed by the polling
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    """Kill ``proc``'s process group (the compiler and its children) and reap it."""
+    if proc.returncode is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    os.wait4(proc.pid, 0)
+    proc.returncode = -signal.SIGKILL
