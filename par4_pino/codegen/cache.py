@@ -127,8 +127,18 @@ def fsync(path: Path) -> None:
         os.close(fd)
 
 
-def read_sidecar(art: Artefact, key: str) -> tuple[dict | None, str]:
-    """The sidecar of ``art`` if it exists and records ``key``; else (None, why not)."""
+def read_sidecar(
+    art: Artefact, key: str, checksum: tuple[str, Callable[[Path], object]] | None = None
+) -> tuple[dict | None, str]:
+    """The sidecar of ``art`` if it exists and records ``key``; else (None, why not).
+
+    Args:
+        art: the artefact.
+        key: the key it must have been built for.
+        checksum: (sidecar field, function of the artefact's path): the artefact must still
+            give the recorded value (e.g. ``("sha256", sha256_file)``), else it is truncated
+            or corrupt.
+    """
     if not art.path.exists():
         return None, "no artefact"
     try:
@@ -139,6 +149,14 @@ def read_sidecar(art: Artefact, key: str) -> tuple[dict | None, str]:
         return None, f"sidecar {art.meta.name} is unreadable: {exc}"
     if not isinstance(meta, dict) or meta.get("key") != key:
         return None, "stale artefact: the sidecar records a different key"
+    if checksum is not None:
+        field, compute = checksum
+        try:
+            value = compute(art.path)
+        except OSError as exc:
+            return None, f"cannot read {art.path.name}: {exc}"
+        if value != meta.get(field):
+            return None, f"checksum mismatch: {art.path.name} is truncated or corrupt"
     return meta, ""
 
 

@@ -120,11 +120,9 @@ def build_program(
     art = Artefact.at(cache_directory(cache_dir), name, key)
 
     def load() -> tuple[Program | None, str]:
-        meta, why = read_sidecar(art, key)
+        meta, why = read_sidecar(art, key, ("sha256", sha256_file))
         if meta is None:
             return None, why
-        if sha256_file(art.path) != meta.get("sha256"):
-            return None, "checksum mismatch: truncated or corrupt"
         if not os.access(art.path, os.X_OK):
             return None, f"{art.path.name} is not executable"
         return Program(art.path, key, meta), ""

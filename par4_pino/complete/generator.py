@@ -315,11 +315,9 @@ def tree_functions(
         art = Artefact.at(cache_directory(cache_dir), name, key)
 
         def load() -> tuple[TreeFunctions | None, str]:
-            meta, why = read_sidecar(art, key)
+            meta, why = read_sidecar(art, key, ("files", sha256_tree))
             if meta is None:
                 return None, why
-            if sha256_tree(art.path) != meta.get("files"):
-                return None, "checksum mismatch: a saved Function is missing or corrupt"
             try:
                 fns = {n: ca.Function.load(str(art.path / f"{n}.casadi")) for n in TREE_FUNCTIONS}
             except RuntimeError as exc:
