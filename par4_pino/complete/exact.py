@@ -22,8 +22,8 @@ Velocity map. Two exact ways, chosen by ``velocity_map``:
 * ``"closures"``: S = P[I; −K_p⁻¹K_a] and s from the drift γ of the eight point closures
   through Pinocchio's frame Jacobians, the generic path any closed chain takes.
 
-Both give the same numbers (tests: ≤ 1e-12); the first costs 2.8k instructions for τ, the
-second 6.5k (the numeric model: ~450 µs per sample).
+Both give the same numbers (tests: ≤ 1e-12); the first costs 2.8k instructions for τ
+(0.73 µs per sample compiled, batched), the second 6.5k (2.2 µs); the numeric model ~190 µs.
 
 :class:`ExactDynamics` gives numpy entry points (one sample or a batch, time first) through
 the compiled functions, or — with one :class:`~par4_pino.codegen.CodegenWarning` where no C++
@@ -312,6 +312,10 @@ class ExactDynamics:
         library: the :class:`~par4_pino.codegen.FunctionLibrary` (model functions plus
             ``fk_guess``, ``fk_newton``, ``constraints``), or None on the numeric backend.
         reason: why the backend is not ``"compiled"`` ("" if it is).
+
+    Raises:
+        CodegenError: building or running the generator, or compiling the library, fails (a
+            broken toolchain is an error, not a fallback).
     """
 
     def __init__(
