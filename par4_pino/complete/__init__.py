@@ -1,8 +1,9 @@
 """The complete multibody model (the paper's Simscape "complete" model): URDF and Pinocchio.
 
-Layering: this package builds on the parameters and the kinematics only; it never imports
-:mod:`par4_pino.simplified` (the two models meet in tests and analysis). Names are imported
-lazily, so ``python -m par4_pino.complete.urdf`` runs without loading Pinocchio.
+Layering: this package builds on the parameters, the kinematics and the code-generation layer
+only; it never imports :mod:`par4_pino.simplified` (the two models meet in tests and
+analysis). Names are imported lazily, so ``python -m par4_pino.complete.urdf`` runs without
+loading Pinocchio.
 """
 
 from __future__ import annotations
@@ -13,13 +14,19 @@ from .._lazy import lazy_exports
 
 if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily below
     from ..errors import DriftError  # noqa: F401
+    from .exact import ExactDynamics, ExactModel  # noqa: F401
+    from .generator import TreeFunctions, tree_functions  # noqa: F401
     from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model  # noqa: F401
     from .plant import CompletePlant  # noqa: F401
+    from .reduction import ClosedChain, ReducedDynamics, reduce_closed_chain  # noqa: F401
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf  # noqa: F401
 
 _MODULES = {
+    "exact": ("ExactDynamics", "ExactModel"),
+    "generator": ("TreeFunctions", "tree_functions"),
     "model": ("Assembly", "AssemblyError", "CompleteModel", "build_pinocchio_model"),
     "plant": ("CompletePlant", "DriftError"),  # DriftError: par4_pino.errors', re-exported
+    "reduction": ("ClosedChain", "ReducedDynamics", "reduce_closed_chain"),
     "urdf": ("closure_pairs", "frame_names", "generate_closures", "generate_urdf", "write_urdf"),
 }
 
