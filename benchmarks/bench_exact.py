@@ -15,10 +15,12 @@ On the paper's cycle (``Robot.default().trajectory()``, 5001 samples at 1e-4 s):
    through the closures' velocity map, the numeric ``CompleteModel.inverse_dynamics`` (best
    of ``numeric-repeat``: ~2 s a run) and the simplified model compiled;
 4. forward dynamics over the 5001 samples (the plant's rate);
-5. unless ``--no-loop``: a 5000-step closed loop on the exact plant compiled as one C loop
-   (``mapaccum``): the RK4 step of ``SimplifiedModel.plant_step`` with the exact forward
-   dynamics substituted (4 calls per step, χ re-solved by Newton at each stage), under PD +
-   exact feedforward; checked against the same loop in CasADi's VM over its first 100 steps.
+5. unless ``--no-loop``: a 5000-step closed loop (TFFPD by default, ``--controller``) with
+   the exact model (feedforward, or CTC's online terms) on the
+   ``complete`` plant (the exact closed chain, RK4, 4 forward-dynamics calls per step, χ
+   re-solved by Newton at each stage) on the compiled engine, against the same loop on the
+   ``pinocchio`` plant (numeric ``constraintDynamics``, the reference engine) and on the
+   ``complete`` plant's reference engine; the runs agree to ≤ 1e-6 rad first.
 
 Everything compared is first checked to agree (≤ 1e-10 relative). Targets (issue 11): exact
 inverse dynamics ≤ 5 µs per sample from Python and ≥ 90× the numeric model; the generator
@@ -33,23 +35,21 @@ import json
 import tempfile
 import time
 
-import casadi as ca
 import numpy as np
-from _common import best_of, environment, wall_and_cpu  # noqa: E402
-from bench_feedforward import bound_buffer, mapped_kernel  # noqa: E402
+from _common import best_of, bound_buffer, environment, mapped_kernel, wall_and_cpu  # noqa: E402
 
 from par4_pino.codegen import compile_functions
 from par4_pino.complete import CompleteModel
-from par4_pino.complete.exact import ExactDynamics, ExactModel, library_functions, library_name
+from par4_pino.complete.exact import ExactModel, library_name
 from par4_pino.complete.generator import generator
-from par4_pino.robot import Robot
+from par4_pino.robot import CompiledModel, Robot
 from par4_pino.simplified import SimplifiedModel
+from par4_pino.simulation import ClosedLoop
 
 TARGET_US = 5.0
 TARGET_RATIO = 90.0
 TARGET_LOOP_MS = 50.0
-DT = 1e-4
-KP, KD = 2000.0, 40.0  # PD gains [N m/rad], [N m s/rad]
+AGREEMENT_RAD = 1e-6
 
 
 def rel(a, b) -> float:
@@ -68,7 +68,7 @@ def build_figures(params, cache_dir) -> dict:
     for vm in ("assembly", "closures"):
         t0 = time.perf_counter()
         em = ExactModel(params, velocity_map=vm, cache_dir=cache_dir)
-        fns = library_functions(em)
+        fns = em.functions()
         t1 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="par4-bench-exact-") as tmp:
             lib = compile_functions(fns, name=library_name(em), cache_dir=tmp)
@@ -87,28 +87,13 @@ def build_figures(params, cache_dir) -> dict:
     return out
 
 
-def closed_loop(em: ExactModel, params, tr, n: int):
-    """The 5000-step PD + feedforward loop on the exact plant, as one mapaccum Function."""
-    sm = SimplifiedModel(params)
-    sm.forward_dynamics = em.forward_dynamics  # the RK4 step of plant_step, exact rate
-    x, r = ca.SX.sym("x", 12), ca.SX.sym("r", 12)
-    theta, dtheta, chi = x[0:4], x[4:8], x[8:12]
-    tau = r[8:12] + KP * (r[0:4] - theta) + KD * (r[4:8] - dtheta)
-    th, dth, c, err = sm.plant_step(chi, theta, dtheta, tau, DT)
-    step = ca.Function("exact_step", [x, r], [ca.vertcat(th, dth, c), err], {"cse": True})
-    acc = step.mapaccum("exact_loop_acc", n)
-    x0, refs = ca.MX.sym("x0", 12), ca.MX.sym("reference", 12, n)
-    xs, errs = acc(x0, refs)
-    loop = ca.Function("exact_loop", [x0, refs], [xs, errs], ["x0", "reference"], ["x", "err"])
-    return step, loop
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=5, help="best of this many runs")
     ap.add_argument("--numeric-repeat", type=int, default=1, help="runs of the numeric model")
     ap.add_argument("--cache-dir", default=None, help="compiled-artefact cache")
     ap.add_argument("--no-loop", action="store_true", help="skip the closed-loop benchmark")
+    ap.add_argument("--controller", default="tffpd", help="controller of the closed loop")
     args = ap.parse_args()
     print(environment())
     robot = Robot.default(cache_dir=args.cache_dir)
@@ -135,35 +120,40 @@ def main() -> None:
     simp = {k: f.n_instructions() for k, f in SimplifiedModel(params).functions().items()}
     print(f"simplified model, instructions: {simp}")
 
-    exact = ExactDynamics(params, cache_dir=args.cache_dir)
-    closures = ExactDynamics(params, velocity_map="closures", cache_dir=args.cache_dir)
-    assert exact.backend == "compiled", exact.reason
+    exact = robot.model("complete")
+    assert isinstance(exact, CompiledModel) and exact.library.compiled, exact
+    em_cl = ExactModel(params, velocity_map="closures", cache_dir=args.cache_dir)
+    lib_cl = compile_functions(
+        em_cl.functions(), name=library_name(em_cl), cache_dir=args.cache_dir
+    )
+    closures = CompiledModel("complete", lib_cl)
     cm = CompleteModel(params)
-    args_chi = (tr.theta, tr.dtheta, tr.ddtheta)
+    args_chi = (tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
 
-    tau = exact.inverse_dynamics(*args_chi, chi=tr.chi)
+    def with_fk():
+        return exact.inverse_dynamics(robot.forward_kinematics(tr.theta), *args_chi[1:])
+
+    tau = exact.inverse_dynamics(*args_chi)
     t_num, c_num, ref = wall_and_cpu(
-        lambda: cm.inverse_dynamics(*args_chi, chi=tr.chi), args.numeric_repeat, warm_up=False
+        lambda: cm.inverse_dynamics(*args_chi[1:], chi=tr.chi), args.numeric_repeat, warm_up=False
     )
     assert rel(tau, ref) <= 1e-10, rel(tau, ref)
-    assert rel(closures.inverse_dynamics(*args_chi, chi=tr.chi), ref) <= 1e-10
-    assert rel(exact.inverse_dynamics(*args_chi), ref) <= 1e-10
+    assert rel(closures.inverse_dynamics(*args_chi), ref) <= 1e-10
+    assert rel(with_fk(), ref) <= 1e-10
     simplified = robot.feedforward(tr)
 
-    t_ex = best_of(lambda: exact.inverse_dynamics(*args_chi, chi=tr.chi), args.repeat)
-    t_fk = best_of(lambda: exact.inverse_dynamics(*args_chi), args.repeat)
-    t_cl = best_of(lambda: closures.inverse_dynamics(*args_chi, chi=tr.chi), args.repeat)
+    t_ex = best_of(lambda: exact.inverse_dynamics(*args_chi), args.repeat)
+    t_fk = best_of(with_fk, args.repeat)
+    t_cl = best_of(lambda: closures.inverse_dynamics(*args_chi), args.repeat)
     t_sim = best_of(lambda: robot.feedforward(tr), args.repeat)
     kernel, count = mapped_kernel(exact, "inverse_dynamics", n)  # the raw C block kernel
-    trigger, keep = bound_buffer(kernel, [a[:count] for a in (tr.chi, *args_chi)])
+    trigger, keep = bound_buffer(kernel, [a[:count] for a in args_chi])
     trigger()
     assert rel(keep[-2].reshape(-1, 4), tau[:count]) == 0.0
     t_raw = best_of(trigger, args.repeat, number=5) / count
-    tau_fd = exact.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi)
+    tau_fd = exact.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau)
     assert rel(tau_fd, tr.ddtheta) <= 1e-10
-    t_fd = best_of(
-        lambda: exact.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi), args.repeat
-    )
+    t_fd = best_of(lambda: exact.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau), args.repeat)
 
     us = 1e6 / n
     print(
@@ -190,30 +180,41 @@ def main() -> None:
 
     if args.no_loop:
         return
-    em = exact.model
-    steps = 5000
-    step, loop = closed_loop(em, params, tr, steps)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="par4-bench-loop-") as tmp:
-        loop_lib = compile_functions({"exact_loop": loop}, name="par4_exact_loop", cache_dir=tmp)
-        t_compile = time.perf_counter() - t0
-        run = loop_lib.evaluator("exact_loop")
-        ref_in = np.ascontiguousarray(np.hstack([tr.theta, tr.dtheta, tau])[:steps])
-        theta0 = tr.theta[0] - 1e-3
-        x0 = np.concatenate([theta0, np.zeros(4), exact.forward_kinematics(theta0, tr.chi[0])])
-        xs, errs = run(x0, ref_in.T)
-        vm = step.mapaccum("vm_acc", 100)
-        xs_vm = np.array(vm(x0, ref_in[:100].T)[0])
-        assert rel(xs[:, :100], xs_vm) <= 1e-10, rel(xs[:, :100], xs_vm)
-        t_loop, c_loop, _ = wall_and_cpu(lambda: run(x0, ref_in.T), args.repeat)
-    e = np.abs(tr.theta[1 : steps + 1] - xs[0:4].T)[steps // 10 :].max()
+    c = args.controller
+    fast = ClosedLoop(c, "complete", robot=robot, model="complete").compiled()
+    t_build = time.perf_counter() - t0
+    reference = ClosedLoop(c, "complete", robot=robot, model="complete")
+    numeric = ClosedLoop(c, "pinocchio", robot=robot, model="complete")
+    th_fast = fast.run_theta()
+    th_ref = reference.run("reference").theta
+    th_num = numeric.run("reference").theta
+    agree = max(rel(th_fast, th_ref) * np.abs(th_ref).max(), np.abs(th_fast - th_num).max())
+    assert agree <= AGREEMENT_RAD, agree
+    slow = {"repeat": args.numeric_repeat, "warm_up": False}
+    t_loop, c_loop, _ = wall_and_cpu(fast.run_theta, args.repeat)
+    t_rl, c_rl, _ = wall_and_cpu(lambda: reference.run("reference"), **slow)
+    t_nl, c_nl, _ = wall_and_cpu(lambda: numeric.run("reference"), **slow)
+    steps = len(tr.t) - 1
     print(
-        f"\nclosed loop, {steps} steps of {DT:g} s on the exact plant (RK4, 4 forward dynamics "
-        f"per step, PD + exact feedforward), one compiled C loop: {t_loop * 1e3:.1f} ms wall, "
-        f"{c_loop * 1e3:.1f} ms CPU ({t_loop / steps * 1e6:.2f} us/step); step "
-        f"{step.n_instructions()} instructions; compiled in {t_compile:.1f} s; max |e| after "
-        f"0.05 s {e:.1e} rad, max FK error {float(np.max(errs)):.1e} m; target <= "
-        f"{TARGET_LOOP_MS:g} ms: {'met' if t_loop * 1e3 <= TARGET_LOOP_MS else 'NOT met'}"
+        f"\nclosed loop, {c.upper()} with the exact model, {steps} steps of {tr.spec.dt:g} s "
+        f"(|complete - pinocchio| = {np.abs(th_fast - th_num).max():.1e} rad; compiled engine "
+        f"built in {t_build:.1f} s):"
+    )
+    print("                                          wall [ms]   CPU [ms]   ratio (CPU)")
+    print(f"  complete plant, compiled engine       : {t_loop * 1e3:9.1f} {c_loop * 1e3:9.1f}")
+    print(
+        f"  complete plant, reference engine      : {t_rl * 1e3:9.1f} {c_rl * 1e3:9.1f} "
+        f"{c_rl / c_loop:9.0f}x"
+    )
+    print(
+        f"  pinocchio plant, reference engine     : {t_nl * 1e3:9.1f} {c_nl * 1e3:9.1f} "
+        f"{c_nl / c_loop:9.0f}x"
+    )
+    met = c_loop * 1e3 <= TARGET_LOOP_MS and c_nl / c_loop >= 10
+    print(
+        f"  target <= {TARGET_LOOP_MS:g} ms and >= 10x the pinocchio plant: "
+        f"{'met' if met else 'NOT met'}"
     )
 
 

@@ -8,14 +8,15 @@ pass ``chi=`` when the pose is known (along a trajectory) to skip it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .codegen import FunctionLibrary, compile_functions, symbolic_library
+from .codegen import CodegenWarning, FunctionLibrary, compile_functions, symbolic_library
 from .errors import BranchSwitchError, SingularityError, WorkspaceError
 from .kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from .params import RobotParameters, load_robot
@@ -28,8 +29,11 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Largest condition number of the normalised J_χ or J_θ accepted before a
 #: :class:`SingularityError` (see :meth:`KinematicModel.normalized_jacobians`).
 DEFAULT_SINGULARITY_LIMIT = 1e3
-#: The dynamic models of a robot, by name (``Robot.model``, ``feedforward(model=)``).
-MODELS = ("simplified",)
+#: The dynamic models of a robot, by name (``Robot.model``, ``feedforward(model=)``):
+#: the paper's simplified model (eqs 22–25); the exact closed chain of the complete model
+#: (Pinocchio's algorithms on CasADi symbols, reduced to θ) with the simplified model's mass
+#: distribution (``lumped``: equals the simplified model, a check) or the real one.
+MODELS = ("simplified", "lumped", "complete")
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,20 @@ class CompiledModel:
         return self._call("forward_dynamics", chi, theta, dtheta, tau)
 
 
+_numeric_warned: set[str] = set()
+
+
+def _warn_numeric(model: str, reason: str) -> None:
+    if not _numeric_warned:  # one line per process, whichever model asks first
+        _numeric_warned.add(model)
+        warnings.warn(
+            f"par4_pino: the exact {model} model cannot be generated here ({reason}); using "
+            "the numeric Pinocchio model instead",
+            CodegenWarning,
+            stacklevel=4,
+        )
+
+
 def check_model(name: str) -> str:
     """Normalise a model name, or raise ValueError listing the valid ones."""
     key = str(name).lower()
@@ -186,9 +204,10 @@ class Robot:
         """The symbolic simplified dynamics (eqs 13–25)."""
         return SimplifiedModel(self.params)
 
-    def symbolic_functions(self) -> dict:
-        """Every single-sample CasADi Function of the kinematics and the simplified model."""
-        return {**self.kinematic_model.functions(), **self.simplified_model.functions()}
+    def symbolic_functions(self, model: str = "simplified") -> dict:
+        """Every single-sample CasADi Function of the kinematics and of one dynamic model
+        (:data:`MODELS`; the simplified model by default)."""
+        return {**self.kinematic_model.functions(), **self.symbolic_model(model).functions()}
 
     @cached_property
     def library(self) -> FunctionLibrary:
@@ -202,13 +221,31 @@ class Robot:
     def _eval(self, name: str, *args):
         return self.library.evaluator(name)(*args)
 
-    def symbolic_model(self, name: str = "simplified") -> SimplifiedModel:
-        """A dynamic model as CasADi expressions of (χ, θ, …) (:data:`MODELS`)."""
-        check_model(name)
-        return self.simplified_model
+    def symbolic_model(self, name: str = "simplified") -> Any:
+        """A dynamic model as CasADi expressions of (χ, θ, …) (:data:`MODELS`): the
+        :class:`SimplifiedModel`, or the exact :class:`~par4_pino.complete.ExactModel`.
 
-    def model(self, name: str = "simplified") -> CompiledModel:
-        """A dynamic model, compiled, on numpy arrays (:data:`MODELS`).
+        Raises:
+            ValueError: an unknown model name.
+            ToolchainUnavailableError: an exact model where its generator cannot be built
+                (no C++ compiler, no Pinocchio headers, ``PAR4_NO_COMPILE``).
+        """
+        key = check_model(name)
+        if key == "simplified":
+            return self.simplified_model
+        models = self.__dict__.setdefault("_symbolic_models", {})
+        if key not in models:
+            from .complete.exact import ExactModel
+
+            models[key] = ExactModel(self.params, lumped=key == "lumped", cache_dir=self._cache_dir)
+        return models[key]
+
+    def model(self, name: str = "simplified") -> Any:
+        """A dynamic model on numpy arrays (:data:`MODELS`), compiled (cached on disk).
+
+        Where the exact model's generator cannot be built, ``"lumped"`` and ``"complete"``
+        fall back to the numeric Pinocchio model (same numbers, ~200× slower) after one
+        :class:`~par4_pino.codegen.CodegenWarning` line.
 
         Raises:
             ValueError: an unknown model name.
@@ -216,8 +253,24 @@ class Robot:
         key = check_model(name)
         models = self.__dict__.setdefault("_models", {})
         if key not in models:
-            models[key] = CompiledModel(key, self.library)
+            models[key] = self._build_model(key)
         return models[key]
+
+    def _build_model(self, key: str) -> Any:
+        if key == "simplified":
+            return CompiledModel(key, self.library)
+        from .codegen import ToolchainUnavailableError
+        from .complete.exact import NumericModel, library_name
+
+        try:
+            exact = self.symbolic_model(key)
+        except ToolchainUnavailableError as exc:
+            _warn_numeric(key, str(exc))
+            return NumericModel(self.complete_model(lumped=key == "lumped"), key)
+        fns, name = exact.functions(), library_name(exact)
+        if not self._compiled:
+            return CompiledModel(key, symbolic_library(fns, name=name))
+        return CompiledModel(key, compile_functions(fns, name=name, cache_dir=self._cache_dir))
 
     # ------------------------------------------------------------------ kinematics
     def inverse_kinematics(self, chi: np.ndarray) -> np.ndarray:

@@ -34,18 +34,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import par4_pino.complete.exact as exact_mod
 import par4_pino.complete.generator as gen_mod
+import par4_pino.robot as robot_mod
 from par4_pino.codegen import (
     CodegenError,
     CodegenWarning,
     ToolchainUnavailableError,
     export_c_library,
 )
-from par4_pino.complete import AssemblyError, CompleteModel
-from par4_pino.complete.exact import ExactDynamics, ExactModel
+from par4_pino.complete import CompleteModel
+from par4_pino.complete.exact import ExactModel, NumericModel
 from par4_pino.complete.generator import TREE_FUNCTIONS, tree_functions
 from par4_pino.params import load_robot
+from par4_pino.robot import CompiledModel, Robot
 from par4_pino.simplified import SimplifiedModel
 
 from .conftest import workspace_sample
@@ -60,6 +61,7 @@ INTERFACE = (
     "inverse_dynamics",
     "forward_dynamics",
     "model_terms",
+    "plant_step",
 )
 
 
@@ -84,8 +86,9 @@ def exact_lumped(params):
 
 
 @pytest.fixture(scope="module")
-def dynamics(params):
-    return ExactDynamics(params)
+def dynamics(robot):
+    """The robot's compiled exact model (numpy in and out, a known (χ, θ))."""
+    return robot.model("complete")
 
 
 @pytest.fixture(scope="module")
@@ -249,7 +252,6 @@ def test_functions_have_the_simplified_models_interface(exact, params):
             assert f.size_in(i) == g.size_in(i), (name, f.name_in(i))
         for i in range(f.n_out()):
             assert f.size_out(i) == g.size_out(i), (name, f.name_out(i))
-    assert "plant_step" not in ours
 
 
 def test_lumped_exact_model_is_the_simplified_model(exact_lumped, robot, cycle, params):
@@ -295,34 +297,37 @@ def test_exact_model_equals_numeric_complete_model(
         assert rel(hh, h) <= 1e-10
 
 
-def test_compiled_exact_dynamics_equals_numeric_along_the_cycle(dynamics, cycle, params):
-    """Along the paper's cycle (every 10th of 5001 samples against the numeric model)."""
-    assert dynamics.backend == "compiled"
+def test_compiled_exact_dynamics_equals_numeric_along_the_cycle(dynamics, cycle, params, robot):
+    """Along the paper's cycle (every 10th of 5001 samples against the numeric model), and
+    as the robot's exact feedforward."""
+    assert isinstance(dynamics, CompiledModel) and dynamics.library.compiled
     tr = cycle
-    tau = dynamics.inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
+    tau = dynamics.inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+    np.testing.assert_array_equal(robot.feedforward(tr, model="complete"), tau)
     k = np.arange(0, len(tr.t), 10)
     ref = CompleteModel(params).inverse_dynamics(
         tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k]
     )
     assert rel(tau[k], ref) <= 1e-10
-    # forward kinematics inside (χ not given) changes nothing beyond its 1e-13 m tolerance
-    again = dynamics.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    # the pose from the robot's forward kinematics changes nothing beyond its tolerance
+    chi = robot.forward_kinematics(tr.theta[k])
+    again = dynamics.inverse_dynamics(chi, tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
     assert rel(again, tau[k]) <= 1e-10
 
 
 def test_forward_dynamics_inverts_inverse_dynamics(dynamics, cycle, robot):
     tr = cycle
-    tau = dynamics.inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
-    ddth = dynamics.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi)
+    tau = dynamics.inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+    ddth = dynamics.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau)
     assert rel(ddth, tr.ddtheta) <= 1e-10
     chi, th, dth, ddth = states(robot, tr, 20, seed=8)
-    tau = dynamics.inverse_dynamics(th, dth, ddth, chi=chi)
-    assert rel(dynamics.forward_dynamics(th, dth, tau, chi=chi), ddth) <= 1e-10
+    tau = dynamics.inverse_dynamics(chi, th, dth, ddth)
+    assert rel(dynamics.forward_dynamics(chi, th, dth, tau), ddth) <= 1e-10
 
 
 def test_mass_matrix_spd_and_kinetic_energy(exact, dynamics, robot, cycle):
     chi, th, dth, _ = states(robot, cycle, 20, seed=9)
-    M = dynamics.mass_matrix(th, chi=chi)
+    M = dynamics.mass_matrix(chi, th)
     np.testing.assert_array_equal(M, np.swapaxes(M, 1, 2))
     assert np.all(np.linalg.eigvalsh(M) > 0)
     for k in range(5):
@@ -346,34 +351,27 @@ def test_gravity_is_the_gradient_of_the_potential(exact, robot, cycle):
 # ----------------------------------------------------------------------------- numpy entry points
 
 
-def test_exact_dynamics_shapes_forward_kinematics_and_errors(dynamics, cycle):
+def test_exact_dynamics_shapes(dynamics, cycle):
     tr = cycle
-    one = dynamics.inverse_dynamics(tr.theta[7], tr.dtheta[7], tr.ddtheta[7], chi=tr.chi[7])
+    one = dynamics.inverse_dynamics(tr.chi[7], tr.theta[7], tr.dtheta[7], tr.ddtheta[7])
     assert one.shape == (4,)
-    batch = dynamics.inverse_dynamics(tr.theta[:9], tr.dtheta[:9], tr.ddtheta[:9], chi=tr.chi[:9])
+    batch = dynamics.inverse_dynamics(tr.chi[:9], tr.theta[:9], tr.dtheta[:9], tr.ddtheta[:9])
     assert batch.shape == (9, 4)
     np.testing.assert_array_equal(batch[7], one)
-    assert dynamics.mass_matrix(tr.theta[:3], chi=tr.chi[:3]).shape == (3, 4, 4)
-    assert dynamics.gravity(tr.theta[3], chi=tr.chi[3]).shape == (4,)
-    chi = dynamics.forward_kinematics(tr.theta[:50])
-    np.testing.assert_allclose(chi, tr.chi[:50], rtol=0, atol=1e-11)
-    bad = tr.chi[5] + np.array([0.0, 0.0, 1e-3, 0.0])
-    with pytest.raises(AssemblyError, match="does not satisfy eq"):
-        dynamics.inverse_dynamics(tr.theta[5], tr.dtheta[5], tr.ddtheta[5], chi=bad)
+    assert dynamics.mass_matrix(tr.chi[:3], tr.theta[:3]).shape == (3, 4, 4)
+    assert dynamics.gravity(tr.chi[3], tr.theta[3]).shape == (4,)
+    M, c, g = dynamics.terms(tr.chi[:3], tr.theta[:3], tr.dtheta[:3])
+    assert M.shape == (3, 4, 4) and c.shape == g.shape == (3, 4)
     with pytest.raises(ValueError, match="dtheta"):
-        dynamics.inverse_dynamics(tr.theta[:3], tr.dtheta[:2], tr.ddtheta[:3])
-    th = tr.theta[0].copy()
-    th[1], th[3] = -np.pi / 2, 0.0  # elbows 2 and 4 swung apart: the loops cannot close
-    with pytest.raises(AssemblyError, match="did not converge"):
-        dynamics.forward_kinematics(th)
+        dynamics.inverse_dynamics(tr.chi[:3], tr.theta[:3], tr.dtheta[:2], tr.ddtheta[:3])
 
 
 def test_compiled_equals_symbolic(dynamics, params, cycle):
-    sym = ExactDynamics(params, compiled=False)
-    assert sym.backend == "symbolic" and sym.library is not None
+    sym = Robot(params, compiled=False).model("complete")
+    assert not sym.library.compiled
     tr, k = cycle, slice(0, 5001, 500)
-    a = dynamics.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
-    b = sym.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
+    a = dynamics.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    b = sym.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
     assert rel(a, b) <= 1e-12
 
 
@@ -392,14 +390,14 @@ def test_exported_c_library_of_the_exact_model_builds(exact, tmp_path):
 
 
 def _reset(monkeypatch):
-    monkeypatch.setattr(exact_mod, "_fallback_warned", False)
+    monkeypatch.setattr(robot_mod, "_numeric_warned", set())
 
 
 def _check_numeric_fallback(params, cycle, pattern: str) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        first = ExactDynamics(params)
-        second = ExactDynamics(params)
+        first = Robot(params).model("complete")
+        second = Robot(params).model("lumped")
     ours = [w for w in caught if issubclass(w.category, CodegenWarning)]
     assert len(ours) == 1, [str(w.message) for w in caught]
     assert "numeric" in str(ours[0].message) and pattern in str(ours[0].message)
@@ -408,13 +406,14 @@ def _check_numeric_fallback(params, cycle, pattern: str) -> None:
     ref = CompleteModel(params).inverse_dynamics(
         tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k]
     )
-    for dyn in (first, second):
-        assert dyn.backend == "numeric" and dyn.model is None and dyn.library is None
-        got = dyn.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
-        np.testing.assert_array_equal(got, ref)
-    fd = first.forward_dynamics(tr.theta[k], tr.dtheta[k], ref, chi=tr.chi[k])
+    assert isinstance(first, NumericModel) and isinstance(second, NumericModel)
+    got = first.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    np.testing.assert_array_equal(got, ref)
+    fd = first.forward_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], ref)
     assert rel(fd, tr.ddtheta[k]) <= 1e-9  # constraintDynamics' accuracy
-    assert first.mass_matrix(tr.theta[0], chi=tr.chi[0]).shape == (4, 4)
+    assert first.mass_matrix(tr.chi[0], tr.theta[0]).shape == (4, 4)
+    M, c, g = first.terms(tr.chi[k], tr.theta[k], tr.dtheta[k])
+    np.testing.assert_allclose(M @ tr.ddtheta[k][..., None], (ref - c - g)[..., None], atol=1e-9)
 
 
 def test_no_cxx_compiler_gives_the_numeric_path_and_one_warning(
@@ -448,5 +447,5 @@ def test_broken_generator_build_raises_with_the_compilers_stderr(params, tmp_pat
         ExactModel(params, cache_dir=tmp_path / "cache", show_progress=False)
     assert info.value.returncode == 1 and info.value.command[0] == str(fake)
     with pytest.raises(CodegenError):  # not a fallback: a broken build is an error
-        ExactDynamics(params, cache_dir=tmp_path / "cache", show_progress=False)
+        Robot(params, cache_dir=tmp_path / "cache").model("complete")
     assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".lock"]  # no temp files

@@ -43,7 +43,7 @@ def test_reproduce_writes_every_product(run_dir):
     ):
         assert expected in figs
     raw = sorted((run_dir / "raw").glob("*.npz"))
-    assert len(raw) == 8  # 4 controllers × 2 plants
+    assert len(raw) == 10  # 4 controllers × 2 plants + TFPD and CTC on the exact model
     doc = json.loads((run_dir / "widths.json").read_text())
     assert len(doc["widths"]) == 21 and np.isfinite(doc["objective"])
     assert doc["seed"] == 0 and "versions" in doc

@@ -129,8 +129,8 @@ def test_complete_plant_run_is_close_to_simplified(robot):
     """Same controller on both plants: the complete model's extra rod inertia changes the
     torques by a few N m, so the trajectories differ but stay close (< 5 mrad after 0.1 s)."""
     a = simulate("tfpd", "simplified", robot=robot)
-    b = simulate("tfpd", "complete", robot=robot)
-    assert b.plant == "complete"
+    b = simulate("tfpd", "pinocchio", robot=robot)
+    assert b.plant == "pinocchio"
     late = a.t >= 0.1
     assert np.max(np.abs(a.theta[late] - b.theta[late])) < 5e-3
     assert np.max(np.abs(a.theta[late] - b.theta[late])) > 0  # not the same plant
@@ -202,10 +202,11 @@ FIRST_LANDING = json.loads((Path(__file__).parent / "data" / "first_landing_runs
 def test_numbers_are_those_of_the_first_landing(robot, key):
     """The spine changed no number: θ, τ and K_p at eight samples of every controller on
     both plants (and TFFPD with other widths) equal what the first landing's separate loops
-    computed (``tests/data/first_landing_runs.json``, written by that code). The simplified
-    plant to 1e-9 rad (the issue's bound; in fact bit-equal); the complete plant to 1e-9 rad
-    too (its start is assembled by Newton to 1e-13 m, the first landing's FK stopped at
-    1e-13 m of rod length and now stops at 1e-12 m before the same polish)."""
+    computed (``tests/data/first_landing_runs.json``, written by that code; its numeric
+    closed-chain plant is called ``pinocchio`` now). The simplified plant to 1e-9 rad (the
+    issue's bound; in fact bit-equal); the Pinocchio plant to 1e-9 rad too (its start is
+    assembled by Newton to 1e-13 m, the first landing's FK stopped at 1e-13 m of rod length
+    and now stops at 1e-12 m before the same polish)."""
     ref = FIRST_LANDING[key]
     controller, plant = key.split("/")[:2]
     widths = np.linspace(0.05, 0.2, 21) if key.endswith("widths") else None

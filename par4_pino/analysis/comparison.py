@@ -2,7 +2,9 @@
 
 BA-TFFPD (optimised widths), TFFPD with the default widths of Fig. 9/10, TFPD and CTC are
 each run on the simplified and on the complete plant in the §V setting, and their metrics
-are tabulated beside the paper's Table III.
+are tabulated beside the paper's Table III. On the complete plant two rows more run TFPD and
+CTC on the exact model (``model="complete"``: the exact feedforward, and CTC's exact online
+terms) in place of the paper's simplified one.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control import uncertainty
-from ..simulation import PLANTS, SimulationResult, SimulationSettings, simulate
+from ..simulation import SimulationResult, SimulationSettings, simulate
 from .figures import joint_color, png_figure
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -32,13 +34,18 @@ PAPER_TABLE_III = {
 }
 #: Convergence time of joint 2 stated in §V [s].
 PAPER_CONVERGENCE_JOINT2 = {"BA-TFFPD": 0.0056, "CTC": 0.0089, "TFPD": 0.0147}
-#: The controllers compared: label → (controller name, uses the optimised widths).
+#: The controllers compared: label → (controller name, uses the optimised widths, model).
 CONTROLLER_SET = {
-    "BA-TFFPD": ("tffpd", True),
-    "TFFPD": ("tffpd", False),
-    "TFPD": ("tfpd", False),
-    "CTC": ("ctc", False),
+    "BA-TFFPD": ("tffpd", True, "simplified"),
+    "TFFPD": ("tffpd", False, "simplified"),
+    "TFPD": ("tfpd", False, "simplified"),
+    "CTC": ("ctc", False, "simplified"),
+    "TFPD (exact model)": ("tfpd", False, "complete"),
+    "CTC (exact model)": ("ctc", False, "complete"),
 }
+#: The plants of the comparison (the numeric ``pinocchio`` plant is the same physics as the
+#: compiled ``complete`` one, to 1e-6 rad, and ten times slower).
+DEFAULT_PLANTS = ("simplified", "complete")
 
 
 @dataclass(frozen=True)
@@ -138,17 +145,18 @@ def compare_controllers(
     robot: Robot | None = None,
     *,
     widths: np.ndarray | None = None,
-    plants: tuple[str, ...] = PLANTS,
+    plants: tuple[str, ...] = DEFAULT_PLANTS,
     settings: SimulationSettings | None = None,
     trajectory: Trajectory | PickAndPlaceSpec | None = None,
     progress: Callable[[str, str], Any] | None = None,
 ) -> ControllerComparison:
-    """Run BA-TFFPD (if ``widths`` is given), TFFPD, TFPD and CTC on each plant.
+    """Run BA-TFFPD (if ``widths`` is given), TFFPD, TFPD and CTC on each plant, and TFPD
+    and CTC on the exact model on each plant but the simplified one.
 
     Args:
         robot: the robot (default robot if None).
         widths: optimised widths for BA-TFFPD; without them BA-TFFPD is left out.
-        plants: plants to run on.
+        plants: plants to run on (:data:`DEFAULT_PLANTS`).
         settings: the §V setting.
         trajectory: the reference (default: the paper's cycle).
         progress: optional callable ``progress(label, plant)`` called before each run.
@@ -159,8 +167,8 @@ def compare_controllers(
     traj = trajectory if trajectory is not None else robot.trajectory()
     results = {}
     for plant in plants:
-        for label, (name, optimised) in CONTROLLER_SET.items():
-            if optimised and widths is None:
+        for label, (name, optimised, model) in CONTROLLER_SET.items():
+            if (optimised and widths is None) or (model != "simplified" and plant == "simplified"):
                 continue
             if progress is not None:
                 progress(label, plant)
@@ -171,6 +179,7 @@ def compare_controllers(
                 robot=robot,
                 trajectory=traj,
                 settings=settings,
+                model=model,
             )
     return ControllerComparison(results=results, widths=widths)
 
@@ -240,6 +249,7 @@ def write_convergence_figure(history_best: np.ndarray, path: str | Path) -> Path
 
 __all__ = [
     "CONTROLLER_SET",
+    "DEFAULT_PLANTS",
     "PAPER_CONVERGENCE_JOINT2",
     "PAPER_TABLE_III",
     "ControllerComparison",

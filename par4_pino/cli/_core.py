@@ -196,6 +196,13 @@ def add_objective(p: argparse.ArgumentParser) -> None:
     add_choice(p, "--objective", "objective", FORMS, FORMS[0], "form of eq (48)")
 
 
+def add_model(p: argparse.ArgumentParser, help: str) -> None:
+    """``--model``: one of the robot's dynamic models (:data:`par4_pino.robot.MODELS`)."""
+    from par4_pino.robot import MODELS
+
+    add_choice(p, "--model", "model", MODELS, "simplified", help)
+
+
 def check_backend(args: argparse.Namespace) -> None:
     """The backend options, checked by the library before any work (a usage error)."""
     from par4_pino.optimisation.backends import check_backend_options

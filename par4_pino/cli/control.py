@@ -11,6 +11,7 @@ from par4_pino.cli._core import (
     add_backend,
     add_choice,
     add_json,
+    add_model,
     add_objective,
     check_backend,
     command,
@@ -30,6 +31,7 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     add_choice(p, "--controller", "controller", CONTROLLERS, "tffpd", "the control law")
     add_choice(p, "--plant", "plant", PLANTS, "simplified", "the simulated robot")
     add_choice(p, "--engine", "engine", ENGINES, "reference", "the loop that runs it")
+    add_model(p, "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC)")
     p.add_argument("--widths", metavar="FILE", help="fuzzy widths JSON (from par4 optimize)")
     gains = ", ".join(
         f"{n} {c.kp:g} {c.units[0]}" for n, c in CONTROLLERS.items() if hasattr(c, "kp")
@@ -58,6 +60,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.trajectory import PickAndPlaceSpec
 
     options = {k: getattr(args, k) for k in ("kp", "kd") if getattr(args, k) is not None}
+    options["model"] = args.model
     with usage_errors():
         settings = SimulationSettings(
             torque_limit=args.torque_limit,
@@ -118,6 +121,8 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     add_backend(p)
     add_objective(p)
+    add_choice(p, "--plant", "plant", ("simplified", "complete"), "simplified", "where bats fly")
+    add_model(p, "the model of TFFPD's offline feedforward")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--overwrite", action="store_true", help="discard an existing checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -140,7 +145,9 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
     out = Path(args.out)
     if not out.parent.is_dir():
         raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
-    objective = WidthsObjective(args.objective, robot=ctx.robot.params)
+    objective = WidthsObjective(
+        args.objective, robot=ctx.robot.params, plant=args.plant, model=args.model
+    )
     checkpoint = out.with_suffix(".checkpoint.npz")
     resume = args.resume
     finished = False

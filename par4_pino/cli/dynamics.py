@@ -15,6 +15,7 @@ from par4_pino.cli._core import (
     Context,
     UsageError,
     add_json,
+    add_model,
     command,
     dump_json,
     finite_float,
@@ -139,7 +140,12 @@ def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
     return {"peak_abs_tau": np.abs(tau)[k, range(tau.shape[1])], "peak_time": t[k]}
 
 
-@command("feedforward", _spec_arguments)
+def _feedforward_arguments(p: argparse.ArgumentParser) -> None:
+    _spec_arguments(p)
+    add_model(p, "the model of the feedforward (the exact closed chain: complete)")
+
+
+@command("feedforward", _feedforward_arguments)
 def feedforward(args: argparse.Namespace, ctx: Context) -> int:
     """The feedforward torques tau_d along the cycle (eq 31).
 
@@ -151,10 +157,11 @@ def feedforward(args: argparse.Namespace, ctx: Context) -> int:
 
     def compute():
         tr = ctx.robot.trajectory(spec)
-        tau = ctx.robot.feedforward(tr)
+        tau = ctx.robot.feedforward(tr, model=args.model)
         peaks = peak_torques(tr.t, tau)
         data = {
             "spec": tr.to_dict()["spec"],
+            "model": args.model,
             "t": tr.t,
             "tau": tau,
             **peaks,
@@ -179,6 +186,7 @@ def _codegen_arguments(p: argparse.ArgumentParser) -> None:
         default="par4_model",
         help="library name: C file stem and symbol prefix (default par4_model)",
     )
+    add_model(p, "the dynamics exported beside the kinematics")
     add_json(p)
 
 
@@ -186,12 +194,13 @@ def _codegen_arguments(p: argparse.ArgumentParser) -> None:
 def codegen(args: argparse.Namespace, ctx: Context) -> int:
     """Write the model functions as a standalone C library.
 
-    Write the robot's kinematic and simplified-dynamics functions as a standalone C library
-    (NAME.c, NAME.h, build.sh, Makefile, README.txt) into OUTDIR.
+    Write the robot's kinematic functions and those of one dynamic model (--model: the
+    paper's simplified model, or the exact closed chain) as a standalone C library (NAME.c,
+    NAME.h, build.sh, Makefile, README.txt) into OUTDIR.
     """
     from par4_pino.codegen import export_c_library
 
-    functions = ctx.robot.symbolic_functions()
+    functions = ctx.robot.symbolic_functions(args.model)
     try:
         outdir = export_c_library(functions, args.outdir, name=args.name)
     except ValueError as exc:  # an invalid --name
@@ -205,6 +214,7 @@ def codegen(args: argparse.Namespace, ctx: Context) -> int:
                 "robot": ctx.robot_info(),
                 "outdir": str(outdir),
                 "name": args.name,
+                "model": args.model,
                 "functions": sorted(functions),
                 "files": [{"path": str(f), "bytes": f.stat().st_size} for f in files],
             },

@@ -32,28 +32,22 @@ compiler or no Pinocchio headers exist — through the numeric :class:`CompleteM
 
 from __future__ import annotations
 
-import threading
-import warnings
 from functools import cached_property
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..codegen import CodegenWarning, FunctionLibrary, compile_functions, symbolic_library
-from ..codegen.errors import ToolchainUnavailableError
-from ..kinematics import KinematicModel, make_function, newton_fk
+from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
-from .model import FK_MAX_CALLS, FK_TOL, AssemblyError, CompleteModel, universal_joint_angles
+from .model import CompleteModel, universal_joint_angles
 from .reduction import ClosedChain, ReducedDynamics
 from .urdf import SIDES, closure_pairs
 
-__all__ = ["VELOCITY_MAPS", "ExactDynamics", "ExactModel", "library_functions", "library_name"]
+__all__ = ["VELOCITY_MAPS", "ExactModel", "NumericModel", "library_name"]
 
 #: The two exact ways of forming S and s (see the module docstring).
 VELOCITY_MAPS = ("assembly", "closures")
-#: Largest rod-length violation [m] accepted for a given χ (as the numeric model's CHI_TOL).
-CHI_TOL = 1e-9
 
 
 class ExactModel:
@@ -75,7 +69,8 @@ class ExactModel:
 
     Raises:
         ToolchainUnavailableError: the generator cannot be built here (no C++ compiler, no
-            headers, ``PAR4_NO_COMPILE``); use :class:`ExactDynamics` for a numeric fallback.
+            headers, ``PAR4_NO_COMPILE``); :class:`NumericModel` is the numeric fallback
+            (``Robot.model`` takes it, after one warning).
         CodegenError: building or running the generator fails.
     """
 
@@ -104,8 +99,9 @@ class ExactModel:
         self.chain = ClosedChain(self.tree, pairs, self.complete.idx_theta_v)
         self.kin = KinematicModel(params)
         self.chi, self.theta, self.dtheta = self.kin.chi, self.kin.theta, self.kin.dtheta
-        self.ddtheta = ca.SX.sym("ddtheta", 4)
-        self.tau = ca.SX.sym("tau", 4)
+        n = self.kin.n_limbs
+        self.ddtheta = ca.SX.sym("ddtheta", n)
+        self.tau = ca.SX.sym("tau", n)
 
     def __repr__(self) -> str:
         kind = ", lumped" if self.lumped else ""
@@ -122,7 +118,7 @@ class ExactModel:
         C = self.kin.attachments(chi)
         l = self.params.arms.rod_length
         q = ca.SX.zeros(c.model.nq)
-        for i in range(4):
+        for i in range(self.kin.n_limbs):
             n = ca.DM(self.params.R[i]).T @ (C[:, i] - B[:, i]) / l
             a1, a2 = universal_joint_angles(
                 n, ca.cos(theta[i]), ca.sin(theta[i]), ca.atan2, ca.asin
@@ -154,7 +150,11 @@ class ExactModel:
     @cached_property
     def _assembly(self) -> ca.Function:
         """(chi, theta, dtheta) -> (q, S, s) by the tangent of the assembly."""
-        chi, theta, dtheta = ca.SX.sym("chi", 4), ca.SX.sym("theta", 4), ca.SX.sym("dtheta", 4)
+        k = self.kin
+        chi, theta, dtheta = (
+            ca.SX.sym(a, n)
+            for a, n in (("chi", k.n_pose), ("theta", k.n_limbs), ("dtheta", k.n_limbs))
+        )
         x = ca.vertcat(chi, theta)
         q = self.configuration(chi, theta)
         c = self.complete
@@ -162,12 +162,12 @@ class ExactModel:
         if ca.jacobian(quat, x).nnz():  # pragma: no cover - guards the tangent's assumption
             raise AssertionError("the assembly's free-flyer orientation must be constant")
         V = self._tangent_selector @ ca.jacobian(q, x)
-        X = ca.vertcat(self.kin.jacobian(chi, theta), ca.DM.eye(4))
+        X = ca.vertcat(self.kin.jacobian(chi, theta), ca.DM.eye(k.n_limbs))
         S = V @ X
-        w = ca.SX.sym("w", 8)
+        w = ca.SX.sym("w", k.n_pose + k.n_limbs)
         curvature = ca.Function("curvature", [x, w], [ca.jtimes(V @ w, x, w)])
         xdot = X @ dtheta
-        jdot = ca.vertcat(self.kin.jdot_dtheta(chi, theta, dtheta), ca.DM.zeros(4))
+        jdot = ca.vertcat(self.kin.jdot_dtheta(chi, theta, dtheta), ca.DM.zeros(k.n_limbs))
         s = V @ jdot + curvature(x, xdot)
         return ca.Function("assembly", [chi, theta, dtheta], [q, S, s])
 
@@ -183,7 +183,7 @@ class ExactModel:
     def _terms(self) -> dict[str, ca.Function]:
         x, t, dt, ddt, tau = self.chi, self.theta, self.dtheta, self.ddtheta, self.tau
         red = self.reduced(x, t, dt)
-        still = self.reduced(x, t, ca.DM.zeros(4))  # M and G do not depend on θ̇
+        still = self.reduced(x, t, ca.DM.zeros(self.kin.n_limbs))  # M, G do not depend on θ̇
         M, Cd, G = still.mass_matrix, red.coriolis_dtheta, still.gravity
         V = still.potential_energy()
         ct, ctd = ["chi", "theta"], ["chi", "theta", "dtheta"]
@@ -208,7 +208,17 @@ class ExactModel:
             ),
             make_function("model_terms", [x, t, dt], [M, Cd, G], ctd, ["M", "C_dtheta", "G"]),
         ]
-        return {f.name(): f for f in fns}
+        out = {f.name(): f for f in fns}
+        h = ca.SX.sym("h")
+        step = rk4_step(self.kin, out["forward_dynamics"], x, t, dt, tau, h)
+        out["plant_step"] = make_function(
+            "plant_step",
+            [x, t, dt, tau, h],
+            list(step),
+            [*ctd, "tau", "h"],
+            ["theta_next", "dtheta_next", "chi_next", "err"],
+        )
+        return out
 
     def mass_matrix(self, chi, theta) -> ca.SX:
         """M_red = SᵀMS, 4×4 [kg m²]."""
@@ -234,6 +244,19 @@ class ExactModel:
         """θ̈ = M_red⁻¹(τ − h_red), 4×1 [rad/s²]."""
         return self._terms["forward_dynamics"](chi, theta, dtheta, tau)
 
+    def terms(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(M, C θ̇, G), the online terms of computed-torque control (eq 49)."""
+        return self._terms["model_terms"](chi, theta, dtheta)
+
+    def plant_step(self, chi, theta, dtheta, tau, dt) -> tuple:
+        """One RK4 step of the exact closed chain under a torque held over ``dt``
+        (:func:`~par4_pino.kinematics.rk4_step` on :meth:`forward_dynamics`).
+
+        Returns:
+            (θ⁺, θ̇⁺, χ⁺, err): err is the rod-length violation at χ⁺ [m].
+        """
+        return self._terms["plant_step"](chi, theta, dtheta, tau, dt)
+
     def functions(self) -> dict[str, ca.Function]:
         """Named single-sample Functions, with the names and ports of
         :meth:`par4_pino.simplified.SimplifiedModel.functions`.
@@ -242,45 +265,13 @@ class ExactModel:
         C_dtheta; ``gravity`` (chi, theta) → G; ``potential`` (chi, theta) → V;
         ``inverse_dynamics`` (chi, theta, dtheta, ddtheta) → tau; ``forward_dynamics``
         (chi, theta, dtheta, tau) → ddtheta; ``model_terms`` (chi, theta, dtheta) → M,
-        C_dtheta, G. (No ``plant_step``, ``coriolis``: integrate ``forward_dynamics``.)
+        C_dtheta, G; ``plant_step`` (chi, theta, dtheta, tau, h) → theta_next, dtheta_next,
+        chi_next, err (one RK4 step of the exact closed chain). (No ``coriolis``.)
         """
         return dict(self._terms)
 
 
 # ---------------------------------------------------------------------------------- numpy
-_warn_lock = threading.Lock()
-_fallback_warned = False
-
-
-def _warn_numeric(reason: str) -> None:
-    global _fallback_warned
-    with _warn_lock:
-        first, _fallback_warned = not _fallback_warned, True
-    if first:
-        warnings.warn(
-            f"par4_pino.complete: exact model unavailable ({reason}); using the numeric "
-            "Pinocchio model (CompleteModel)",
-            CodegenWarning,
-            stacklevel=3,
-        )
-
-
-def _batch(name: str, x, n: int | None) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape[-1:] != (4,) or a.ndim > 2 or (n is not None and a.ndim == 2 and len(a) != n):
-        raise ValueError(f"{name} must have shape (4,) or (N, 4) like theta, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
-
-
-def library_functions(model: ExactModel) -> dict[str, ca.Function]:
-    """What :class:`ExactDynamics` compiles: the model's :meth:`~ExactModel.functions` plus
-    the kinematics' ``fk_guess``, ``fk_newton`` and ``constraints`` (eq 1)."""
-    kin = model.kin.functions()
-    return {**model.functions(), **{k: kin[k] for k in ("fk_guess", "fk_newton", "constraints")}}
-
-
 def library_name(model: ExactModel) -> str:
     """The compiled library's name: robot fingerprint, variant and velocity map."""
     suffix = ("_lumped" if model.lumped else "") + (
@@ -289,185 +280,78 @@ def library_name(model: ExactModel) -> str:
     return f"par4_exact_{model.params.fingerprint()}{suffix}"
 
 
-class ExactDynamics:
-    """Numpy entry points of the exact complete model, compiled when possible.
+class NumericModel:
+    """The exact closed-chain model on numpy arrays through the numeric Pinocchio model:
+    the :class:`~par4_pino.control.Model` protocol where the generator cannot be built.
 
-    Every method takes θ-like arrays (4,) or (N, 4) (time first, SI units, radians) and
-    returns the same layout ((4,)/(N, 4) vectors, (4, 4)/(N, 4, 4) matrices). Without
-    ``chi``, the pose is found by the compiled forward kinematics (Newton on eq 1).
+    Same numbers as the compiled :class:`ExactModel` (to the accuracy of
+    ``constraintDynamics``, ~1e-12), ~200 µs per sample instead of ~1 µs. Every method takes
+    one sample or a batch (time first) of a known (χ, θ).
 
     Args:
-        params: the robot.
-        lumped: the simplified model's mass distribution.
-        velocity_map: see :class:`ExactModel`.
-        compiled: compile the functions (cached); False evaluates them in CasADi's VM.
-        cache_dir: compiled-artefact cache.
-        show_progress: progress on stderr while the generator is built (once).
-
-    Attributes:
-        backend: ``"compiled"``, ``"symbolic"`` (CasADi VM: no C compiler) or ``"numeric"``
-            (no C++ toolchain for the generator: the numeric :class:`CompleteModel`, after one
-            :class:`~par4_pino.codegen.CodegenWarning` per process).
-        model: the :class:`ExactModel`, or None on the numeric backend.
-        library: the :class:`~par4_pino.codegen.FunctionLibrary` (model functions plus
-            ``fk_guess``, ``fk_newton``, ``constraints``), or None on the numeric backend.
-        reason: why the backend is not ``"compiled"`` ("" if it is).
-
-    Raises:
-        CodegenError: building or running the generator, or compiling the library, fails (a
-            broken toolchain is an error, not a fallback).
+        complete: the numeric :class:`CompleteModel`.
+        name: the model's name (``"complete"`` or ``"lumped"``).
     """
 
-    def __init__(
-        self,
-        params: RobotParameters,
-        *,
-        lumped: bool = False,
-        velocity_map: str = "assembly",
-        compiled: bool = True,
-        cache_dir: str | Path | None = None,
-        show_progress: bool = True,
-    ):
-        self.params = params
-        self.lumped = bool(lumped)
-        self.reason = ""
-        self._numeric: CompleteModel | None = None
-        try:
-            self.model: ExactModel | None = ExactModel(
-                params,
-                lumped=lumped,
-                velocity_map=velocity_map,
-                cache_dir=cache_dir,
-                show_progress=show_progress,
-            )
-        except ToolchainUnavailableError as exc:
-            self.model, self.library, self.backend = None, None, "numeric"
-            self.reason = str(exc)
-            self._numeric = CompleteModel(params, lumped=lumped)
-            _warn_numeric(self.reason)
-            return
-        fns = library_functions(self.model)
-        name = library_name(self.model)
-        if compiled:
-            self.library: FunctionLibrary | None = compile_functions(
-                fns, name=name, cache_dir=cache_dir
-            )
-        else:
-            self.library = symbolic_library(fns, name)
-        self.backend = "compiled" if self.library.compiled else "symbolic"
-        if not compiled:
-            self.reason = "compiled=False"
-        elif not self.library.compiled:
-            self.reason = "no C compiler (see the CodegenWarning)"
+    def __init__(self, complete: CompleteModel, name: str = "complete"):
+        self.complete = complete
+        self.name = name
 
     def __repr__(self) -> str:
-        return f"ExactDynamics({self.params.name!r}, backend={self.backend!r})"
+        return f"NumericModel({self.name!r})"
 
-    @property
-    def numeric_model(self) -> CompleteModel:
-        """The numeric :class:`CompleteModel` (the fallback, and the oracle of the tests)."""
-        return self._numeric if self._numeric is not None else self.model.complete
-
-    def _eval(self, name: str, *args):
-        return self.library.evaluator(name)(*args)
-
-    # -------------------------------------------------------------- kinematics
-    def forward_kinematics(self, theta, guess=None) -> np.ndarray:
-        """χ of θ, (4,) or (N, 4), by the compiled Newton iteration on eq (1).
-
-        Raises:
-            AssemblyError: no convergence (θ unreachable or singular), naming the worst
-                sample's θ and its rod-length error.
-        """
-        theta = _batch("theta", theta, None)
-        if self.library is None:
-            cm = self.numeric_model
-            if theta.ndim == 1:
-                return cm.forward_kinematics(theta, guess)
-            return np.array([cm.forward_kinematics(t) for t in theta])
-        start = self._eval("fk_guess", theta) if guess is None else _batch("guess", guess, None)
-        step = self.library.evaluator("fk_newton")
-        chi, worst, ok = newton_fk(step, theta, [start], tol=FK_TOL, max_calls=FK_MAX_CALLS)
-        if ok:
-            return chi
-        err = np.atleast_1d(step(chi, theta)[1])
-        k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
-        raise AssemblyError(
-            np.atleast_2d(theta)[k],
-            worst,
-            None,
-            "forward kinematics did not converge (unreachable or singular joint angles)",
+    def _each(self, fn, chi, theta, *rest):
+        theta = np.asarray(theta, dtype=float)
+        if theta.ndim == 1:
+            return fn(np.asarray(chi, float), theta, *(np.asarray(r, float) for r in rest))
+        cols = [np.asarray(a, dtype=float) for a in (chi, *rest)]
+        return np.array(
+            [
+                fn(*(c[k] for c in cols[:1]), theta[k], *(c[k] for c in cols[1:]))
+                for k in range(len(theta))
+            ]
         )
 
-    def _pose(self, theta: np.ndarray, chi) -> np.ndarray:
-        if chi is None:
-            return self.forward_kinematics(theta)
-        chi = _batch("chi", chi, None)
-        if chi.shape != theta.shape:
-            raise ValueError(f"chi must have the shape of theta {theta.shape}, got {chi.shape}")
-        miss = np.abs(np.atleast_2d(self._eval("constraints", chi, theta)))
-        miss = miss / (2 * self.params.arms.rod_length)  # rod-length error [m]
-        bad = ~(miss <= CHI_TOL)
-        if bad.any():
-            k, limb = np.argwhere(bad)[0]
-            raise AssemblyError(
-                np.atleast_2d(theta)[k],
-                float(miss[k, limb]),
-                int(limb) + 1,
-                "the given chi does not satisfy eq (1) with theta",
-            )
-        return chi
+    def _reduced(self, chi, theta, dtheta):
+        asm = self.complete.assemble(theta, dtheta=dtheta, chi=chi)
+        return self.complete.reduced_dynamics(asm)  # (M_red, h_red)
 
-    # -------------------------------------------------------------- dynamics
-    def _args(self, theta, *rest):
-        theta = _batch("theta", theta, None)
-        n = len(theta) if theta.ndim == 2 else None
-        others = [_batch(name, x, n) for name, x in rest]
-        return theta, others
+    def terms(self, chi, theta, dtheta):
+        """(M, C θ̇, G) in one pass (computed-torque control, eq 49)."""
 
-    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
-        """τ = M_red θ̈ + h_red [N m], (4,) or (N, 4)."""
-        theta, (dtheta, ddtheta) = self._args(theta, ("dtheta", dtheta), ("ddtheta", ddtheta))
-        if self.library is None:
-            return self.numeric_model.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
-        return self._eval("inverse_dynamics", self._pose(theta, chi), theta, dtheta, ddtheta)
+        def one(x, t, dt):
+            M, h = self._reduced(x, t, dt)
+            G = self._reduced(x, t, np.zeros_like(t))[1]
+            return M, h - G, G
 
-    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> np.ndarray:
-        """θ̈ = M_red⁻¹(τ − h_red) [rad/s²], (4,) or (N, 4)."""
-        theta, (dtheta, tau) = self._args(theta, ("dtheta", dtheta), ("tau", tau))
-        if self.library is None:
-            M, h = self._numeric_terms(theta, dtheta, chi)
-            return np.linalg.solve(M, (tau - h)[..., None])[..., 0]
-        return self._eval("forward_dynamics", self._pose(theta, chi), theta, dtheta, tau)
+        out = self._each(
+            lambda x, t, dt: np.concatenate([a.ravel() for a in one(x, t, dt)]), chi, theta, dtheta
+        )
+        n = np.asarray(theta).shape[-1]
+        M, c, g = out[..., : n * n], out[..., n * n : n * n + n], out[..., n * n + n :]
+        return M.reshape(M.shape[:-1] + (n, n)), c, g
 
-    def mass_matrix(self, theta, *, chi=None) -> np.ndarray:
-        """M_red [kg m²], (4, 4) or (N, 4, 4)."""
-        theta, _ = self._args(theta)
-        if self.library is None:
-            return self._numeric_terms(theta, np.zeros_like(theta), chi)[0]
-        return self._eval("mass_matrix", self._pose(theta, chi), theta)
+    def mass_matrix(self, chi, theta) -> np.ndarray:
+        """M_red [kg m²], (n, n) or (N, n, n)."""
+        return self._each(lambda x, t: self._reduced(x, t, np.zeros_like(t))[0], chi, theta)
 
-    def gravity(self, theta, *, chi=None) -> np.ndarray:
-        """G_red [N m], (4,) or (N, 4)."""
-        theta, _ = self._args(theta)
-        if self.library is None:
-            return self._numeric_terms(theta, np.zeros_like(theta), chi)[1]
-        return self._eval("gravity", self._pose(theta, chi), theta)
+    def gravity(self, chi, theta) -> np.ndarray:
+        """G_red [N m], (n,) or (N, n)."""
+        return self._each(lambda x, t: self._reduced(x, t, np.zeros_like(t))[1], chi, theta)
 
-    def _numeric_terms(self, theta, dtheta, chi) -> tuple[np.ndarray, np.ndarray]:
-        """(M_red, h_red) of the numeric model, per sample: (4, 4), (4,) or batched."""
-        cm = self.numeric_model
-        th, dth = np.atleast_2d(theta), np.atleast_2d(dtheta)
-        chis = None if chi is None else np.atleast_2d(_batch("chi", chi, None))
-        Ms, hs, guess = [], [], None
-        for k in range(len(th)):
-            asm = cm.assemble(
-                th[k], dtheta=dth[k], chi=None if chis is None else chis[k], chi_guess=guess
-            )
-            guess = asm.chi
-            M, h = cm.reduced_dynamics(asm)
-            Ms.append(M)
-            hs.append(h)
-        if theta.ndim == 1:
-            return Ms[0], hs[0]
-        return np.array(Ms), np.array(hs)
+    def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
+        """h_red − G_red [N m], (n,) or (N, n)."""
+        return self.terms(chi, theta, dtheta)[1]
+
+    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+        """τ = Sᵀ(M a + b) [N m], (n,) or (N, n) (:meth:`CompleteModel.inverse_dynamics`)."""
+        return self.complete.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
+
+    def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
+        """θ̈ = M_red⁻¹(τ − h_red) [rad/s²], (n,) or (N, n)."""
+
+        def one(x, t, dt, u):
+            M, h = self._reduced(x, t, dt)
+            return np.linalg.solve(M, u - h)
+
+        return self._each(one, chi, theta, dtheta, tau)

@@ -74,6 +74,9 @@ class WidthsObjective:
         robot_file: parameter file of the robot, read once here.
         trajectory: options of :class:`~par4_pino.trajectory.PickAndPlaceSpec`.
         settings: options of :class:`~par4_pino.simulation.SimulationSettings`.
+        plant: the plant the candidates run on (``"simplified"``, or ``"complete"``: the
+            exact closed chain, compiled — the plant Table III scores).
+        model: the model of TFFPD's offline feedforward (the paper's: ``"simplified"``).
         threads: threads of the population map (CasADi ``thread`` map).
     """
 
@@ -86,6 +89,8 @@ class WidthsObjective:
         robot_file: str | None = None,
         trajectory: dict | None = None,
         settings: dict | None = None,
+        plant: str = "simplified",
+        model: str = "simplified",
         threads: int = 1,
     ):
         from ..params import load_robot
@@ -107,6 +112,13 @@ class WidthsObjective:
         self.robot = robot if robot is not None else load_robot(robot_file)
         self.trajectory = dict(trajectory or {})
         self.settings = dict(settings or {})
+        from ..robot import check_model
+        from ..simulation import PLANTS, check_plant
+
+        self.plant = check_plant(plant)
+        if PLANTS[self.plant].symbolic_step is None:
+            raise ValueError(f"the {self.plant!r} plant cannot run in the compiled loop")
+        self.model = check_model(model)
         self.threads = int(threads)
         self._loop = None
 
@@ -120,7 +132,8 @@ class WidthsObjective:
             "trajectory": self.trajectory,
             "settings": self.settings,
             "controller": "tffpd",
-            "plant": "simplified",
+            "plant": self.plant,
+            "model": self.model,
         }
 
     def fingerprint(self) -> str:
@@ -144,9 +157,11 @@ class WidthsObjective:
 
             self._loop = ClosedLoop(
                 "tffpd",
+                self.plant,
                 robot=Robot(self.robot),
                 trajectory=PickAndPlaceSpec(**self.trajectory),
                 settings=SimulationSettings(**self.settings),
+                model=self.model,
             ).compiled()
             _LOOPS[self.fingerprint()] = self._loop
         return self._loop

@@ -38,6 +38,8 @@ class ReproduceSettings:
         bats, iterations: bat-algorithm budget (paper: 20 bats; iterations not given, 50).
         seed: random seed of the bat algorithm.
         plants: plants of the controller comparison.
+        optimise_on: the plant the bat algorithm optimises the widths on: the one Table III
+            scores (``"complete"``, the exact closed chain compiled), or ``"simplified"``.
         backend: evaluation backend of the optimisation.
 
     Raises:
@@ -49,6 +51,7 @@ class ReproduceSettings:
     iterations: int = DEFAULT_ITERATIONS
     seed: int = 0
     plants: tuple[str, ...] = ("simplified", "complete")
+    optimise_on: str = "complete"
     backend: str = "batched"
 
     def __post_init__(self) -> None:
@@ -93,11 +96,14 @@ def reproduce(
     clock["evaluation_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    say(f"2/4 bat-algorithm optimisation: {s.bats} bats x {s.iterations} iterations")
-    objective = WidthsObjective(robot=robot.params)
-    # one checkpoint per budget, seed and robot: a re-run with other settings starts afresh
+    say(
+        f"2/4 bat-algorithm optimisation on the {s.optimise_on} plant: {s.bats} bats x "
+        f"{s.iterations} iterations"
+    )
+    objective = WidthsObjective(robot=robot.params, plant=s.optimise_on)
+    # one checkpoint per budget, seed, plant and robot: other settings start afresh
     ckpt = out / (
-        f"widths.checkpoint-{s.bats}x{s.iterations}-seed{s.seed}-"
+        f"widths.checkpoint-{s.bats}x{s.iterations}-seed{s.seed}-{s.optimise_on}-"
         f"{robot.params.fingerprint()[:8]}.npz"
     )
     ba = optimize_widths(
@@ -120,7 +126,8 @@ def reproduce(
         robot, widths=ba.x, plants=s.plants, progress=lambda lab, pl: say(f"    {lab} on {pl}")
     )
     for (label, plant), result in comparison.results.items():
-        result.save(raw / f"{label.lower()}_{plant}.npz")
+        slug = re.sub(r"[^a-z0-9]+", "-", label.lower()).strip("-")  # "tfpd-exact-model"
+        result.save(raw / f"{slug}_{plant}.npz")
     _write(out / "table3.md", comparison.table_markdown())
     _write(out / "table3.csv", comparison.table_csv())
     _write(out / "table3.json", json.dumps(comparison.to_dict(), indent=1, allow_nan=False))

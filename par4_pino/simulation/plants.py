@@ -8,9 +8,13 @@ can be written in CasADi, its symbolic step (the compiled engine inlines it):
 * ``simplified``: the simplified model (eqs 22–25), compiled, integrated by one classical
   RK4 step per control period with forward kinematics re-solved at every stage
   (:func:`par4_pino.kinematics.rk4_step`);
-* ``complete``: the closed-chain Pinocchio model (:class:`~par4_pino.complete.CompletePlant`,
-  velocity Verlet on ``constraintDynamics``), the honest "real robot": the feedforward and
-  CTC use the simplified model, so their model error is real. Reference engine only.
+* ``complete``: the exact closed chain of the complete model (Pinocchio's algorithms on CasADi
+  symbols, reduced to θ: :class:`~par4_pino.complete.ExactModel`), compiled, integrated the
+  same way: the honest "real robot" at the simplified plant's cost. Where its generator cannot
+  be built it is the ``pinocchio`` plant, after one warning line;
+* ``pinocchio``: the numeric closed-chain model (:class:`~par4_pino.complete.CompletePlant`,
+  velocity Verlet on ``constraintDynamics`` with Baumgarte stabilisation), the reference the
+  ``complete`` plant is checked against. Reference engine only.
 """
 
 from __future__ import annotations
@@ -20,13 +24,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ..codegen import FunctionLibrary
 from ..errors import DriftError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
-__all__ = ["FK_DRIFT_TOLERANCE", "PLANTS", "Plant", "PlantKind", "SimplifiedPlant", "check_plant"]
+__all__ = ["FK_DRIFT_TOLERANCE", "PLANTS", "CompiledPlant", "Plant", "PlantKind", "check_plant"]
 
 #: Largest rod-length violation of the simplified plant's forward kinematics [m]: its RK4
 #: step re-solves eq (1) to ~1e-15 m, so 1e-9 m flags a lost pose, never round-off.
@@ -79,12 +85,28 @@ class PlantKind:
     drift_tolerance: float = FK_DRIFT_TOLERANCE
 
 
-class SimplifiedPlant:
-    """The compiled simplified plant (``plant_step`` of the robot's library), stepped one
-    control period at a time."""
+class CompiledPlant:
+    """A model's compiled ``plant_step`` (one RK4 step on the loops of eq 1), stepped one
+    control period at a time.
 
-    def __init__(self, robot: Robot, theta0, dtheta0, chi0):
-        self._step = robot.library.evaluator("plant_step")
+    Args:
+        library: a library holding ``plant_step`` (the robot's, or an exact model's).
+        theta0: the initial joint angles [rad], (n,).
+        dtheta0: the initial rates [rad/s], (n,).
+        chi0: the initial pose FK(θ₀), (4,).
+        name: the plant's name (in the drift error).
+    """
+
+    def __init__(
+        self,
+        library: FunctionLibrary,
+        theta0: ArrayLike,
+        dtheta0: ArrayLike,
+        chi0: ArrayLike,
+        name: str = "simplified",
+    ) -> None:
+        self._step = library.evaluator("plant_step")
+        self.name = name
         self.theta, self.dtheta = np.array(theta0, float), np.array(dtheta0, float)
         self.chi = np.array(chi0, float)
         self.t = 0.0
@@ -93,28 +115,44 @@ class SimplifiedPlant:
         """One RK4 step; DriftError if its forward kinematics lost the pose."""
         th, dth, chi, err = self._step(self.chi, self.theta, self.dtheta, tau, dt)
         if not err <= FK_DRIFT_TOLERANCE:
-            raise DriftError(
-                float(err), FK_DRIFT_TOLERANCE, self.t, "forward kinematics of the simplified plant"
-            )
+            where = f"forward kinematics of the {self.name} plant"
+            raise DriftError(float(err), FK_DRIFT_TOLERANCE, self.t, where)
         self.theta, self.dtheta, self.chi = th, dth, chi
         self.t += dt
 
 
-def _complete_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
+def _simplified_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
+    return CompiledPlant(robot.library, theta0, dtheta0, chi0)
+
+
+def _pinocchio_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
     return robot.complete_model().plant(theta0, dtheta0)
+
+
+def _exact_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
+    model = robot.model("complete")
+    if not hasattr(model, "library"):  # the numeric fallback (warned): the Pinocchio plant
+        return _pinocchio_plant(robot, theta0, dtheta0, chi0)
+    return CompiledPlant(model.library, theta0, dtheta0, chi0, "complete")
 
 
 PLANTS: dict[str, PlantKind] = {
     "simplified": PlantKind(
         "simplified",
         "the paper's simplified model (eqs 22-25), compiled, RK4",
-        SimplifiedPlant,
+        _simplified_plant,
         lambda robot: robot.simplified_model.plant_step,
     ),
     "complete": PlantKind(
         "complete",
-        "the closed-chain Pinocchio model (constraintDynamics, velocity Verlet)",
-        _complete_plant,
+        "the exact closed chain (Pinocchio on CasADi symbols, reduced), compiled, RK4",
+        _exact_plant,
+        lambda robot: robot.symbolic_model("complete").plant_step,
+    ),
+    "pinocchio": PlantKind(
+        "pinocchio",
+        "the numeric closed chain (Pinocchio constraintDynamics, velocity Verlet)",
+        _pinocchio_plant,
     ),
 }
 """The plants by name."""

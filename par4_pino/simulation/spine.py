@@ -206,6 +206,9 @@ class ClosedLoop:
                 f"controller {controller.name!r} drives {controller.n_joints} joints, "
                 f"the robot has {n}"
             )
+        from ..robot import check_model
+
+        check_model(controller.model)  # the feedforward's or the online terms' model
         self.controller = controller
         self.plant_kind: PlantKind = PLANTS[check_plant(plant)]
         self.settings = settings if settings is not None else SimulationSettings()
