@@ -5,9 +5,11 @@ Run:  python benchmarks/bench_optimisation.py [--iterations 50] [--backend-itera
 
 1. **End to end**: ``optimize_widths()`` with the paper's 20 bats and ``--iterations``
    (default 50, the package's default: 20 × 51 = 1020 evaluations of eq 48 on the compiled
-   TFFPD loop over the paper's cycle) on the ``batched`` backend, timed from a fresh
-   objective (loading the compiled loop from the disk cache included). Reported: wall and
-   CPU time, evaluations per second, the best value against the default widths'.
+   TFFPD loop over the paper's cycle) on the ``batched`` backend, on the simplified plant and
+   on the complete one (the exact closed chain, compiled: what ``par4 reproduce`` optimises
+   on), each timed from a fresh objective (loading the compiled loop from the disk cache
+   included). Reported: wall and CPU time, evaluations per second, the best value against
+   the default widths', and the ratio of the two plants' costs.
 2. **Backends**: for ``serial``, ``batched``, ``process`` and ``dask`` (a ``LocalCluster``
    of ``--workers`` processes): start the backend (timed separately), evaluate one warm-up
    population (each worker builds or loads the compiled loop), then time a short bat run
@@ -36,11 +38,11 @@ from par4_pino.optimisation.objective import WidthsObjective, default_bounds
 from par4_pino.optimisation.widths import optimize_widths
 
 
-def end_to_end(iterations: int, bats: int) -> None:
-    """Time ``optimize_widths`` on the batched backend from a fresh objective."""
+def end_to_end(iterations: int, bats: int, plant: str) -> float:
+    """Time ``optimize_widths`` on the batched backend from a fresh objective; wall [s]."""
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.process_time()
-        objective = WidthsObjective()
+        objective = WidthsObjective(plant=plant)
         result = optimize_widths(
             iterations=iterations,
             bats=bats,
@@ -51,12 +53,16 @@ def end_to_end(iterations: int, bats: int) -> None:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     g0 = float(objective(np.asarray(DEFAULT_WIDTHS)[None])[0])
     n = result.n_evaluations
-    print(f"end to end: {bats} bats x {iterations} iterations = {n} evaluations, batched")
+    print(
+        f"end to end on the {plant} plant: {bats} bats x {iterations} iterations = {n} "
+        "evaluations, batched"
+    )
     print(
         f"  wall {wall:8.1f} s   CPU {cpu:8.1f} s   (bat_optimize's own {result.wall_time:.1f} s)"
     )
     print(f"  {n / wall:8.1f} evaluations/s wall, {n / cpu:8.1f} per CPU second")
     print(f"  best g = {result.f:.6g} (default widths {g0:.6g}, ratio {result.f / g0:.3f})")
+    return wall
 
 
 def backends(iterations: int, bats: int, workers: int, rounds: int) -> None:
@@ -121,7 +127,9 @@ def main() -> None:
     args = ap.parse_args()
     print(environment())
     if not args.skip_end_to_end:
-        end_to_end(args.iterations, args.bats)
+        walls = {p: end_to_end(args.iterations, args.bats, p) for p in ("simplified", "complete")}
+        ratio = walls["complete"] / walls["simplified"]
+        print(f"  complete / simplified plant: {ratio:.2f}x the wall time (target <= 2 min)")
     backends(args.backend_iterations, args.bats, args.workers, args.rounds)
     print(f"\n{environment()} (at the end)")
 

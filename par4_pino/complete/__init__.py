@@ -14,7 +14,7 @@ from .._lazy import lazy_exports
 
 if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily below
     from ..errors import DriftError  # noqa: F401
-    from .exact import ExactDynamics, ExactModel  # noqa: F401
+    from .exact import ExactModel, NumericModel  # noqa: F401
     from .generator import TreeFunctions, tree_functions  # noqa: F401
     from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model  # noqa: F401
     from .plant import CompletePlant  # noqa: F401
@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf  # noqa: F401
 
 _MODULES = {
-    "exact": ("ExactDynamics", "ExactModel"),
+    "exact": ("ExactModel", "NumericModel"),
     "generator": ("TreeFunctions", "tree_functions"),
     "model": ("Assembly", "AssemblyError", "CompleteModel", "build_pinocchio_model"),
     "plant": ("CompletePlant", "DriftError"),  # DriftError: par4_pino.errors', re-exported

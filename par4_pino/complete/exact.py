@@ -25,9 +25,10 @@ Velocity map. Two exact ways, chosen by ``velocity_map``:
 Both give the same numbers (tests: ≤ 1e-12); the first costs 2.8k instructions for τ
 (0.73 µs per sample compiled, batched), the second 6.5k (2.2 µs); the numeric model ~190 µs.
 
-:class:`ExactDynamics` gives numpy entry points (one sample or a batch, time first) through
-the compiled functions, or — with one :class:`~par4_pino.codegen.CodegenWarning` where no C++
-compiler or no Pinocchio headers exist — through the numeric :class:`CompleteModel`.
+``Robot.model("complete")`` compiles :meth:`ExactModel.functions` (numpy entry points, one
+sample or a batch, time first); where no C++ compiler or no Pinocchio headers exist it is a
+:class:`NumericModel` over the numeric :class:`CompleteModel` instead, after one
+:class:`~par4_pino.codegen.CodegenWarning`.
 """
 
 from __future__ import annotations

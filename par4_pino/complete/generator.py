@@ -36,7 +36,7 @@ Two cached steps (both in the compiled-artefact cache of :mod:`par4_pino.codegen
 
 Without a C++ compiler or without the headers, both raise
 :class:`~par4_pino.codegen.ToolchainUnavailableError`; callers with a numeric path take it
-(see :class:`par4_pino.complete.exact.ExactDynamics`).
+(``Robot.model`` falls back to :class:`par4_pino.complete.exact.NumericModel`).
 """
 
 from __future__ import annotations
