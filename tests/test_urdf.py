@@ -16,6 +16,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
+from par4_pino._io import OutputError
 from par4_pino.complete import urdf as gen
 from par4_pino.complete.model import CompleteModel
 from par4_pino.kinematics import KinematicModel
@@ -70,6 +71,59 @@ def test_generation_is_deterministic_and_cli_writes_and_checks(params, tmp_path)
     (tmp_path / gen.URDF_LUMPED_FILE).write_text("<robot/>", encoding="utf-8")
     assert gen.main(["--out", str(tmp_path), "--check"]) == 1
     assert gen.stale_files(params, tmp_path) == [gen.URDF_LUMPED_FILE]
+
+
+def test_files_ship_inside_the_package():
+    """The committed files are package data (a wheel carries them, see test_wheel.py)."""
+    import tomllib
+    from pathlib import Path
+
+    import par4_pino
+
+    assert gen.URDF_DIR == Path(par4_pino.__file__).parent / "urdf"
+    root = Path(par4_pino.__file__).parents[1]
+    data = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    patterns = data["tool"]["setuptools"]["package-data"]["par4_pino"]
+    for fname in gen.generated_files(load_robot()):
+        assert any(Path("urdf", fname).match(p) for p in patterns), fname
+
+
+def test_regeneration_never_writes_into_an_installed_package(tmp_path, monkeypatch, capsys):
+    """Without --out, `python -m par4_pino.complete.urdf` writes only into a source checkout."""
+    installed = tmp_path / "site-packages" / "par4_pino" / "urdf"
+    installed.mkdir(parents=True)
+    monkeypatch.setattr(gen, "URDF_DIR", installed)
+    assert gen.main([]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a source checkout" in err and str(installed) in err
+    assert not any(installed.iterdir())
+    with pytest.raises(OutputError, match="not a source checkout"):
+        gen.write_urdf()
+    assert gen.main(["--out", str(tmp_path / "out")]) == 0  # an explicit directory is fine
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(
+        gen.generated_files(load_robot())
+    )
+
+
+def test_par4_urdf_writes_the_files_of_any_robot(tmp_path, capsys):
+    from par4_pino.cli import main
+    from par4_pino.params import DEFAULT_ROBOT_FILE
+
+    text = DEFAULT_ROBOT_FILE.read_text(encoding="utf-8")
+    assert "rod_length = 0.550" in text
+    other = tmp_path / "longer.toml"
+    other.write_text(text.replace("rod_length = 0.550", "rod_length = 0.600"), encoding="utf-8")
+    assert main(["urdf", str(tmp_path / "out"), "--robot", str(other)]) == 0
+    out = capsys.readouterr().out
+    params = load_robot(other)
+    for fname, content in gen.generated_files(params).items():
+        assert (tmp_path / "out" / fname).read_text(encoding="utf-8") == content
+        assert fname in out
+    model = pin.buildModelFromUrdf(str(tmp_path / "out" / gen.URDF_FILE))
+    rod = model.frames[model.getFrameId("rod1_plus_end")].placement.translation
+    np.testing.assert_allclose(rod, [0.600, 0, 0], rtol=0, atol=1e-15)
+    assert gen.stale_files(params, tmp_path / "out") == []
+    assert gen.stale_files(load_robot(), tmp_path / "out") != []  # another robot's files
 
 
 def test_variants_differ_only_in_mass_distribution(texts):

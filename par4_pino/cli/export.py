@@ -1,0 +1,82 @@
+"""``par4 urdf``, ``par4 mjcf``: the robot's files for other tools (Pinocchio, yourdfpy, ROS
+tools, MuJoCo).
+
+Both read only the parameter file (``--robot``): no model is compiled.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from par4_pino.cli._core import Context, command, finite_float
+
+
+def _params(ctx: Context):
+    from par4_pino.params import load_robot
+
+    return load_robot(ctx.robot_file)
+
+
+def _report(ctx: Context, what: str, paths: list[Path]) -> None:
+    ctx.stdout.write(f"wrote {what}:\n")
+    for p in paths:
+        ctx.stdout.write(f"  {p}  ({p.stat().st_size} bytes)\n")
+
+
+def _urdf_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("outdir", metavar="OUTDIR", help="output directory (created if missing)")
+
+
+@command(
+    "urdf",
+    help="write the robot's URDF files and closures sidecar",
+    arguments=_urdf_arguments,
+    description="Write the open-chain URDF of the robot (par4_pino.urdf: solid bodies; "
+    "par4_pino_lumped.urdf: the simplified model's mass distribution) and the sidecar "
+    "par4_pino.closures.json (the eight point closures, the actuated joints, the helical "
+    "pair) into OUTDIR, for --robot or the default robot. Existing files of these names are "
+    "replaced atomically.",
+)
+def urdf(args: argparse.Namespace, ctx: Context) -> int:
+    """Write the three files and list them."""
+    from par4_pino.complete.urdf import write_urdf
+
+    paths = write_urdf(_params(ctx), args.outdir)
+    _report(ctx, "the URDF files", paths)
+    return 0
+
+
+def _mjcf_arguments(p: argparse.ArgumentParser) -> None:
+    from par4_pino.complete.mjcf import HOME_CHI
+
+    p.add_argument("file", metavar="FILE", help="the MJCF file to write (e.g. par4_pino.xml)")
+    p.add_argument(
+        "--home",
+        nargs=4,
+        type=finite_float,
+        metavar=("X", "Y", "Z", "PHI"),
+        default=HOME_CHI,
+        help="pose of the assembled keyframe 'home' [m, m, m, rad] (default "
+        + " ".join(f"{v:g}" for v in HOME_CHI)
+        + ")",
+    )
+
+
+@command(
+    "mjcf",
+    help="write the robot as a MuJoCo model (MJCF)",
+    arguments=_mjcf_arguments,
+    description="Write the robot as a MuJoCo model: the URDF's bodies and inertias, the eight "
+    "loop closures as <connect> equalities, the helical pair as a joint equality "
+    "(polycoef), motors on theta1..theta4 (control = torque [N m]), options chosen for "
+    "accuracy (RK4 at 1e-4 s, Newton solver, stiff equalities) and the keyframe 'home', "
+    "assembled at --home.",
+)
+def mjcf(args: argparse.Namespace, ctx: Context) -> int:
+    """Write the MJCF file and say where."""
+    from par4_pino.complete.mjcf import write_mjcf
+
+    path = write_mjcf(args.file, _params(ctx), chi=args.home)
+    _report(ctx, "the MuJoCo model", [path])
+    return 0
