@@ -82,7 +82,7 @@ def main() -> None:
     t_plant = best_of(run_plant, args.repeat) / n
     t_mj = best_of(runner(accurate), args.repeat) / n
     t_rough = best_of(runner(usual), args.repeat) / n
-    print("cost per 1e-4 s step (best of %d, same process):" % args.repeat)
+    print(f"cost per 1e-4 s step (best of {args.repeat}, same process):")
     print(f"  CompletePlant.step               {t_plant * 1e6:8.1f} us")
     print(
         f"  mj_step, file options (RK4)      {t_mj * 1e6:8.1f} us   {t_mj / t_plant:5.2f} x plant"
