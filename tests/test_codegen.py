@@ -853,16 +853,16 @@ int main(void) {
   const casadi_real* in_mat[3] = {P, wv, x};
   const casadi_real Dnz[3] = {2.0, -3.0, 0.5};  /* nonzeros of the diagonal input */
   const casadi_real* in_sp[2] = {Dnz, x};
-  RUN(M, in_M);
-  RUN(vel, in_vel);
-  RUN(mat, in_mat);
-  RUN(sp, in_sp);
+  RUN(NAME_M, in_M);
+  RUN(NAME_vel, in_vel);
+  RUN(NAME_mat, in_mat);
+  RUN(NAME_sp, in_sp);
   {  /* NULL input = zeros, NULL output = skipped */
-    casadi_real energy = -1.0, w[vel_SZ_W + 1];
-    casadi_int iw[vel_SZ_IW + 1];
-    const casadi_real* arg[vel_SZ_ARG] = {x, NULL};
-    casadi_real* res[vel_SZ_RES] = {NULL, &energy};
-    int flag = vel(arg, res, iw, w, 0);
+    casadi_real energy = -1.0, w[NAME_vel_SZ_W + 1];
+    casadi_int iw[NAME_vel_SZ_IW + 1];
+    const casadi_real* arg[NAME_vel_SZ_ARG] = {x, NULL};
+    casadi_real* res[NAME_vel_SZ_RES] = {NULL, &energy};
+    int flag = NAME_vel(arg, res, iw, w, 0);
     printf("null %d 0 %.17g\n", flag, energy);
   }
   return 0;
@@ -884,12 +884,12 @@ def _python_nonzeros() -> dict[tuple[str, int], np.ndarray]:
     return out
 
 
-def _parse(stdout: str) -> dict[tuple[str, int], np.ndarray]:
+def _parse(stdout: str, prefix: str = "") -> dict[tuple[str, int], np.ndarray]:
     out = {}
     for line in stdout.strip().splitlines():
         label, flag, i, *vals = line.split()
         assert flag == "0"
-        out[(label, int(i))] = np.array([float(v) for v in vals])
+        out[(label.removeprefix(prefix), int(i))] = np.array([float(v) for v in vals])
     return out
 
 
@@ -899,7 +899,8 @@ def test_export_c_library_builds_and_runs_without_python(tmp_path):
     expected_files = ["Makefile", "README.txt", "build.sh", "par4demo.c", "par4demo.h"]
     assert _artefacts(outdir) == expected_files
     readme = (outdir / "README.txt").read_text()
-    assert "F_work" in readme and "M: (q[4x1, dense]) -> (M[4x4, dense])" in readme
+    assert "F_work" in readme and "par4demo_M: (q[4x1, dense]) -> (M[4x4, dense])" in readme
+    assert "begin main.c" not in readme  # no model example for a foreign function set
     assert os.access(outdir / "build.sh", os.X_OK)
     env = {**os.environ, "CC": "gcc"}
     subprocess.run(["sh", "build.sh"], cwd=outdir, env=env, check=True, capture_output=True)
@@ -934,10 +935,132 @@ def test_export_c_library_builds_and_runs_without_python(tmp_path):
     clean_env = {"PATH": "/usr/bin:/bin"}  # no Python, no CasADi involved
     for exe in (static, shared):
         proc = subprocess.run([str(exe)], capture_output=True, text=True, check=True, env=clean_env)
-        got = _parse(proc.stdout)
+        got = _parse(proc.stdout, "par4demo_")
         assert sorted(got) == sorted(expected)
         for k, v in expected.items():
             assert_close(got[k], v)  # %.17g round-trips doubles exactly
+
+
+def _build(outdir: Path) -> None:
+    env = {**os.environ, "CC": "gcc"}
+    subprocess.run(["sh", "build.sh"], cwd=outdir, env=env, check=True, capture_output=True)
+
+
+def _exported_symbols(path: Path) -> list[str]:
+    """Defined global symbols of a shared library (``nm -D``) or an archive (``nm -g``)."""
+    flags = ["-D", "--defined-only"] if path.suffix == ".so" else ["-g", "--defined-only"]
+    proc = subprocess.run(["nm", *flags, str(path)], capture_output=True, text=True, check=True)
+    return [ln.split()[-1] for ln in proc.stdout.splitlines() if len(ln.split()) == 3]
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="binutils' nm is not installed")
+def test_every_exported_symbol_carries_the_library_name(tmp_path):
+    outdir = export_c_library(FUNCS, tmp_path / "lib", name="alpha")
+    _build(outdir)
+    for lib in (outdir / "libalpha.so", outdir / "libalpha.a"):
+        symbols = _exported_symbols(lib)
+        assert "alpha_vel" in symbols and "alpha_M_sparsity_out" in symbols, lib
+        assert [s for s in symbols if not s.startswith("alpha_")] == [], lib
+    header = (outdir / "alpha.h").read_text()
+    assert "alpha_vel_SZ_W" in header and not re.search(r"\bint vel\(", header)
+
+
+_TWO_LIBS = r"""
+#include <stdio.h>
+#include "alpha.h"
+#include "beta.h"
+int main(void) {
+  const casadi_real x[1] = {1.5};
+  casadi_real a = 0, b = 0;
+  const casadi_real* arg[1] = {x};
+  casadi_real* ra[1] = {&a};
+  casadi_real* rb[1] = {&b};
+  casadi_int iwa[alpha_f_SZ_IW + 1], iwb[beta_f_SZ_IW + 1];
+  casadi_real wa[alpha_f_SZ_W + 1], wb[beta_f_SZ_W + 1];
+  if (alpha_f(arg, ra, iwa, wa, 0) || beta_f(arg, rb, iwb, wb, 0)) return 1;
+  printf("%.17g %.17g\n", a, b);
+  return 0;
+}
+"""
+
+
+def test_two_libraries_link_into_one_program(tmp_path):
+    """Two function sets with the same function name ``f``: without the prefix their
+    symbols would collide (a static link fails, a shared one silently picks one)."""
+    x = ca.SX.sym("x")
+    for name, k in (("alpha", 2.0), ("beta", 3.0)):
+        _build(export_c_library({"f": ca.Function("f", [x], [k * ca.sin(x)])}, tmp_path, name=name))
+    main = tmp_path / "two.c"
+    main.write_text(_TWO_LIBS)
+    builds = {
+        "static": [str(tmp_path / "libalpha.a"), str(tmp_path / "libbeta.a")],
+        "shared": [f"-L{tmp_path}", "-lalpha", "-lbeta", f"-Wl,-rpath,{tmp_path}"],
+    }
+    for kind, libs in builds.items():
+        exe = tmp_path / f"two_{kind}"
+        cmd = ["gcc", "-O2", f"-I{tmp_path}", str(main), *libs, "-lm", "-o", str(exe)]
+        subprocess.run(cmd, check=True, capture_output=True)
+        out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+        a, b = (float(v) for v in out.split())
+        assert (a, b) == (2.0 * np.sin(1.5), 3.0 * np.sin(1.5)), kind
+
+
+def test_prefixed_functions_compute_the_same():
+    renamed = cg_export.prefixed_functions(FUNCS, "lib9")
+    assert sorted(renamed) == sorted(f"lib9_{k}" for k in FUNCS)
+    rng = np.random.default_rng(4)
+    for key, fn in FUNCS.items():
+        new = renamed[f"lib9_{key}"]
+        assert new.name() == f"lib9_{key}" and new.name_in() == fn.name_in()
+        assert new.n_instructions() == fn.n_instructions()
+        args = random_sample(fn, rng)
+        for got, want in zip(oracle(new, args), oracle(fn, args)):
+            np.testing.assert_array_equal(got, want)
+
+
+def test_readme_example_program_builds_runs_and_agrees_with_python(tmp_path, robot):
+    """The README's main.c, cut out of the text as a user would, against the CasADi
+    functions and Robot.forward_kinematics (tolerance: see the module docstring)."""
+    from par4_pino.codegen._example import BEGIN, END, EXAMPLE_INPUTS
+
+    fns = robot.symbolic_functions()
+    outdir = export_c_library(fns, tmp_path / "model", name="par4_model")
+    readme = (outdir / "README.txt").read_text()
+    program = readme.split(BEGIN + "\n", 1)[1].split(END, 1)[0]
+    assert (
+        "int main(void)" in program and "CALL(fk_guess" in program and "CALL(fk_newton" in program
+    )
+    (outdir / "main.c").write_text(program)
+    _build(outdir)
+    cmd = [
+        "gcc",
+        "-O2",
+        "-Wall",
+        "-Werror",
+        "main.c",
+        "-I.",
+        "libpar4_model.a",
+        "-lm",
+        "-o",
+        "main",
+    ]
+    subprocess.run(cmd, cwd=outdir, check=True, capture_output=True)
+    proc = subprocess.run(
+        ["./main"], cwd=outdir, capture_output=True, text=True, check=True, env={"PATH": "/bin"}
+    )
+    lines = {ln.split()[0]: ln.split()[1:] for ln in proc.stdout.splitlines()}
+    got = {k: np.array([float(v) for v in vals]) for k, vals in lines.items() if k != "fk_newton"}
+    theta, dtheta, ddtheta = (np.array(EXAMPLE_INPUTS[k]) for k in ("theta", "dtheta", "ddtheta"))
+    chi = robot.forward_kinematics(theta)
+    assert_close(got["chi"], chi)
+    assert_close(got["theta_ik"], theta)
+    assert np.all(got["margin"] >= 0)
+    tau = np.array(fns["inverse_dynamics"](chi, theta, dtheta, ddtheta)).ravel()
+    assert_close(got["tau"], tau)
+    M = np.array(fns["mass_matrix"](chi, theta))
+    assert_close(got["M"], M.ravel(order="F"))
+    calls, err = int(lines["fk_newton"][1]), float(lines["fk_newton"][3])
+    assert 1 <= calls <= 12 and err < 1e-12
 
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")

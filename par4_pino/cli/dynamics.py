@@ -204,6 +204,6 @@ def codegen(args: argparse.Namespace, ctx: Context) -> int:
     w(f"wrote C library {args.name!r} ({len(functions)} functions) to {outdir}:\n")
     for f in files:
         w(f"  {f.name:<20} {f.stat().st_size:>10} bytes\n")
-    w(f"functions: {', '.join(sorted(functions))}\n")
+    w(f"functions: {', '.join(f'{args.name}_{f}' for f in sorted(functions))}\n")
     w(f"build it:  sh {Path(outdir) / 'build.sh'}\n")
     return 0

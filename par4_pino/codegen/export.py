@@ -1,4 +1,12 @@
-"""Export CasADi functions as a standalone C library (no Python or CasADi needed to use it)."""
+"""Export CasADi functions as a standalone C library (no Python or CasADi needed to use it).
+
+Every exported symbol carries the library name: function ``F`` of library ``N`` is
+``N_F`` (with ``N_F_work``, ``N_F_sparsity_in``, ... and the header's ``N_F_SZ_ARG``), so two
+libraries of different names link into one program. CasADi's own helpers (``casadi_f0``,
+``casadi_s0``, ...) are ``static`` and prefixed with the file name, so nothing else is
+exported. The functions are renamed before generation (an SX function is re-traced under
+its new name: the same operations in the same order).
+"""
 
 from __future__ import annotations
 
@@ -10,10 +18,11 @@ from pathlib import Path
 
 import casadi
 
+from par4_pino.codegen._example import EXAMPLE_FUNCTIONS, model_example
 from par4_pino.codegen._generate import CODEGEN_OPTIONS, check_functions, check_name, generate_c
 from par4_pino.codegen.errors import ExportError
 
-__all__ = ["export_c_library"]
+__all__ = ["export_c_library", "prefixed_functions"]
 
 _BUILD_SH = """\
 #!/bin/sh
@@ -69,6 +78,9 @@ Files
 Link:  cc -O2 main.c -I. -L. -l{name} -lm     (shared; add -Wl,-rpath,. or set LD_LIBRARY_PATH)
    or: cc -O2 main.c -I. lib{name}.a -lm      (static)
 
+Every symbol is prefixed with the library name: below, F stands for {name}_<function>
+(e.g. {name}_{first}), so libraries of different names link into one program.
+
 Calling a function F (every function below has the same C interface):
 
   int  F(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -103,7 +115,7 @@ Calling a function F (every function below has the same C interface):
 
 Functions
 {functions}
-"""
+{example}"""
 
 
 def _describe(fn: casadi.Function) -> str:
@@ -116,8 +128,29 @@ def _describe(fn: casadi.Function) -> str:
     return f"  {fn.name()}: ({ins}) -> ({outs})"
 
 
+def _renamed(fn: casadi.Function, new: str) -> casadi.Function:
+    """``fn`` under the name ``new``: an SX function re-traced (identical operations), any
+    other kind wrapped (one call to the original, generated as a static helper)."""
+    ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+    return casadi.Function(new, ins, fn.call(ins), fn.name_in(), fn.name_out())
+
+
+def prefixed_functions(
+    functions: Mapping[str, casadi.Function], name: str
+) -> dict[str, casadi.Function]:
+    """``{name}_{key}`` -> the function renamed so; the C symbols of library ``name``."""
+    check_name(name)
+    return {
+        f"{name}_{k}": _renamed(fn, f"{name}_{k}") for k, fn in check_functions(functions).items()
+    }
+
+
 def export_c_library(
-    functions: Mapping[str, casadi.Function], outdir: str | Path, *, name: str
+    functions: Mapping[str, casadi.Function],
+    outdir: str | Path,
+    *,
+    name: str,
+    example: str | None = None,
 ) -> Path:
     """Write a standalone C library of ``functions`` into ``outdir``.
 
@@ -127,10 +160,16 @@ def export_c_library(
     file in ``outdir`` first and renamed into place, so no file is ever half-written; other
     files in ``outdir`` are left alone, files of the same names are replaced.
 
+    Every function ``F`` becomes the C symbol ``{name}_F`` (see the module docstring).
+
     Args:
         functions: name -> Function; each key must equal its function's ``name()``.
         outdir: output directory, created if missing.
-        name: library name (letters, digits, ``_``; starts with a letter).
+        name: library name (letters, digits, ``_``; starts with a letter): the file stem
+            and the prefix of every symbol.
+        example: text appended to the README (e.g. an example program); None: the robot
+            model's ``main.c`` (forward kinematics, IK, inverse dynamics) when ``functions``
+            hold the functions it calls, else nothing.
 
     Returns:
         The output directory.
@@ -139,8 +178,9 @@ def export_c_library(
         ExportError: ``outdir`` is a file, cannot be created or is not writable.
         CodegenError: CasADi cannot generate code for a function.
     """
-    check_name(name)
-    funcs = check_functions(functions)
+    funcs = prefixed_functions(functions, name)
+    if example is None:
+        example = model_example(name) if set(EXAMPLE_FUNCTIONS) <= set(functions) else ""
     out = Path(outdir).expanduser()
     if out.exists() and not out.is_dir():
         raise ExportError(out, "it exists and is not a directory")
@@ -164,6 +204,8 @@ def export_c_library(
                 casadi_version=casadi.__version__,
                 casadi_int=CODEGEN_OPTIONS["casadi_int"],
                 functions="\n".join(_describe(fn) for fn in funcs.values()),
+                first=next(iter(check_functions(functions))),
+                example=f"\n{example}" if example else "",
             ),
         }
         for fname, text in texts.items():
