@@ -9,6 +9,9 @@ strict: true
 theme:
   name: readthedocs
   navigation_depth: 3
+  # highlight.js would come from a CDN: Pygments highlights at build time instead
+  # (stylesheet written by docs/_hooks/offline_assets.py)
+  highlightjs: false
 
 nav:
   - Overview: index.md
@@ -20,6 +23,13 @@ nav:
   - CLI: cli.md
   - Performance: performance.md
   - Paper notes: paper-notes.md
+  # generated and executed at build time from notebooks/*.ipynb (docs/_hooks/notebooks.py)
+  - Notebooks:
+      - 01 Kinematics: notebooks/01_kinematics.md
+      - 02 Simplified dynamics: notebooks/02_simplified_dynamics.md
+      - 03 Complete model: notebooks/03_complete_model.md
+      - 04 Controllers: notebooks/04_controllers.md
+      - 05 Bat optimisation: notebooks/05_bat_optimisation.md
   - Python API:
       - par4_pino.robot: api/robot.md
       - par4_pino.kinematics.symbolic: api/kinematics.md
@@ -43,6 +53,8 @@ exclude_docs: |
 hooks:
   - docs/_hooks/parameters_table.py
   - docs/_hooks/cli_help.py
+  - docs/_hooks/offline_assets.py
+  - docs/_hooks/notebooks.py
 
 markdown_extensions:
   - toc:
@@ -53,9 +65,13 @@ markdown_extensions:
       generic: true
   - pymdownx.superfences
 
+# Everything is served from the site (docs/_hooks/offline_assets.py): the pages open offline.
 extra_javascript:
   - _assets/mathjax-config.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - _assets/mathjax/tex-mml-svg.js
+
+extra_css:
+  - _assets/pygments.css
 
 validation:
   omitted_files: warn
@@ -81,3 +97,5 @@ plugins:
             show_signature_annotations: true
             separate_signature: true
             filters: ["!^_"]
+            extensions:
+              - docs/_hooks/sphinx_markup.py:SphinxMarkup
