@@ -27,9 +27,13 @@ install() {
     echo "quickstart: creating $VENV with $PYTHON" >&2
     "$PYTHON" -m venv "$VENV"
   fi
-  echo "quickstart: pip install -e '$1'" >&2
-  "$VENV/bin/python" -m pip install --disable-pip-version-check --quiet -e "$1"
-  PATH="$PWD/$VENV/bin:$PATH"
+  # pip's own progress (what it collects, downloads and installs) stays visible: a first
+  # install fetches a few hundred MB (casadi, pin, mujoco, ...) and should not look hung.
+  echo "quickstart: pip install -e '$1' (pip's progress follows)" >&2
+  start=$(date +%s)
+  "$VENV/bin/python" -m pip install --disable-pip-version-check -e "$1" >&2
+  echo "quickstart: installed in $(($(date +%s) - start)) s" >&2
+  PATH="$(cd "$VENV/bin" && pwd):$PATH"  # PAR4_VENV may be relative or absolute
   export PATH
   if [ -n "${PAR4_CACHE_DIR:-}" ]; then
     mkdir -p "$PAR4_CACHE_DIR"

@@ -264,3 +264,20 @@ def test_quickstart_and_install_pages_match_the_readme():
         assert job in text, (page, job)
         assert "par4 info" not in text, page  # the former main job
         assert "pip install" in text and "[notebooks]" in text, page
+
+
+def test_checkpoint_names_in_the_docs_are_the_files_written(tmp_path):
+    """docs/cli.md names the checkpoints of par4 optimize and par4 reproduce as written."""
+    from par4_pino.cli import main
+    from par4_pino.params import load_robot
+    from par4_pino.report.reproduce import ReproduceSettings, checkpoint_name
+
+    text = " ".join((ROOT / "docs" / "cli.md").read_text(encoding="utf-8").split())
+    example = re.search(r"\(e\.g\. `(widths\.checkpoint-[^`]+\.npz)`\)", text).group(1)
+    assert example == checkpoint_name(ReproduceSettings(), load_robot().fingerprint())
+    m = re.search(r"\(`(\S+\.checkpoint\.npz)` for `--out (\S+)`\)", text)
+    assert m, "docs/cli.md: the checkpoint of par4 optimize"
+    out = tmp_path / m.group(2)
+    argv = ["optimize", "--iterations", "0", "--bats", "2", "--no-progress", "--out", str(out)]
+    assert main(argv) == 0
+    assert (tmp_path / m.group(1)).is_file()

@@ -64,10 +64,18 @@ def test_reproduce_writes_every_product(run_dir):
 
 
 def test_rerun_into_the_same_directory_resumes_and_replaces(run_dir, robot):
+    from par4_pino.report.reproduce import checkpoint_name
+
+    settings = ReproduceSettings(bats=4, iterations=1)
+    name = checkpoint_name(settings, robot.params.fingerprint())
+    assert (run_dir / name).is_file()  # the name the docs give is the name written
     before = json.loads((run_dir / "widths.json").read_text())
-    reproduce(run_dir, ReproduceSettings(bats=4, iterations=1), robot=robot)
+    notes: list[str] = []
+    reproduce(run_dir, settings, robot=robot, progress=notes.append)
     after = json.loads((run_dir / "widths.json").read_text())
     assert after["widths"] == before["widths"]  # resumed from the finished checkpoint
+    reuse = [n for n in notes if "reusing checkpoint" in n]
+    assert reuse and name in reuse[0] and "finished, not re-run" in reuse[0], notes
     assert not list(run_dir.rglob(".*.tmp"))
 
 
@@ -145,10 +153,64 @@ def test_missing_compiler_is_one_visible_warning_not_an_error(tmp_path):
 
 def test_report_paths_are_relative(run_dir):
     md = (run_dir / "report.md").read_text()
-    for line in md.splitlines():
-        if line.startswith("!["):
-            assert (run_dir / line.split("(")[1].rstrip(")")).exists()
-    assert Path(run_dir / "figures").is_dir()
+    images = re.findall(r"^!\[.*\]\((figures/[^)]+)\)$", md, flags=re.M)
+    assert len(images) == len(list((run_dir / "figures").glob("*.png")))
+    for rel in images:
+        assert (run_dir / rel).exists()
+
+
+#: What a Python repr looks like in text: a dict or list literal, a numpy scalar or array,
+#: an object's default repr.
+_REPR = re.compile(r"\{'|\['|\(np\.|np\.float|array\(|dtype=|<[\w.]+ object at 0x")
+
+
+def test_report_shows_no_python_reprs(run_dir):
+    md = (run_dir / "report.md").read_text()
+    html = (run_dir / "report.html").read_text()
+    text = re.sub(r"<[^>]+>", " ", re.sub(r'src="data:[^"]+"', "", html))
+    for name, doc in (("report.md", md), ("report.html", text)):
+        found = _REPR.findall(doc)
+        assert not found, f"{name}: {found[:5]}"
+    # the paper's convergence times, once a dict in the text, now read as times
+    assert "BA-TFFPD 5.6 ms, CTC 8.9 ms, TFPD 14.7 ms" in md
+    assert "evaluation_s" not in md and "model evaluation" in md
+
+
+def test_report_figures_have_real_captions(run_dir):
+    from par4_pino.report.reproduce import figure_caption
+
+    html = (run_dir / "report.html").read_text()
+    figures = re.findall(r"<figure>(.*?)</figure>", html, flags=re.S)
+    pngs = sorted((run_dir / "figures").glob("*.png"))
+    assert len(figures) == len(pngs)
+    captions = [re.search(r"<figcaption>(.*?)</figcaption>", f).group(1) for f in figures]
+    stems = {p.stem for p in pngs}
+    for cap in captions:
+        assert cap not in stems and len(cap) > 30, cap  # a sentence, not a file stem
+        assert cap.startswith(("Fig. ", "Bat algorithm")), cap
+    assert len(set(captions)) == len(captions)  # each figure its own caption
+    assert "complete plant" in figure_caption("fig15_error_complete.png")
+    assert "simplified plant" in figure_caption("fig14_tracking_simplified.png")
+    with pytest.raises(KeyError, match="no caption"):
+        figure_caption("fig99_unknown.png")
+    md = (run_dir / "report.md").read_text()
+    for cap in captions:
+        assert f"*{html_unescape(cap)}*" in md
+
+
+def html_unescape(text: str) -> str:
+    import html
+
+    return html.unescape(text)
+
+
+def test_checkpoint_notes(tmp_path):
+    from par4_pino.report.reproduce import _checkpoint_note
+
+    fresh = _checkpoint_note(tmp_path / "widths.checkpoint-x.npz", 3)
+    assert "reusing" not in fresh and "widths.checkpoint-x.npz" in fresh
+    (tmp_path / "bad.npz").write_text("not a checkpoint")
+    assert "reusing checkpoint bad.npz" in _checkpoint_note(tmp_path / "bad.npz", 3)
 
 
 def test_report_page_renders_in_headless_chromium(run_dir):
@@ -187,3 +249,42 @@ def test_broken_compiler_is_one_line_and_non_zero(tmp_path):
     assert r.returncode == 1
     assert "compiling library" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_fig15_curves_can_be_told_apart_and_share_one_legend(run_dir, tmp_path, monkeypatch):
+    """Overlapping curves differ in dashes and markers (not only colour), and the figure has
+    one legend for its four panels."""
+    from par4_pino.analysis import comparison as cmp
+    from par4_pino.analysis import figures
+    from par4_pino.simulation import SimulationResult
+
+    results = {}
+    for f in sorted((run_dir / "raw").glob("*.npz")):
+        label, plant = f.stem.rsplit("_", 1)
+        name = {"ba-tffpd": "BA-TFFPD", "tffpd": "TFFPD", "tfpd": "TFPD", "ctc": "CTC"}[label]
+        results[(name, plant)] = SimulationResult.load(f)
+    drawn = {}
+    real_save = figures.save_png
+
+    def keep(fig, path, **kwargs):
+        drawn[Path(path).name] = fig
+        return real_save(fig, path, **kwargs)
+
+    monkeypatch.setattr(figures, "save_png", keep)
+    cmp.write_control_figures(cmp.ControllerComparison(results=results), tmp_path)
+    for plant in ("simplified", "complete"):
+        for name in (f"fig15_error_{plant}.png", f"fig14_tracking_{plant}.png"):
+            fig = drawn[name]
+            assert len(fig.legends) == 1, name
+            assert all(ax.get_legend() is None for ax in fig.axes), name
+            labels = [t.get_text() for t in fig.legends[0].get_texts()]
+            assert set(cmp.CONTROLLER_SET) <= set(labels), labels
+            for ax in fig.axes:
+                lines = [ln for ln in ax.get_lines() if ln.get_label() in cmp.CONTROLLER_SET]
+                assert len(lines) == 4
+                looks = {(ln.get_linestyle(), ln.get_marker()) for ln in lines}
+                assert len(looks) == 4, looks  # pairwise different dashes and markers
+                assert all(ln.get_marker() not in (None, "None", "") for ln in lines)
+                assert len({ln.get_linestyle() for ln in lines}) == 4
+                starts = {ln.get_markevery()[0] for ln in lines}
+                assert len(starts) == 4  # markers staggered, not on the same samples

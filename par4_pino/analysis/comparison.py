@@ -32,6 +32,16 @@ PAPER_TABLE_III = {
 }
 #: Convergence time of joint 2 stated in §V [s].
 PAPER_CONVERGENCE_JOINT2 = {"BA-TFFPD": 0.0056, "CTC": 0.0089, "TFPD": 0.0147}
+#: Line style of each controller in Figs 14–15: colour, dash pattern and a sparse marker, so
+#: curves that lie on top of each other stay apart (and readable in grey print).
+CONTROLLER_STYLES: dict[str, dict[str, Any]] = {
+    "BA-TFFPD": {"color": "#1f77b4", "linestyle": "-", "marker": "o"},
+    "TFFPD": {"color": "#ff7f0e", "linestyle": "--", "marker": "s"},
+    "TFPD": {"color": "#2ca02c", "linestyle": "-.", "marker": "^"},
+    "CTC": {"color": "#d62728", "linestyle": ":", "marker": "D"},
+}
+#: Markers per curve in Figs 14–15 (at evenly spaced samples, offset per controller).
+MARKERS_PER_CURVE = 12
 #: The controllers compared: label → (controller name, uses the optimised widths).
 CONTROLLER_SET = {
     "BA-TFFPD": ("tffpd", True),
@@ -193,11 +203,12 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
         )
         ax.legend()
     paths.append(p)
-    for plant in {pl for _, pl in comparison.results}:
+    plants = list(dict.fromkeys(pl for _, pl in comparison.results))
+    for plant in plants:
         runs = {lab: r for (lab, pl), r in comparison.results.items() if pl == plant}
         for fig_no, what in ((14, "tracking"), (15, "error")):
             p = out / f"fig{fig_no}_{what}_{plant}.png"
-            with png_figure(p, 2, 2, size=(10, 6.5), sharex=True) as (fig, axes):
+            with png_figure(p, 2, 2, size=(10, 7.0), sharex=True) as (fig, axes):
                 for j, ax in enumerate(axes.ravel()):
                     if what == "tracking":
                         ax.plot(
@@ -208,9 +219,9 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
                             alpha=0.35,
                             label="reference",
                         )
-                    for lab, r in runs.items():
+                    for k, (lab, r) in enumerate(runs.items()):
                         y = np.degrees(r.theta[:, j]) if what == "tracking" else 1e3 * r.error[:, j]
-                        ax.plot(r.t, y, lw=1.1, label=lab)
+                        ax.plot(r.t, y, lw=1.2, ms=4, **_curve_style(lab, k, len(runs), len(y)))
                     ax.set(
                         title=f"joint {j + 1}",
                         ylabel="θ [deg]" if what == "tracking" else "e [10⁻³ rad]",
@@ -219,13 +230,24 @@ def write_control_figures(comparison: ControllerComparison, out_dir: str | Path)
                         ax.set_ylim(-10, 10)
                     if j >= 2:
                         ax.set_xlabel("t [s]")
-                axes[0, 0].legend(fontsize=8)
                 fig.suptitle(
                     f"Fig. {fig_no}: {'tracking' if what == 'tracking' else 'tracking error'}"
                     f" per joint ({plant} plant)"
                 )
+                # one legend for the four panels, below them
+                handles, labels = axes[0, 0].get_legend_handles_labels()
+                fig.legend(handles, labels, loc="outside lower center", ncols=len(labels))
             paths.append(p)
     return paths
+
+
+def _curve_style(label: str, k: int, n_curves: int, n_samples: int) -> dict[str, Any]:
+    """Line style of controller ``label`` (the k-th of ``n_curves``): its colour, dashes and
+    markers, the markers staggered between the controllers so they do not coincide."""
+    style = dict(CONTROLLER_STYLES.get(label, {"linestyle": "-", "marker": "x"}))
+    step = max(1, n_samples // MARKERS_PER_CURVE)
+    style["markevery"] = (int(step * k / max(n_curves, 1)), step)
+    return {"label": label, **style}
 
 
 def write_convergence_figure(history_best: np.ndarray, path: str | Path) -> Path:
@@ -240,6 +262,7 @@ def write_convergence_figure(history_best: np.ndarray, path: str | Path) -> Path
 
 __all__ = [
     "CONTROLLER_SET",
+    "CONTROLLER_STYLES",
     "PAPER_CONVERGENCE_JOINT2",
     "PAPER_TABLE_III",
     "ControllerComparison",

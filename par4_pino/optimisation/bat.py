@@ -80,6 +80,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._io import atomic_write_text
+from .._progress import progress_bar
 from .._versions import versions
 from .backends import (
     Backend,
@@ -333,10 +334,12 @@ def evaluate_population(
 
 
 class Progress:
-    """A tqdm bar on stderr (progress, best value, evaluations/s); a no-op when disabled.
+    """Progress on stderr (count, best value, evaluations/s); a no-op when disabled.
 
-    ``total``, ``initial`` and the ``steps`` of :meth:`update` are in ``unit``s: iterations
-    (``"it"``) for the bat algorithm, evaluations (``"eval"``) for the baselines.
+    A tqdm bar on a terminal, one line per tenth of the run elsewhere
+    (:func:`par4_pino._progress.progress_bar`). ``total``, ``initial`` and the ``steps`` of
+    :meth:`update` are in ``unit``s: iterations (``"it"``) for the bat algorithm, evaluations
+    (``"eval"``) for the baselines.
     """
 
     def __init__(self, enabled: bool, total: int, initial: int, desc: str, unit: str = "it"):
@@ -344,11 +347,7 @@ class Progress:
         self._t0 = time.perf_counter()
         self._n0 = 0
         if enabled:
-            from tqdm import tqdm
-
-            self._bar = tqdm(
-                total=total, initial=initial, desc=desc, unit=unit, file=sys.stderr, leave=True
-            )
+            self._bar = progress_bar(total, initial, desc=desc, unit=unit, stream=sys.stderr)
 
     def update(self, best: float, n_evals_segment: int, steps: int = 1) -> None:
         if self._bar is None:

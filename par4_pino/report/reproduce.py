@@ -82,16 +82,13 @@ def reproduce(
     evaluation = evaluate_models(robot=robot)
     evaluation.save(out / "evaluation")
     eval_figs = write_evaluation_figures(evaluation, figs)
-    clock["evaluation_s"] = time.perf_counter() - t0
+    clock["model evaluation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     say(f"2/4 bat-algorithm optimisation: {s.bats} bats x {s.iterations} iterations")
     objective = WidthsObjective(robot=robot.params)
-    # one checkpoint per budget, seed and robot: a re-run with other settings starts afresh
-    ckpt = out / (
-        f"widths.checkpoint-{s.bats}x{s.iterations}-seed{s.seed}-"
-        f"{robot.params.fingerprint()[:8]}.npz"
-    )
+    ckpt = out / checkpoint_name(s, robot.params.fingerprint())
+    say(_checkpoint_note(ckpt, s.iterations))
     ba = optimize_widths(
         iterations=s.iterations,
         bats=s.bats,
@@ -104,7 +101,7 @@ def reproduce(
     )
     save_widths(ba, out / "widths.json", objective)
     conv_fig = write_convergence_figure(ba.history_best, figs / "bat_convergence.png")
-    clock["optimisation_s"] = time.perf_counter() - t0
+    clock["optimisation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     say(f"3/4 controller comparison on the {' and '.join(s.plants)} plants (Table III)")
@@ -117,7 +114,7 @@ def reproduce(
     _write(out / "table3.csv", comparison.table_csv())
     _write(out / "table3.json", json.dumps(comparison.to_dict(), indent=1, allow_nan=False))
     ctrl_figs = write_control_figures(comparison, figs)
-    clock["comparison_s"] = time.perf_counter() - t0
+    clock["controller comparison"] = time.perf_counter() - t0
 
     say("4/4 report")
     blocks = _report_blocks(
@@ -128,8 +125,72 @@ def reproduce(
     return md
 
 
+def checkpoint_name(settings: ReproduceSettings, fingerprint: str) -> str:
+    """File name of the optimisation checkpoint in the output directory.
+
+    One checkpoint per budget, seed and robot, so a re-run with other settings starts
+    afresh: ``widths.checkpoint-<bats>x<iterations>-seed<seed>-<robot fingerprint[:8]>.npz``.
+    """
+    s = settings
+    return f"widths.checkpoint-{s.bats}x{s.iterations}-seed{s.seed}-{fingerprint[:8]}.npz"
+
+
+def _checkpoint_note(path: Path, iterations: int) -> str:
+    """What the optimisation stage does with its checkpoint, for the progress messages."""
+    if not path.exists():
+        return f"    checkpoint {path.name} (rewritten after every iteration; a re-run resumes it)"
+    from ..optimisation.checkpoint import CheckpointError, read_checkpoint
+
+    try:
+        done = int(read_checkpoint(path).meta.get("iteration", -1))
+    except (CheckpointError, TypeError, ValueError):
+        return f"    reusing checkpoint {path.name} (its state is checked on loading)"
+    if done >= iterations:
+        return f"    reusing checkpoint {path.name}: the optimisation finished, not re-run"
+    return f"    reusing checkpoint {path.name}: resuming after iteration {done} of {iterations}"
+
+
 # ------------------------------------------------------------------------------ the report
 Block = tuple[str, Any]
+
+#: Caption of every figure of the report, by file stem (``{plant}`` filled in).
+FIGURE_CAPTIONS: dict[str, str] = {
+    "fig4_path": "Fig. 4: path of the lower sub-platform's centre along the pick-and-place "
+    "cycle (305 mm across, 25 mm lift), start and end marked, end-effector angle along it.",
+    "fig5_motion_profiles": "Fig. 5: velocity and acceleration of x, y, z and φ along the "
+    "cycle (4-5-6-7 polynomial, T = 0.5 s).",
+    "fig6_torques": "Fig. 6: actuator torques of the simplified and the complete model per "
+    "joint along the cycle.",
+    "fig7_torque_error": "Fig. 7: absolute torque difference between the simplified and the "
+    "complete model per joint, its maximum marked, beside |θ̈| of the joint.",
+    "bat_convergence": "Bat algorithm: best objective g (eq 48) per iteration.",
+    "fig13_uncertainty": "Fig. 13: the un-modelled uncertainty f of eq (50) along the "
+    "reference, per joint.",
+    "fig14_tracking": "Fig. 14: joint angles of every controller against the reference, per "
+    "joint, on the {plant} plant.",
+    "fig15_error": "Fig. 15: tracking error e = θ − θ_d of every controller, per joint, on "
+    "the {plant} plant (axis clipped to ±10·10⁻³ rad).",
+}
+
+
+def figure_caption(path: str | Path) -> str:
+    """The caption of a report figure from its file name (``fig15_error_complete.png``).
+
+    Raises:
+        KeyError: a figure the report does not know (every figure must have a caption).
+    """
+    stem = Path(path).stem
+    if stem in FIGURE_CAPTIONS:
+        return FIGURE_CAPTIONS[stem]
+    base, _, plant = stem.rpartition("_")
+    if base in FIGURE_CAPTIONS and "{plant}" in FIGURE_CAPTIONS[base]:
+        return FIGURE_CAPTIONS[base].format(plant=plant)
+    raise KeyError(f"no caption for report figure {Path(path).name!r}")
+
+
+def _seconds_list(times: dict[str, float]) -> str:
+    """``{"CTC": 0.0089}`` → ``"CTC 8.9 ms"`` (comma-separated)."""
+    return ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in times.items())
 
 
 def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) -> list[Block]:
@@ -200,8 +261,8 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
         (
             "p",
             "Signed mean tracking error per joint [10⁻³ rad] beside the paper's Table III, and "
-            "further metrics. The paper's convergence times of joint 2 are in brackets "
-            f"({PAPER_CONVERGENCE_JOINT2}).",
+            "further metrics. The paper's convergence times of joint 2 [s] are in brackets "
+            f"({_seconds_list(PAPER_CONVERGENCE_JOINT2)}).",
         ),
         ("md", comparison.table_markdown()),
         ("h2", "What differs from the paper, and why"),
@@ -284,7 +345,8 @@ def render_markdown(blocks: list[Block]) -> str:
             out.extend("| " + " | ".join(r) + " |" for r in value[1:])
             out.append("")
         elif kind == "img":
-            out.append(f"![{value.stem}](figures/{value.name})\n")
+            caption = figure_caption(value)
+            out.append(f"![{caption}](figures/{value.name})\n\n*{caption}*\n")
     return "\n".join(out) + "\n"
 
 
@@ -314,15 +376,16 @@ def render_html(blocks: list[Block], out: Path) -> str:
             body.append(_md_table_to_html(md))
         elif kind == "img":
             data = base64.b64encode(Path(value).read_bytes()).decode()
+            caption = html.escape(figure_caption(value))
             body.append(
-                f'<figure><img alt="{html.escape(value.stem)}" '
-                f'src="data:image/png;base64,{data}"><figcaption>'
-                f"{html.escape(value.stem)}</figcaption></figure>"
+                f'<figure><img alt="{caption}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{caption}</figcaption></figure>"
             )
     css = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
         "table{border-collapse:collapse;margin:1em 0;font-size:13px}"
         "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}"
+        "figure{margin:1.5em 0}figcaption{font-size:13px;color:#333;margin-top:.3em}"
     )
     return (
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>par4_pino report</title>"
