@@ -11,6 +11,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
+    from .mjcf import generate_mjcf, mujoco_state, write_mjcf
     from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model
     from .plant import CompletePlant, DriftError
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf
@@ -22,6 +23,9 @@ _WHERE = {
     "build_pinocchio_model": "model",
     "CompletePlant": "plant",
     "DriftError": "plant",
+    "generate_mjcf": "mjcf",
+    "mujoco_state": "mjcf",
+    "write_mjcf": "mjcf",
     "closure_pairs": "urdf",
     "frame_names": "urdf",
     "generate_closures": "urdf",
@@ -39,7 +43,10 @@ __all__ = [
     "closure_pairs",
     "frame_names",
     "generate_closures",
+    "generate_mjcf",
     "generate_urdf",
+    "mujoco_state",
+    "write_mjcf",
     "write_urdf",
 ]
 

@@ -18,8 +18,9 @@ mass, inertias and visual shapes are those of the URDF by construction:
 * the eight loop closures are ``<connect site1="rod{i}_{s}_end" site2="C{i}_{s}"/>`` equality
   constraints (3-D points, like the Pinocchio model's), the screw is a joint equality
   ``helix_lift = −(h/2π) · helix`` (``polycoef``, the URDF's ``<mimic>``);
-* the four actuators are ``<motor>``\ s on ``theta1`` … ``theta4`` (control = torque [N m],
-  unlimited); contacts are disabled (the geoms are visual only, ``inertiafromgeom="false"``);
+* the four actuators are ``<motor>`` elements on ``theta1`` … ``theta4`` (control = torque
+  [N m], unlimited); contacts are disabled (the geoms are visual only,
+  ``inertiafromgeom="false"``);
 * a keyframe ``home`` holds an assembled configuration (loops closed), so a user's
   ``mj_resetDataKeyframe(model, data, 0)`` starts consistent.
 
@@ -34,9 +35,15 @@ robotics at a 2 ms step; here the closures must hold to micrometres):
 * equality ``solref = "-1e8 -2e4"`` (negative: direct stiffness [1/s²] and damping [1/s],
   critically damped, time constant 0.1 ms) and ``solimp = "0.99999 0.99999 0.001 0.5 2"``:
   MuJoCo's constraints are soft by design; an impedance of 1 − 1e-5 makes the equality
-  nearly hard and the reference acceleration pulls a drift back within a few steps. These
-  values were tuned against :class:`~par4_pino.complete.plant.CompletePlant`
-  (``tests/test_mujoco.py``).
+  nearly hard and the reference acceleration pulls a drift back within a few steps.
+
+Measured against :class:`~par4_pino.complete.plant.CompletePlant` (``tests/test_mujoco.py``,
+``benchmarks/bench_mujoco.py``): from one assembled state at mid-cycle, under the same
+feedforward torques held for 1e-4 s each, θ(t) of MuJoCo stays within 8e-9 rad of the plant's
+over 0.1 s, the loops closed to 2e-8 m; a step costs 55 µs against the plant's 43 µs (RK4
+solves the constraints four times). With semi-implicit Euler the stiff equalities diverge
+within 5 ms; with MuJoCo's default equality softness (``solref = "0.02 1"``, ``solimp =
+"0.9 0.95 ..."``) θ misses by 1.3e-2 rad.
 
 Converting states: :func:`mujoco_state` maps a Pinocchio :class:`~par4_pino.complete.model.
 Assembly` (tree q, v) to MuJoCo's ``qpos``/``qvel`` (quaternion order (w, x, y, z); the
@@ -53,7 +60,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -70,6 +77,9 @@ from .urdf import (
     closure_pairs,
     generate_urdf,
 )
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import CompleteModel
 
 __all__ = [
     "EQUALITY_SOLIMP",
@@ -337,19 +347,23 @@ def generate_mjcf(
 
 
 # ------------------------------------------------------------------------------ states
-def _pin_joints(cm) -> list[tuple[str, int, int, int]]:
+def _pin_joints(cm: CompleteModel) -> list[tuple[str, int, int, int]]:
     """(name, idx_q, idx_v, nv) of every joint of the complete model's Pinocchio tree."""
     m = cm.model
     return [(m.names[j], m.idx_qs[j], m.idx_vs[j], m.nvs[j]) for j in range(1, m.njoints)]
 
 
-def mujoco_state(mj_model: Any, cm, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """MuJoCo (qpos, qvel) of the Pinocchio tree state (q, v) of ``cm`` (a CompleteModel).
+def mujoco_state(
+    mj_model: Any, cm: CompleteModel, q: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo (qpos, qvel) of the Pinocchio tree state (q, v) of ``cm``.
 
     Args:
-        mj_model: the ``mujoco.MjModel`` of :func:`generate_mjcf` (same robot).
-        cm: the :class:`~par4_pino.complete.model.CompleteModel`.
-        q, v: tree configuration (nq,) and velocity (nv,), e.g. an assembly's ``q``, ``v``.
+        mj_model: the ``mujoco.MjModel`` of :func:`generate_mjcf` (same robot), or a
+            :class:`MjcfLayout` of its text.
+        cm: the complete model of the same robot.
+        q: tree configuration (nq,), e.g. an assembly's ``q``.
+        v: tree velocity (nv,), e.g. an assembly's ``v``.
 
     Returns:
         qpos (mj_model.nq,) and qvel (mj_model.nv,).
