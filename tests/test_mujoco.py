@@ -167,3 +167,22 @@ def test_default_soft_equalities_would_miss(robot, cm, mjcf_file):
 
 def test_generation_is_deterministic(robot):
     assert generate_mjcf(robot.params) == generate_mjcf(robot.params)
+
+
+def test_par4_mjcf_writes_the_model_and_refuses_an_unreachable_home(tmp_path, capsys):
+    from par4_pino.cli import main
+
+    path = tmp_path / "robot.xml"
+    assert main(["mjcf", str(path), "--home", "0.05", "0.02", "-0.44", "0.5"]) == 0
+    assert str(path) in capsys.readouterr().out
+    mj = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(mj)
+    mujoco.mj_resetDataKeyframe(mj, d, 0)
+    mujoco.mj_forward(mj, d)
+    assert np.max(np.abs(d.efc_pos)) < 1e-12
+    np.testing.assert_allclose(d.body("lower_platform").xpos, [0.05, 0.02, -0.44], atol=1e-12)
+    before = path.read_bytes()
+    assert main(["mjcf", str(path), "--home", "1", "0", "-0.45", "0"]) == 1
+    _, err = capsys.readouterr()
+    assert err.count("\n") == 1 and "cannot reach pose" in err and err.startswith("par4: error:")
+    assert path.read_bytes() == before  # the old file is left as it was
