@@ -222,6 +222,10 @@ def test_roles_become_cross_references(site):
     assert '<span title="numpy.ndarray">' in raw or "numpy" not in raw  # unlinked, no warning
     # maths of the docstrings: a display block for MathJax, not a literal directive
     assert raw.count('<div class="arithmatex">') >= 3
+    # a role broken over two docstring lines still names one target
+    for page in _html_pages(site):
+        titles = re.findall(r'<span title="([^"]*)"><code>', page.read_text(encoding="utf-8"))
+        assert not [t for t in titles if re.search(r"\s", t)], page
 
 
 def test_notebook_pages_show_the_executed_outputs(site):

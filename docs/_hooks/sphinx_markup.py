@@ -50,6 +50,7 @@ def _role(obj: griffe.Object, m: re.Match) -> str:
     explicit = re.fullmatch(r"(?P<title>.+?)\s*<(?P<target>[^>]+)>", target)
     if explicit:  # :class:`title <target>`
         title, target = explicit["title"], explicit["target"]
+    target = re.sub(r"\s+", "", target)  # a role broken over two docstring lines
     short = target.startswith("~")
     target = target.lstrip("~.")
     if title is None:
