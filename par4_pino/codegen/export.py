@@ -204,7 +204,7 @@ def export_c_library(
                 casadi_version=casadi.__version__,
                 casadi_int=CODEGEN_OPTIONS["casadi_int"],
                 functions="\n".join(_describe(fn) for fn in funcs.values()),
-                first=next(iter(check_functions(functions))),
+                first="ik" if "ik" in functions else next(iter(check_functions(functions))),
                 example=f"\n{example}" if example else "",
             ),
         }
