@@ -172,7 +172,7 @@ class _Converter:
         """The link's visuals as geoms of ``parent``, placed by ``origin`` (parent → link)."""
         base = _frame_attrs(origin)
         for vis in link.findall("visual"):
-            if not _is_identity(origin) and any(_floats(base.get("quat", "1 0 0 0"))[1:]):
+            if "quat" in base:  # a leaf frame's visuals are placed by translation only
                 raise ValueError(f"visual of {link.get('name')}: rotated fixed frames unsupported")
             vo = vis.find("origin")
             pos = np.add(_floats(base["pos"]), _floats(None if vo is None else vo.get("xyz")))
