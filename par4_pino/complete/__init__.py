@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
     from ..errors import DriftError  # noqa: F401
     from .exact import ExactModel, NumericModel  # noqa: F401
     from .generator import TreeFunctions, tree_functions  # noqa: F401
+    from .mjcf import generate_mjcf, mujoco_state, write_mjcf  # noqa: F401
     from .model import Assembly, AssemblyError, CompleteModel, build_pinocchio_model  # noqa: F401
     from .plant import CompletePlant  # noqa: F401
     from .reduction import ClosedChain, ReducedDynamics, reduce_closed_chain  # noqa: F401
@@ -24,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
 _MODULES = {
     "exact": ("ExactModel", "NumericModel"),
     "generator": ("TreeFunctions", "tree_functions"),
+    "mjcf": ("generate_mjcf", "mujoco_state", "write_mjcf"),
     "model": ("Assembly", "AssemblyError", "CompleteModel", "build_pinocchio_model"),
     "plant": ("CompletePlant", "DriftError"),  # DriftError: par4_pino.errors', re-exported
     "reduction": ("ClosedChain", "ReducedDynamics", "reduce_closed_chain"),
