@@ -1,22 +1,65 @@
-"""Atomic output files: write to a temporary file beside the target, then ``os.replace``.
+"""Files in and out: atomic outputs, output locks, our temporaries, and text inputs.
 
-A failure at any point (an exception while writing, a full disk, an unwritable directory)
-leaves the target as it was and no temporary file behind. Every failure to write is an
-:class:`OutputError` naming the target path, which the CLI reports as one line.
+Outputs are written to a temporary file beside the target, then ``os.replace``-d. A failure at
+any point (an exception while writing, a full disk, an unwritable directory) leaves the target
+as it was and no temporary file behind. Every failure to write is an :class:`OutputError`
+naming the target path, which the CLI reports as one line.
+
+Our temporaries are named ``.<target name>.par4.<pid>.<host>.<random>.tmp`` (files, and the
+code generator's build directories), so a writer killed by SIGKILL leaves a file the next
+writer of the same target recognises: :func:`clean_stale_temporaries` removes those whose
+writer is dead, and any of ours older than :data:`STALE_AGE`.
+
+A run that writes an output for a long time (``par4 optimize``, ``reproduce``) holds
+:func:`output_lock` on it, so a second run writing the same output is refused at once.
+
+Text inputs (parameter files, widths files) are read by :func:`read_text_input`: one decoding
+path, bounded in size, whose every failure is a :class:`~par4_pino.errors.ParameterError`
+naming the file.
 """
 
 from __future__ import annotations
 
+import codecs
+import errno
+import fcntl
+import hashlib
 import os
+import re
+import shutil
+import socket
 import tempfile
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
-from par4_pino.errors import OutputError
+from par4_pino.errors import OutputError, OutputLockedError, ParameterError
 
-__all__ = ["OutputError", "atomic_open", "atomic_write_bytes", "atomic_write_text"]
+__all__ = [
+    "MAX_INPUT_BYTES",
+    "STALE_AGE",
+    "OutputError",
+    "atomic_open",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "clean_stale_temporaries",
+    "output_lock",
+    "parse_text_input",
+    "read_text_input",
+    "temp_prefix",
+]
+
+#: Largest text input read (a parameter or widths file) [bytes]; ours are a few kB.
+MAX_INPUT_BYTES = 16 * 2**20
+#: One of our temporaries older than this [s] is stale even if its writer cannot be told dead
+#: (another host, a reused pid, or a name from before pids were recorded).
+STALE_AGE = 24 * 3600.0
+#: Errors of a write itself (not of the caller's logic), reported with the target's path.
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS}
+_HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]
+_MARK = re.compile(r"\.par4\.(\d+)\.([0-9a-f]{6})\.")
 
 
 def _read_umask() -> int:
@@ -84,7 +127,8 @@ def atomic_open(
     try:
         if make_parents:
             parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
+        clean_stale_temporaries(parent, f".{target.name}.")
+        fd, tmp_name = tempfile.mkstemp(prefix=temp_prefix(target.name), suffix=".tmp", dir=parent)
     except OSError as exc:
         raise OutputError(target, exc.strerror or str(exc)) from None
     tmp = Path(tmp_name)
@@ -100,7 +144,12 @@ def atomic_open(
         raise
     try:
         with fh:
-            yield fh  # an exception of the caller's propagates unchanged
+            try:
+                yield fh  # an exception of the caller's propagates unchanged...
+            except OSError as exc:  # ...but a failed write (a full disk) names the target
+                if exc.filename is None and exc.errno in _WRITE_ERRNOS:
+                    raise OutputError(target, exc.strerror or str(exc)) from None
+                raise
             try:
                 fh.flush()
                 os.fsync(fh.fileno())
@@ -146,3 +195,193 @@ def output_dir(path: str | os.PathLike) -> Path:
     except OSError as exc:
         raise OutputError(out, exc.strerror or str(exc)) from None
     return out
+
+
+# ---------------------------------------------------------------------------------- locks
+def _lock_path(target: Path) -> Path:
+    return target.with_name(f"{target.name}.lock")
+
+
+@contextmanager
+def output_lock(path: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive lock on the output ``path`` (a file or a directory) while writing it.
+
+    The lock is ``flock(2)`` on ``<path>.lock`` beside the output, holding the holder's pid;
+    it is removed on release and released by the kernel if the holder dies (even by SIGKILL).
+    A second run asking for the same output is refused at once.
+
+    Raises:
+        OutputLockedError: another process holds the lock (the message gives its pid).
+        OutputError: the lock file cannot be created (a missing or unwritable directory).
+    """
+    target = Path(path).expanduser()
+    lock = _lock_path(target)
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise OutputError(target, exc.strerror or str(exc)) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _read_pid(fd)
+            os.close(fd)
+            raise OutputLockedError(target, holder, lock) from None
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the holder released and removed it meanwhile: lock the new file
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield target
+    finally:
+        try:
+            os.unlink(lock)  # while holding it: a waiter then retries on a fresh file
+        except OSError:
+            pass
+        os.close(fd)
+
+
+def _read_pid(fd: int) -> int | None:
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii").strip()
+        return int(text) if text else None
+    except (OSError, ValueError):
+        return None
+
+
+# ---------------------------------------------------------------------------------- temporaries
+def temp_prefix(name: str) -> str:
+    """The prefix of our temporaries for ``name``: ``.<name>.par4.<pid>.<host>.``."""
+    return f".{name}.par4.{os.getpid()}.{_HOST}."
+
+
+def _writer_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def clean_stale_temporaries(directory: str | os.PathLike, prefix: str) -> list[Path]:
+    """Remove our stale temporaries in ``directory`` whose names start with ``prefix``.
+
+    A temporary (``<prefix>...tmp``, a file or a directory) is stale when the pid in its name
+    is a dead process of this host, or when it is older than :data:`STALE_AGE`. Best effort:
+    an entry that cannot be removed (or that another process removes first) is skipped.
+
+    Returns:
+        The entries removed.
+    """
+    removed = []
+    now = time.time()
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not (entry.name.startswith(prefix) and entry.name.endswith(".tmp")):
+            continue
+        mark = _MARK.search(entry.name, len(prefix) - 1)
+        try:
+            age = now - entry.stat(follow_symlinks=False).st_mtime
+        except OSError:
+            continue
+        dead = mark is not None and mark[2] == _HOST and not _writer_alive(int(mark[1]))
+        if not (dead or age > STALE_AGE):
+            continue
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path)
+            else:
+                os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:
+            pass
+    return removed
+
+
+# ---------------------------------------------------------------------------------- inputs
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "UTF-32"),
+    (codecs.BOM_UTF32_BE, "UTF-32"),
+    (codecs.BOM_UTF16_LE, "UTF-16"),
+    (codecs.BOM_UTF16_BE, "UTF-16"),
+)
+
+
+def read_text_input(path: str | os.PathLike, *, field: str = "<file>") -> str:
+    """The text of an input file, decoded as UTF-8 (a UTF-8 byte-order mark is dropped).
+
+    Args:
+        path: the file.
+        field: the field to name in errors (``"<file>"``, ``"widths"``).
+
+    Raises:
+        ParameterError: naming the file: it cannot be read, is larger than
+            :data:`MAX_INPUT_BYTES`, is UTF-16 or UTF-32 (save it as UTF-8), holds NUL bytes,
+            or is not UTF-8 (the offset and line of the first bad byte).
+    """
+    src = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_INPUT_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(field, f"cannot read: {exc.strerror or exc}", src) from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise ParameterError(field, f"larger than {MAX_INPUT_BYTES} bytes: not an input file", src)
+    for bom, name in _BOMS:
+        if data.startswith(bom):
+            raise ParameterError(field, f"is {name} text; save it as UTF-8", src)
+    if data.startswith(codecs.BOM_UTF8):
+        data = data[len(codecs.BOM_UTF8) :]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ParameterError(
+            field,
+            f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}, line {line}); "
+            "save it as UTF-8",
+            src,
+        ) from None
+    if "\x00" in text:
+        raise ParameterError(field, "holds NUL bytes (UTF-16 text?); save it as UTF-8", src)
+    return text
+
+
+def parse_text_input(
+    path: str | os.PathLike, parse: Callable[[str], Any], *, kind: str, field: str = "<file>"
+) -> Any:
+    """``parse(read_text_input(path))``, every failure a ParameterError naming the file.
+
+    Args:
+        path: the file.
+        parse: the parser (``tomllib.loads``, ``json.loads``); its ``ValueError`` (which
+            ``TOMLDecodeError`` and ``JSONDecodeError`` are) is "not valid ``kind``".
+        kind: the format's name for messages (``"TOML"``, ``"JSON"``).
+        field: the field to name in errors.
+
+    Raises:
+        ParameterError: see :func:`read_text_input`; not valid ``kind``; nested too deeply
+            (RecursionError); a number out of range (OverflowError).
+    """
+    text = read_text_input(path, field=field)
+    src = str(path)
+    try:
+        return parse(text)
+    except RecursionError:
+        raise ParameterError(field, f"not valid {kind}: nested too deeply", src) from None
+    except OverflowError as exc:
+        raise ParameterError(
+            field, f"not valid {kind}: a number is out of range ({exc})", src
+        ) from None
+    except ValueError as exc:
+        raise ParameterError(field, f"not valid {kind}: {exc}", src) from None

@@ -45,22 +45,39 @@ class ParameterError(Par4Error, ValueError):
 
 
 class WorkspaceError(Par4Error, ValueError):
-    """A pose is outside the workspace: limb ``limb`` (1-based) cannot reach it.
+    """A pose is outside the workspace: limb ``limb`` (1-based) cannot reach it, or the pose is
+    not in the working assembly mode (``limb`` None, ``mode`` says which one it is in).
 
     Attributes:
-        limb: 1-based limb number.
+        limb: 1-based limb number, or None when no single limb is to blame.
         pose: the pose χ = (x, y, z, φ) [m, m, m, rad] that was asked for.
         time: the trajectory time [s] if the pose came from a trajectory, else None.
+        mode: the assembly mode of the pose when it is not the working one
+            (:data:`par4_pino.kinematics.ASSEMBLY_MODES`), else None.
     """
 
-    def __init__(self, limb: int, pose, time: float | None = None, detail: str = ""):
-        self.limb = int(limb)
+    def __init__(
+        self,
+        limb: int | None,
+        pose,
+        time: float | None = None,
+        detail: str = "",
+        *,
+        mode: str | None = None,
+    ):
+        self.limb = None if limb is None else int(limb)
         self.pose = tuple(float(v) for v in pose)
         self.time = time
+        self.mode = mode
         at = f" at t = {time:.6g} s" if time is not None else ""
         pose_txt = "(" + ", ".join(f"{v:.6g}" for v in self.pose) + ")"
         extra = f": {detail}" if detail else ""
-        super().__init__(f"limb {self.limb} cannot reach pose chi = {pose_txt}{at}{extra}")
+        if self.limb is None:
+            super().__init__(
+                f"pose chi = {pose_txt}{at} is outside the working assembly mode ('{mode}'){extra}"
+            )
+        else:
+            super().__init__(f"limb {self.limb} cannot reach pose chi = {pose_txt}{at}{extra}")
 
 
 class SingularityError(Par4Error, ValueError):
@@ -155,6 +172,40 @@ class ForwardKinematicsError(ConvergenceError, ValueError):
         )
 
 
+class AssemblyModeError(ForwardKinematicsError):
+    """Forward kinematics converged, but to an assembly other than the working one.
+
+    Eq (1) has several solutions for one θ; only the working assembly mode is physical (see
+    :func:`par4_pino.kinematics.assembly_mode`): the platform below the base plane, the upper
+    sub-platform above the lower within the screw's documented travel.
+
+    Attributes:
+        mode: the mode found (one of :data:`par4_pino.kinematics.ASSEMBLY_MODES`).
+        chi: the pose found, (4,) [m, m, m, rad].
+        theta: the joint angles θ [rad] of the sample, (n,).
+        residual: the rod-length violation left at ``chi`` [m] (converged: ≤ the tolerance).
+        sample: index of the sample of a batch, if a batch was given.
+    """
+
+    def __init__(self, mode: str, chi, theta, residual: float, *, detail: str = "", sample=None):
+        Par4Error.__init__(self)
+        self.mode = mode
+        self.chi = tuple(float(v) for v in chi)
+        self.theta = tuple(float(t) for t in theta)
+        self.residual = float(residual)
+        self.iterations = 0
+        self.limb = None
+        self.sample = sample
+        where = f"sample {sample}, " if sample is not None else ""
+        th = ", ".join(f"{t:.6g}" for t in self.theta)
+        pose = ", ".join(f"{v:.6g}" for v in self.chi)
+        extra = f" ({detail})" if detail else ""
+        self.args = (
+            f"forward kinematics found the assembly mode '{mode}', not the working one: "
+            f"{where}theta = ({th}) gives chi = ({pose}){extra}",
+        )
+
+
 class DriftError(Par4Error, RuntimeError):
     """A simulated plant left its constraint manifold by more than its tolerance.
 
@@ -198,6 +249,7 @@ class BranchSwitchError(WorkspaceError):
         self.pose = tuple(float(v) for v in pose)
         self.time = float(time)
         self.jump = float(jump)
+        self.mode = None
         pose_txt = "(" + ", ".join(f"{v:.6g}" for v in self.pose) + ")"
         self.args = (
             f"limb {self.limb} leaves its elbow-out IK branch at t = {self.time:.6g} s, "
@@ -217,3 +269,60 @@ class OutputError(Par4Error, OSError):
         self.path = Path(path)
         self.reason = reason
         super().__init__(f"cannot write '{self.path}': {reason}")
+
+
+class OutputLockedError(OutputError):
+    """Another run is writing the same output (it holds the output's lock file).
+
+    Attributes:
+        path: the output both runs would write.
+        pid: the process id of the run holding the lock (None if it could not be read).
+        lock: the lock file.
+    """
+
+    def __init__(self, path: str | os.PathLike, pid: int | None, lock: str | os.PathLike):
+        self.pid = pid
+        self.lock = Path(lock)
+        who = f"pid {pid}" if pid is not None else "pid unknown"
+        super().__init__(
+            path,
+            f"another run ({who}) is writing it (lock {self.lock.name}); wait for it to "
+            "finish or choose another output",
+        )
+
+
+class NonFiniteError(Par4Error, ValueError):
+    """A computation gave NaN or inf from finite input (float64 overflowed, or 0/0).
+
+    Raised by the finiteness gate (:func:`par4_pino._checks.check_finite`) of every public
+    output, so no result is silently non-finite.
+
+    Attributes:
+        quantity: what was computed (``"forward_dynamics"``, ``"tau"``).
+        index: the index of the first non-finite entry.
+        value: that entry (nan, inf or -inf).
+        inputs: name -> the values of the inputs of that sample (as tuples), if known.
+    """
+
+    def __init__(self, quantity: str, index: tuple, value: float, inputs=None, hint: str = ""):
+        self.quantity = quantity
+        self.index = tuple(int(i) for i in index)
+        self.value = float(value)
+        self.inputs = dict(inputs or {})
+        shown = "; ".join(f"{k} = {_short(v)}" for k, v in self.inputs.items())
+        given = f" for {shown}" if shown else ""
+        why = hint or "the inputs are beyond what float64 arithmetic can evaluate"
+        super().__init__(
+            f"{quantity} is not finite ({self.value} at index {self.index}){given}: {why}"
+        )
+
+
+def _short(v, limit: int = 8) -> str:
+    """A value as ``(a, b, ...)`` with at most ``limit`` entries, 6 significant digits."""
+    if isinstance(v, tuple | list):
+        items = [_short(x) for x in v[:limit]]
+        more = ", ..." if len(v) > limit else ""
+        return "(" + ", ".join(items) + more + ")"
+    if isinstance(v, float | int):
+        return f"{v:.6g}"
+    return str(v)

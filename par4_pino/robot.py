@@ -4,10 +4,15 @@ Every method takes numpy arrays in SI units and radians, one sample ``(4,)`` or 
 ``(N, 4)`` (time first), and returns the same layout: ``(4,)``/``(N, 4)`` for vectors and
 ``(4, 4)``/``(N, 4, 4)`` for matrices. Methods of θ alone solve the forward kinematics first;
 pass ``chi=`` when the pose is known (along a trajectory) to skip it.
+
+Every pose is in the working assembly mode (:mod:`par4_pino.kinematics.modes`), and every
+output is finite: a result that float64 cannot hold raises
+:class:`~par4_pino.errors.NonFiniteError` instead of returning NaN or inf.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -15,9 +20,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._checks import check_finite
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
 from .errors import BranchSwitchError, SingularityError, WorkspaceError
-from .kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
+from .kinematics import (
+    ASSEMBLY_MODES,
+    CHI_TOLERANCE,
+    KinematicModel,
+    assembly_mode,
+    describe_mode,
+    mode_codes,
+    solve_fk,
+)
 from .params import RobotParameters, load_robot
 from .simplified import SimplifiedModel
 from .trajectory import PickAndPlaceSpec, Trajectory
@@ -98,7 +112,7 @@ class CompiledModel:
         return f"CompiledModel({self.name!r}, compiled={self.library.compiled})"
 
     def _call(self, fn: str, *args):
-        return self.library.evaluator(fn)(*args)
+        return _gated(self.library, fn, *args)
 
     def mass_matrix(self, chi, theta) -> np.ndarray:
         """M [kg m²], (n, n) or (N, n, n)."""
@@ -123,6 +137,13 @@ class CompiledModel:
     def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
         """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
         return self._call("forward_dynamics", chi, theta, dtheta, tau)
+
+
+def _gated(library: FunctionLibrary, name: str, *args):
+    """Evaluate function ``name`` of ``library`` on numpy arrays, through the finiteness gate
+    (a non-finite result raises NonFiniteError naming the function and its inputs)."""
+    ev = library.evaluator(name)
+    return check_finite(name, ev(*args), inputs=dict(zip(ev.input_shapes, args)))
 
 
 def check_model(name: str) -> str:
@@ -224,12 +245,34 @@ class Robot:
         """Closed-form IK, elbow-out branch: θ of χ, (4,) or (N, 4) [rad].
 
         Raises:
-            WorkspaceError: naming the first limb (and sample) that cannot reach the pose.
+            WorkspaceError: naming the first limb (and sample) that cannot reach the pose, or
+                a pose outside the working assembly mode (``mode`` says which).
             ValueError: non-finite values or a wrong shape.
         """
         theta, margin = self._eval("ik", chi)
+        self._check_mode(chi)
         _check_reach(margin, chi)
-        return theta
+        return check_finite("inverse_kinematics", theta, inputs={"chi": chi})
+
+    def assembly_mode(self, chi: np.ndarray) -> str:
+        """The assembly mode of one pose χ (4,): ``"working"`` or the condition it fails
+        (:data:`~par4_pino.kinematics.ASSEMBLY_MODES`)."""
+        return assembly_mode(self.params, chi)
+
+    def rod_residual(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The largest rod-length violation max_i |‖C_i − B_i‖ − l| of (χ, θ) [m], () or (N,)."""
+        return np.max(self._rod_violation(chi, theta), axis=-1)
+
+    def _check_mode(self, chi, times=None) -> None:
+        """Raise WorkspaceError at the first pose outside the working assembly mode."""
+        codes = np.atleast_1d(mode_codes(self.params, chi))
+        if not codes.any():
+            return
+        k = int(np.argmax(codes != 0))
+        pose = np.atleast_2d(chi)[k]
+        t = None if times is None else float(times[k])
+        mode = ASSEMBLY_MODES[int(codes[k])]
+        raise WorkspaceError(None, pose, time=t, detail=describe_mode(self.params, pose), mode=mode)
 
     def joint_positions(self, chi: np.ndarray, theta: np.ndarray | None = None) -> LimbPositions:
         """A_i, B_i, C_i at pose χ (θ from IK unless given)."""
@@ -244,26 +287,34 @@ class Robot:
         Eq (1) has several solutions (assembly modes). Newton converges to the one nearest its
         start: the default start (``fk_guess``) hangs the platforms below the elbows, the
         working mode; a warm start from a nearby pose (the previous sample) stays in its mode.
-        The mode of the result is not checked.
+        The result must be in the working mode (:mod:`par4_pino.kinematics.modes`).
 
         Raises:
+            AssemblyModeError: Newton converged to another assembly mode (the error's
+                ``mode`` says which, ``chi`` where): θ has no working assembly near the start.
             ForwardKinematicsError: if the rod lengths are not within
                 :data:`~par4_pino.kinematics.FK_TOLERANCE` of l after the iteration budget (an
                 unreachable θ, or a start too far from any solution), naming the worst sample
                 of a batch, its θ and the limb that misses most.
+            ValueError: non-finite values, a wrong shape or an empty batch.
         """
         theta = np.asarray(theta, dtype=float)
         start = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
         return solve_fk(
-            self.library.evaluator("fk_newton"), theta, [start], rod_violation=self._rod_violation
+            self.library.evaluator("fk_newton"),
+            theta,
+            [start],
+            rod_violation=self._rod_violation,
+            params=self.params,
         )
 
     def _rod_violation(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """|‖C_i − B_i‖ − l| per limb [m] (to first order, |r_i| / 2l with r of eq 1)."""
         return np.abs(self._eval("constraints", chi, theta)) / (2 * self.params.arms.rod_length)
 
-    def _pose(self, theta, chi):
-        """χ for θ: solved by forward kinematics, or the given one checked against eq (1)."""
+    def _pose(self, theta, chi, *, working: bool = True):
+        """χ for θ: solved by forward kinematics, or the given one checked against eq (1)
+        and, if ``working``, to be in the working assembly mode."""
         if chi is None:
             return self.forward_kinematics(theta)
         chi, theta = np.asarray(chi, dtype=float), np.asarray(theta, dtype=float)
@@ -280,11 +331,16 @@ class Robot:
                 f"chi does not close limb {limb + 1}'s loop for theta (sample {k}): rod length "
                 f"off by {miss[k, limb]:.3g} m > {CHI_TOLERANCE:g} m (eq 1)"
             )
+        if working:
+            self._check_mode(chi)
         return chi
 
     def singularity(self, theta: np.ndarray, chi: np.ndarray | None = None) -> SingularityMeasures:
-        """Singularity measures of the normalised J_χ and J_θ at θ (or the known pair (χ, θ))."""
-        chi = self._pose(theta, chi)
+        """Singularity measures of the normalised J_χ and J_θ at θ (or the known pair (χ, θ)).
+
+        A measure of any configuration: a given χ need not be in the working assembly mode
+        (forward kinematics, when χ is not given, finds one that is)."""
+        chi = self._pose(theta, chi, working=False)
         jc, w = self._eval("normalized_jac", chi, theta)
         with np.errstate(divide="ignore"):
             ct = 1.0 / np.min(np.abs(w), axis=-1)
@@ -301,7 +357,7 @@ class Robot:
         """
         chi = self._pose(theta, chi)
         self.singularity(theta, chi).check(self.singularity_limit, poses=chi)
-        return self._eval("jacobian", chi, theta)
+        return self._out("jacobian", chi, theta)
 
     def jacobians(self, theta: np.ndarray, chi: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Every Jacobian of §III-A: J_chi, J_theta (eqs 3–4), J (5), J_up, J_low (11)."""
@@ -309,32 +365,36 @@ class Robot:
         self.singularity(theta, chi).check(self.singularity_limit, poses=chi)
         names = ("jac_chi", "jac_theta", "jacobian", "jac_up", "jac_low")
         keys = ("J_chi", "J_theta", "J", "J_up", "J_low")
-        return {k: self._eval(n, chi, theta) for k, n in zip(keys, names)}
+        return {k: self._out(n, chi, theta) for k, n in zip(keys, names)}
 
     def jdot_dtheta(self, theta, dtheta, chi=None) -> np.ndarray:
         """J̇θ̇ (eq 18), (4,) or (N, 4)."""
-        return self._eval("jdot_dtheta", self._pose(theta, chi), theta, dtheta)
+        return self._out("jdot_dtheta", self._pose(theta, chi), theta, dtheta)
+
+    def _out(self, name: str, *args):
+        """Evaluate ``name`` through the finiteness gate."""
+        return _gated(self.library, name, *args)
 
     # ------------------------------------------------------------------ simplified dynamics
     def mass_matrix(self, theta, chi=None) -> np.ndarray:
         """M(θ) (eq 23) [kg m²], (4, 4) or (N, 4, 4)."""
-        return self._eval("mass_matrix", self._pose(theta, chi), theta)
+        return self._out("mass_matrix", self._pose(theta, chi), theta)
 
     def coriolis(self, theta, dtheta, chi=None) -> np.ndarray:
         """C(θ, θ̇) (eq 24) [kg m²/s], (4, 4) or (N, 4, 4)."""
-        return self._eval("coriolis", self._pose(theta, chi), theta, dtheta)
+        return self._out("coriolis", self._pose(theta, chi), theta, dtheta)
 
     def gravity(self, theta, chi=None) -> np.ndarray:
         """G(θ) (eq 25) [N m], (4,) or (N, 4)."""
-        return self._eval("gravity", self._pose(theta, chi), theta)
+        return self._out("gravity", self._pose(theta, chi), theta)
 
     def inverse_dynamics(self, theta, dtheta, ddtheta, chi=None) -> np.ndarray:
         """τ = M θ̈ + C θ̇ + G (eq 22) [N m], (4,) or (N, 4)."""
-        return self._eval("inverse_dynamics", self._pose(theta, chi), theta, dtheta, ddtheta)
+        return self._out("inverse_dynamics", self._pose(theta, chi), theta, dtheta, ddtheta)
 
     def forward_dynamics(self, theta, dtheta, tau, chi=None) -> np.ndarray:
         """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (4,) or (N, 4)."""
-        return self._eval("forward_dynamics", self._pose(theta, chi), theta, dtheta, tau)
+        return self._out("forward_dynamics", self._pose(theta, chi), theta, dtheta, tau)
 
     # ------------------------------------------------------------------ trajectories
     def trajectory(self, spec: PickAndPlaceSpec | None = None, **changes) -> Trajectory:
@@ -344,8 +404,11 @@ class Robot:
             spec: the cycle (default: the paper's); keyword arguments override its fields.
 
         Raises:
-            WorkspaceError: naming the first time and limb that cannot reach the path.
+            WorkspaceError: naming the first time and limb that cannot reach the path, or
+                the first time the path leaves the working assembly mode.
+            BranchSwitchError: naming the first time a limb would leave its IK branch.
             SingularityError: naming the first time (and limb) near a singularity.
+            NonFiniteError: the joint motion overflows float64.
         """
         if spec is None:
             spec = PickAndPlaceSpec(**changes)
@@ -356,18 +419,32 @@ class Robot:
         t = spec.times()
         chi, dchi, ddchi, jerk = spec.task_motion(t)
         theta, dtheta, ddtheta, margin = self._eval("joint_motion", chi, dchi, ddchi)
-        _check_reach(margin, chi, times=t)
-        problems = []
-        for check in (
-            lambda: _check_branch(theta, dtheta, t, chi),
-            lambda: self.singularity(theta, chi).check(self.singularity_limit, times=t, poses=chi),
-        ):
-            try:
-                check()
-            except (BranchSwitchError, SingularityError) as exc:
-                problems.append(exc)
-        if problems:  # report the first along the path
-            raise min(problems, key=lambda e: e.time)
+        _first_problem(
+            (lambda: self._check_mode(chi, times=t), lambda: _check_reach(margin, chi, times=t)),
+            WorkspaceError,
+        )
+
+        def refine(t0: float, t1: float):
+            """The joint motion sampled finely between t0 and t1 (None: already fine)."""
+            n = math.ceil((t1 - t0) * BRANCH_RESOLUTION / spec.duration - 1e-9)
+            if n <= 1:
+                return None
+            tt = np.linspace(t0, t1, n + 1)
+            x, dx, ddx, _ = spec.task_motion(tt)
+            th, dth, _, _ = self._eval("joint_motion", x, dx, ddx)
+            return tt, th, dth, x
+
+        _first_problem(
+            (
+                lambda: _check_branch(theta, dtheta, t, chi, refine),
+                lambda: self.singularity(theta, chi).check(
+                    self.singularity_limit, times=t, poses=chi
+                ),
+            ),
+            (BranchSwitchError, SingularityError),
+        )
+        for name, value in (("theta", theta), ("dtheta", dtheta), ("ddtheta", ddtheta)):
+            check_finite(f"trajectory {name}", value, inputs={"chi": chi})
         return Trajectory(
             t=t,
             chi=chi,
@@ -410,23 +487,53 @@ class Robot:
 #: A step of θ that differs from the trapezoidal integral of θ̇ by more than this [rad]
 #: is a switch of the IK branch, not motion.
 BRANCH_JUMP = 0.5
+#: Samples per cycle at which the branch check trusts the trapezoidal rule (the default
+#: cycle's 5000 steps); a coarser step that looks like a jump is re-checked this finely.
+BRANCH_RESOLUTION = 5000
 
 
-def _check_branch(theta, dtheta, t, chi) -> None:
-    """Raise BranchSwitchError where the elbow-out IK branch switches along a path.
-
-    The elbow-out rule swaps roots where both elbows are equally far from the base's axis;
-    a path across that surface would make θ jump while χ moves smoothly.
-    """
-    if len(t) < 2:
-        return
+def _branch_steps(theta, dtheta, t) -> tuple[np.ndarray, np.ndarray]:
+    """(wrapped θ steps, where they differ from the integral of θ̇ by > BRANCH_JUMP)."""
     step = np.diff(theta, axis=0)
     step = (step + np.pi) % (2 * np.pi) - np.pi
     predicted = 0.5 * (dtheta[1:] + dtheta[:-1]) * np.diff(t)[:, None]
-    bad = np.abs(step - predicted) > BRANCH_JUMP
-    if bad.any():
-        k, limb = np.argwhere(bad)[0]
-        raise BranchSwitchError(int(limb) + 1, chi[k + 1], float(t[k + 1]), step[k, limb])
+    return step, np.abs(step - predicted) > BRANCH_JUMP
+
+
+def _check_branch(theta, dtheta, t, chi, refine=None) -> None:
+    """Raise BranchSwitchError where the elbow-out IK branch switches along a path.
+
+    The elbow-out rule swaps roots where both elbows are equally far from the base's axis;
+    a path across that surface would make θ jump while χ moves smoothly. A step that looks
+    like a jump is re-sampled by ``refine(t0, t1) -> (t, θ, θ̇, χ) | None`` where the
+    sampling is too coarse for the trapezoidal rule, so a coarse ``dt`` reports no switch
+    that is not there.
+    """
+    if len(t) < 2:
+        return
+    step, bad = _branch_steps(theta, dtheta, t)
+    for k in np.flatnonzero(bad.any(axis=1)):
+        fine = None if refine is None else refine(float(t[k]), float(t[k + 1]))
+        if fine is None:
+            limb = int(np.argmax(bad[k]))
+            raise BranchSwitchError(limb + 1, chi[k + 1], float(t[k + 1]), step[k, limb])
+        tt, th, dth, x = fine
+        sub_step, sub_bad = _branch_steps(th, dth, tt)
+        if sub_bad.any():
+            j, limb = np.argwhere(sub_bad)[0]
+            raise BranchSwitchError(int(limb) + 1, x[j + 1], float(tt[j + 1]), sub_step[j, limb])
+
+
+def _first_problem(checks, errors) -> None:
+    """Run every check of a path; raise the error of ``errors`` first along the path."""
+    problems = []
+    for check in checks:
+        try:
+            check()
+        except errors as exc:
+            problems.append(exc)
+    if problems:
+        raise min(problems, key=lambda e: e.time)
 
 
 def _check_reach(margin: np.ndarray, chi, times=None) -> None:

@@ -244,13 +244,15 @@ def test_every_limb_singular_at_once_is_detected(robot):
         _, margin = robot._eval("ik", np.array([0.0, 0.0, mid, phi]))
         lo, hi = (mid, hi) if np.min(margin) > 0 else (lo, mid)
     chi = np.array([0.0, 0.0, lo, phi])
-    theta = robot.inverse_kinematics(chi)
-    s = robot.singularity(theta, chi)
+    theta, _ = robot._eval("ik", chi)  # touching sub-platforms: not the working mode...
+    s = robot.singularity(theta, chi)  # ...but the measure applies to any configuration
     assert np.all(np.abs(s.w) < 1e-3)  # all four limbs stretched
     assert np.max(np.abs(s.w)) / np.min(np.abs(s.w)) < 10  # what the ratio would have said
     with pytest.raises(SingularityError) as exc:
-        robot.jacobian(theta, chi)
+        s.check(robot.singularity_limit)
     assert exc.value.which == "J_theta"
+    with pytest.raises(WorkspaceError, match="sub-platforms inverted"):
+        robot.jacobian(theta, chi)
 
 
 def test_a_given_chi_is_checked_against_theta(robot):

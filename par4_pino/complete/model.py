@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._checks import check_finite
 from ..errors import Par4Error
 from ..kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from ..params import RobotParameters
@@ -252,7 +253,8 @@ class CompleteModel:
 
         Raises:
             ForwardKinematicsError: if Newton does not converge (θ unreachable or singular),
-                naming θ, the limb whose rod misses most and by how much.
+                naming θ, the limb whose rod misses most and by how much; its subclass
+                AssemblyModeError if it converges outside the working assembly mode.
         """
         theta = _as_angles(theta, "theta")
         return self._fk(theta, chi0)
@@ -269,7 +271,9 @@ class CompleteModel:
                 yield np.asarray(chi0, dtype=float)
             yield np.array(F["fk_guess"](theta)).ravel()  # then the default start
 
-        return solve_fk(step, theta, starts(), rod_violation=self._rod_violation)
+        return solve_fk(
+            step, theta, starts(), rod_violation=self._rod_violation, params=self.params
+        )
 
     def _rod_violation(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """| ‖C_i − B_i‖ − l | per limb [m], (4,) (eq 1)."""
@@ -466,6 +470,9 @@ class CompleteModel:
 
         Returns:
             τ, (4,) or (N, 4).
+
+        Raises:
+            NonFiniteError: τ overflows float64 (huge rates or accelerations).
         """
         th = np.asarray(theta, dtype=float)
         single = th.ndim == 1
@@ -498,6 +505,7 @@ class CompleteModel:
             )
             guess = asm.chi
             tau[k] = self._tau(asm)
+        check_finite("complete inverse_dynamics", tau, inputs={"theta": th, "dtheta": arrs[0]})
         return tau[0] if single else tau
 
     def plant(self, theta0, dtheta0=None, **kwargs):

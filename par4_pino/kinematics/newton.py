@@ -11,7 +11,9 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ..errors import ForwardKinematicsError
+from ..errors import AssemblyModeError, ForwardKinematicsError
+from ..params import RobotParameters
+from .modes import describe_mode, first_outside
 from .symbolic import FK_STEPS_PER_CALL
 
 Step = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -69,25 +71,57 @@ def solve_fk(
     starts: Iterable[np.ndarray],
     *,
     rod_violation: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    params: RobotParameters | None = None,
     tol: float = FK_TOLERANCE,
     max_calls: int = FK_MAX_CALLS,
 ) -> np.ndarray:
     """χ of θ (one sample (n,) or a batch (N, n)) by :func:`newton_fk`, or an error.
 
+    Each start is iterated in turn; a start that converges to an assembly other than the
+    working one (:mod:`~par4_pino.kinematics.modes`) is abandoned for the next.
+
     Args:
         fk_newton, theta, starts, tol, max_calls: see :func:`newton_fk`.
         rod_violation: ``(chi, theta) -> |‖C_i − B_i‖ − l|`` per limb [m], (n,) or (N, n),
             to name the worst sample and limb of a failure.
+        params: the robot, whose working assembly mode the result must be in (None: not
+            checked).
 
     Raises:
+        AssemblyModeError: a start converged, but every converged one outside the working
+            mode; names the mode found, the sample, θ and χ.
         ForwardKinematicsError: no start converged; names θ of the worst sample, its
             residual, the limb that misses most and, for a batch, the sample.
+        ValueError: an empty batch.
     """
-    chi, worst, ok = newton_fk(fk_newton, theta, starts, tol=tol, max_calls=max_calls)
-    if ok:
-        return chi
     theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 2 and theta.shape[0] == 0:
+        raise ValueError(
+            f"theta is an empty batch, shape {theta.shape}: give one sample (n,) or a batch "
+            "(N, n) with N >= 1"
+        )
+    wrong = None
+    chi, worst, ok = None, np.inf, False
+    for start in starts:
+        chi, worst, ok = newton_fk(fk_newton, theta, [start], tol=tol, max_calls=max_calls)
+        if not ok:
+            continue
+        outside = None if params is None else first_outside(params, chi)
+        if outside is None:
+            return chi
+        wrong = (chi, worst, outside)
     th = np.atleast_2d(theta)
+    if wrong is not None:
+        chi, worst, (k, mode) = wrong
+        found = np.atleast_2d(chi)[k]
+        raise AssemblyModeError(
+            mode,
+            found,
+            th[k],
+            worst,
+            detail=describe_mode(params, found),
+            sample=k if theta.ndim == 2 else None,
+        )
     k, limb = 0, None
     if chi is not None and np.all(np.isfinite(chi)):
         with np.errstate(invalid="ignore", over="ignore"):

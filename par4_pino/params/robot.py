@@ -16,9 +16,22 @@ from typing import Any
 
 import numpy as np
 
+from .._io import parse_text_input
 from ..errors import ParameterError
 
 DEFAULT_ROBOT_FILE = Path(__file__).with_name("default_robot.toml")
+#: The home pose χ = (x, y, z, φ) [m, m, m, rad]: the centre of the paper's pick-and-place
+#: cycle (which runs ±0.1525 m along x about it) and the pose of ``par4 info``'s check value.
+#: :func:`load_robot` refuses a robot that cannot reach it in the working assembly mode.
+HOME_POSE = (0.0, 0.0, -0.45, 0.0)
+#: Largest magnitude of any number in a parameter file (SI units, degrees): far beyond any
+#: robot, and small enough that the model's squares and products cannot overflow float64.
+MAX_MAGNITUDE = 1e6
+#: Smallest value of a parameter that must be positive (a length, a mass, the screw lead).
+MIN_POSITIVE = 1e-9
+#: Smallest height of the upper sub-platform's centre above the lower's, as a fraction of the
+#: nominal Δz0, in the working assembly mode (the sub-platforms neither touch nor cross).
+MIN_GAP_FRACTION = 0.01
 #: Limbs of the robot, one actuated joint each (the file gives one entry per limb).
 N_LIMBS = 4
 #: Degrees of freedom of the platform, the pose χ = (x, y, z, φ) (Schönflies motion).
@@ -152,6 +165,20 @@ class RobotParameters:
         """h / 2π [m/rad]: rise of the upper sub-platform per radian of φ."""
         return self.platform.screw_lead / (2.0 * math.pi)
 
+    @property
+    def gap_limits(self) -> tuple[float, float]:
+        """(g_min, g_max) [m]: the working assembly mode keeps the upper sub-platform's centre
+        g = Δz0 + pφ above the lower's with g_min < g < g_max, g_min = Δz0/100 (they neither
+        touch nor cross) and g_max = l, one rod length (the paper gives no screw travel)."""
+        return MIN_GAP_FRACTION * self.platform.height_offset, self.arms.rod_length
+
+    @property
+    def phi_limits(self) -> tuple[float, float]:
+        """(φ_min, φ_max) [rad]: the range of φ of :attr:`gap_limits`, (g − Δz0)/p."""
+        dz0, p = self.platform.height_offset, self.pitch
+        g_min, g_max = self.gap_limits
+        return (g_min - dz0) / p, (g_max - dz0) / p
+
     def to_dict(self) -> dict[str, Any]:
         """The parameters as plain data (angles in radians), for saving beside results."""
         d = asdict(self)
@@ -212,24 +239,39 @@ _SCHEMA: dict[str, dict[str, str]] = {
 def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
     def num(v: Any, what: str = "") -> float:
         if isinstance(v, bool) or not isinstance(v, int | float):
-            raise ParameterError(name, f"expected a number{what}, got {v!r}", src)
-        if not math.isfinite(v):
-            raise ParameterError(name, f"must be finite{what}, got {v!r}", src)
-        return float(v)
+            raise ParameterError(name, f"expected a number{what}, got {_brief(v)}", src)
+        try:
+            f = float(v)
+        except OverflowError:  # an integer beyond float64
+            f = math.inf
+        if not math.isfinite(f):
+            raise ParameterError(name, f"must be finite{what}, got {_brief(v)}", src)
+        if abs(f) > MAX_MAGNITUDE:
+            raise ParameterError(
+                name,
+                f"must be at most {MAX_MAGNITUDE:g} in magnitude{what} (SI units: m, kg, "
+                f"m/s^2; degrees), got {f!r}",
+                src,
+            )
+        return f
 
     if kind == "str":
         if not isinstance(value, str):
-            raise ParameterError(name, f"expected a string, got {value!r}", src)
+            raise ParameterError(name, f"expected a string, got {_brief(value)}", src)
         return value
     if kind in ("pos", "nonneg", "real"):
         v = num(value)
         if kind == "pos" and v <= 0:
             raise ParameterError(name, f"must be positive, got {v!r}", src)
+        if kind == "pos" and v < MIN_POSITIVE:
+            raise ParameterError(name, f"must be at least {MIN_POSITIVE:g}, got {v!r}", src)
         if kind == "nonneg" and v < 0:
             raise ParameterError(name, f"must not be negative, got {v!r}", src)
         return v
     if not isinstance(value, list):
-        raise ParameterError(name, f"expected a list of {N_LIMBS} entries, got {value!r}", src)
+        raise ParameterError(
+            name, f"expected a list of {N_LIMBS} entries, got {_brief(value)}", src
+        )
     if len(value) != N_LIMBS:
         raise ParameterError(
             name, f"expected {N_LIMBS} entries (one per limb), got {len(value)}", src
@@ -240,17 +282,28 @@ def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
         out = []
         for k, p in enumerate(value):
             if not isinstance(p, list) or len(p) != 3:
-                raise ParameterError(name, f"limb {k + 1}: expected [x, y, z], got {p!r}", src)
+                raise ParameterError(
+                    name, f"limb {k + 1}: expected [x, y, z], got {_brief(p)}", src
+                )
             out.append(tuple(num(v, f" (limb {k + 1})") for v in p))
         return tuple(out)
     if kind == "platforms":
         for k, p in enumerate(value):
             if p not in PLATFORMS:
                 raise ParameterError(
-                    name, f"limb {k + 1}: expected 'upper' or 'lower', got {p!r}", src
+                    name, f"limb {k + 1}: expected 'upper' or 'lower', got {_brief(p)}", src
                 )
         return tuple(value)
     raise AssertionError(kind)  # pragma: no cover
+
+
+def _brief(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a hostile value may be huge or deep)."""
+    try:
+        text = repr(value)
+    except (RecursionError, ValueError):  # ValueError: an int too long to print
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> RobotParameters:
@@ -258,7 +311,8 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
 
     Raises:
         ParameterError: naming the field and the reason (missing, unknown, non-finite,
-            negative, wrong count of limbs, inconsistent).
+            negative, out of range, wrong count of limbs, inconsistent, or a geometry that
+            cannot reach :data:`HOME_POSE`).
     """
     if not isinstance(data, dict):
         raise ParameterError("<root>", "expected a table", source)
@@ -310,7 +364,7 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
             raise ParameterError(
                 "base.joint_centres", f"limb {k + 1}: A_i must lie in the base plane z = 0", source
             )
-    return RobotParameters(
+    params = RobotParameters(
         name=vals["name"],
         base=base,
         arms=arms,
@@ -318,25 +372,87 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
         gravity=vals["environment.gravity"],
         source=source,
     )
+    check_home_pose(params)
+    return params
+
+
+def home_reach(params: RobotParameters, chi=HOME_POSE) -> np.ndarray:
+    """Reach margin of every limb at pose χ, (4,): ≥ 0 iff the limb reaches it.
+
+    The closed form of the inverse kinematics (``KinematicModel.inverse_kinematics``) in
+    numpy: with d = R_iᵀ(C_i − A_i), K = (‖d‖² + b² − l²)/(2b) and ρ² = d_x² + d_y², eq (1)
+    has a solution θ_i iff the margin 1 − K²/ρ² is ≥ 0.
+    """
+    d = _limb_offsets(params, chi)
+    b, l_len = params.arms.inner_length, params.arms.rod_length
+    K = (np.sum(d * d, axis=1) + b**2 - l_len**2) / (2 * b)
+    rho2 = d[:, 0] ** 2 + d[:, 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 1.0 - K**2 / rho2
+
+
+def _limb_offsets(params: RobotParameters, chi) -> np.ndarray:
+    """d_i = R_iᵀ(C_i − A_i) at pose χ, (4, 3) [m]: each attachment point in its limb's frame."""
+    x, y, z, phi = (float(v) for v in chi)
+    lift = params.platform.height_offset + params.pitch * phi
+    c = np.array([x, y, z]) + params.c + np.outer(params.on_upper * lift, (0.0, 0.0, 1.0))
+    return np.einsum("kji,kj->ki", params.R, c - params.a)
+
+
+def check_home_pose(params: RobotParameters) -> None:
+    """Refuse a robot that cannot reach :data:`HOME_POSE` in the working assembly mode.
+
+    Raises:
+        ParameterError: naming the geometry: the limb and its lengths b and l against the
+            distances from its attachment point to its elbow circle, or the sub-platforms'
+            offset Δz0 against :attr:`RobotParameters.gap_limits`.
+    """
+    src = params.source
+    home = "(" + ", ".join(f"{v:g}" for v in HOME_POSE) + ")"
+    margin = home_reach(params)
+    bad = np.flatnonzero(~(margin >= 0))
+    if not bad.size:
+        _check_gap(params, src)
+        return
+    k = int(bad[0])
+    b, l_len = params.arms.inner_length, params.arms.rod_length
+    d = _limb_offsets(params, HOME_POSE)[k]
+    rho = math.hypot(d[0], d[1])
+    near = math.sqrt(max(float(d @ d) + b * b - 2 * b * rho, 0.0))
+    far = math.sqrt(float(d @ d) + b * b + 2 * b * rho)
+    rod = "short" if l_len < near else "long"
+    raise ParameterError(
+        "geometry",
+        f"limb {k + 1} cannot reach the home pose chi = {home} [m, m, m, rad]: its rod "
+        f"(arms.rod_length = {l_len:g} m) is too {rod}: its attachment point C_{k + 1} is "
+        f"{near:.4g} to {far:.4g} m from the points of its elbow circle (arms.inner_length = "
+        f"{b:g} m about base.joint_centres[{k}]); are the lengths in metres?",
+        src,
+    )
+
+
+def _check_gap(params: RobotParameters, src: str | None) -> None:
+    dz0 = params.platform.height_offset
+    g_min, g_max = params.gap_limits
+    if not (dz0 > 0 and g_min < dz0 < g_max):
+        raise ParameterError(
+            "platform.height_offset",
+            f"the upper sub-platform must sit above the lower one by less than a rod length "
+            f"(0 < dz0 < arms.rod_length = {params.arms.rod_length:g} m), got {dz0:g} m",
+            src,
+        )
 
 
 def load_robot(path: str | Path | None = None) -> RobotParameters:
     """Load and validate a robot parameter file (TOML); the default robot if ``path`` is None.
 
     Raises:
-        ParameterError: if the file is missing, not TOML, or any field is invalid.
+        ParameterError: if the file is missing, not UTF-8, not TOML, any field is invalid,
+            or the robot cannot reach :data:`HOME_POSE` (naming the geometry).
     """
     p = DEFAULT_ROBOT_FILE if path is None else Path(path)
-    src = str(p)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError("<file>", f"cannot read: {exc.strerror or exc}", src) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("<file>", f"not valid TOML: {exc}", src) from None
-    return parameters_from_dict(data, source=src)
+    data = parse_text_input(p, tomllib.loads, kind="TOML")
+    return parameters_from_dict(data, source=str(p))
 
 
 def dataclass_field_names(cls: type) -> list[str]:

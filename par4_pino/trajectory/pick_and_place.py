@@ -19,6 +19,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+#: Most samples a cycle may have: every trajectory, feedforward and simulation is bounded by
+#: it (1e6 samples is 100 s at the default 1e-4 s, and ~1 GB of arrays for a simulation).
+MAX_SAMPLES = 1_000_000
+
 
 def poly4567(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """s(τ) and its first three derivatives with respect to τ."""
@@ -41,7 +45,8 @@ class PickAndPlaceSpec:
         rotation: end-effector rotation Δφ over the cycle [rad].
         phi0: end-effector angle at t = 0 [rad].
         duration: T [s].
-        dt: sample time [s].
+        dt: sample time [s]; dt divides T, and the cycle has at most :data:`MAX_SAMPLES`
+            samples T/dt + 1.
     """
 
     start: tuple[float, float, float] = (-0.1525, 0.0, -0.45)
@@ -76,6 +81,12 @@ class PickAndPlaceSpec:
                 f"trajectory dt must be in (0, duration = {self.duration}] [s], got {self.dt!r}"
             )
         steps = self.duration / self.dt
+        if steps + 1 > MAX_SAMPLES:
+            raise ValueError(
+                f"trajectory duration = {self.duration!r} s at dt = {self.dt!r} s would have "
+                f"{steps + 1:.6g} samples, more than the limit of {MAX_SAMPLES} (MAX_SAMPLES): "
+                "use a larger dt or a shorter duration"
+            )
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise ValueError(
                 f"trajectory dt = {self.dt!r} s must divide duration = {self.duration!r} s "

@@ -1,0 +1,53 @@
+"""The finiteness gate: every public output passes here, so no result is silently NaN or inf.
+
+Finite inputs can still give non-finite results: float64 overflows past 1.8e308 (a huge
+velocity squared, a huge mass times an acceleration), and 0/0 gives NaN. The public entry
+points (the :class:`~par4_pino.Robot`'s methods, the compiled models, the complete model's
+inverse dynamics, the trajectory and the feedforward, the CLI's data outputs) call
+:func:`check_finite` on what they return; it raises :class:`~par4_pino.errors.NonFiniteError`
+naming the quantity, the first bad entry and the inputs of that sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .errors import NonFiniteError
+
+__all__ = ["check_finite"]
+
+
+def check_finite(
+    quantity: str, value: Any, *, inputs: Mapping[str, Any] | None = None, hint: str = ""
+) -> Any:
+    """Return ``value`` unchanged if every entry is finite; else raise NonFiniteError.
+
+    Args:
+        quantity: what ``value`` is, for the message (``"forward_dynamics"``).
+        value: an array (one sample or a batch, time first) or a tuple of arrays.
+        inputs: name -> the input arrays that produced it; the error shows those of the
+            offending sample (the row of a batch input whose length matches the batch).
+        hint: the reason to give instead of the default (float64 overflow).
+
+    Raises:
+        NonFiniteError: naming the quantity, the index and value of the first non-finite
+            entry, and the inputs of that sample.
+    """
+    if isinstance(value, tuple):
+        for k, part in enumerate(value):
+            check_finite(f"{quantity}[{k}]", part, inputs=inputs, hint=hint)
+        return value
+    a = np.asarray(value)
+    if a.dtype.kind not in "fc" or np.isfinite(a).all():
+        return value
+    index = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+    shown = {}
+    for name, x in (inputs or {}).items():
+        arr = np.asarray(x, dtype=float)
+        if a.ndim >= 2 and arr.ndim >= 2 and arr.shape[0] == a.shape[0]:
+            arr = arr[index[0]]  # the offending sample of a batch
+        shown[name] = tuple(arr.ravel().tolist()) if arr.ndim else float(arr)
+    raise NonFiniteError(quantity, index, a[index], shown, hint)
