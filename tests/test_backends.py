@@ -182,7 +182,7 @@ def _fake_distributed(log: _Log, *, fail: str = "", close_fails: str = "") -> ty
             self.close = closer("cluster")
 
     class Client:
-        def __init__(self, address):
+        def __init__(self, address, timeout=None):
             step("client")
             self.close = closer("client")
 
@@ -194,8 +194,17 @@ def _fake_distributed(log: _Log, *, fail: str = "", close_fails: str = "") -> ty
             step("executor")
             return InlineExecutor()
 
+    class Comm:
+        async def close(self):
+            pass
+
+    async def connect(address, timeout=None):  # the handshake the backend probes first
+        return Comm()
+
     mod = types.ModuleType("distributed")
     mod.LocalCluster, mod.Client = LocalCluster, Client
+    mod.comm = types.ModuleType("distributed.comm")
+    mod.comm.connect = connect
     return mod
 
 

@@ -92,7 +92,10 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _error(message: str, status: int) -> int:
-    sys.stderr.write(f"{PROG}: error: {message}\n")
+    try:  # stderr may be closed too (2>&-): the exit status still tells
+        sys.stderr.write(f"{PROG}: error: {message}\n")
+    except (AttributeError, OSError):
+        pass
     return status
 
 

@@ -20,6 +20,8 @@ raising :class:`UsageError` (exit 2), a :class:`par4_pino.errors.Par4Error` or a
 from __future__ import annotations
 
 import argparse
+import errno
+import io
 import json
 import math
 import re
@@ -32,6 +34,8 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
+
+from par4_pino._checks import check_finite
 
 if TYPE_CHECKING:  # pragma: no cover
     from par4_pino.robot import Robot
@@ -208,6 +212,17 @@ def finite_float(text: str) -> float:
     return value
 
 
+class ClosedOutput(io.TextIOBase):
+    """Standard output of a process started without one (``par4 ik ... >&-``): a command that
+    writes to it fails with one line (an OSError), one that writes only files works."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "standard output is closed")
+
+
 class Context:
     """What a command needs beyond its arguments: the robot (loaded on first use), streams.
 
@@ -223,8 +238,8 @@ class Context:
         stderr: IO[str] | None = None,
     ):
         self.robot_file = None if robot_file is None else Path(robot_file)
-        self.stdout = stdout if stdout is not None else sys.stdout
-        self.stderr = stderr if stderr is not None else sys.stderr
+        self.stdout = stdout if stdout is not None else (sys.stdout or ClosedOutput())
+        self.stderr = stderr if stderr is not None else (sys.stderr or io.StringIO())
 
     @cached_property
     def robot(self) -> Robot:
@@ -278,6 +293,9 @@ def dump_json(obj: Any, stream: IO[str], *, compact: bool = False) -> None:
     stream.write(text + "\n")
 
 
+_CSV_ROWS = 4096
+
+
 def write_csv(
     stream: IO[str],
     header: Sequence[str],
@@ -291,18 +309,26 @@ def write_csv(
     same float64 values; ``-0.0`` is written as ``0.0``. With ``time_step``, the first column
     (time) is rounded to the decimals of the sample time (``0.0003``, not
     ``0.00030000000000000003``).
+
+    Raises:
+        NonFiniteError: a column holds NaN or inf (nothing is written).
     """
     data = np.column_stack([np.asarray(c, dtype=float) for c in columns]) + 0.0  # no -0.0
     if data.shape[1] != len(header):
         raise ValueError(f"{len(header)} header names for {data.shape[1]} columns")
+    if not np.isfinite(data).all():  # the finiteness gate, naming the column
+        k, j = np.argwhere(~np.isfinite(data))[0]
+        check_finite(f"column {header[j]!r}", data[:, j], inputs={header[0]: data[k : k + 1, 0]})
     stream.write(",".join(header) + "\n")
     fmt_t = repr
     if time_step is not None:
         digits = next((d for d in range(17) if round(time_step, d) == time_step), 16)
         fmt_t = lambda v: repr(round(v, digits) + 0.0)  # noqa: E731
-    stream.writelines(
-        ",".join([fmt_t(row[0]), *map(repr, row[1:])]) + "\n" for row in data.tolist()
-    )
+    for lo in range(0, len(data), _CSV_ROWS):  # in blocks: no list of every row in memory
+        stream.writelines(
+            ",".join([fmt_t(row[0]), *map(repr, row[1:])]) + "\n"
+            for row in data[lo : lo + _CSV_ROWS].tolist()
+        )
 
 
 def fmt_vec(values: Iterable[float], spec: str = ".6g") -> str:

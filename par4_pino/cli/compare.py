@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
+from par4_pino._io import output_dir, output_lock
 from par4_pino.cli._core import (
     Context,
     add_backend,
@@ -73,12 +73,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     ),
 )
 def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
-    from par4_pino.analysis.optimisers import (
-        check_comparison,
-        compare_optimisers,
-        write_comparison_outputs,
-    )
-    from par4_pino.optimisation import make_backend
+    from par4_pino.analysis.optimisers import check_comparison
     from par4_pino.optimisation.objective import WidthsObjective
     from par4_pino.trajectory import PickAndPlaceSpec
 
@@ -94,8 +89,15 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
         objective = WidthsObjective(
             args.objective, args.settle_time, robot=ctx.robot.params, trajectory=trajectory
         )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out)
+    with output_lock(out):  # one run per output directory
+        return _compare(args, ctx, objective, methods, seeds, population, budget, out)
+
+
+def _compare(args, ctx: Context, objective, methods, seeds, population, budget, out) -> int:
+    """``par4 compare-optimizers`` once it holds the lock of its output directory."""
+    from par4_pino.analysis.optimisers import compare_optimisers, write_comparison_outputs
+    from par4_pino.optimisation import make_backend
 
     def note(method: str, seed: int, result) -> None:
         ctx.note(

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from par4_pino._checks import check_finite
+from par4_pino._io import output_lock
 from par4_pino.cli._core import (
     Context,
     UsageError,
@@ -102,6 +104,8 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         engine=args.engine,
         **options,
     )
+    for name in ("theta", "dtheta", "tau"):  # no NaN run reported or saved as a result
+        check_finite(f"simulated {name}", getattr(result, name), inputs={"t": result.t})
     m = result.metrics()
     if args.out:
         result.save(args.out)
@@ -149,9 +153,7 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
 )
 def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.optimisation.bat import check_budget
-    from par4_pino.optimisation.checkpoint import CheckpointError, read_checkpoint
     from par4_pino.optimisation.objective import WidthsObjective
-    from par4_pino.optimisation.widths import optimize_widths, save_widths
 
     check_backend(args)
     with usage_errors():
@@ -163,6 +165,16 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
         raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
     objective = WidthsObjective(args.objective, robot=ctx.robot.params)
     checkpoint = out.with_suffix(".checkpoint.npz")
+    # one run per output: a second one writing the same widths or checkpoint is refused
+    with output_lock(out), output_lock(checkpoint):
+        return _optimize(args, ctx, objective, out, checkpoint)
+
+
+def _optimize(args, ctx: Context, objective, out: Path, checkpoint: Path) -> int:
+    """``par4 optimize`` once it holds the locks of its output and checkpoint."""
+    from par4_pino.optimisation.checkpoint import CheckpointError, read_checkpoint
+    from par4_pino.optimisation.widths import optimize_widths, save_widths
+
     resume = args.resume
     finished = False
     if checkpoint.exists() and not (args.resume or args.overwrite):

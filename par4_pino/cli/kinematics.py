@@ -94,7 +94,6 @@ def dependency_versions() -> dict[str, str | None]:
 
 def compiled_model_status(ctx: Context) -> dict[str, Any]:
     """Load (or compile) the robot's model library; say which, where, and how long it took."""
-    start = time.time()
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -109,9 +108,8 @@ def compiled_model_status(ctx: Context) -> dict[str, Any]:
         "reason": "; ".join(str(w.message) for w in caught) or None,
         "functions": len(lib),
     }
-    if lib.compiled and lib.path is not None:
-        fresh = lib.path.stat().st_mtime >= start - 1e-3
-        status["action"] = "compiled now" if fresh else "loaded from cache"
+    if lib.compiled:
+        status["action"] = lib.origin  # compiled now, loaded from cache, or built by another
     return status
 
 
@@ -268,17 +266,25 @@ def _fk_arguments(p: argparse.ArgumentParser) -> None:
     help="forward kinematics: the pose (x, y, z, phi) of joint angles theta",
     arguments=_fk_arguments,
     description="Forward kinematics by Newton's method: the pose chi = (x, y, z, phi) "
-    "[m, m, m, rad] of the joint angles T1..T4 [rad].",
+    "[m, m, m, rad] of the joint angles T1..T4 [rad], its residual (the largest rod-length "
+    "error of eq 1) and its assembly mode; a pose outside the working mode is an error.",
 )
 def fk(args: argparse.Namespace, ctx: Context) -> int:
-    """Print χ of θ (raises ConvergenceError if Newton's method fails)."""
+    """Print χ of θ, its residual and assembly mode (raises ForwardKinematicsError if Newton's
+    method fails or finds another assembly mode)."""
     theta = np.array([args.T1, args.T2, args.T3, args.T4])
     guess = None if args.guess is None else np.array(args.guess)
     if args.degrees:
         theta = np.radians(theta)
         if guess is not None:
             guess[3] = math.radians(guess[3])
-    chi = ctx.robot.forward_kinematics(theta, guess=guess)
+    from par4_pino.kinematics import describe_mode
+
+    robot = ctx.robot
+    chi = robot.forward_kinematics(theta, guess=guess)
+    residual = float(robot.rod_residual(chi, theta))
+    mode = robot.assembly_mode(chi)
+    detail = describe_mode(robot.params, chi)
     if args.json:
         dump_json(
             {
@@ -286,12 +292,18 @@ def fk(args: argparse.Namespace, ctx: Context) -> int:
                 "theta": theta,
                 "chi": chi,
                 "guess": guess,
-                "units": {"theta": "rad", "chi": "m, m, m, rad"},
+                "residual": residual,
+                "assembly_mode": mode,
+                "assembly_mode_detail": detail,
+                "units": {"theta": "rad", "chi": "m, m, m, rad", "residual": "m"},
             },
             ctx.stdout,
         )
         return 0
-    ctx.stdout.write(f"theta = {fmt_vec(theta, '.9f')} rad\n")
-    ctx.stdout.write(f"chi   = {fmt_vec(chi, '.9f')} [m, m, m, rad]\n")
-    ctx.stdout.write(f"phi   = {math.degrees(chi[3]):.6f} deg\n")
+    w = ctx.stdout.write
+    w(f"theta = {fmt_vec(theta, '.9f')} rad\n")
+    w(f"chi   = {fmt_vec(chi, '.9f')} [m, m, m, rad]\n")
+    w(f"phi   = {math.degrees(chi[3]):.6f} deg\n")
+    w(f"residual = {residual:.3g} m (largest rod-length error of eq 1)\n")
+    w(f"assembly mode: {mode}: {detail}\n")
     return 0

@@ -27,16 +27,17 @@ def _arguments(p: argparse.ArgumentParser) -> None:
 def reproduce_command(args: argparse.Namespace, ctx: Context) -> int:
     from dataclasses import replace
 
-    from par4_pino.cli._core import UsageError
+    from par4_pino._io import output_lock
+    from par4_pino.cli._core import usage_errors
     from par4_pino.report import ReproduceSettings, reproduce
 
     s = ReproduceSettings.quick() if args.quick else ReproduceSettings()
     changes = {
         k: v for k, v in (("iterations", args.iterations), ("bats", args.bats)) if v is not None
     }
-    if changes.get("bats", 1) < 1 or changes.get("iterations", 0) < 0:
-        raise UsageError("--bats must be ≥ 1 and --iterations ≥ 0")
-    s = replace(s, seed=args.seed, **changes)
-    report = reproduce(args.out, s, robot=ctx.robot, progress=ctx.note)
+    with usage_errors():  # the settings check budget and seed before any stage runs
+        s = replace(s, seed=args.seed, **changes)
+    with output_lock(args.out):  # one run per output directory
+        report = reproduce(args.out, s, robot=ctx.robot, progress=ctx.note)
     ctx.note(f"report: {report} and {report.with_suffix('.html')}")
     return 0

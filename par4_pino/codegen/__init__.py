@@ -10,7 +10,8 @@
 * :func:`export_c_library` writes a standalone C library (source, header, build script,
   README).
 
-This package depends only on casadi, numpy, the standard library and :mod:`par4_pino.errors`.
+This package depends only on casadi, numpy, the standard library and the leaf modules
+:mod:`par4_pino.errors` and ``par4_pino._io`` (temporary files).
 """
 
 from par4_pino.codegen.build import (

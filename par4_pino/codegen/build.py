@@ -10,7 +10,8 @@ The key is a sha256 over the library name, every function's ``serialize()`` stri
 name), the CasADi version, the compiler path, command and ``--version`` output, the flags, the
 code-generation options, the block kernels, ``platform.machine()``, ``platform.system()`` and
 ``sys.implementation.cache_tag``. A library is built into a temporary directory next to the
-artefact and moved into place with :func:`os.replace`, so readers never see a partial file.
+artefact and moved into place with :func:`os.replace`, so readers never see a partial file;
+a temporary directory left by a build killed with SIGKILL is removed by the next build.
 """
 
 from __future__ import annotations
@@ -31,11 +32,12 @@ import time
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import casadi
 
+from par4_pino._io import clean_stale_temporaries, temp_prefix
 from par4_pino.codegen._generate import CODEGEN_OPTIONS, check_functions, check_name, generate_c
 from par4_pino.codegen.errors import CodegenError, CodegenWarning
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
@@ -242,12 +244,25 @@ def compile_functions(
     lib, _ = _load(art, name, key, funcs, blocks)
     if lib is not None:
         logger.debug("cache hit for %r: %s", name, art.so)
-        return lib
+        return replace(lib, origin="loaded from cache")
+    for attempt in (1, 2):
+        try:
+            with _locked(art.lock):
+                return _load_or_build(art, name, key, funcs, blocks, tool, flags)
+        except _FallbackError as exc:
+            return _fallback(funcs, name, str(exc))
+        except FileNotFoundError as exc:  # the cache directory was removed during the build
+            if attempt == 2 or not _remade(directory):
+                return _fallback(funcs, name, f"cache directory vanished during the build: {exc}")
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _remade(directory: Path) -> bool:
     try:
-        with _locked(art.lock):
-            return _load_or_build(art, name, key, funcs, blocks, tool, flags)
-    except _FallbackError as exc:
-        return _fallback(funcs, name, str(exc))
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return True
 
 
 def _load_or_build(
@@ -263,7 +278,7 @@ def _load_or_build(
     lib, why = _load(art, name, key, funcs, blocks)
     if lib is not None:
         logger.debug("reusing %s built by another process", art.so)
-        return lib
+        return replace(lib, origin="reused (built by another process)")
     if art.so.exists() or art.meta.exists():
         logger.warning("rebuilding %s: %s", art.so, why)
     else:
@@ -272,7 +287,7 @@ def _load_or_build(
     lib, why = _load(art, name, key, funcs, blocks)
     if lib is None:
         raise CodegenError(f"freshly built library {art.so} cannot be used: {why}")
-    return lib
+    return replace(lib, origin="compiled now")
 
 
 def _blocks(funcs: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:
@@ -396,7 +411,8 @@ def _build(
     flags: tuple[str, ...],
 ) -> None:
     """Generate, compile and atomically install the artefact and its sidecar."""
-    tmp = Path(tempfile.mkdtemp(prefix=f".{art.so.stem}.", suffix=".tmp", dir=art.so.parent))
+    clean_stale_temporaries(art.so.parent, f".{name}-")  # builds killed by SIGKILL
+    tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(art.so.stem), suffix=".tmp", dir=art.so.parent))
     try:
         t0 = time.perf_counter()
         source = generate_c(funcs, tmp, name)

@@ -46,6 +46,9 @@ class FunctionLibrary:
             same library; used by :meth:`evaluator` for large batches. Empty when symbolic;
             functions with large inputs/outputs have none.
         block_size: samples per block kernel (0 when there are none).
+        origin: how this process got it: ``"compiled now"`` (built by this call),
+            ``"loaded from cache"``, ``"reused (built by another process)"`` (a concurrent
+            build finished first), or ``"symbolic"``.
     """
 
     name: str
@@ -55,6 +58,7 @@ class FunctionLibrary:
     key: str
     blocks: dict[str, casadi.Function] = field(default_factory=dict, repr=False)
     block_size: int = 0
+    origin: str = "symbolic"
     _evaluators: dict[str, BatchEvaluator] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )

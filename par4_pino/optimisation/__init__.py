@@ -5,7 +5,8 @@ standard library; dask, nevergrad and scipy lazily): an objective is any picklab
 callable ``(P, d) -> (P,)`` (see :mod:`.backends`). :mod:`.objective` and :mod:`.widths` are
 the robot's: the closed-loop objective of the fuzzy widths and the BA-TFFPD study. Bad
 arguments raise :class:`OptimisationInputError` (a ``ValueError``), a missing optional package
-:class:`MissingDependencyError` (an ``ImportError``); both are ``Par4Error``.
+:class:`MissingDependencyError` (an ``ImportError``), an unusable Dask scheduler
+:class:`SchedulerError` (a ``ConnectionError``); all are ``Par4Error``.
 """
 
 from .backends import (
@@ -15,6 +16,7 @@ from .backends import (
     Objective,
     OptimisationInputError,
     Pointwise,
+    SchedulerError,
     make_backend,
 )
 from .baselines import differential_evolution, nevergrad_optimize, random_search
@@ -31,6 +33,7 @@ __all__ = [
     "OptimisationInputError",
     "OptimisationResult",
     "Pointwise",
+    "SchedulerError",
     "bat_optimize",
     "differential_evolution",
     "make_backend",

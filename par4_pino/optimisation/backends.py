@@ -30,15 +30,24 @@ Backends (one interface, :class:`Backend`; make them with :func:`make_backend`):
 
 Errors: a bad argument (to :func:`make_backend`, the optimisers or the baselines) raises
 :class:`OptimisationInputError`; a missing optional package raises
-:class:`MissingDependencyError` naming the extra to install. Both are
-:class:`~par4_pino.errors.Par4Error` (one line from the CLI) and also the builtin a caller
-would catch (``ValueError``, ``ImportError``).
+:class:`MissingDependencyError` naming the extra to install; a Dask scheduler that cannot be
+reached, does not complete its handshake within :func:`dask_connect_timeout` or does not speak
+Dask raises :class:`SchedulerError`. All are :class:`~par4_pino.errors.Par4Error` (one line
+from the CLI) and also the builtin a caller would catch (``ValueError``, ``ImportError``,
+``ConnectionError``). A local cluster's workers ignore SIGINT, so a Ctrl-C interrupts the
+calling process, which closes them quietly.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import importlib
+import logging
+import math
 import os
+import signal
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
@@ -50,6 +59,9 @@ import numpy as np
 from ..errors import Par4Error
 
 BACKEND_NAMES: tuple[str, ...] = ("serial", "batched", "process", "dask")
+#: Seconds to connect to a Dask scheduler and complete its handshake before giving up
+#: (overridden by the environment variable ``PAR4_DASK_TIMEOUT``).
+DASK_CONNECT_TIMEOUT = 10.0
 
 
 class OptimisationInputError(Par4Error, ValueError):
@@ -80,6 +92,43 @@ class MissingDependencyError(Par4Error, ImportError):
 
     def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
         return type(self), (self.package, self.extra, self.needed_by, self.detail)
+
+
+class SchedulerError(Par4Error, ConnectionError):
+    """The Dask scheduler cannot be used: no connection, no handshake in time, or the server
+    at the address does not speak Dask's protocol.
+
+    Attributes:
+        address: the scheduler address given.
+        reason: what went wrong.
+    """
+
+    def __init__(self, address: str, reason: str):
+        self.address = address
+        self.reason = reason
+        super().__init__(f"Dask scheduler {address}: {reason}")
+
+
+def dask_connect_timeout(timeout: float | None = None) -> float:
+    """The connect-and-handshake timeout [s]: ``timeout``, else ``$PAR4_DASK_TIMEOUT``, else
+    :data:`DASK_CONNECT_TIMEOUT`.
+
+    Raises:
+        OptimisationInputError: not a positive finite number of seconds.
+    """
+    source = "timeout"
+    if timeout is None:
+        env = os.environ.get("PAR4_DASK_TIMEOUT", "").strip()
+        timeout, source = (env, "PAR4_DASK_TIMEOUT") if env else (DASK_CONNECT_TIMEOUT, "")
+    try:
+        value = float(timeout)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise OptimisationInputError(
+            f"{source or 'timeout'} must be a positive number of seconds, got {timeout!r}"
+        )
+    return value
 
 
 def require(module: str, *, package: str, extra: str, needed_by: str) -> ModuleType:
@@ -167,7 +216,7 @@ def check_values(values: Any, n_rows: int, objective: Any) -> np.ndarray:
     """Validate what an objective returned: a float array of shape ``(n_rows,)``.
 
     Raises:
-        ValueError: wrong shape or not convertible to float; names the objective.
+        ValueError: wrong shape, not convertible to float, or -inf; names the objective.
     """
     try:
         out = np.asarray(values, dtype=float)
@@ -179,6 +228,12 @@ def check_values(values: Any, n_rows: int, objective: Any) -> np.ndarray:
         raise ValueError(
             f"objective {objective_identity(objective)} returned shape {out.shape} for "
             f"{n_rows} candidates; expected ({n_rows},)"
+        )
+    if (out == -np.inf).any():
+        k = int(np.argmax(out == -np.inf))
+        raise ValueError(
+            f"objective {objective_identity(objective)} returned -inf for candidate {k}: "
+            "no minimum is -inf (NaN or +inf mark a failed evaluation)"
         )
     return out
 
@@ -318,7 +373,13 @@ def check_backend_options(
     return workers
 
 
-def make_backend(name: str, *, workers: int | None = None, scheduler: str | None = None) -> Backend:
+def make_backend(
+    name: str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    timeout: float | None = None,
+) -> Backend:
     """Create an evaluation backend.
 
     Args:
@@ -329,11 +390,15 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
             ``serial``/``batched``.
         scheduler: ``dask`` only: scheduler address (``"tcp://host:port"``); ``None`` starts a
             local cluster that :meth:`Backend.close` shuts down (a remote one is left running).
+        timeout: ``dask`` only: seconds to connect and complete the handshake (default
+            :func:`dask_connect_timeout`).
 
     Raises:
         OptimisationInputError: (a ``ValueError``) unknown name (the message lists the allowed
             ones), or an argument the backend does not take.
         MissingDependencyError: (an ``ImportError``) ``dask`` without dask[distributed].
+        SchedulerError: (a ``ConnectionError``) the scheduler cannot be reached in time or
+            does not speak Dask's protocol.
     """
     workers = check_backend_options(name, workers=workers, scheduler=scheduler)
     if name == "serial":
@@ -354,32 +419,39 @@ def make_backend(name: str, *, workers: int | None = None, scheduler: str | None
         return ExecutorBackend(
             pool, "process", n_chunks=n, on_close=[lambda: pool.shutdown(wait=True)]
         )
-    return _make_dask_backend(workers, scheduler)
+    return _make_dask_backend(workers, scheduler, timeout)
 
 
-def _make_dask_backend(workers: int | None, scheduler: str | None) -> Backend:
+def _make_dask_backend(
+    workers: int | None, scheduler: str | None, timeout: float | None = None
+) -> Backend:
     distributed = require(
         "distributed",
         package="dask[distributed]",
         extra="distributed",
         needed_by="the 'dask' backend",
     )
+    seconds = dask_connect_timeout(timeout)
+    if scheduler is not None:
+        _probe_scheduler(distributed, scheduler, seconds)
     # Closers of what exists so far, in closing order (client before its cluster). If any
     # step raises, everything already started is closed before the error propagates.
     on_close: list[Callable[[], Any]] = []
     try:
         if scheduler is None:
-            cluster = distributed.LocalCluster(
-                n_workers=workers or 2,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-            )
-            on_close.append(cluster.close)
-            client = distributed.Client(cluster)
+            with _sigint_ignored():  # the workers inherit it: Ctrl-C reaches this process only
+                cluster = distributed.LocalCluster(
+                    n_workers=workers or 2,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.CRITICAL,  # task errors reach us as exceptions
+                )
+            on_close.append(_quietly(cluster.close))
+            client = distributed.Client(cluster, timeout=seconds)
         else:
-            client = distributed.Client(scheduler)
-        on_close.insert(0, client.close)
+            client = distributed.Client(scheduler, timeout=seconds)
+        on_close.insert(0, _quietly(client.close))
         n_chunks = workers or max(1, sum(client.nthreads().values()))
         # pure=False: every chunk is a fresh task (no key deduplication across iterations).
         executor = client.get_executor(pure=False)
@@ -388,5 +460,70 @@ def _make_dask_backend(workers: int | None, scheduler: str | None) -> Backend:
             close_all(on_close)
         except BaseException as cleanup:  # noqa: BLE001 - the original error wins
             exc.add_note(f"while cleaning up: {type(cleanup).__name__}: {cleanup}")
+        if isinstance(exc, OSError | TimeoutError) and scheduler is not None:
+            raise SchedulerError(scheduler, f"{type(exc).__name__}: {exc}") from exc
         raise
     return ExecutorBackend(executor, "dask", n_chunks=n_chunks, on_close=on_close)
+
+
+def _probe_scheduler(distributed: ModuleType, address: str, timeout: float) -> None:
+    """Connect to ``address`` and complete Dask's handshake within ``timeout`` seconds.
+
+    ``distributed.Client`` waits for the handshake without a limit (a server that accepts and
+    never speaks hangs it), and reads another protocol's bytes as a frame length (an HTTP
+    server's reply asks for exabytes); the probe turns both into one error.
+
+    Raises:
+        SchedulerError: no connection, no handshake within ``timeout``, or not Dask.
+    """
+    connect = distributed.comm.connect  # imported by distributed itself
+
+    async def probe() -> None:
+        # the connection itself within 0.8 timeout (so a refused one says so), the whole
+        # handshake within the timeout
+        comm = await asyncio.wait_for(connect(address, timeout=0.8 * timeout), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(probe())
+    except TimeoutError:
+        raise SchedulerError(
+            address, f"no Dask handshake within {timeout:g} s (is a Dask scheduler listening?)"
+        ) from None
+    except (MemoryError, OverflowError) as exc:  # a length read from another protocol's bytes
+        raise SchedulerError(
+            address, f"the server does not speak Dask's protocol ({type(exc).__name__})"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - bad address, refused, reset, garbage
+        cause = f" ({exc.__cause__})" if exc.__cause__ else ""
+        raise SchedulerError(address, f"cannot connect: {exc}{cause}") from None
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT while worker processes start (they inherit it across exec), so a Ctrl-C
+    interrupts this process, which closes them, instead of printing their tracebacks."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _quietly(close: Callable[[], Any]) -> Callable[[], Any]:
+    """``close`` with distributed's log messages silenced (they would print what a Ctrl-C or
+    a failed task already reports as one error)."""
+
+    def run() -> Any:
+        log = logging.getLogger("distributed")
+        level = log.level
+        log.setLevel(logging.CRITICAL)
+        try:
+            return close()
+        finally:
+            log.setLevel(level)
+
+    return run

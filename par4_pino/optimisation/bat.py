@@ -242,7 +242,8 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
 
     Raises:
         OptimisationInputError: (a ``ValueError``) not 1-D, different shapes, empty,
-            non-finite, or ``upper <= lower`` somewhere (the message names the coordinate).
+            non-finite, ``upper <= lower`` somewhere, or ``upper - lower`` beyond float64
+            (the message names the coordinate).
     """
     lo = np.array(lower, dtype=float, ndmin=1)
     hi = np.array(upper, dtype=float, ndmin=1)
@@ -267,6 +268,13 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
         k = int(bad[0])
         raise OptimisationInputError(
             f"bounds inverted or equal at index {k}: lower={lo[k]!r} >= upper={hi[k]!r}"
+        )
+    with np.errstate(over="ignore"):
+        bad = np.flatnonzero(~np.isfinite(hi - lo))
+    if bad.size:
+        k = int(bad[0])
+        raise OptimisationInputError(
+            f"box too wide at index {k}: upper - lower = {hi[k]!r} - {lo[k]!r} overflows float64"
         )
     return lo, hi
 
@@ -648,6 +656,33 @@ def _save(
     write_checkpoint(path, arrays, meta)
 
 
+#: What a checkpoint's arrays may hold beyond finite numbers: a failed evaluation is a NaN
+#: (or +inf) value and a fitness of +inf (never best), so a best of +inf means none succeeded
+#: yet; -inf is refused by the objective's check (:func:`~.backends.check_values`).
+_RESTORED_NONFINITE = {
+    "values": "nan or +inf",
+    "fitness": "+inf",
+    "best_f": "+inf",
+    "history_best": "+inf",
+}
+
+
+def _check_restored(path, name: str, a: np.ndarray) -> None:
+    """Refuse an array holding what no run writes (NaN positions, a best of -inf, ...)."""
+    allowed = _RESTORED_NONFINITE.get(name)
+    ok = np.isfinite(a)
+    if allowed is not None:
+        ok |= a == np.inf
+    if allowed == "nan or +inf":
+        ok |= np.isnan(a)
+    if not ok.all():
+        k = tuple(int(i) for i in np.argwhere(~ok)[0])
+        what = "finite values" if allowed is None else f"finite values or {allowed}"
+        raise CheckpointError(
+            path, f"array {name!r} holds {a[k]} at index {k}; a run writes only {what}"
+        )
+
+
 def _restore(ckpt, settings: dict[str, Any], obj_digest: str, P: int, d: int, N: int) -> dict:
     meta, arr, path = ckpt.meta, ckpt.arrays, ckpt.path
     if meta.get("algorithm") != "bat":
@@ -686,6 +721,7 @@ def _restore(ckpt, settings: dict[str, Any], obj_digest: str, P: int, d: int, N:
             raise CheckpointError(
                 path, f"array {name!r} has shape {a.shape} {a.dtype}, expected {shape} float64"
             )
+        _check_restored(path, name, a)
     rng = np.random.Generator(np.random.PCG64())
     try:
         rng.bit_generator.state = meta["rng_state"]

@@ -4,10 +4,11 @@ A checkpoint is one ``.npz`` file (numpy's zip of ``.npy`` arrays, read with
 ``allow_pickle=False``, so loading one never executes code) holding the optimiser's arrays and
 a JSON document ``__meta__`` (format tag, settings, objective fingerprint, RNG state, counters).
 
-Writes are atomic: the data go to ``.<name>.tmp`` in the same directory, are flushed and
-``fsync``-ed, then ``os.replace``-d over the checkpoint and the directory is ``fsync``-ed. A run
-killed at any instant therefore leaves either the previous checkpoint or the new one, never a
-torn file; a stale ``.tmp`` left by a kill is overwritten by the next write.
+Writes are atomic: the data go to a temporary file in the same directory (see
+:mod:`par4_pino._io`), are flushed and ``fsync``-ed, then ``os.replace``-d over the checkpoint
+and the directory is ``fsync``-ed. A run killed at any instant therefore leaves either the
+previous checkpoint or the new one, never a torn file; a temporary left by a kill is removed
+by the next write.
 
 Policy (enforced by the optimisers, see :func:`prepare_checkpoint`):
 
@@ -121,8 +122,8 @@ def read_checkpoint(path: str | os.PathLike, required: Iterable[str] = ()) -> Ch
         raise CheckpointError(path, f"corrupt or unreadable ({type(exc).__name__}: {exc})") from exc
     try:
         meta = json.loads(meta_text)
-    except json.JSONDecodeError as exc:
-        raise CheckpointError(path, f"corrupt metadata ({exc})") from exc
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
+        raise CheckpointError(path, f"corrupt metadata ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise CheckpointError(path, f"format {found!r}, expected {FORMAT!r}")

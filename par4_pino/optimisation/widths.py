@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._checks import check_finite
+from .._io import atomic_write_text, parse_text_input
 from ..control.fuzzy import N_WIDTHS
 from ..errors import ParameterError
 from .bat import DEFAULT_BATS, DEFAULT_ITERATIONS, BatResult, bat_optimize
@@ -83,8 +84,19 @@ def optimize_widths(
 
 
 def save_widths(result: BatResult, path: str | os.PathLike, objective: WidthsObjective) -> Path:
-    """Write the widths file (and its ``.history.json``) atomically."""
+    """Write the widths file (and its ``.history.json``) atomically, as strict JSON.
+
+    A best value of +inf in the history (an iteration where every evaluation so far failed)
+    is written as null.
+
+    Raises:
+        NonFiniteError: the widths or the objective are not finite (every evaluation of the
+            run failed): there is no result to save.
+    """
     path = Path(path)
+    check_finite("widths", result.x)
+    failed = "every evaluation of the run failed (NaN)" if result.f == math.inf else ""
+    check_finite("objective", result.f, hint=failed or "the objective returned it")
     history = path.with_suffix(".history.json")
     result.to_json(history)
     doc = {
@@ -97,11 +109,11 @@ def save_widths(result: BatResult, path: str | os.PathLike, objective: WidthsObj
         "backend": result.backend,
         "n_evaluations": result.n_evaluations,
         "wall_time_s": result.wall_time,
-        "history_best": [float(v) for v in result.history_best],
+        "history_best": [float(v) if math.isfinite(v) else None for v in result.history_best],
         "history_file": history.name,
         "versions": result.versions,
     }
-    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return path
 
 
@@ -109,16 +121,11 @@ def load_widths(path: str | os.PathLike) -> np.ndarray:
     """The 21 widths of a widths file (or of a bare JSON list of 21 numbers).
 
     Raises:
-        ParameterError: unreadable file, not JSON, or widths missing, of the wrong length,
-            non-finite or not positive.
+        ParameterError: unreadable file, not UTF-8, not JSON, or widths missing, of the
+            wrong length, non-finite or not positive.
     """
     src = str(path)
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError("widths", f"cannot read: {exc.strerror or exc}", src) from None
-    except json.JSONDecodeError as exc:
-        raise ParameterError("widths", f"not valid JSON: {exc}", src) from None
+    doc = parse_text_input(path, json.loads, kind="JSON", field="widths")
     w = doc.get("widths") if isinstance(doc, dict) else doc
     if not isinstance(w, list):
         raise ParameterError("widths", "missing (expected a list of 21 numbers)", src)
