@@ -18,6 +18,7 @@ nav:
   - Theory: theory.md
   - Robot parameters: parameters.md
   - CLI: cli.md
+  - Failure modes: failure-modes.md
   - Performance: performance.md
   - Paper notes: paper-notes.md
   - Python API:

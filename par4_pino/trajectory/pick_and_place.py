@@ -81,7 +81,7 @@ class PickAndPlaceSpec:
                 f"trajectory dt must be in (0, duration = {self.duration}] [s], got {self.dt!r}"
             )
         steps = self.duration / self.dt
-        if steps + 1 > MAX_SAMPLES:
+        if not steps + 1 < MAX_SAMPLES + 0.5:  # round(steps) + 1 > MAX_SAMPLES, inf too
             raise ValueError(
                 f"trajectory duration = {self.duration!r} s at dt = {self.dt!r} s would have "
                 f"{steps + 1:.6g} samples, more than the limit of {MAX_SAMPLES} (MAX_SAMPLES): "
