@@ -456,3 +456,179 @@ def test_dask_real_scheduler_agrees_bit_for_bit(dask_cluster):
     assert res.backend == "dask"
     assert res.same_as(ref)
     np.testing.assert_array_equal(res.evaluations, ref.evaluations)
+
+
+# --------------------------------------------------------------------------- unusable schedulers
+
+
+class _Listener:
+    """A TCP server on 127.0.0.1 that is not a Dask scheduler: ``silent`` accepts and never
+    speaks, ``http`` is Python's HTTP server, ``garbage`` answers every connection with an
+    HTTP error (the bytes a Dask client would read as an absurd frame length)."""
+
+    def __init__(self, kind: str):
+        import http.server
+        import socket
+        import threading
+
+        self.kind = kind
+        self._conns: list = []
+        self._stop = threading.Event()
+        if kind == "http":
+            self._server = http.server.HTTPServer(
+                ("127.0.0.1", 0), http.server.BaseHTTPRequestHandler
+            )
+            self.port = self._server.server_address[1]
+            target = self._server.serve_forever
+        else:
+            self._sock = socket.socket()
+            self._sock.bind(("127.0.0.1", 0))
+            self._sock.listen(8)
+            self._sock.settimeout(0.1)
+            self.port = self._sock.getsockname()[1]
+            target = self._accept
+        self._thread = threading.Thread(target=target, daemon=True)
+        self._thread.start()
+
+    @property
+    def address(self) -> str:
+        return f"tcp://127.0.0.1:{self.port}"
+
+    def _accept(self):
+
+        while not self._stop.is_set():
+            try:
+                conn, _ = self._sock.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if self.kind == "garbage":
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                conn.close()
+            else:
+                self._conns.append(conn)  # held open, silent
+
+    def close(self):
+        self._stop.set()
+        if self.kind == "http":
+            self._server.shutdown()
+            self._server.server_close()
+        else:
+            self._sock.close()
+        for c in self._conns:
+            c.close()
+        self._thread.join(timeout=10)
+
+
+@pytest.fixture
+def listener(request):
+    server = _Listener(request.param)
+    yield server
+    server.close()
+
+
+@pytest.mark.parametrize(
+    ("listener", "fragment"),
+    [
+        ("silent", "no Dask handshake within 1 s"),
+        ("http", "no Dask handshake within 1 s"),
+        ("garbage", "does not speak Dask's protocol"),
+    ],
+    indirect=["listener"],
+)
+def test_a_scheduler_that_is_not_dask_is_one_error_within_the_timeout(listener, fragment):
+    from par4_pino.optimisation import SchedulerError
+
+    with pytest.raises(SchedulerError, match=fragment) as info:
+        make_backend("dask", scheduler=listener.address, timeout=1.0)
+    assert info.value.address == listener.address and isinstance(info.value, ConnectionError)
+    assert "\n" not in str(info.value)
+
+
+def test_a_closed_port_and_a_bad_address_are_one_error():
+    import socket
+
+    from par4_pino.optimisation import SchedulerError
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nothing listens there now
+    with pytest.raises(SchedulerError, match="cannot connect: .*Connection refused"):
+        make_backend("dask", scheduler=f"tcp://127.0.0.1:{port}", timeout=1.0)
+    with pytest.raises(SchedulerError, match="cannot connect: invalid address"):
+        make_backend("dask", scheduler="tcp://[nonsense", timeout=1.0)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "soon", "nan"])
+def test_a_bad_timeout_is_named(monkeypatch, value):
+    from par4_pino.optimisation.backends import dask_connect_timeout
+
+    monkeypatch.setenv("PAR4_DASK_TIMEOUT", value)
+    with pytest.raises(OptimisationInputError, match="PAR4_DASK_TIMEOUT must be a positive"):
+        dask_connect_timeout()
+    monkeypatch.setenv("PAR4_DASK_TIMEOUT", "2.5")
+    assert dask_connect_timeout() == 2.5 and dask_connect_timeout(0.5) == 0.5
+
+
+@pytest.mark.parametrize("listener", ["silent", "http", "garbage"], indirect=True)
+def test_cli_with_a_scheduler_that_is_not_dask_exits_with_one_line(listener, tmp_path):
+    out = tmp_path / "w.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "par4_pino", "optimize", "--backend", "dask", "--scheduler",
+         listener.address, "--no-progress", "--out", str(out)],
+        cwd=REPO, capture_output=True, text=True, timeout=120,
+        env={**os.environ, "PAR4_DASK_TIMEOUT": "1"},
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"par4: error: Dask scheduler {listener.address}"
+    )
+    assert proc.stdout == "" and sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+_INTERRUPTED = """
+import sys
+import numpy as np
+from par4_pino.optimisation import make_backend
+from par4_pino.optimisation.testfunctions import Slow, Sphere
+
+if __name__ == "__main__":
+    backend = make_backend("dask", workers=2)
+    print("ready", flush=True)
+    try:
+        backend.evaluate(Slow(Sphere(0.2), 30.0), np.zeros((4, 3)))
+    except KeyboardInterrupt:
+        backend.close()
+        print("interrupted", flush=True)
+        sys.exit(130)
+"""
+
+
+def test_ctrl_c_during_a_local_dask_run_prints_no_worker_traceback(tmp_path):
+    script = tmp_path / "interrupted.py"
+    script.write_text(_INTERRUPTED)
+    proc = subprocess.Popen(
+        [sys.executable, str(script)],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group: the terminal's Ctrl-C, for it alone
+    )
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(1.0)  # the chunks are running on the workers
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert out.strip() == "interrupted"
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err == "", err

@@ -754,6 +754,7 @@ def test_a_cli_run_killed_mid_write_is_cleaned_up_by_the_next(tmp_path):
 
 
 _COMPILER = """#!/bin/sh
+if [ "$1" = "--version" ]; then echo "slowcc 1"; exit 0; fi
 sleep 120
 """
 
