@@ -1,0 +1,508 @@
+"""A hostile user's tour, as a table: bad inputs and faults through the CLI and the API.
+
+Every CLI row asserts the failure contract: the given exit status, no traceback, and for a
+failure one ``par4: error:`` line on stderr naming the problem and nothing on stdout; for a
+success no NaN or inf in the output. Every API row asserts the specific exception and a
+one-line message naming the problem. Every row runs in an empty directory and leaves no file
+behind, there or among its inputs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from par4_pino.cli import main
+from par4_pino.errors import (
+    AssemblyModeError,
+    ForwardKinematicsError,
+    NonFiniteError,
+    OutputError,
+    OutputLockedError,
+    Par4Error,
+    ParameterError,
+    WorkspaceError,
+)
+from par4_pino.optimisation import OptimisationInputError, SchedulerError
+from par4_pino.optimisation.checkpoint import CheckpointError
+from par4_pino.params.robot import DEFAULT_ROBOT_FILE, HOME_POSE
+
+DEFAULT_TEXT = DEFAULT_ROBOT_FILE.read_text(encoding="utf-8")
+
+
+def _robot(old: str, new: str) -> str:
+    assert old in DEFAULT_TEXT, old
+    return DEFAULT_TEXT.replace(old, new)
+
+
+#: name -> bytes of a hostile input file.
+FILES: dict[str, bytes] = {
+    "utf16.toml": DEFAULT_TEXT.encode("utf-16"),
+    "utf16le.toml": DEFAULT_TEXT.encode("utf-16-le"),
+    "utf32.toml": DEFAULT_TEXT.encode("utf-32"),
+    "latin1.toml": DEFAULT_TEXT.replace("default", "défault").encode("latin-1"),
+    "binary.toml": bytes(range(256)) * 4,
+    "nested.toml": ("x = " + "[" * 50_000 + "]" * 50_000).encode(),
+    "syntax.toml": _robot("rod_mass = 0.421", "rod_mass = = 0.421").encode(),
+    "empty.toml": b"",
+    "huge_len.toml": _robot("rod_length = 0.550", "rod_length = 1e300").encode(),
+    "bigint.toml": _robot("rod_length = 0.550", "rod_length = 1" + "0" * 400).encode(),
+    "inf_len.toml": _robot("rod_length = 0.550", "rod_length = inf").encode(),
+    "nan_mass.toml": _robot("rod_mass = 0.421", "rod_mass = nan").encode(),
+    "neg_mass.toml": _robot("rod_mass = 0.421", "rod_mass = -0.421").encode(),
+    "str_mass.toml": _robot("rod_mass = 0.421", 'rod_mass = "heavy"').encode(),
+    "huge_mass.toml": _robot("rod_mass = 0.421", "rod_mass = 1e300").encode(),
+    "tiny_lead.toml": _robot("screw_lead = 0.040", "screw_lead = 1e-300").encode(),
+    "zero_lead.toml": _robot("screw_lead = 0.040", "screw_lead = 0.0").encode(),
+    "mm.toml": _robot("inner_length = 0.300", "inner_length = 300.0")
+    .replace("rod_length = 0.550", "rod_length = 550.0")
+    .encode(),
+    "tiny_arms.toml": _robot("inner_length = 0.300", "inner_length = 0.01")
+    .replace("rod_length = 0.550", "rod_length = 0.01")
+    .encode(),
+    "neg_offset.toml": _robot("height_offset = 0.050", "height_offset = -0.05").encode(),
+    "big_offset.toml": _robot("height_offset = 0.050", "height_offset = 0.6").encode(),
+    "unknown.toml": (DEFAULT_TEXT + "\n[extra]\nspeed = 1\n").encode(),
+    "three_limbs.toml": _robot(
+        "alpha_deg = [-15.0, 15.0, -15.0, 15.0]", "alpha_deg = [-15.0, 15.0, -15.0]"
+    ).encode(),
+    "lifted_base.toml": _robot("[0.280, 0.114, 0.0]", "[0.280, 0.114, 0.1]").encode(),
+    "w_utf16.json": json.dumps({"widths": [0.1] * 21}).encode("utf-16"),
+    "w_latin1.json": json.dumps(
+        {"note": "défaut", "widths": [0.1] * 21}, ensure_ascii=False
+    ).encode("latin-1"),
+    "w_nested.json": ("[" * 100_000 + "]" * 100_000).encode(),
+    "w_short.json": json.dumps([0.1] * 5).encode(),
+    "w_nan.json": b"[" + b", ".join([b"0.1"] * 20 + [b"NaN"]) + b"]",
+    "w_huge.json": b"[" + b", ".join([b"0.1"] * 20 + [b"1e400"]) + b"]",
+    "w_neg.json": json.dumps([0.1] * 20 + [-0.1]).encode(),
+    "w_str.json": json.dumps([0.1] * 20 + ["wide"]).encode(),
+    "w_notjson.json": b"widths: 0.1",
+    "w_empty.json": b"",
+    "w_object.json": json.dumps({"kind": "par4_pino widths"}).encode(),
+    "afile": b"not a directory\n",
+}
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> dict[str, str]:
+    """Every hostile file, a directory, and the address of a silent TCP listener."""
+    d = tmp_path_factory.mktemp("hostile-inputs")
+    paths = {}
+    for name, data in FILES.items():
+        (d / name).write_bytes(data)
+        paths[name.replace(".", "_")] = str(d / name)
+    (d / "adir").mkdir()
+    paths["adir"] = str(d / "adir")
+    paths["missing"] = str(d / "missing.toml")
+    paths["root"] = str(d)
+    return paths
+
+
+@pytest.fixture(scope="module")
+def silent():
+    """A TCP listener that accepts and never speaks (not a Dask scheduler)."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(16)
+    sock.settimeout(0.1)
+    conns, stop = [], threading.Event()
+
+    def accept():
+        while not stop.is_set():
+            try:
+                conns.append(sock.accept()[0])
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{sock.getsockname()[1]}"
+    stop.set()
+    sock.close()
+    for c in conns:
+        c.close()
+    thread.join(timeout=10)
+
+
+def snapshot(root: Path) -> dict[str, int]:
+    return {str(p.relative_to(root)): p.stat().st_size for p in sorted(root.rglob("*"))}
+
+
+H = "1.7976072384939395 1.2047913874993535 -1.343985413089564 -1.9368012640013567"  # IK(home)
+
+#: (argv, exit status, fragment of the error line; for status 0, of stdout).
+CLI_CASES: list[tuple[str, int, str]] = [
+    # ---- ik: poses
+    ("ik 0 0 nan 0", 2, "argument Z: must be a finite number"),
+    ("ik 0 0 -inf 0", 2, "must be a finite number"),
+    ("ik 0 0 1e309 0", 2, "must be a finite number"),
+    ("ik 0 zero -0.45 0", 2, "not a number: 'zero'"),
+    ("ik 0 0 -0.45", 2, "required: PHI"),
+    ("ik 1 0 -0.45 0", 1, "limb 1 cannot reach pose"),
+    ("ik 1e300 0 -0.45 0", 1, "cannot reach pose"),
+    ("ik 0 0 0.45 0", 1, "('platform above the base')"),
+    ("ik 0 0 0 0", 1, "('platform above the base')"),
+    ("ik 0 0 -0.45 -20", 1, "('sub-platforms inverted')"),
+    ("ik 0 0 -0.45 1e300", 1, "('screw beyond its travel')"),
+    ("ik --degrees 0 0 -0.45 1e6", 1, "('screw beyond its travel')"),
+    # ---- fk: joint angles
+    ("fk 0 0 0 0", 1, "assembly mode 'sub-platforms inverted'"),
+    ("fk 1e300 1e300 1e300 1e300", 1, "assembly mode 'sub-platforms inverted'"),
+    ("fk 3 0 3 0", 1, "assembly mode 'platform above the base'"),
+    (f"fk {H} --guess 0 0 0.45 0", 1, "assembly mode 'platform above the base'"),
+    ("fk 0 1e300 0 0", 1, "forward kinematics did not converge"),
+    ("fk nan 0 0 0", 2, "argument T1: must be a finite number"),
+    (f"fk {H} --guess 0 0 nan 0", 2, "argument --guess"),
+    ("fk 0.1 0.2 0.3", 2, "required: T4"),
+    # ---- trajectory and feedforward: bounded, reachable
+    ("trajectory --dt 1e-9", 2, "limit of 1000000 (MAX_SAMPLES)"),
+    ("trajectory --duration 1e5", 2, "limit of 1000000 (MAX_SAMPLES)"),
+    ("trajectory --duration 1e300 --dt 1e-300", 2, "limit of 1000000"),
+    ("trajectory --dt 0", 2, "dt must be in"),
+    ("trajectory --dt 0.3", 2, "must divide duration"),
+    ("trajectory --duration -1", 2, "duration must be positive"),
+    ("trajectory --lift 1.0", 1, "limb 3 cannot reach"),
+    ("trajectory --start 0 0 0.1", 1, "('platform above the base')"),
+    ("trajectory --phi0 100 --rotation 0", 1, "('screw beyond its travel')"),
+    ("trajectory --rotation 1e3", 1, "limb 3 cannot reach"),
+    ("trajectory --end 0 0 1e300", 1, "at t = "),
+    ("trajectory --out {adir}", 1, "is a directory"),
+    ("trajectory --out {afile}/x.csv", 1, "Not a directory"),
+    ("trajectory --out nowhere/x.csv", 1, "No such file or directory"),
+    ("feedforward --duration 1e5", 2, "MAX_SAMPLES"),
+    ("--robot {huge_mass_toml} feedforward", 1, "must be at most 1e+06"),
+    ("--robot {tiny_lead_toml} feedforward --json", 1, "must be at least 1e-09"),
+    # ---- robot files
+    ("--robot {utf16_toml} info", 1, "is UTF-16 text; save it as UTF-8"),
+    ("--robot {utf16le_toml} info", 1, "NUL bytes"),
+    ("--robot {utf32_toml} info", 1, "is UTF-32 text"),
+    ("--robot {latin1_toml} info", 1, "not UTF-8 text (byte 0xe9"),
+    ("--robot {binary_toml} info", 1, "not UTF-8 text"),
+    ("--robot {nested_toml} info", 1, "nested too deeply"),
+    ("--robot {syntax_toml} info", 1, "not valid TOML"),
+    ("--robot {empty_toml} info", 1, "parameter 'name'"),
+    ("--robot {huge_len_toml} ik 0 0 -0.45 0", 1, "'arms.rod_length'"),
+    ("--robot {bigint_toml} ik 0 0 -0.45 0", 1, "must be finite"),
+    ("--robot {inf_len_toml} info", 1, "must be finite, got inf"),
+    ("--robot {nan_mass_toml} info", 1, "'arms.rod_mass'"),
+    ("--robot {neg_mass_toml} info", 1, "must be positive"),
+    ("--robot {str_mass_toml} info", 1, "expected a number, got 'heavy'"),
+    ("--robot {zero_lead_toml} info", 1, "'platform.screw_lead'"),
+    ("--robot {mm_toml} trajectory", 1, "parameter 'geometry'"),
+    ("--robot {tiny_arms_toml} info", 1, "limb 1 cannot reach the home pose"),
+    ("--robot {neg_offset_toml} info", 1, "'platform.height_offset'"),
+    ("--robot {big_offset_toml} info", 1, "limb 1 cannot reach the home pose"),
+    ("--robot {unknown_toml} info", 1, "parameter 'extra'"),
+    ("--robot {three_limbs_toml} info", 1, "expected 4 entries"),
+    ("--robot {lifted_base_toml} info", 1, "base plane z = 0"),
+    ("--robot {adir} info", 1, "cannot read"),
+    ("--robot {missing} info", 1, "cannot read"),
+    # ---- widths files
+    ("simulate --widths {w_utf16_json}", 1, "is UTF-16 text"),
+    ("simulate --widths {w_latin1_json}", 1, "not UTF-8 text"),
+    ("simulate --widths {w_nested_json}", 1, "nested too deeply"),
+    ("simulate --widths {w_short_json}", 1, "expected 21 numbers"),
+    ("simulate --widths {w_nan_json}", 1, "'widths[20]'"),
+    ("simulate --widths {w_huge_json}", 1, "must be a finite number, got inf"),
+    ("simulate --widths {w_neg_json}", 1, "must be positive"),
+    ("simulate --widths {w_str_json}", 1, "'widths[20]'"),
+    ("simulate --widths {w_notjson_json}", 1, "not valid JSON"),
+    ("simulate --widths {w_empty_json}", 1, "not valid JSON"),
+    ("simulate --widths {w_object_json}", 1, "missing"),
+    ("simulate --widths {missing}", 1, "cannot read"),
+    ("simulate --controller ctc --widths {w_short_json}", 2, "--widths applies to"),
+    ("simulate --duration 1e5", 2, "MAX_SAMPLES"),
+    ("simulate --torque-limit -1", 2, "torque_limit must be positive"),
+    ("simulate --controller nope", 2, "unknown controller 'nope'"),
+    # ---- optimisation
+    ("optimize --resume --overwrite --out w.json", 2, "contradict each other"),
+    ("optimize --bats 0 --out w.json", 2, "bats must be an integer >= 1"),
+    ("optimize --seed -1 --out w.json", 2, "seed must be an integer >= 0"),
+    ("optimize --backend process --scheduler tcp://x:1 --out w.json", 2, "'dask' backend only"),
+    ("optimize --out nowhere/w.json", 1, "does not exist"),
+    ("optimize --backend dask --scheduler {silent} --no-progress --out w.json", 1, "handshake"),
+    ("optimize --backend dask --scheduler tcp://[bad --no-progress --out w.json", 1, "connect"),
+    ("reproduce --seed -5", 2, "seed must be an integer >= 0, got -5"),
+    ("reproduce --bats 0", 2, "bats must be an integer >= 1"),
+    ("reproduce --iterations -1", 2, "iterations must be an integer >= 0"),
+    ("compare-optimizers --population 0", 2, "population"),
+    ("compare-optimizers --methods nope", 2, "nope"),
+    # ---- outputs and commands
+    ("codegen out --name 9lives", 2, "library name '9lives' is not valid"),
+    ("codegen {afile}", 1, "not a directory"),
+    ("no-such-command", 2, "invalid choice"),
+    # ---- what must succeed, and print no NaN
+    ("feedforward --dt 0.5", 0, "t [s],tau1 [N m]"),
+    (f"fk {H} --json", 0, '"assembly_mode": "working"'),
+    ("ik 0 0 -0.45 20", 0, "theta"),
+    ("trajectory --json --duration 0.1 --dt 0.01", 0, '"ddtheta"'),
+]
+
+_NON_FINITE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
+
+
+@pytest.mark.parametrize(
+    ("argv", "status", "fragment"), CLI_CASES, ids=[c[0][:60] for c in CLI_CASES]
+)
+def test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("PAR4_DASK_TIMEOUT", "1")
+    before = snapshot(Path(inputs["root"]))
+    args = [a.format(**inputs, silent=silent) for a in argv.split()]
+    rc = main(args)
+    out, err = capsys.readouterr()
+    assert rc == status, err
+    assert "Traceback" not in err
+    if status:
+        lines = err.splitlines()
+        assert len(lines) == 1, err
+        assert lines[0].startswith("par4: error: ") and fragment in lines[0], lines[0]
+        assert out == ""
+    else:
+        assert fragment in out and "error" not in err
+        assert not _NON_FINITE.search(out), _NON_FINITE.search(out)
+    assert list(tmp_path.iterdir()) == []  # no output, no temporary, no lock left behind
+    assert snapshot(Path(inputs["root"])) == before
+
+
+# ---------------------------------------------------------------------------------- the API
+def _home(robot):
+    return robot.inverse_kinematics(np.array(HOME_POSE))
+
+
+def _heavy(robot):
+    import dataclasses
+
+    from par4_pino.robot import Robot
+
+    p = robot.params
+    arms = dataclasses.replace(p.arms, rod_mass=1e307, inner_mass=1e307)
+    return Robot(dataclasses.replace(p, arms=arms), compiled=False)
+
+
+def _checkpoint_with_nan(tmp: Path):
+    from par4_pino.optimisation import bat_optimize
+    from par4_pino.optimisation.checkpoint import read_checkpoint, write_checkpoint
+    from par4_pino.optimisation.testfunctions import Sphere
+
+    ck = tmp / "ck.npz"
+    box = ([-1.0, -1.0], [1.0, 1.0])
+    bat_optimize(Sphere(), *box, n_bats=3, n_iterations=1, checkpoint=ck)
+    good = read_checkpoint(ck)
+    arrays = {k: v.copy() for k, v in good.arrays.items()}
+    arrays["velocities"][0, 0] = np.nan
+    write_checkpoint(ck, arrays, {k: v for k, v in good.meta.items() if k != "format"})
+    try:
+        bat_optimize(Sphere(), *box, n_bats=3, n_iterations=2, checkpoint=ck, resume=True)
+    finally:
+        ck.unlink()
+
+
+def _full_disk(tmp: Path):
+    import errno
+
+    from par4_pino._io import atomic_open
+
+    with atomic_open(tmp / "out.csv") as fh:
+        fh.write("x")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def _locked_twice(tmp: Path):
+    from par4_pino._io import output_lock
+
+    with output_lock(tmp / "w.json"), output_lock(tmp / "w.json"):
+        pass
+
+
+def _load(name):
+    from par4_pino.params import load_robot
+
+    return lambda inp, robot, tmp: load_robot(inp[name])
+
+
+def _widths(name):
+    from par4_pino.optimisation.widths import load_widths
+
+    return lambda inp, robot, tmp: load_widths(inp[name])
+
+
+def _bat(lower, upper, objective=None):
+    from par4_pino.optimisation import bat_optimize
+    from par4_pino.optimisation.testfunctions import Sphere
+
+    return lambda inp, robot, tmp: bat_optimize(
+        objective or Sphere(), lower, upper, n_bats=3, n_iterations=1
+    )
+
+
+class _MinusInf:
+    def __call__(self, X):
+        return np.full(len(X), -np.inf)
+
+
+def _spec(**kw):
+    from par4_pino.trajectory import PickAndPlaceSpec
+
+    return lambda inp, robot, tmp: PickAndPlaceSpec(**kw)
+
+
+HUGE = np.full(4, 1e200)
+
+#: (id, call(inputs, robot, tmp dir), exception type, message fragment).
+API_CASES = [
+    ("load utf16", _load("utf16_toml"), ParameterError, "is UTF-16 text"),
+    ("load latin1", _load("latin1_toml"), ParameterError, "not UTF-8 text"),
+    ("load nested", _load("nested_toml"), ParameterError, "nested too deeply"),
+    ("load 1e300", _load("huge_len_toml"), ParameterError, "must be at most 1e+06"),
+    ("load mm", _load("mm_toml"), ParameterError, "limb 1 cannot reach the home pose"),
+    ("load b=l=0.01", _load("tiny_arms_toml"), ParameterError, "is too short"),
+    ("load binary", _load("binary_toml"), ParameterError, "not UTF-8 text"),
+    ("widths utf16", _widths("w_utf16_json"), ParameterError, "is UTF-16 text"),
+    ("widths nested", _widths("w_nested_json"), ParameterError, "nested too deeply"),
+    ("widths 1e400", _widths("w_huge_json"), ParameterError, "finite"),
+    (
+        "fk empty batch",
+        lambda inp, r, tmp: r.forward_kinematics(np.zeros((0, 4))),
+        ValueError,
+        "empty batch",
+    ),
+    (
+        "fk zeros",
+        lambda inp, r, tmp: r.forward_kinematics(np.zeros(4)),
+        AssemblyModeError,
+        "'sub-platforms inverted'",
+    ),
+    (
+        "fk guess above base",
+        lambda inp, r, tmp: r.forward_kinematics(_home(r), guess=np.array([0, 0, 0.45, 0.0])),
+        AssemblyModeError,
+        "'platform above the base'",
+    ),
+    (
+        "fk unreachable",
+        lambda inp, r, tmp: r.forward_kinematics(np.array([0, 1e300, 0, 0])),
+        ForwardKinematicsError,
+        "did not converge",
+    ),
+    (
+        "complete fk zeros",
+        lambda inp, r, tmp: r.complete_model().forward_kinematics(np.zeros(4)),
+        AssemblyModeError,
+        "'sub-platforms inverted'",
+    ),
+    (
+        "ik above base",
+        lambda inp, r, tmp: r.inverse_kinematics(np.array([0, 0, 0.45, 0.0])),
+        WorkspaceError,
+        "'platform above the base'",
+    ),
+    (
+        "ik batch, one above base",
+        lambda inp, r, tmp: r.inverse_kinematics(np.array([HOME_POSE, (0, 0, 0.1, 0)])),
+        WorkspaceError,
+        "chi = (0, 0, 0.1, 0)",
+    ),
+    (
+        "a chi that does not close eq (1)",
+        lambda inp, r, tmp: r.mass_matrix(_home(r), chi=np.array([0, 0, -0.45, -7.85398163])),
+        ValueError,
+        "does not close",
+    ),
+    (
+        "forward_dynamics 1e200",
+        lambda inp, r, tmp: r.forward_dynamics(_home(r), HUGE, np.zeros(4)),
+        NonFiniteError,
+        "forward_dynamics is not finite",
+    ),
+    (
+        "jdot_dtheta 1e200",
+        lambda inp, r, tmp: r.jdot_dtheta(_home(r), HUGE),
+        NonFiniteError,
+        "jdot_dtheta is not finite",
+    ),
+    (
+        "coriolis 1e307",
+        lambda inp, r, tmp: r.coriolis(_home(r), np.full(4, 1e307)),
+        NonFiniteError,
+        "coriolis is not finite",
+    ),
+    (
+        "complete inverse_dynamics 1e200",
+        lambda inp, r, tmp: r.complete_model().inverse_dynamics(_home(r), HUGE, np.zeros(4)),
+        NonFiniteError,
+        "complete inverse_dynamics is not finite",
+    ),
+    (
+        "feedforward of a 1e307 kg robot",
+        lambda inp, r, tmp: _heavy(r).feedforward(_heavy(r).trajectory(dt=0.01)),
+        NonFiniteError,
+        "inverse_dynamics is not finite",
+    ),
+    ("spec dt 1e-9", _spec(dt=1e-9), ValueError, "MAX_SAMPLES"),
+    ("spec duration 1e5", _spec(duration=1e5), ValueError, "MAX_SAMPLES"),
+    (
+        "trajectory lift 1",
+        lambda inp, r, tmp: r.trajectory(lift=1.0),
+        WorkspaceError,
+        "at t = ",
+    ),
+    (
+        "simulate 5 widths",
+        lambda inp, r, tmp: __import__("par4_pino").simulate("tffpd", widths=[0.1] * 5),
+        ParameterError,
+        "expected 21 numbers",
+    ),
+    ("bat bounds 1e308", _bat([-1e308], [1e308]), OptimisationInputError, "box too wide"),
+    ("bat bounds inverted", _bat([1.0], [-1.0]), OptimisationInputError, "inverted"),
+    ("bat bounds nan", _bat([np.nan], [1.0]), OptimisationInputError, "not finite"),
+    ("bat objective -inf", _bat([-1.0], [1.0], _MinusInf()), ValueError, "returned -inf"),
+    (
+        "checkpoint with NaN",
+        lambda inp, r, tmp: _checkpoint_with_nan(tmp),
+        CheckpointError,
+        "array 'velocities' holds nan",
+    ),
+    (
+        "silent scheduler",
+        lambda inp, r, tmp: __import__("par4_pino.optimisation").optimisation.make_backend(
+            "dask", scheduler=inp["silent"], timeout=1.0
+        ),
+        SchedulerError,
+        "no Dask handshake within 1 s",
+    ),
+    ("full disk", lambda inp, r, tmp: _full_disk(tmp), OutputError, "No space left"),
+    ("two locks", lambda inp, r, tmp: _locked_twice(tmp), OutputLockedError, "another run"),
+]
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "fragment"), [c[1:] for c in API_CASES], ids=[c[0] for c in API_CASES]
+)
+def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    before = snapshot(Path(inputs["root"]))
+    with pytest.raises(error) as info:
+        call({**inputs, "silent": silent}, robot, work)
+    exc = info.value
+    assert isinstance(exc, Par4Error) or type(exc) is ValueError, type(exc)
+    message = str(exc)
+    assert fragment in message and "\n" not in message, message
+    assert list(work.iterdir()) == []
+    assert snapshot(Path(inputs["root"])) == before
+
+
+def test_the_table_is_large():
+    assert len(CLI_CASES) + len(API_CASES) >= 60
+    assert len({c[0] for c in CLI_CASES}) == len(CLI_CASES)  # no duplicated row
