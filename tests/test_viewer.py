@@ -272,7 +272,8 @@ def test_viewer_on_an_external_server_leaves_it_running(symbolic_robot):
     try:
         with RobotViewer(symbolic_robot, zmq_url=server.zmq_url) as v:
             assert v.server_pid is None and v.url() == server.web_url
-            v.display(np.zeros(4))
+            # the home pose's θ (θ = 0 is no working assembly: its sub-platforms touch)
+            v.display(symbolic_robot.inverse_kinematics(np.array([0.0, 0.0, -0.45, 0.0])))
         assert server.running
     finally:
         server.stop()
