@@ -555,7 +555,8 @@ def test_a_closed_port_and_a_bad_address_are_one_error():
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()  # nothing listens there now
-    with pytest.raises(SchedulerError, match="cannot connect: .*Connection refused"):
+    # refused, and retried until the timeout (the last try may be cut by the deadline)
+    with pytest.raises(SchedulerError, match=r"cannot connect: .*(Connection refused|Timeout)"):
         make_backend("dask", scheduler=f"tcp://127.0.0.1:{port}", timeout=1.0)
     with pytest.raises(SchedulerError, match="cannot connect: invalid address"):
         make_backend("dask", scheduler="tcp://[nonsense", timeout=1.0)

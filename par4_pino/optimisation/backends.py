@@ -495,7 +495,8 @@ def _probe_scheduler(distributed: ModuleType, address: str, timeout: float) -> N
             address, f"the server does not speak Dask's protocol ({type(exc).__name__})"
         ) from None
     except Exception as exc:  # noqa: BLE001 - bad address, refused, reset, garbage
-        cause = f" ({exc.__cause__})" if exc.__cause__ else ""
+        why = exc.__cause__
+        cause = f" ({str(why) or type(why).__name__})" if why is not None else ""
         raise SchedulerError(address, f"cannot connect: {exc}{cause}") from None
 
 
