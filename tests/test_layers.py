@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1] / "par4_pino"
 
 #: Layers from the bottom up; a module may import its own layer and those below.
 LAYERS = (
-    ("errors", "_version", "_versions", "_ops", "_io", "_proc", "_lazy"),
+    ("errors", "_version", "_versions", "_ops", "_io", "_proc", "_lazy", "_progress", "_checks"),
+    ("_pretty",),
     ("params",),
     ("kinematics",),
     ("simplified",),

@@ -13,7 +13,8 @@
   key, lock, atomic install, progress on stderr); :class:`ToolchainUnavailableError` says
   that nothing can be compiled here.
 
-This package depends only on casadi, numpy, the standard library and :mod:`par4_pino.errors`.
+This package depends only on casadi, numpy, the standard library and the leaf modules
+:mod:`par4_pino.errors` and ``par4_pino._io`` (temporary files).
 """
 
 from par4_pino.codegen.build import (

@@ -24,6 +24,7 @@ import threading
 import time
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import casadi
@@ -128,13 +129,21 @@ def compile_functions(
         tool = find_compiler(compiler)
         blocks = _blocks(funcs)
         key = _key(name, funcs, blocks, tool, flags)
-        art = Artefact.at(cache_directory(cache_dir), name, key, ".so")
-        return cached_build(
-            art,
-            lambda: _load(art, name, key, funcs, blocks),
-            lambda scratch: _build(scratch, name, key, {**funcs, **blocks}, tool, flags),
-            what=repr(name),
-        )
+        for attempt in (1, 2):
+            directory = cache_directory(cache_dir)
+            art = Artefact.at(directory, name, key, ".so")
+            try:
+                return cached_build(
+                    art,
+                    lambda art=art: _load(art, name, key, funcs, blocks),
+                    lambda scratch: _build(scratch, name, key, {**funcs, **blocks}, tool, flags),
+                    what=repr(name),
+                    origin=lambda lib, how: replace(lib, origin=how),
+                )
+            except FileNotFoundError as exc:  # the cache directory was removed meanwhile
+                if attempt == 2:
+                    return _fallback(funcs, name, f"cache directory vanished: {exc}")
+        raise AssertionError("unreachable")  # pragma: no cover
     except ToolchainUnavailableError as exc:
         return _fallback(funcs, name, str(exc))
 

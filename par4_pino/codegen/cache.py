@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
+from par4_pino._io import clean_stale_temporaries, temp_prefix
 from par4_pino.codegen.errors import CodegenError, ToolchainUnavailableError
 
 __all__ = [
@@ -213,6 +214,10 @@ def _install(built: Path, art: Artefact, meta: dict, scratch: Path) -> None:
     os.replace(meta_tmp, art.meta)
 
 
+#: How :func:`cached_build` obtained an artefact (its ``origin`` callback's argument).
+LOADED, REUSED, BUILT = "loaded from cache", "reused (built by another process)", "compiled now"
+
+
 def cached_build(
     art: Artefact,
     load: Callable[[], tuple[T | None, str]],
@@ -220,8 +225,12 @@ def cached_build(
     *,
     what: str,
     waiting: Callable[[], AbstractContextManager] | None = None,
+    origin: Callable[[T, str], T] | None = None,
 ) -> T:
     """Load a cached artefact, or build it once under its lock and load it.
+
+    A scratch directory left next to the artefact by a build killed with SIGKILL (ours by its
+    name: :func:`par4_pino._io.temp_prefix`) is removed by the next build.
 
     Args:
         art: the artefact's paths.
@@ -231,26 +240,30 @@ def cached_build(
             it and returns (its path, the sidecar dict, which must hold the key).
         what: how to name the artefact in log messages (e.g. ``"library 'par4_model'"``).
         waiting: context manager factory shown while another process holds the lock.
+        origin: ``origin(artefact, how)`` labels the result with how it was obtained
+            (:data:`LOADED`, :data:`REUSED` or :data:`BUILT`); default: unlabelled.
 
     Raises:
         CodegenError: a freshly built artefact does not load.
         ToolchainUnavailableError: the lock file cannot be created.
     """
+    label = origin if origin is not None else (lambda got, _how: got)
     got, _ = load()
     if got is not None:
         logger.debug("cache hit for %s: %s", what, art.path)
-        return got
+        return label(got, LOADED)
     with locked(art.lock, waiting):
         got, why = load()
         if got is not None:
             logger.debug("reusing %s built by another process", art.path)
-            return got
+            return label(got, REUSED)
         if art.path.exists() or art.meta.exists():
             logger.warning("rebuilding %s: %s", art.path, why)
         else:
             logger.info("compiling %s into %s", what, art.path)
+        clean_stale_temporaries(art.path.parent, ".")  # scratch of builds killed by SIGKILL
         scratch = Path(
-            tempfile.mkdtemp(prefix=f".{art.path.stem}.", suffix=".tmp", dir=art.path.parent)
+            tempfile.mkdtemp(prefix=temp_prefix(art.path.stem), suffix=".tmp", dir=art.path.parent)
         )
         try:
             built, meta = build(scratch)
@@ -260,4 +273,4 @@ def cached_build(
         got, why = load()
         if got is None:
             raise CodegenError(f"freshly built {art.path} cannot be used: {why}")
-        return got
+        return label(got, BUILT)
