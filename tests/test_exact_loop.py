@@ -117,7 +117,7 @@ def test_cli_model_and_plant_options(robot, tmp_path, capsys):
     np.testing.assert_array_equal(data["tau"], robot.feedforward(tr, model="complete"))
     assert data["model"] == "complete"
     argv = ["simulate", "--controller", "ctc", "--plant", "complete", "--model", "complete"]
-    assert main([*argv, "--duration", "0.1", "--json"]) == 0
+    assert main([*argv, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["plant"] == "complete" and out["controller"]["model"] == "complete"
     w = tmp_path / "w.json"

@@ -157,7 +157,7 @@ def _tiny_functions(scale: float = 2.0) -> dict:
 
 
 def test_removing_the_cache_during_a_build_rebuilds_it(tmp_path, monkeypatch):
-    import par4_pino.codegen.build as build
+    import par4_pino.codegen.cache as build  # where the build cleans up before its scratch
 
     cache = tmp_path / "cache"
     real = build.clean_stale_temporaries
@@ -181,12 +181,13 @@ def test_a_cache_that_keeps_vanishing_falls_back_with_a_warning(tmp_path, monkey
     import shutil
 
     import par4_pino.codegen.build as build
+    import par4_pino.codegen.cache as cache
 
     def always_remove(directory, prefix):
         shutil.rmtree(directory, ignore_errors=True)
         return []
 
-    monkeypatch.setattr(build, "clean_stale_temporaries", always_remove)
+    monkeypatch.setattr(cache, "clean_stale_temporaries", always_remove)
     monkeypatch.setattr(build, "_fallback_warned", False)
     with pytest.warns(CodegenWarning, match="vanished during the build"):
         lib = compile_functions(_tiny_functions(3.0), name="vanish2", cache_dir=tmp_path / "c")

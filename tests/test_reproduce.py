@@ -255,11 +255,11 @@ def test_fig15_curves_can_be_told_apart_and_share_one_legend(run_dir, tmp_path, 
     from par4_pino.analysis import figures
     from par4_pino.simulation import SimulationResult
 
+    slug = {re.sub(r"[^a-z0-9]+", "-", k.lower()).strip("-"): k for k in cmp.CONTROLLER_SET}
     results = {}
     for f in sorted((run_dir / "raw").glob("*.npz")):
         label, plant = f.stem.rsplit("_", 1)
-        name = {"ba-tffpd": "BA-TFFPD", "tffpd": "TFFPD", "tfpd": "TFPD", "ctc": "CTC"}[label]
-        results[(name, plant)] = SimulationResult.load(f)
+        results[(slug[label], plant)] = SimulationResult.load(f)
     drawn = {}
     real_save = figures.save_png
 
@@ -270,18 +270,20 @@ def test_fig15_curves_can_be_told_apart_and_share_one_legend(run_dir, tmp_path, 
     monkeypatch.setattr(figures, "save_png", keep)
     cmp.write_control_figures(cmp.ControllerComparison(results=results), tmp_path)
     for plant in ("simplified", "complete"):
+        shown = {lab for lab, pl in results if pl == plant}
+        assert len(shown) == (4 if plant == "simplified" else 6)  # + TFPD, CTC on the exact model
         for name in (f"fig15_error_{plant}.png", f"fig14_tracking_{plant}.png"):
             fig = drawn[name]
             assert len(fig.legends) == 1, name
             assert all(ax.get_legend() is None for ax in fig.axes), name
             labels = [t.get_text() for t in fig.legends[0].get_texts()]
-            assert set(cmp.CONTROLLER_SET) <= set(labels), labels
+            assert shown <= set(labels), labels
             for ax in fig.axes:
                 lines = [ln for ln in ax.get_lines() if ln.get_label() in cmp.CONTROLLER_SET]
-                assert len(lines) == 4
-                looks = {(ln.get_linestyle(), ln.get_marker()) for ln in lines}
-                assert len(looks) == 4, looks  # pairwise different dashes and markers
+                assert len(lines) == len(shown)
+                looks = {(str(ln.get_linestyle()), ln.get_marker()) for ln in lines}
+                assert len(looks) == len(shown), looks  # pairwise different dashes and markers
                 assert all(ln.get_marker() not in (None, "None", "") for ln in lines)
-                assert len({ln.get_linestyle() for ln in lines}) == 4
+                assert len({ln.get_marker() for ln in lines}) == len(shown)
                 starts = {ln.get_markevery()[0] for ln in lines}
-                assert len(starts) == 4  # markers staggered, not on the same samples
+                assert len(starts) == len(shown)  # markers staggered, not on the same samples

@@ -142,7 +142,9 @@ def compile_functions(
                 )
             except FileNotFoundError as exc:  # the cache directory was removed meanwhile
                 if attempt == 2:
-                    return _fallback(funcs, name, f"cache directory vanished: {exc}")
+                    return _fallback(
+                        funcs, name, f"cache directory vanished during the build: {exc}"
+                    )
         raise AssertionError("unreachable")  # pragma: no cover
     except ToolchainUnavailableError as exc:
         return _fallback(funcs, name, str(exc))
