@@ -28,18 +28,15 @@ def _urdf_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("outdir", metavar="OUTDIR", help="output directory (created if missing)")
 
 
-@command(
-    "urdf",
-    help="write the robot's URDF files and closures sidecar",
-    arguments=_urdf_arguments,
-    description="Write the open-chain URDF of the robot (par4_pino.urdf: solid bodies; "
-    "par4_pino_lumped.urdf: the simplified model's mass distribution) and the sidecar "
-    "par4_pino.closures.json (the eight point closures, the actuated joints, the helical "
-    "pair) into OUTDIR, for --robot or the default robot. Existing files of these names are "
-    "replaced atomically.",
-)
+@command("urdf", _urdf_arguments)
 def urdf(args: argparse.Namespace, ctx: Context) -> int:
-    """Write the three files and list them."""
+    """Write the robot's URDF files and closures sidecar.
+
+    Write the open-chain URDF of the robot (par4_pino.urdf: solid bodies; par4_pino_lumped.urdf:
+    the simplified model's mass distribution) and the sidecar par4_pino.closures.json (the eight
+    point closures, the actuated joints, the helical pair) into OUTDIR, for --robot or the
+    default robot. Existing files of these names are replaced atomically.
+    """
     from par4_pino.complete.urdf import write_urdf
 
     paths = write_urdf(_params(ctx), args.outdir)
@@ -57,24 +54,19 @@ def _mjcf_arguments(p: argparse.ArgumentParser) -> None:
         type=finite_float,
         metavar=("X", "Y", "Z", "PHI"),
         default=HOME_CHI,
-        help="pose of the assembled keyframe 'home' [m, m, m, rad] (default "
-        + " ".join(f"{v:g}" for v in HOME_CHI)
-        + ")",
+        help="pose of the assembled keyframe 'home' [m, m, m, rad]",
     )
 
 
-@command(
-    "mjcf",
-    help="write the robot as a MuJoCo model (MJCF)",
-    arguments=_mjcf_arguments,
-    description="Write the robot as a MuJoCo model: the URDF's bodies and inertias, the eight "
-    "loop closures as <connect> equalities, the helical pair as a joint equality "
-    "(polycoef), motors on theta1..theta4 (control = torque [N m]), options chosen for "
-    "accuracy (RK4 at 1e-4 s, Newton solver, stiff equalities) and the keyframe 'home', "
-    "assembled at --home.",
-)
+@command("mjcf", _mjcf_arguments)
 def mjcf(args: argparse.Namespace, ctx: Context) -> int:
-    """Write the MJCF file and say where."""
+    """Write the robot as a MuJoCo model (MJCF).
+
+    Write the robot as a MuJoCo model: the URDF's bodies and inertias, the eight loop closures
+    as <connect> equalities, the helical pair as a joint equality (polycoef), motors on
+    theta1..theta4 (control = torque [N m]), options chosen for accuracy (RK4 at 1e-4 s,
+    Newton solver, stiff equalities) and the keyframe 'home', assembled at --home.
+    """
     from par4_pino.complete.mjcf import write_mjcf
 
     path = write_mjcf(args.file, _params(ctx), chi=args.home)

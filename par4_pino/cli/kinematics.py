@@ -16,9 +16,10 @@ import numpy as np
 
 from par4_pino._version import __version__
 from par4_pino.cli._core import Context, add_json, command, dump_json, emit, finite_float, fmt_vec
+from par4_pino.params import HOME_POSE
 
-#: The check value of ``par4 info``: IK at this pose χ = (x, y, z, φ) [m, m, m, rad].
-CHECK_POSE = (0.0, 0.0, -0.45, 0.0)
+#: The check value of ``par4 info``: IK at the home pose χ = (x, y, z, φ) [m, m, m, rad].
+CHECK_POSE = HOME_POSE
 
 #: Unit of every parameter of :class:`par4_pino.params.RobotParameters`, by dotted name.
 #: Angles are held in radians; the human form of ``par4 info`` shows them in degrees.

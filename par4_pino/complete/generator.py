@@ -206,6 +206,11 @@ def generator(
 
 
 # ------------------------------------------------------------------------------- functions
+def _tree_function(key: str, doc: str) -> property:
+    """A read-only attribute giving the tree Function ``key``."""
+    return property(lambda self: self.functions[key], doc=doc)
+
+
 @dataclass(frozen=True, eq=False)
 class TreeFunctions:
     """The CasADi Functions of one tree model (see the module docstring for their ports).
@@ -230,40 +235,13 @@ class TreeFunctions:
     path: Path = field(repr=False)
     meta: dict = field(repr=False, default_factory=dict)
 
-    @property
-    def mass_matrix(self) -> ca.Function:
-        """(q) -> M."""
-        return self.functions["tree_mass_matrix"]
-
-    @property
-    def bias(self) -> ca.Function:
-        """(q, v) -> b."""
-        return self.functions["tree_bias"]
-
-    @property
-    def gravity(self) -> ca.Function:
-        """(q) -> g."""
-        return self.functions["tree_gravity"]
-
-    @property
-    def rnea(self) -> ca.Function:
-        """(q, v, a) -> tau."""
-        return self.functions["tree_rnea"]
-
-    @property
-    def frame_kinematics(self) -> ca.Function:
-        """(q, v) -> p, J, gamma."""
-        return self.functions["tree_frames"]
-
-    @property
-    def regressor(self) -> ca.Function:
-        """(q, v, a) -> Y."""
-        return self.functions["tree_regressor"]
-
-    @property
-    def energy(self) -> ca.Function:
-        """(q, v) -> T, V."""
-        return self.functions["tree_energy"]
+    mass_matrix = _tree_function("tree_mass_matrix", "(q) -> M.")
+    bias = _tree_function("tree_bias", "(q, v) -> b.")
+    gravity = _tree_function("tree_gravity", "(q) -> g.")
+    rnea = _tree_function("tree_rnea", "(q, v, a) -> tau.")
+    frame_kinematics = _tree_function("tree_frames", "(q, v) -> p, J, gamma.")
+    regressor = _tree_function("tree_regressor", "(q, v, a) -> Y.")
+    energy = _tree_function("tree_energy", "(q, v) -> T, V.")
 
     def frame_column(self, name: str) -> int:
         """Column of frame ``name`` in p and γ (rows 3c..3c+2 of J).

@@ -66,7 +66,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..errors import WorkspaceError
-from ..params import RobotParameters, load_robot
+from ..params import HOME_POSE, RobotParameters, load_robot
 from .urdf import (
     ACTUATED_JOINTS,
     FREE_FLYER_JOINT,
@@ -94,8 +94,8 @@ __all__ = [
     "write_mjcf",
 ]
 
-#: Pose (x, y, z, φ) [m, m, m, rad] of the keyframe ``home`` (the IK check pose).
-HOME_CHI = (0.0, 0.0, -0.45, 0.0)
+#: Pose (x, y, z, φ) [m, m, m, rad] of the keyframe ``home``: the robot's home pose.
+HOME_CHI = HOME_POSE
 
 #: ``<option>`` attributes of the written model (see the module docstring).
 MJCF_OPTIONS: dict[str, str] = {

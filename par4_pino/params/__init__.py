@@ -2,6 +2,7 @@
 
 from .robot import (
     DEFAULT_ROBOT_FILE,
+    HOME_POSE,
     N_LIMBS,
     POSE_DOF,
     ArmParameters,
@@ -13,6 +14,7 @@ from .robot import (
 
 __all__ = [
     "DEFAULT_ROBOT_FILE",
+    "HOME_POSE",
     "N_LIMBS",
     "POSE_DOF",
     "ArmParameters",
