@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,6 +22,24 @@ def robot() -> Robot:
 def symbolic_robot() -> Robot:
     """The default robot evaluated in CasADi's virtual machine (no compilation)."""
     return Robot.default(compiled=False)
+
+
+#: The repository root (the checkout the tests run from).
+REPO = Path(__file__).resolve().parents[1]
+
+
+def python_child(*args: str, **kwargs) -> subprocess.Popen:
+    """``python ARGS`` as a child process, from the repository root unless ``cwd`` is given."""
+    kwargs.setdefault("cwd", REPO)
+    return subprocess.Popen([sys.executable, *args], **kwargs)
+
+
+def racing_children(script: str, *args: str, names=("a", "b"), **kwargs) -> list:
+    """Two children ``python -c script ARGS ME OTHER`` started together (race tests), each
+    told its own name and the other's; stdout and stderr piped as text."""
+    a, b = names
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, **kwargs}
+    return [python_child("-c", script, *args, me, other, **pipes) for me, other in ((a, b), (b, a))]
 
 
 def workspace_sample(robot: Robot, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -34,6 +33,8 @@ from par4_pino.optimisation import (
 from par4_pino.optimisation.bat import apply_bounds
 from par4_pino.optimisation.checkpoint import read_checkpoint, settings_digest, write_checkpoint
 from par4_pino.optimisation.testfunctions import NaNOutside, Rosenbrock, Slow, Sphere
+
+from .conftest import python_child
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -565,12 +566,7 @@ bat_optimize(Slow(Sphere(0.3), 0.05), -2 * np.ones(5), 2 * np.ones(5), n_bats=10
 
 def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
     ck = tmp_path / "killed.npz"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _CHILD, str(ck)],
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
+    proc = python_child("-c", _CHILD, str(ck), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and proc.poll() is None:

@@ -49,6 +49,8 @@ from par4_pino.codegen import build as cg_build
 from par4_pino.codegen import export as cg_export
 from par4_pino.errors import Par4Error
 
+from .conftest import racing_children
+
 RTOL = 1e-12  # see module docstring
 LIBNAME = "cgtest"
 
@@ -595,15 +597,7 @@ def test_concurrent_builds_from_two_processes(tmp_path, monkeypatch):
     cache = tmp_path / "cache"  # fresh, does not exist yet
     src = work / "funcs.json"
     src.write_text(json.dumps({k: f.serialize() for k, f in FUNCS.items()}))
-    procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", _CHILD, str(src), str(cache), me, other],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for me, other in (("ready-a", "ready-b"), ("ready-b", "ready-a"))
-    ]
+    procs = racing_children(_CHILD, str(src), str(cache), names=("ready-a", "ready-b"))
     outputs = [p.communicate(timeout=120) for p in procs]
     for p, (_out, err) in zip(procs, outputs, strict=True):
         assert p.returncode == 0, err

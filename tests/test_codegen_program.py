@@ -10,7 +10,6 @@ import io
 import json
 import os
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -19,6 +18,8 @@ import pytest
 import par4_pino.codegen.program as prog_mod
 import par4_pino.codegen.toolchain as tc
 from par4_pino.codegen import CodegenError, ToolchainUnavailableError, build_program
+
+from .conftest import racing_children
 
 HELLO = '#include <iostream>\nint main() { std::cout << "hello " << GREETING << std::endl; }\n'
 
@@ -167,16 +168,7 @@ def test_concurrent_builds_compile_once(source, tmp_path):
     (tmp_path / "cache.flags").mkdir()
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     env.pop("PAR4_NO_COMPILE", None)
-    procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", _CHILD, str(source), str(cache), me, other],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
-        )
-        for me, other in (("a", "b"), ("b", "a"))
-    ]
+    procs = racing_children(_CHILD, str(source), str(cache), env=env)
     outs = [p.communicate(timeout=300) for p in procs]
     if any("no C++ compiler" in err for _, err in outs):
         pytest.skip("no C++ compiler")

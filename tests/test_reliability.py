@@ -54,6 +54,7 @@ from par4_pino.params.robot import (
 from par4_pino.robot import Robot
 from par4_pino.trajectory import MAX_SAMPLES, PickAndPlaceSpec
 
+from .conftest import python_child
 from .test_cli import assert_one_error_line, run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -729,9 +730,8 @@ def test_a_running_writer_is_not_disturbed(tmp_path):
 
 def test_a_cli_run_killed_mid_write_is_cleaned_up_by_the_next(tmp_path):
     target = tmp_path / "cycle.csv"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "par4_pino", "trajectory", "--dt", "1e-6", "--out", str(target)],
-        cwd=REPO,
+    proc = python_child(
+        *("-m", "par4_pino", "trajectory", "--dt", "1e-6", "--out", str(target)),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
