@@ -61,7 +61,7 @@ class CompiledLoop:
         self.loop = loop
         fn = self._build()
         robot, ctrl = loop.robot, loop.controller
-        name = f"par4_loop_{ctrl.name}_{kind.name}_{robot.params.fingerprint()}"
+        name = f"par4_loop_{ctrl.name}_{ctrl.model}_{kind.name}_{robot.params.fingerprint()}"
         funcs = {fn.name(): fn}
         self.library = (
             compile_functions(funcs, name=name) if compiled else symbolic_library(funcs, name=name)
