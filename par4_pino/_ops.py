@@ -33,6 +33,9 @@ class Backend:
         sin, cos, sqrt: elementwise functions.
         fmin, fmax: elementwise minimum and maximum.
         const: a numeric array as a constant of this backend (numpy array or ``DM``).
+        tanh, exp, floor: elementwise functions.
+        where: ``where(condition, a, b)``, elementwise (CasADi: ``if_else``, which returns
+            ``a`` exactly where the condition holds, whatever ``b`` is there).
     """
 
     name: str
@@ -43,6 +46,10 @@ class Backend:
     fmin: Callable[[Any, Any], Any]
     fmax: Callable[[Any, Any], Any]
     const: Callable[[Any], Any]
+    tanh: Callable[[Any], Any] = np.tanh
+    exp: Callable[[Any], Any] = np.exp
+    floor: Callable[[Any], Any] = np.floor
+    where: Callable[[Any, Any, Any], Any] = np.where
 
     def clip(self, x: Any, lo: Any, hi: Any) -> Any:
         """min(max(x, lo), hi), elementwise."""
@@ -51,7 +58,20 @@ class Backend:
 
 NUMPY = Backend("numpy", False, np.sin, np.cos, np.sqrt, np.minimum, np.maximum, np.asarray)
 """numpy arrays of any shape."""
-CASADI = Backend("casadi", True, ca.sin, ca.cos, ca.sqrt, ca.fmin, ca.fmax, ca.DM)
+CASADI = Backend(
+    "casadi",
+    True,
+    ca.sin,
+    ca.cos,
+    ca.sqrt,
+    ca.fmin,
+    ca.fmax,
+    ca.DM,
+    ca.tanh,
+    ca.exp,
+    ca.floor,
+    ca.if_else,
+)
 """CasADi ``SX``/``MX`` expressions (constants as ``DM``)."""
 
 

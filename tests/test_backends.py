@@ -294,6 +294,36 @@ def test_process_backend_order_chunks_and_workers(process_backend):
     assert be.evaluate(FirstCoordinate(), np.empty((0, 3))).shape == (0,)
 
 
+class RowStats:
+    """Several numbers per row (what a simulation study's metrics are)."""
+
+    def __call__(self, X):
+        X = np.asarray(X)
+        return np.column_stack([X.sum(axis=1), X.max(axis=1), np.full(len(X), len(X))])
+
+
+class Total:
+    def __call__(self, X):
+        return np.asarray(X).sum()
+
+
+@pytest.mark.parametrize("name", ["serial", "batched", "process"])
+def test_map_rows_keeps_row_order_and_every_column(name, process_backend):
+    """map_rows splits the rows as evaluate does and returns (P, k) in row order."""
+    want = np.column_stack([X7.sum(axis=1), X7.max(axis=1)])
+    if name == "process":
+        got = process_backend.map_rows(RowStats(), X7)
+    else:
+        with make_backend(name) as be:
+            got = be.map_rows(RowStats(), X7)
+    np.testing.assert_array_equal(got[:, :2], want)
+    chunk = {"serial": [1] * 7, "batched": [7] * 7, "process": [4] * 4 + [3] * 3}[name]
+    np.testing.assert_array_equal(got[:, 2], chunk)
+    with make_backend("batched") as be:
+        with pytest.raises(ValueError, match="returned shape"):
+            be.map_rows(Total(), X7)  # one number for the whole chunk
+
+
 def test_errors_propagate_and_shapes_are_checked(process_backend):
     with pytest.raises(RuntimeError, match="objective failed on 4 rows"):
         process_backend.evaluate(Raises(), X7)

@@ -188,7 +188,10 @@ def saturate(tau: Any, limit: float) -> Any:
     return backend(tau).clip(tau, -limit, limit)
 
 
-def uncertainty(theta: Any, dtheta: Any, amplitude: float = 2.0) -> Any:
-    """The un-modelled uncertainty of eq (50): f_i = a sin θ_i − a sin θ̇_i [N m] (§V: a = 2)."""
+def uncertainty(theta: Any, dtheta: Any, amplitude: float = 2.0, velocity_term: bool = True) -> Any:
+    """The un-modelled uncertainty of eq (50): f_i = a sin θ_i − a sin θ̇_i [N m] (§V: a = 2);
+    without its ``velocity_term`` (where a friction law replaces it), f_i = a sin θ_i."""
     b = backend(theta, dtheta)
+    if not velocity_term:
+        return amplitude * b.sin(theta)
     return amplitude * (b.sin(theta) - b.sin(dtheta))

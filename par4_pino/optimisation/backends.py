@@ -243,6 +243,18 @@ def evaluate_chunk(objective: Objective, X: np.ndarray) -> np.ndarray:
     return check_values(objective(X), len(X), objective)
 
 
+def map_chunk(fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:
+    """``fn`` on one chunk of rows (runs in the worker): a float array with one row of
+    results per row of ``X``, ``(len(X), ...)``; module-level so that it pickles."""
+    out = np.asarray(fn(X), dtype=float)
+    if out.ndim == 0 or out.shape[0] != len(X):
+        raise ValueError(
+            f"{objective_identity(fn)} returned shape {out.shape} for {len(X)} rows; "
+            f"expected ({len(X)}, ...)"
+        )
+    return out
+
+
 class InlineExecutor(Executor):
     """A trivial :class:`concurrent.futures.Executor` that runs each task at submission."""
 
@@ -275,6 +287,21 @@ class Backend(ABC):
         if len(X) == 0:
             return np.empty(0, dtype=float)
         return self._evaluate(objective, X)
+
+    def map_rows(self, fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:
+        """``fn`` over the rows of ``X`` ``(P, d)``, split as :meth:`evaluate` splits a
+        population: ``fn(chunk) -> (len(chunk), ...)`` results, concatenated in row order,
+        ``(P, ...)``. For batch-invariant callables that return several numbers per row (the
+        metrics of a simulation); ``fn`` must pickle for ``process`` and ``dask``."""
+        X = np.ascontiguousarray(X, dtype=float)
+        if X.ndim != 2:
+            raise ValueError(f"rows must have shape (P, d), got {X.shape}")
+        if len(X) == 0:
+            raise ValueError("no rows to map")
+        return self._map(fn, X)
+
+    def _map(self, fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:
+        return map_chunk(fn, X)
 
     def close(self) -> None:  # noqa: B027 - in-process backends hold nothing to release
         """Release workers; idempotent."""
@@ -322,14 +349,18 @@ class ExecutorBackend(Backend):
         self._on_close = list(on_close)
         self._closed = False
 
-    def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
+    def _chunks(self, task: Callable, fn: Any, X: np.ndarray) -> np.ndarray:
         if self._closed:
             raise RuntimeError(f"backend {self.name!r} is closed")
         n = len(X) if self.n_chunks is None else max(1, min(self.n_chunks, len(X)))
-        chunks = np.array_split(X, n)
-        futures = [self.executor.submit(evaluate_chunk, objective, c) for c in chunks]
-        parts = [f.result() for f in futures]  # in submission order: row order preserved
-        return check_values(np.concatenate(parts), len(X), objective)
+        futures = [self.executor.submit(task, fn, c) for c in np.array_split(X, n)]
+        return np.concatenate([f.result() for f in futures])  # submission order: row order
+
+    def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
+        return check_values(self._chunks(evaluate_chunk, objective, X), len(X), objective)
+
+    def _map(self, fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:
+        return self._chunks(map_chunk, fn, X)
 
     def close(self) -> None:
         if self._closed:

@@ -20,6 +20,7 @@ from .spine import (
     SimulationSettings,
     register_engine,
 )
+from .variations import PlantVariation
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control import Controller
@@ -36,6 +37,7 @@ def simulate(
     trajectory: Trajectory | PickAndPlaceSpec | None = None,
     settings: SimulationSettings | None = None,
     engine: str = "reference",
+    variation: PlantVariation | dict | None = None,
     **controller_options: Any,
 ) -> SimulationResult:
     """Run one closed-loop simulation by names, in the paper's setting (§V).
@@ -50,6 +52,7 @@ def simulate(
         settings: saturation, initial offset and uncertainty.
         engine: ``"reference"`` (Python loop, measures the controller's online cost) or
             ``"compiled"`` (one C function; same numbers to 1e-9 rad).
+        variation: how the plant departs from the nominal robot (:class:`PlantVariation`).
         **controller_options: gains ``kp``, ``kd``, ``model``, or fuzzy tuner options.
 
     Returns:
@@ -62,6 +65,7 @@ def simulate(
         trajectory=trajectory,
         settings=settings,
         widths=widths,
+        variation=variation,
         **controller_options,
     )
     return loop.run(engine)
@@ -80,6 +84,7 @@ __all__ = [
     "Metrics",
     "Plant",
     "PlantKind",
+    "PlantVariation",
     "PopulationRuns",
     "ReferenceEngine",
     "SimulationResult",

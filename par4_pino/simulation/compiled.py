@@ -20,6 +20,7 @@ import numpy as np
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
 from .spine import ClosedLoop, register_engine
+from .variations import actuate, measure, split_vector, varied_step
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
@@ -33,11 +34,14 @@ class PopulationRuns:
         theta: θ(t) of every run, (P, N, n) [rad].
         drift: largest plant drift of every run, (P,) [m].
         ok: runs whose drift stayed within the plant's tolerance, (P,) bool.
+        tau: the torque applied (after saturation and any actuator lag) of every run,
+            (P, N, n) [N m], if asked for (``torque=True``), else None.
     """
 
     theta: np.ndarray
     drift: np.ndarray
     ok: np.ndarray
+    tau: np.ndarray | None = None
 
 
 @register_engine("compiled")
@@ -61,13 +65,14 @@ class CompiledLoop:
         self.loop = loop
         fn = self._build()
         robot, ctrl = loop.robot, loop.controller
-        name = f"par4_loop_{ctrl.name}_{kind.name}_{robot.params.fingerprint()}"
+        varied = "" if loop.variation is None else "_varied"
+        name = f"par4_loop_{ctrl.name}_{kind.name}{varied}_{robot.params.fingerprint()}"
         funcs = {fn.name(): fn}
         self.library = (
             compile_functions(funcs, name=name) if compiled else symbolic_library(funcs, name=name)
         )
         self._run = self.library.evaluator(fn.name())
-        self._populations: dict[tuple[int, int], Any] = {}
+        self._populations: dict[tuple[int, int, bool], Any] = {}
 
     @property
     def trajectory(self):
@@ -82,65 +87,98 @@ class CompiledLoop:
     def _build(self) -> ca.Function:
         loop = self.loop
         lay, s, robot, ctrl = loop.layout, loop.settings, loop.robot, loop.controller
+        varied = loop.variation is not None
         x = ca.SX.sym("x", lay.state.size)
         r = ca.SX.sym("r", lay.reference.size)
         w = ca.SX.sym("w", lay.n_parameters)
+        v = ca.SX.sym("v", lay.n_variation)
         xs, rs = lay.state.split(x), lay.reference.split(r)
         theta, dtheta, chi = xs["theta"], xs["dtheta"], xs["chi"]
         ref = Reference(rs["theta"], rs["dtheta"], rs["ddtheta"], rs["tau"])
+        seen, rate, seen_chi = theta, dtheta, chi
+        if varied:
+            var = split_vector(v, robot.params.n_limbs)
+            differenced = loop.variation.differenced_velocity
+            seen, rate = measure(
+                theta, dtheta, xs["measured"], var["encoder_resolution"], loop.dt, differenced
+            )
+            # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
+            seen_chi = robot.kinematic_model.fk_newton(chi, seen, 1)[0]
         dynamics = None
         if ctrl.needs_model:
             model = robot.symbolic_model(ctrl.model)
 
             def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
-                return model.terms(chi, th, dth)
+                return model.terms(seen_chi, th, dth)
 
-        cmd = ctrl.control(theta, dtheta, ref, dynamics=dynamics, parameters=w)
+        cmd = ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
         tau = saturate(cmd.tau, s.torque_limit)
-        f = uncertainty(theta, dtheta, s.uncertainty)
-        step = loop.plant_kind.symbolic_step(robot)
-        th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
+        f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
+        if varied:
+            tau = actuate(tau, xs["actuator"], var["torque_time_constant"], loop.dt)
+            th, dth, c, drift = varied_step(robot, loop.plant)(
+                chi, theta, dtheta, tau - f, loop.dt, v
+            )
+            x_next = ca.vertcat(th, dth, c, seen, tau)
+        else:
+            step = loop.plant_kind.symbolic_step(robot)
+            th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
+            x_next = ca.vertcat(th, dth, c)
         y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, drift)
         assert y.numel() == lay.outputs.size
-        one = ca.Function("loop_step", [x, r, w], [ca.vertcat(th, dth, c), y], {"cse": True})
+        ins, names = [x, r, w], ["x0", "reference", "parameters"]
+        if varied:
+            ins, names = [*ins, v], [*names, "variation"]
+        one = ca.Function("loop_step", ins, [x_next, y], {"cse": True})
         n = loop.n_samples
         acc = one.mapaccum("loop_acc", n)
         x0 = ca.MX.sym("x0", lay.state.size)
         refs = ca.MX.sym("reference", lay.reference.size, n)
         wp = ca.MX.sym("parameters", lay.n_parameters)
-        states, outputs = acc(x0, refs, ca.repmat(wp, 1, n))
-        return ca.Function(
-            "closed_loop",
-            [x0, refs, wp],
-            [states, outputs],
-            ["x0", "reference", "parameters"],
-            ["states", "outputs"],
-        )
+        outer = [x0, refs, wp]
+        args = [x0, refs, ca.repmat(wp, 1, n)]
+        if varied:
+            vp = ca.MX.sym("variation", lay.n_variation)
+            outer.append(vp)
+            args.append(ca.repmat(vp, 1, n))
+        states, outputs = acc(*args)
+        return ca.Function("closed_loop", outer, [states, outputs], names, ["states", "outputs"])
+
+    def _inputs(self, parameters: Any, variation: Any) -> tuple[list[np.ndarray], np.ndarray]:
+        """The compiled loop's inputs of one run, and the controller parameters used."""
+        loop = self.loop
+        p = loop.parameters(parameters)
+        v = loop.variation_vector(variation)
+        args = [loop.initial_vector(v), loop.reference.T.copy(), p]
+        if loop.variation is not None:
+            args.append(v)
+        return args, p
 
     def _states_to_theta(self, x0: np.ndarray, states: np.ndarray) -> np.ndarray:
         """θ_k for k = 0..N−1 from x_0 and the states x_1..x_N, (N, n)."""
         sl = self.loop.layout.state["theta"]
         return np.vstack([x0[None, sl], states[sl, :-1].T])
 
-    def run_theta(self, parameters: Any = None) -> np.ndarray:
+    def run_theta(self, parameters: Any = None, variation: Any = None) -> np.ndarray:
         """θ(t) of one run, (N, n) [rad]; the cheapest call.
 
         Raises:
             DriftError: if the plant's forward kinematics failed (as the reference engine).
         """
         loop = self.loop
-        x0 = loop.initial_state.vector()
-        states, ys = self._run(x0, loop.reference.T.copy(), loop.parameters(parameters))
+        args, _ = self._inputs(parameters, variation)
+        states, ys = self._run(*args)
         loop.check_drift(ys[loop.layout.outputs["drift"]][0])
-        return self._states_to_theta(x0, states)
+        return self._states_to_theta(args[0], states)
 
-    def run(self, parameters: Any = None) -> SimulationResult:
-        """One run, as a :class:`~par4_pino.simulation.SimulationResult`."""
+    def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
+        """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
+        plant variation's numbers, default the loop's own)."""
         loop, lay = self.loop, self.loop.layout
-        p = loop.parameters(parameters)
-        x0 = loop.initial_state.vector()
+        args, p = self._inputs(parameters, variation)
+        x0 = args[0]
         t0 = time.perf_counter()
-        states, ys = self._run(x0, loop.reference.T.copy(), p)
+        states, ys = self._run(*args)
         wall = time.perf_counter() - t0
         out = lay.outputs.split(ys)
         loop.check_drift(out.pop("drift")[0])
@@ -148,40 +186,84 @@ class CompiledLoop:
         signals = {k: v.T for k, v in out.items()}
         signals["theta"] = full[:, lay.state["theta"]]
         signals["dtheta"] = full[:, lay.state["dtheta"]]
-        return loop.result(signals, parameters=p, engine="compiled", timing={"simulation_s": wall})
+        return loop.result(
+            signals,
+            parameters=p,
+            engine="compiled",
+            timing={"simulation_s": wall},
+            variation=args[3] if len(args) > 3 else None,
+        )
 
-    def population(self, X: np.ndarray, *, threads: int = 1) -> PopulationRuns:
-        """Runs for every row of ``X`` (P, n_parameters), in one call of the compiled loop
-        mapped over the population (``threads`` > 1: CasADi's thread map).
+    def population(
+        self,
+        X: np.ndarray | None = None,
+        *,
+        variations: np.ndarray | None = None,
+        threads: int = 1,
+        torque: bool = False,
+    ) -> PopulationRuns:
+        """Runs for every row of ``X`` (P, n_parameters) and of ``variations``
+        (P, n_variation; :meth:`PlantVariation.vector` rows), in one call of the compiled loop
+        mapped over the population (``threads`` > 1: CasADi's thread map). Either may be
+        None: the controller's own parameters, or the loop's own variation, for every run.
 
         Rows are not checked (the caller screens them); a run that lost its plant's forward
-        kinematics is flagged in ``ok``, not raised.
+        kinematics is flagged in ``ok``, not raised. ``torque``: also return the applied
+        torques.
+
+        Raises:
+            ValueError: neither is given, their numbers of rows differ, or ``variations`` for
+                a loop without a plant variation.
         """
         loop, lay = self.loop, self.loop.layout
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        p, n = X.shape[0], loop.n_samples
-        fn = self._population_function(p, int(threads))
-        x0 = loop.initial_state.vector()
-        th, drift = (np.asarray(v) for v in fn(x0, loop.reference.T, X.T))
+        if variations is not None and loop.variation is None:
+            raise ValueError("this loop has no plant variation; build it with variation=")
+        rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, variations) if a is not None]
+        if not rows:
+            raise ValueError("give the parameter rows X, the variation rows, or both")
+        p = rows[0].shape[0]
+        if any(r.shape[0] != p for r in rows):
+            raise ValueError(
+                f"X and variations must have as many rows, got {[len(r) for r in rows]}"
+            )
+        W = np.tile(loop.parameters(), (p, 1)) if X is None else rows[0]
+        args = [None, loop.reference.T, W.reshape(p, lay.n_parameters).T]
+        if loop.variation is None:
+            X0 = np.tile(loop.initial_vector()[:, None], (1, p))
+        else:
+            V = np.tile(loop.variation_vector(), (p, 1)) if variations is None else rows[-1]
+            V = V.reshape(p, lay.n_variation)
+            X0 = np.column_stack([loop.initial_vector(v) for v in V])
+            args.append(V.T)
+        args[0] = X0
+        n = loop.n_samples
+        fn = self._population_function(p, int(threads), bool(torque))
+        outs = [np.asarray(v) for v in fn(*args)]
+        th, drift = outs[0], outs[1]
         theta = np.empty((p, n, th.shape[0]))
-        theta[:, 0] = x0[lay.state["theta"]]
+        theta[:, 0] = X0[lay.state["theta"]].T
         theta[:, 1:] = th.reshape(th.shape[0], p, n).transpose(1, 2, 0)[:, :-1]
         worst = drift.reshape(p, n).max(axis=1)
-        return PopulationRuns(theta, worst, worst <= loop.plant_kind.drift_tolerance)
+        tau = None
+        if torque:
+            tau = outs[2].reshape(outs[2].shape[0], p, n).transpose(1, 2, 0)
+        return PopulationRuns(theta, worst, worst <= loop.plant_kind.drift_tolerance, tau)
 
-    def _population_function(self, p: int, threads: int) -> ca.Function:
-        fn = self._populations.get((p, threads))
+    def _population_function(self, p: int, threads: int, torque: bool = False) -> ca.Function:
+        fn = self._populations.get((p, threads, torque))
         if fn is None:
             lay = self.loop.layout
             base = self.library.functions["closed_loop"]
             mapped = base.map(p, "thread", threads) if threads > 1 else base.map(p)
-            x0 = ca.MX.sym("x0", lay.state.size)
+            x0 = ca.MX.sym("x0", lay.state.size, p)
             ref = ca.MX.sym("reference", *base.sparsity_in(1).shape)
             w = ca.MX.sym("parameters", lay.n_parameters, p)
-            states, outputs = mapped(ca.repmat(x0, 1, p), ca.repmat(ref, 1, p), w)
-            fn = self._populations[(p, threads)] = ca.Function(
-                "population",
-                [x0, ref, w],
-                [states[lay.state["theta"], :], outputs[lay.outputs["drift"], :]],
-            )
+            ins = [x0, ref, w]
+            if self.loop.variation is not None:
+                ins.append(ca.MX.sym("variation", lay.n_variation, p))
+            states, outputs = mapped(ins[0], ca.repmat(ref, 1, p), *ins[2:])
+            outs = [states[lay.state["theta"], :], outputs[lay.outputs["drift"], :]]
+            if torque:
+                outs.append(outputs[lay.outputs["tau"], :])
+            fn = self._populations[(p, threads, torque)] = ca.Function("population", ins, outs)
         return fn

@@ -76,6 +76,9 @@ class PlantKind:
         symbolic_step: ``robot -> SymbolicStep`` for the compiled engine, or None if the
             plant cannot be written in CasADi.
         drift_tolerance: largest drift of the symbolic step accepted [m].
+        model: the robot's model (:data:`par4_pino.robot.MODELS`) whose forward dynamics the
+            plant integrates, or None if it has no symbolic model; a plant with one can run
+            under a :class:`~par4_pino.simulation.PlantVariation`.
     """
 
     name: str
@@ -83,6 +86,7 @@ class PlantKind:
     start: Callable[..., Plant]
     symbolic_step: Callable[[Robot], SymbolicStep] | None = None
     drift_tolerance: float = FK_DRIFT_TOLERANCE
+    model: str | None = None
 
 
 class CompiledPlant:
@@ -142,12 +146,14 @@ PLANTS: dict[str, PlantKind] = {
         "the paper's simplified model (eqs 22-25), compiled, RK4",
         _simplified_plant,
         lambda robot: robot.simplified_model.plant_step,
+        model="simplified",
     ),
     "complete": PlantKind(
         "complete",
         "the exact closed chain (Pinocchio on CasADi symbols, reduced), compiled, RK4",
         _exact_plant,
         lambda robot: robot.symbolic_model("complete").plant_step,
+        model="complete",
     ),
     "pinocchio": PlantKind(
         "pinocchio",

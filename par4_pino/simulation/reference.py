@@ -15,6 +15,7 @@ import numpy as np
 
 from ..control import Reference, saturate, uncertainty
 from .spine import ClosedLoop, register_engine
+from .variations import VariedPlant, actuate, measure, split_vector
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control import Dynamics
@@ -41,17 +42,33 @@ class ReferenceEngine:
     def __init__(self, loop: ClosedLoop) -> None:
         self.loop = loop
 
-    def run(self, parameters: Any = None) -> SimulationResult:
-        """One run, as a :class:`~par4_pino.simulation.SimulationResult`."""
-        return run_reference(self.loop, parameters)
+    def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
+        """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
+        plant variation's numbers, default the loop's own)."""
+        return run_reference(self.loop, parameters, variation)
 
 
-def run_reference(loop: ClosedLoop, parameters: Any = None) -> SimulationResult:
-    """One run of ``loop`` on the reference engine (see the module docstring)."""
+def run_reference(
+    loop: ClosedLoop, parameters: Any = None, variation: Any = None
+) -> SimulationResult:
+    """One run of ``loop`` on the reference engine (see the module docstring).
+
+    Args:
+        loop: the closed loop.
+        parameters: the controller's parameters (default: its own).
+        variation: the plant variation's numbers (default: the loop's own, if any).
+    """
     p = loop.parameters(parameters)
     ctrl = loop.controller if parameters is None else loop.controller.with_parameters(p)
     x0, tr, s = loop.initial_state, loop.trajectory, loop.settings
-    plant = loop.plant_kind.start(loop.robot, x0.theta, x0.dtheta, x0.chi)
+    v = loop.variation_vector(variation)
+    if loop.variation is None:
+        plant = loop.plant_kind.start(loop.robot, x0.theta, x0.dtheta, x0.chi)
+    else:
+        plant = VariedPlant(loop.robot, loop.plant, v, x0.theta, x0.dtheta, x0.chi)
+        var = split_vector(v, len(x0.theta))
+        memory = loop.layout.state.split(loop.initial_vector(v))
+        measured, applied = memory["measured"], memory["actuator"]
     dynamics = online_dynamics(loop) if ctrl.needs_model else None
     n, dt, tau_d = loop.n_samples, loop.dt, loop.tau_d
     names = ("theta", "dtheta", *(k for k in loop.layout.outputs if k != "drift"))
@@ -59,16 +76,33 @@ def run_reference(loop: ClosedLoop, parameters: Any = None) -> SimulationResult:
     ctrl_time = 0.0
     for k in range(n):
         theta, dtheta = plant.theta, plant.dtheta
+        seen, rate = theta, dtheta
+        if loop.variation is not None:
+            seen, rate = measure(
+                theta,
+                dtheta,
+                measured,
+                var["encoder_resolution"],
+                dt,
+                loop.variation.differenced_velocity,
+            )
         ref = Reference(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], tau_d[k])
         t0 = time.perf_counter()
-        cmd = ctrl.control(theta, dtheta, ref, dynamics=dynamics)
+        cmd = ctrl.control(seen, rate, ref, dynamics=dynamics)
         ctrl_time += time.perf_counter() - t0
         tau = saturate(cmd.tau, s.torque_limit)
-        f = uncertainty(theta, dtheta, s.uncertainty)
+        if loop.variation is not None:
+            tau = applied = actuate(tau, applied, var["torque_time_constant"], dt)
+            measured = seen
+        f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
         for key, val in zip(names, (theta, dtheta, tau, cmd.tau, f, cmd.kp, cmd.kd)):
             out[key][k] = val
         if k + 1 < n:
             plant.step(tau - f, dt)
     return loop.result(
-        out, parameters=p, engine="reference", timing={"controller_s_per_step": ctrl_time / n}
+        out,
+        parameters=p,
+        engine="reference",
+        timing={"controller_s_per_step": ctrl_time / n},
+        variation=v if loop.variation is not None else None,
     )

@@ -75,15 +75,22 @@ class SimulationSettings:
         torque_limit: saturation of every actuator [N m] (Fig. 12: 100).
         initial_offset: θ(0) = θ_d(0) − initial_offset [rad] (§V: 0.2).
         uncertainty: amplitude of eq (50)'s f_i = a sin θ_i − a sin θ̇_i [N m] (§V: 2); 0 off.
+        velocity_uncertainty: keep eq (50)'s −a sin θ̇_i term (the paper's); False drops it,
+            where a friction law of the plant (:class:`~par4_pino.simulation.PlantVariation`)
+            takes its place.
     """
 
     torque_limit: float = 100.0
     initial_offset: float = 0.2
     uncertainty: float = 2.0
+    velocity_uncertainty: bool = True
 
     def __post_init__(self):
         for k, v in asdict(self).items():
-            if not math.isfinite(v):
+            if k == "velocity_uncertainty":
+                if not isinstance(v, bool):
+                    raise ValueError(f"simulation setting {k} must be True or False, got {v!r}")
+            elif not math.isfinite(v):
                 raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
         if self.torque_limit <= 0:
             raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
@@ -125,26 +132,34 @@ class LoopLayout:
     """The signals of one control period, sized from the robot and the controller.
 
     Attributes:
-        state: x = (θ, θ̇, χ) carried from step to step (χ warm-starts forward kinematics).
+        state: x = (θ, θ̇, χ) carried from step to step (χ warm-starts forward kinematics);
+            under a plant variation also the previous measured θ and the applied torque
+            (``measured``, ``actuator``: the encoder's and the actuator lag's memory).
         reference: r = (θ_d, θ̇_d, θ̈_d, τ_d) of one sample.
-        outputs: y = (τ after saturation, τ command, f of eq 50, K_p, K_d, plant drift).
+        outputs: y = (τ applied after saturation (and lag), τ command, f of eq 50, K_p, K_d,
+            plant drift).
         n_parameters: the controller's tunable parameters (the fuzzy widths), an input.
+        n_variation: the numbers of the plant variation (:meth:`PlantVariation.vector`), an
+            input of the compiled loop; 0 without a variation.
     """
 
     state: Layout
     reference: Layout
     outputs: Layout
     n_parameters: int
+    n_variation: int = 0
 
     @classmethod
-    def of(cls, n_joints: int, n_pose: int, n_parameters: int) -> LoopLayout:
+    def of(cls, n_joints: int, n_pose: int, n_parameters: int, n_variation: int = 0) -> LoopLayout:
         """The layout of a robot with ``n_joints`` joints and ``n_pose`` pose coordinates."""
         n = n_joints
+        extra = {"measured": n, "actuator": n} if n_variation else {}
         return cls(
-            state=Layout(theta=n, dtheta=n, chi=n_pose),
+            state=Layout(theta=n, dtheta=n, chi=n_pose, **extra),
             reference=Layout(theta=n, dtheta=n, ddtheta=n, tau=n),
             outputs=Layout(tau=n, tau_command=n, disturbance=n, kp=n, kd=n, drift=1),
             n_parameters=int(n_parameters),
+            n_variation=int(n_variation),
         )
 
 
@@ -173,10 +188,14 @@ class ClosedLoop:
             (default: the paper's pick-and-place cycle).
         settings: saturation, initial offset and uncertainty (:class:`SimulationSettings`).
         widths: the fuzzy widths (eq 47) of a controller given by name that takes them.
+        variation: how the plant departs from the nominal robot
+            (:class:`~par4_pino.simulation.PlantVariation`, or a dict of its fields); the
+            controller's model stays nominal. None: the nominal plant.
         **controller_options: the controller's options (gains ``kp``, ``kd``, ``model``, ...).
 
     Raises:
-        ValueError: unknown controller, plant or option; a controller sized to another robot.
+        ValueError: unknown controller, plant or option; a controller sized to another robot;
+            a variation of a plant without a symbolic model.
     """
 
     def __init__(
@@ -188,9 +207,11 @@ class ClosedLoop:
         trajectory: Trajectory | PickAndPlaceSpec | None = None,
         settings: SimulationSettings | None = None,
         widths: Any = None,
+        variation: Any = None,
         **controller_options: Any,
     ) -> None:
         from ..robot import Robot
+        from .variations import PlantVariation, check_variation
 
         self.robot = robot if robot is not None else Robot.default()
         n = self.robot.params.n_limbs
@@ -214,7 +235,17 @@ class ClosedLoop:
         self.settings = settings if settings is not None else SimulationSettings()
         tr = trajectory
         self.trajectory = tr if isinstance(tr, Trajectory) else self.robot.trajectory(tr)
-        self.layout = LoopLayout.of(n, POSE_DOF, controller.n_parameters)
+        self.variation: PlantVariation | None = check_variation(variation)
+        n_var = 0
+        if self.variation is not None:
+            if self.plant_kind.model is None:
+                raise ValueError(
+                    f"the {self.plant!r} plant takes no variation (it has no symbolic model); "
+                    f"use one of {', '.join(k for k, p in PLANTS.items() if p.model is not None)}"
+                )
+            self.variation.vector(n)  # sized to the robot
+            n_var = PlantVariation.size(n)
+        self.layout = LoopLayout.of(n, POSE_DOF, controller.n_parameters, n_var)
 
     # ------------------------------------------------------------------ setup
     @property
@@ -261,6 +292,45 @@ class ClosedLoop:
             return self.controller.parameters()
         return self.controller.check_parameters(values)
 
+    def variation_vector(self, variation: Any = None) -> np.ndarray:
+        """The plant variation's numbers (:meth:`PlantVariation.vector`): of ``variation``
+        (a :class:`~par4_pino.simulation.PlantVariation` or a vector), or the loop's own;
+        empty for a loop without a variation."""
+        from .variations import PlantVariation
+
+        n = self.robot.params.n_limbs
+        if self.variation is None:
+            if variation is not None:
+                raise ValueError("this loop has no plant variation; build it with variation=")
+            return np.zeros(0)
+        if variation is None:
+            return self.variation.vector(n)
+        if isinstance(variation, PlantVariation):
+            if variation.differenced_velocity != self.variation.differenced_velocity:
+                raise ValueError(
+                    "differenced_velocity is the loop's structure: build another loop to change it"
+                )
+            return variation.vector(n)
+        v = np.asarray(variation, dtype=float)
+        if v.shape != (self.layout.n_variation,):
+            raise ValueError(
+                f"a variation vector has {self.layout.n_variation} numbers, got shape {v.shape}"
+            )
+        return v
+
+    def initial_vector(self, variation: Any = None) -> np.ndarray:
+        """x(0), the layout's state vector: θ(0), θ̇(0), χ(0) and, under a variation, the
+        encoder's first reading (so that a differenced θ̇_m(0) = 0) and no applied torque."""
+        x0 = self.initial_state.vector()
+        if self.variation is None:
+            return x0
+        from .variations import measure, split_vector
+
+        v = split_vector(self.variation_vector(variation), self.robot.params.n_limbs)
+        th0 = self.initial_state.theta
+        first, _ = measure(th0, th0, th0, v["encoder_resolution"], self.dt, False)
+        return np.concatenate([x0, first, np.zeros_like(th0)])
+
     # ------------------------------------------------------------------ checks
     def check_drift(self, drift: np.ndarray) -> None:
         """Raise :class:`DriftError` at the first sample whose plant drift is too large.
@@ -287,6 +357,7 @@ class ClosedLoop:
         parameters: np.ndarray,
         engine: str,
         timing: dict[str, float],
+        variation: np.ndarray | None = None,
     ) -> SimulationResult:
         """The :class:`SimulationResult` of one run.
 
@@ -296,7 +367,19 @@ class ClosedLoop:
             parameters: the controller's parameters of the run.
             engine: which engine ran it.
             timing: wall-clock figures.
+            variation: the plant variation's numbers of the run (default: the loop's own).
         """
+        from .variations import PlantVariation
+
+        varied = {}
+        if self.variation is not None:
+            v = self.variation_vector(variation)
+            used = PlantVariation.from_vector(
+                v,
+                self.robot.params.n_limbs,
+                differenced_velocity=self.variation.differenced_velocity,
+            )
+            varied = {"variation": used.settings()}
         tr = self.trajectory
         ctrl = self.controller.settings()
         if self.controller.n_parameters and "widths" in ctrl:
@@ -317,6 +400,7 @@ class ClosedLoop:
             plant=self.plant,
             settings={
                 **asdict(self.settings),
+                **varied,
                 "dt": self.dt,
                 "trajectory": asdict(tr.spec),
                 "robot": self.robot.params.name,
@@ -347,11 +431,16 @@ class ClosedLoop:
         evaluates it in CasADi's virtual machine."""
         return self.engine("compiled", compiled=compiled)
 
-    def run(self, engine: str = "reference", parameters: Any = None) -> SimulationResult:
+    def run(
+        self, engine: str = "reference", parameters: Any = None, variation: Any = None
+    ) -> SimulationResult:
         """One run on ``engine`` (``"reference"`` or ``"compiled"``).
 
         Args:
             engine: a name of :data:`ENGINES`.
             parameters: the controller's parameters (default: its own).
+            variation: the plant variation's numbers (default: the loop's own, if any).
         """
-        return self.engine(engine).run(parameters)
+        if variation is None:
+            return self.engine(engine).run(parameters)
+        return self.engine(engine).run(parameters, variation)
