@@ -1,0 +1,69 @@
+"""What the paper's results depend on: five studies, each checkpointed and resumable.
+
+======================= ==================================================================
+``attribution``          Table III's mean errors and the convergence times attributed: the
+                         identity ∫e dt = (K_d/K_p)e₀, what saturation adds, the least
+                         convergence time at ±100 N m, the signed mean's bias
+``inertia``              the model evaluation (Fig. 7) against the end-effector's I_zz, the
+                         rods' inertia model and radius
+``robustness``           a seeded Monte-Carlo over payload, I_zz, friction, encoder, rotor
+                         inertia and torque bandwidth, for every controller
+``generalisation``       widths optimised on the paper's cycle on random cycles, and a
+                         smooth start beside the paper's protocol
+``optimisers``           BA, DE, CMA-ES and random search at equal budget, seeds and CIs
+======================= ==================================================================
+
+Run one with :func:`run_study` (or ``par4 study NAME``); every study writes ``NAME.json``,
+PNG figures and ``NAME.md`` (its section of the report) into its output directory.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from .attribution import AttributionStudy
+from .base import CHECKPOINT, Block, Study, StudyCheckpointError, StudyRun, run_study
+from .inertia import InertiaStudy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...robot import Robot
+
+#: The studies by name, in the report's order.
+STUDIES: dict[str, type[Study]] = {
+    AttributionStudy.name: AttributionStudy,
+    InertiaStudy.name: InertiaStudy,
+}
+
+
+def make_study(
+    name: str, robot: Robot | None = None, *, quick: bool = False, **options: Any
+) -> Study:
+    """A study of :data:`STUDIES` by name.
+
+    Raises:
+        ValueError: an unknown study, or an option it does not take.
+    """
+    from ...robot import Robot
+
+    key = str(name).lower()
+    if key not in STUDIES:
+        raise ValueError(f"unknown study {name!r}; choose one of {', '.join(STUDIES)}")
+    robot = robot if robot is not None else Robot.default()
+    try:
+        return STUDIES[key](robot, quick=quick, **options)
+    except TypeError as exc:
+        raise ValueError(f"study {key!r}: {exc}") from None
+
+
+__all__ = [
+    "CHECKPOINT",
+    "STUDIES",
+    "AttributionStudy",
+    "InertiaStudy",
+    "Block",
+    "Study",
+    "StudyCheckpointError",
+    "StudyRun",
+    "make_study",
+    "run_study",
+]

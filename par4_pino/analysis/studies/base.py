@@ -1,0 +1,332 @@
+r"""What every study shares: the :class:`Study` protocol, the checkpointed runner, the section.
+
+A study is a list of **tasks** (named, deterministic from the study's configuration), each
+computing plain data, and a **finish** step that turns the results of every task into the
+study's outputs: ``<name>.json`` (strict JSON: the configuration, our numbers and the paper's,
+provenance), PNG figures and ``<name>.md``, the Markdown section that ``par4 reproduce
+--extended`` gathers into the report.
+
+Resume. :func:`run_study` holds :func:`~par4_pino._io.output_lock` on the output directory
+and rewrites ``checkpoint.json`` there (atomically) after every task: the configuration and
+its hash, and each finished task's result. A re-run with the same configuration skips the
+tasks done and continues; a finished study recomputes nothing (it re-renders its outputs from
+the checkpoint). A checkpoint of another configuration is refused
+(:class:`StudyCheckpointError`, naming the file and the first differing setting) unless
+``restart``. Results are JSON, which round-trips every float exactly, so an interrupted and
+resumed study writes the same numbers as an uninterrupted one (tested).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from ..._io import atomic_write_text, output_dir, output_lock
+from ..._versions import versions
+from ...errors import Par4Error
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...optimisation import Backend
+    from ...robot import Robot
+
+__all__ = [
+    "CHECKPOINT",
+    "Block",
+    "Study",
+    "StudyCheckpointError",
+    "StudyRun",
+    "plain",
+    "run_study",
+    "section_markdown",
+]
+
+#: The checkpoint file of a study, in its output directory.
+CHECKPOINT = "checkpoint.json"
+_FORMAT = "par4_pino study checkpoint 1"
+
+#: One block of a study's Markdown section: ``("h3", text)``, ``("p", text)``,
+#: ``("table", [header, *rows])`` (lists of cells) or ``("figure", (file name, caption))``.
+Block = tuple[str, Any]
+
+
+class StudyCheckpointError(Par4Error, ValueError):
+    """A study's checkpoint cannot be resumed: unreadable, another study's, or another
+    configuration's.
+
+    Attributes:
+        path: the checkpoint file.
+        reason: why (the first differing setting, for another configuration).
+    """
+
+    def __init__(self, path: Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(
+            f"study checkpoint {self.path}: {reason} (use another output directory, or restart)"
+        )
+
+
+def plain(obj: Any) -> Any:
+    """``obj`` as strict-JSON data: numpy to lists and floats, non-finite floats to None,
+    tuples to lists, keys to strings."""
+    if isinstance(obj, np.ndarray):
+        return [plain(v) for v in obj.tolist()] if obj.ndim else plain(obj.item())
+    if isinstance(obj, np.generic):
+        return plain(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(plain(obj), indent=1, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+class Study(ABC):
+    """One study: its configuration, its tasks, and how their results become outputs.
+
+    Subclasses set :attr:`name` and :attr:`title` and implement :meth:`config`,
+    :meth:`tasks`, :meth:`run_task` and :meth:`finish`. A study is built with the robot and
+    ``quick`` (a reduced configuration, ≤ 2 min) and its own keyword options.
+
+    Args:
+        robot: the robot.
+        quick: the reduced configuration.
+    """
+
+    name: ClassVar[str]
+    title: ClassVar[str]
+    #: Does a task evaluate populations on an optimisation backend?
+    uses_backend: ClassVar[bool] = False
+
+    def __init__(self, robot: Robot, *, quick: bool = False) -> None:
+        self.robot = robot
+        self.quick = bool(quick)
+
+    @abstractmethod
+    def config(self) -> dict[str, Any]:
+        """Plain data naming everything that changes the results (hashed for the checkpoint)."""
+
+    @abstractmethod
+    def tasks(self) -> list[str]:
+        """The task keys, in the order they run."""
+
+    @abstractmethod
+    def run_task(self, key: str, done: dict[str, Any], backend: Backend | None) -> Any:
+        """The result (plain data) of task ``key``; ``done`` holds the earlier tasks'."""
+
+    @abstractmethod
+    def finish(self, done: dict[str, Any], out: Path) -> tuple[dict[str, Any], list[Block]]:
+        """The study's data (for ``<name>.json``) and its section, figures written to ``out``."""
+
+    def identity(self) -> dict[str, Any]:
+        """What the checkpoint must match: the study, the robot and :meth:`config`."""
+        p = self.robot.params
+        return plain(
+            {"study": self.name, "robot": p.name, "fingerprint": p.fingerprint(), **self.config()}
+        )
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """What :func:`run_study` did.
+
+    Attributes:
+        name: the study.
+        out: its output directory.
+        paths: the files written (JSON, Markdown, figures).
+        tasks: the number of tasks; ``ran``: how many ran now (0: finished before).
+        data: the study's data (as in ``<name>.json``).
+        section: its Markdown section as blocks.
+        wall_time: seconds spent now.
+    """
+
+    name: str
+    out: Path
+    paths: list[Path]
+    tasks: int
+    ran: int
+    data: dict[str, Any] = field(repr=False)
+    section: list[Block] = field(repr=False)
+    wall_time: float = 0.0
+
+    @property
+    def resumed(self) -> bool:
+        """True if some tasks were done by an earlier run."""
+        return 0 < self.ran < self.tasks or (self.ran == 0 and self.tasks > 0)
+
+
+def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            d = _first_difference(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+            if d:
+                return d
+        return None
+    return None if a == b else f"{where or 'configuration'}: {a!r} in the checkpoint, {b!r} now"
+
+
+def _load_checkpoint(path: Path, identity: dict[str, Any], restart: bool) -> dict[str, Any]:
+    if restart or not path.exists():
+        return {}
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise StudyCheckpointError(path, f"unreadable ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
+        raise StudyCheckpointError(path, "not a par4_pino study checkpoint")
+    diff = _first_difference(doc.get("identity"), identity)
+    if diff:
+        raise StudyCheckpointError(path, f"another configuration ({diff})")
+    done = doc.get("done")
+    if not isinstance(done, dict):
+        raise StudyCheckpointError(path, "no task results")
+    return done
+
+
+def _save_checkpoint(path: Path, identity: dict, done: dict, finished: bool) -> None:
+    doc = {
+        "format": _FORMAT,
+        "identity": identity,
+        "hash": hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest(),
+        "finished": finished,
+        "versions": versions(),
+        "done": done,
+    }
+    atomic_write_text(path, _dumps(doc))
+
+
+def run_study(
+    study: Study,
+    out: str | Path,
+    *,
+    backend: str | Backend = "batched",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    restart: bool = False,
+    on_task: Callable[[str, int, int], Any] | None = None,
+) -> StudyRun:
+    """Run ``study`` into ``out``, resuming its checkpoint (see the module docstring).
+
+    Args:
+        study: the study.
+        out: its output directory (created if missing).
+        backend: a :class:`~par4_pino.optimisation.Backend` (left open) or a backend name for
+            :func:`~par4_pino.optimisation.make_backend` (made when a task first needs it,
+            closed at the end).
+        workers, scheduler: the backend's options (``scheduler``: a Dask address).
+        restart: discard a checkpoint of another (or the same) configuration.
+        on_task: called as ``on_task(key, k, n)`` after task k of n has finished and been
+            checkpointed (progress; a test raises in it to interrupt the study).
+
+    Raises:
+        StudyCheckpointError: a checkpoint of another configuration, without ``restart``.
+        OutputLockedError: another run holds the output directory.
+    """
+    from ...optimisation import Backend, make_backend
+
+    t0 = time.perf_counter()
+    out = output_dir(out)
+    identity = study.identity()
+    path = out / CHECKPOINT
+    with output_lock(out):
+        done = _load_checkpoint(path, identity, restart)
+        keys = study.tasks()
+        todo = [k for k in keys if k not in done]
+        made: Backend | None = None
+        be = backend if isinstance(backend, Backend) else None
+        try:
+            for key in todo:
+                if be is None and study.uses_backend:
+                    be = made = make_backend(str(backend), workers=workers, scheduler=scheduler)
+                done[key] = plain(study.run_task(key, done, be))
+                _save_checkpoint(path, identity, done, finished=False)
+                if on_task is not None:
+                    on_task(key, keys.index(key) + 1, len(keys))
+        finally:
+            if made is not None:
+                made.close()
+        data, section = study.finish(done, out)
+        data = plain(
+            {
+                "study": study.name,
+                "title": study.title,
+                "identity": identity,
+                **data,
+                "versions": versions(),
+            }
+        )
+        paths = [
+            atomic_write_text(out / f"{study.name}.json", _dumps(data)),
+            atomic_write_text(out / f"{study.name}.md", section_markdown(section, study.title)),
+        ]
+        paths += [out / b[1][0] for b in section if b[0] == "figure"]
+        _save_checkpoint(path, identity, done, finished=True)
+    return StudyRun(
+        name=study.name,
+        out=out,
+        paths=paths,
+        tasks=len(keys),
+        ran=len(todo),
+        data=data,
+        section=section,
+        wall_time=time.perf_counter() - t0,
+    )
+
+
+# ---------------------------------------------------------------------------------- section
+def _cell(text: Any) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def table_markdown(rows: Sequence[Sequence[Any]]) -> str:
+    """A Markdown table of ``rows`` (the first is the header)."""
+    head, *body = rows
+    lines = ["| " + " | ".join(_cell(c) for c in head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in body]
+    return "\n".join(lines) + "\n"
+
+
+def section_markdown(blocks: Iterable[Block], title: str | None = None, prefix: str = "") -> str:
+    """A study's section as Markdown; figures are linked as ``prefix + file name``."""
+    out = [f"## {title}\n"] if title else []
+    for kind, value in blocks:
+        if kind == "h3":
+            out.append(f"### {value}\n")
+        elif kind == "p":
+            out.append(f"{value}\n")
+        elif kind == "table":
+            out.append(table_markdown(value))
+        elif kind == "figure":
+            name, caption = value
+            out.append(f"![{caption}]({prefix}{name})\n\n*{caption}*\n")
+        else:  # pragma: no cover - a study's own mistake
+            raise ValueError(f"unknown block kind {kind!r}")
+    return "\n".join(out)
+
+
+def fmt(v: Any, spec: str = ".3g") -> str:
+    """A number for a table (``—`` for None or NaN)."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    return format(v, spec)
+
+
+def joints(values: Iterable[Any], spec: str = ".2f") -> str:
+    """Per-joint numbers as ``a / b / c / d``."""
+    return " / ".join(fmt(v, spec) for v in values)
