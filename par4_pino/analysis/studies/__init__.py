@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 from .attribution import AttributionStudy
 from .base import CHECKPOINT, Block, Study, StudyCheckpointError, StudyRun, run_study
 from .inertia import InertiaStudy
+from .robustness import RobustnessStudy
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...robot import Robot
@@ -32,6 +33,7 @@ if TYPE_CHECKING:  # pragma: no cover
 STUDIES: dict[str, type[Study]] = {
     AttributionStudy.name: AttributionStudy,
     InertiaStudy.name: InertiaStudy,
+    RobustnessStudy.name: RobustnessStudy,
 }
 
 
@@ -60,6 +62,7 @@ __all__ = [
     "STUDIES",
     "AttributionStudy",
     "InertiaStudy",
+    "RobustnessStudy",
     "Block",
     "Study",
     "StudyCheckpointError",

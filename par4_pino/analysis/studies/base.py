@@ -117,6 +117,8 @@ class Study(ABC):
     def __init__(self, robot: Robot, *, quick: bool = False) -> None:
         self.robot = robot
         self.quick = bool(quick)
+        #: The output directory, set by :func:`run_study` (tasks may checkpoint there too).
+        self.out: Path | None = None
 
     @abstractmethod
     def config(self) -> dict[str, Any]:
@@ -244,6 +246,7 @@ def run_study(
     out = output_dir(out)
     identity = study.identity()
     path = out / CHECKPOINT
+    study.out = out
     with output_lock(out):
         done = _load_checkpoint(path, identity, restart)
         keys = study.tasks()

@@ -1,0 +1,118 @@
+"""Pieces shared by the studies that simulate: the paper's controllers by label, the BA
+widths (optimised once per study, checkpointed in its directory), compiled loops cached per
+process (a worker that gets the same job again reuses its loop), and summary statistics."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...optimisation import Backend
+    from ...params import RobotParameters
+
+#: The paper's controllers and the exact-model rows: label → (controller, uses the BA widths,
+#: model of the feedforward or of the online terms).
+CONTROLLERS: dict[str, tuple[str, bool, str]] = {
+    "BA-TFFPD": ("tffpd", True, "simplified"),
+    "TFFPD": ("tffpd", False, "simplified"),
+    "TFPD": ("tfpd", False, "simplified"),
+    "CTC": ("ctc", False, "simplified"),
+    "TFPD (exact model)": ("tfpd", False, "complete"),
+    "CTC (exact model)": ("ctc", False, "complete"),
+}
+
+#: The bat-algorithm budget of the BA widths: (bats, iterations), quick and full.
+BA_BUDGET = {True: (10, 3), False: (20, 50)}
+
+_LOOPS: dict[str, Any] = {}
+
+
+def ba_widths(
+    robot_params: RobotParameters, out: Path, *, quick: bool, seed: int, backend: Backend
+) -> dict[str, Any]:
+    """The BA-TFFPD widths: the bat algorithm on eq (48) (``max_after``) on the complete
+    plant, the paper's cycle and setting (what ``par4 reproduce`` optimises), checkpointed in
+    ``out`` so that an interrupted study resumes inside the optimisation too."""
+    from ...optimisation import bat_optimize
+    from ...optimisation.objective import WidthsObjective, default_bounds
+
+    bats, iterations = BA_BUDGET[bool(quick)]
+    objective = WidthsObjective(robot=robot_params, plant="complete")
+    lo, hi = default_bounds()
+    ckpt = Path(out) / f"ba-{bats}x{iterations}-seed{seed}.checkpoint.npz"
+    r = bat_optimize(
+        objective,
+        lo,
+        hi,
+        n_bats=bats,
+        n_iterations=iterations,
+        seed=seed,
+        backend=backend,
+        checkpoint=ckpt,
+        resume=True,
+    )
+    return {
+        "widths": r.x,
+        "g": r.f,
+        "bats": bats,
+        "iterations": iterations,
+        "seed": seed,
+        "history_best": r.history_best,
+        "objective": objective.describe(),
+    }
+
+
+def loop_key(**what: Any) -> str:
+    """A key naming a closed loop's configuration (for the per-process cache)."""
+    blob = json.dumps(what, sort_keys=True, default=lambda o: np.asarray(o).tolist())
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def cached_loop(key: str, build):
+    """The compiled loop ``build()`` of ``key``, built once per process."""
+    if key not in _LOOPS:
+        _LOOPS[key] = build()
+    return _LOOPS[key]
+
+
+def quantiles(x: Any, qs=(0.05, 0.5, 0.95)) -> list[float]:
+    """Quantiles of the finite values of ``x`` (NaN if none)."""
+    v = np.asarray(x, dtype=float)
+    v = v[np.isfinite(v)]
+    return [float(np.quantile(v, q)) if v.size else float("nan") for q in qs]
+
+
+def ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks of ``x`` (ties get their mean rank), for Spearman's correlation."""
+    x = np.asarray(x, dtype=float)
+    order = np.argsort(x, kind="mergesort")
+    r = np.empty(len(x))
+    r[order] = np.arange(len(x), dtype=float)
+    for v in np.unique(x):
+        same = x == v
+        if same.sum() > 1:
+            r[same] = r[same].mean()
+    return r
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation of two samples (NaN if either is constant)."""
+    ra, rb = ranks(a), ranks(b)
+    sa, sb = ra.std(), rb.std()
+    if sa == 0 or sb == 0:
+        return float("nan")
+    return float(np.mean((ra - ra.mean()) * (rb - rb.mean())) / (sa * sb))
+
+
+def bootstrap_ci(x: Any, stat=np.median, n: int = 2000, level: float = 0.95, seed: int = 0):
+    """Percentile bootstrap confidence interval of ``stat`` of the sample ``x`` (seeded)."""
+    v = np.asarray(x, dtype=float)
+    rng = np.random.default_rng(seed)
+    boot = np.array([stat(v[rng.integers(0, v.size, v.size)]) for _ in range(n)])
+    a = (1 - level) / 2
+    return float(np.quantile(boot, a)), float(np.quantile(boot, 1 - a))
