@@ -10,8 +10,9 @@ It computes exactly what the reference engine computes (tested to ≤ 1e-9 rad).
 
 from __future__ import annotations
 
+import json
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -44,6 +45,31 @@ class PopulationRuns:
     tau: np.ndarray | None = None
 
 
+#: Compiled closed loops of this process by structure (:func:`_structure`): loops that differ
+#: only in their reference and initial state (another cycle, another initial offset) share one.
+_LIBRARIES: dict[tuple[str, bool], Any] = {}
+
+
+def _structure(loop: ClosedLoop) -> str:
+    """Everything the compiled loop's function depends on, as a string: the controller (its
+    type, fields and settings), the plant, the robot, the setting but the initial offset, the
+    period, the number of samples and the variation's structure. The reference, the initial
+    state and the parameters are inputs."""
+    ctrl = loop.controller
+    s = {k: v for k, v in asdict(loop.settings).items() if k != "initial_offset"}
+    what = {
+        "controller": [type(ctrl).__module__, type(ctrl).__qualname__, repr(ctrl)],
+        "settings": ctrl.settings(),
+        "plant": loop.plant,
+        "robot": loop.robot.params.fingerprint(),
+        "simulation": s,
+        "dt": loop.dt,
+        "n": loop.n_samples,
+        "differenced": None if loop.variation is None else loop.variation.differenced_velocity,
+    }
+    return json.dumps(what, sort_keys=True, default=str)
+
+
 @register_engine("compiled")
 class CompiledLoop:
     """The compiled engine of one :class:`~.spine.ClosedLoop` (build with ``loop.compiled()``).
@@ -63,15 +89,17 @@ class CompiledLoop:
                 f"the {kind.name!r} plant has no compiled step; use the reference engine"
             )
         self.loop = loop
-        fn = self._build()
-        robot, ctrl = loop.robot, loop.controller
-        varied = "" if loop.variation is None else "_varied"
-        name = f"par4_loop_{ctrl.name}_{kind.name}{varied}_{robot.params.fingerprint()}"
-        funcs = {fn.name(): fn}
-        self.library = (
-            compile_functions(funcs, name=name) if compiled else symbolic_library(funcs, name=name)
-        )
-        self._run = self.library.evaluator(fn.name())
+        key = (_structure(loop), bool(compiled))
+        if key not in _LIBRARIES:  # built once per process for loops of the same structure
+            fn = self._build()
+            robot, ctrl = loop.robot, loop.controller
+            varied = "" if loop.variation is None else "_varied"
+            name = f"par4_loop_{ctrl.name}_{kind.name}{varied}_{robot.params.fingerprint()}"
+            funcs = {fn.name(): fn}
+            make = compile_functions if compiled else symbolic_library
+            _LIBRARIES[key] = make(funcs, name=name)
+        self.library = _LIBRARIES[key]
+        self._run = self.library.evaluator("closed_loop")
         self._populations: dict[tuple[int, int, bool], Any] = {}
 
     @property

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from .attribution import AttributionStudy
 from .base import CHECKPOINT, Block, Study, StudyCheckpointError, StudyRun, run_study
+from .generalisation import GeneralisationStudy
 from .inertia import InertiaStudy
 from .robustness import RobustnessStudy
 
@@ -34,6 +35,7 @@ STUDIES: dict[str, type[Study]] = {
     AttributionStudy.name: AttributionStudy,
     InertiaStudy.name: InertiaStudy,
     RobustnessStudy.name: RobustnessStudy,
+    GeneralisationStudy.name: GeneralisationStudy,
 }
 
 
@@ -61,6 +63,7 @@ __all__ = [
     "CHECKPOINT",
     "STUDIES",
     "AttributionStudy",
+    "GeneralisationStudy",
     "InertiaStudy",
     "RobustnessStudy",
     "Block",
