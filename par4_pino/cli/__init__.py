@@ -30,6 +30,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.control",
     "par4_pino.cli.compare",
     "par4_pino.cli.reproduce",
+    "par4_pino.cli.study",
     "par4_pino.cli.view",
 )
 

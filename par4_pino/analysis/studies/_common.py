@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..._io import output_lock
+
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
     from ...params import RobotParameters
@@ -37,7 +39,9 @@ def ba_widths(
 ) -> dict[str, Any]:
     """The BA-TFFPD widths: the bat algorithm on eq (48) (``max_after``) on the complete
     plant, the paper's cycle and setting (what ``par4 reproduce`` optimises), checkpointed in
-    ``out`` so that an interrupted study resumes inside the optimisation too."""
+    the directory ``out`` so that an interrupted study resumes inside the optimisation too,
+    and studies that share the directory share the run (the checkpoint of a finished run is
+    read back, not rerun)."""
     from ...optimisation import bat_optimize
     from ...optimisation.objective import WidthsObjective, default_bounds
 
@@ -45,17 +49,18 @@ def ba_widths(
     objective = WidthsObjective(robot=robot_params, plant="complete")
     lo, hi = default_bounds()
     ckpt = Path(out) / f"ba-{bats}x{iterations}-seed{seed}.checkpoint.npz"
-    r = bat_optimize(
-        objective,
-        lo,
-        hi,
-        n_bats=bats,
-        n_iterations=iterations,
-        seed=seed,
-        backend=backend,
-        checkpoint=ckpt,
-        resume=True,
-    )
+    with output_lock(ckpt):  # one writer of a shared run at a time
+        r = bat_optimize(
+            objective,
+            lo,
+            hi,
+            n_bats=bats,
+            n_iterations=iterations,
+            seed=seed,
+            backend=backend,
+            checkpoint=ckpt,
+            resume=True,
+        )
     return {
         "widths": r.x,
         "g": r.f,

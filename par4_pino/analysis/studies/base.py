@@ -71,7 +71,8 @@ class StudyCheckpointError(Par4Error, ValueError):
         self.path = Path(path)
         self.reason = reason
         super().__init__(
-            f"study checkpoint {self.path}: {reason} (use another output directory, or restart)"
+            f"study checkpoint {self.path}: {reason} (use another output directory, or restart: "
+            "--restart)"
         )
 
 

@@ -104,19 +104,22 @@ class GeneralisationStudy(Study):
         cycles: the number of random cycles (default: by ``quick``).
         seed: of the cycles and of the bat algorithm.
         widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
+        ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
+            directory); studies given the same directory share one run.
     """
 
     name: ClassVar[str] = "generalisation"
     title: ClassVar[str] = "Generalisation: other cycles, and a smooth start"
     uses_backend: ClassVar[bool] = True
 
-    def __init__(self, robot, *, quick=False, cycles=None, seed=0, widths=None):
+    def __init__(self, robot, *, quick=False, cycles=None, seed=0, widths=None, ba_dir=None):
         super().__init__(robot, quick=quick)
         self.n_cycles = int(cycles) if cycles is not None else (5 if quick else 24)
         if self.n_cycles < 1:
             raise ValueError(f"cycles must be at least 1, got {cycles!r}")
         self.seed = int(seed)
         self.widths = None if widths is None else [float(w) for w in widths]
+        self.ba_dir = None if ba_dir is None else Path(ba_dir)
 
     def config(self) -> dict[str, Any]:
         return {
@@ -135,8 +138,9 @@ class GeneralisationStudy(Study):
         if key == "widths":
             if self.widths is not None:
                 return {"widths": self.widths, "given": True}
+            where = self.ba_dir if self.ba_dir is not None else self.out
             return ba_widths(
-                self.robot.params, self.out, quick=self.quick, seed=self.seed, backend=backend
+                self.robot.params, where, quick=self.quick, seed=self.seed, backend=backend
             )
         if key == "cycles":
             from dataclasses import asdict

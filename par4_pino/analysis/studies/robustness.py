@@ -166,19 +166,22 @@ class RobustnessStudy(Study):
         runs: runs per controller and protocol (default: by ``quick``).
         seed: of the sample and of the bat algorithm.
         widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
+        ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
+            directory); studies given the same directory share one run.
     """
 
     name: ClassVar[str] = "robustness"
     title: ClassVar[str] = "Robustness: payload, friction, encoder, rotor inertia, torque bandwidth"
     uses_backend: ClassVar[bool] = True
 
-    def __init__(self, robot, *, quick=False, runs=None, seed=0, widths=None):
+    def __init__(self, robot, *, quick=False, runs=None, seed=0, widths=None, ba_dir=None):
         super().__init__(robot, quick=quick)
         self.runs = int(runs) if runs is not None else (20 if quick else 200)
         if self.runs < 2:
             raise ValueError(f"runs must be at least 2, got {runs!r}")
         self.seed = int(seed)
         self.widths = None if widths is None else [float(w) for w in widths]
+        self.ba_dir = None if ba_dir is None else Path(ba_dir)
         self.chunk = 20 if quick else 50
 
     def config(self) -> dict[str, Any]:
@@ -208,8 +211,9 @@ class RobustnessStudy(Study):
         if key == "widths":
             if self.widths is not None:
                 return {"widths": self.widths, "given": True}
+            where = self.ba_dir if self.ba_dir is not None else self.out
             return ba_widths(
-                self.robot.params, self.out, quick=self.quick, seed=self.seed, backend=backend
+                self.robot.params, where, quick=self.quick, seed=self.seed, backend=backend
             )
         kind, protocol, label, *rest = key.split("/")
         batch = RobustnessBatch(self.robot.params, label, done["widths"]["widths"], protocol)
