@@ -2,9 +2,11 @@
 
 Stages: model evaluation (Figs 4–7), bat-algorithm optimisation of the fuzzy widths
 (checkpointed in the output directory, so a killed run resumes), the controller comparison
-on both plants (Table III, Figs 13–15), and the report (``report.md`` and a self-contained
-``report.html`` with the figures embedded). Every file is written to a temporary name and
-renamed, so re-running into an existing directory never leaves a half-written file.
+on both plants (Table III, Figs 13–15), with ``extended`` the five studies of what the results
+depend on (:mod:`par4_pino.analysis.studies`, each checkpointed in ``studies/<name>``), and
+the report (``report.md`` and a self-contained ``report.html`` with the figures embedded).
+Every file is written to a temporary name and renamed, so re-running into an existing
+directory never leaves a half-written file.
 """
 
 from __future__ import annotations
@@ -40,7 +42,10 @@ class ReproduceSettings:
         plants: plants of the controller comparison.
         optimise_on: the plant the bat algorithm optimises the widths on: the one Table III
             scores (``"complete"``, the exact closed chain compiled), or ``"simplified"``.
-        backend: evaluation backend of the optimisation.
+        backend: evaluation backend of the optimisation (and of the studies).
+        extended: also run the studies of what the results depend on
+            (:data:`~par4_pino.analysis.studies.STUDIES`) and add their sections to the report.
+        quick_studies: the studies' reduced configurations.
 
     Raises:
         OptimisationInputError: a budget or seed the bat algorithm would refuse (checked
@@ -53,6 +58,8 @@ class ReproduceSettings:
     plants: tuple[str, ...] = ("simplified", "complete")
     optimise_on: str = "complete"
     backend: str = "batched"
+    extended: bool = False
+    quick_studies: bool = False
 
     def __post_init__(self) -> None:
         check_budget(bats=self.bats, iterations=self.iterations, seed=self.seed)
@@ -131,10 +138,29 @@ def reproduce(
     ctrl_figs = write_control_figures(comparison, figs)
     clock["controller comparison"] = time.perf_counter() - t0
 
-    say("4/4 report")
+    studies = []
+    if s.extended:
+        from ..analysis.studies import STUDIES, run_studies
+
+        t0 = time.perf_counter()
+        say(f"4/5 what the results depend on: {', '.join(STUDIES)}")
+        studies = run_studies(
+            list(STUDIES),
+            out / "studies",
+            robot,
+            quick=s.quick_studies,
+            widths=ba.x if s.optimise_on == "complete" else None,
+            backend=s.backend,
+            on_study=lambda name: say(f"    study {name} into {out / 'studies' / name}"),
+        )
+        clock["studies"] = time.perf_counter() - t0
+
+    say("5/5 report" if s.extended else "4/4 report")
     blocks = _report_blocks(
         robot, s, evaluation, ba, comparison, clock, [*eval_figs, conv_fig, *ctrl_figs], out
     )
+    if studies:
+        blocks = _with_studies(blocks, studies, out)
     md = _write(out / "report.md", render_markdown(blocks))
     _write(out / "report.html", render_html(blocks, out))
     return md
@@ -346,23 +372,53 @@ def _discussion(rows: list[dict], comparison, robot) -> str:
     return " ".join(parts)
 
 
+def _with_studies(blocks: list[Block], studies, out: Path) -> list[Block]:
+    """The report's blocks with a section "What the results depend on" before the figures:
+    each study's section, its figures relative to the report."""
+    k = next(i for i, b in enumerate(blocks) if b == ("h2", "Figures"))
+    extra: list[Block] = [
+        ("h2", "What the results depend on"),
+        (
+            "p",
+            "Five studies of what the paper's numbers depend on (par4 study NAME; each "
+            "checkpointed in studies/NAME, with its JSON and figures there).",
+        ),
+    ]
+    for run in studies:
+        extra.append(("h3", run.data["title"]))
+        for kind, value in run.section:
+            if kind == "figure":
+                name, caption = value
+                rel = Path(run.out).resolve().relative_to(Path(out).resolve()) / name
+                extra.append(("figure", (rel, caption)))
+            elif kind == "h3":
+                extra.append(("h4", value))
+            else:
+                extra.append((kind, value))
+    return [*blocks[:k], *extra, *blocks[k:]]
+
+
 def render_markdown(blocks: list[Block]) -> str:
     """The report as Markdown (figures referenced by relative path)."""
+    from ..analysis.studies.base import table_markdown
+
     out = []
     for kind, value in blocks:
         if kind == "h1":
             out.append(f"# {value}\n")
         elif kind == "h2":
             out.append(f"## {value}\n")
+        elif kind in ("h3", "h4"):
+            out.append(f"{'#' * int(kind[1])} {value}\n")
+        elif kind == "figure":
+            rel, caption = value
+            out.append(f"![{caption}]({Path(rel).as_posix()})\n\n*{caption}*\n")
         elif kind == "p":
             out.append(f"{value}\n")
         elif kind == "md":
             out.append(value)
         elif kind == "table":
-            out.append("| " + " | ".join(value[0]) + " |")
-            out.append("|" + "---|" * len(value[0]))
-            out.extend("| " + " | ".join(r) + " |" for r in value[1:])
-            out.append("")
+            out.append(table_markdown(value))
         elif kind == "img":
             caption = figure_caption(value)
             out.append(f"![{caption}](figures/{value.name})\n\n*{caption}*\n")
@@ -382,20 +438,23 @@ def _md_table_to_html(text: str) -> str:
 
 def render_html(blocks: list[Block], out: Path) -> str:
     """The report as one self-contained HTML page (figures embedded as base64 PNG)."""
+    from ..analysis.studies.base import table_markdown
+
     body = []
     for kind, value in blocks:
-        if kind in ("h1", "h2"):
+        if kind in ("h1", "h2", "h3", "h4"):
             body.append(f"<{kind}>{html.escape(value)}</{kind}>")
         elif kind == "p":
             body.append(f"<p>{html.escape(value)}</p>")
         elif kind == "md":
             body.append(_md_table_to_html(value))
         elif kind == "table":
-            md = "\n".join("| " + " | ".join(r) + " |" for r in value)
-            body.append(_md_table_to_html(md))
-        elif kind == "img":
-            data = base64.b64encode(Path(value).read_bytes()).decode()
-            caption = html.escape(figure_caption(value))
+            body.append(_md_table_to_html(table_markdown(value)))
+        elif kind in ("img", "figure"):
+            path, caption = (value, figure_caption(value)) if kind == "img" else value
+            path = Path(path) if kind == "img" else out / path
+            data = base64.b64encode(path.read_bytes()).decode()
+            caption = html.escape(caption)
             body.append(
                 f'<figure><img alt="{caption}" src="data:image/png;base64,{data}">'
                 f"<figcaption>{caption}</figcaption></figure>"
