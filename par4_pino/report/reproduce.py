@@ -340,17 +340,28 @@ def _discussion(rows: list[dict], comparison, robot) -> str:
     paper = np.mean(np.abs(PAPER_TABLE_III.get(key[0], PAPER_TABLE_III["TFPD"])))
     run = comparison.results[key]
     kp0 = float(np.max(np.abs(run.tau_command[0])))
+    kp, kd = run.controller["kp"][0], run.controller["kd"][0]
+    e0 = -float(run.settings["initial_offset"])
+    T = float(run.t[-1] - run.t[0])
+    ident = kd / kp * e0 / T  # the mean error of a linear PD from rest (attribution study)
+    adds = [abs(ref[f"mean_e{j}"]) / abs(1e3 * ident) - 1 for j in range(1, 5)]
     parts = [
         f"Our signed mean errors are {ours / paper:.0f} times the paper's ({key[0]} on the "
         f"{key[1]} plant: "
         + ", ".join(f"{ref[f'mean_e{j}']:+.2f}" for j in range(1, 5))
-        + " ×10⁻³ rad). They are dominated by the initial transient: the 0.2 rad initial "
-        f"error asks for {kp0:.0f} N m at t = 0, so the actuators sit at the "
-        f"±{run.settings['torque_limit']:.0f} N m saturation for up to "
-        f"{ref['saturation_time_max'] * 1e3:.0f} ms and the error enters the 2·10⁻³ rad band "
-        f"after {ref['conv_time_max'] * 1e3:.0f} ms, not the paper's 5.6–14.7 ms. Every joint "
-        "starts with e = −0.2 rad, so every signed mean is negative; the paper's positive means "
-        "for joints 2 and 4 suggest a mirrored angle convention on those joints."
+        + " ×10⁻³ rad). The gains and the initial error set them, not the model and not "
+        "mainly the saturation: for a PD with exact feedforward started at rest, "
+        "∫e dt = (K_d/K_p)·e₀ whatever the inertia, so the mean over the cycle is "
+        f"(K_d/K_p)·e₀/T = {1e3 * ident:+.1f}·10⁻³ rad with §V's gains "
+        f"({abs(1e3 * ident) / paper:.1f}× Table III before any saturation; CTC's "
+        "(K_cd/K_cp)·e₀/T is twice that). Saturation and eq (50) add "
+        f"{100 * min(adds):.0f}–{100 * max(adds):.0f} % on top: the 0.2 rad error asks for "
+        f"{kp0:.0f} N m at t = 0, the actuators sit at ±{run.settings['torque_limit']:.0f} N m "
+        f"for up to {ref['saturation_time_max'] * 1e3:.0f} ms, and the error enters the "
+        f"2·10⁻³ rad band after {ref['conv_time_max'] * 1e3:.0f} ms. The paper's 5.6–14.7 ms "
+        "are below the least time ±100 N m allow on these inertias (the attribution study). "
+        "Every joint starts with e = −0.2 rad, so every signed mean is negative; the paper's "
+        "positive means for joints 2 and 4 suggest a mirrored angle convention on those joints."
     ]
     ba, tf, ctc = (by.get((k, "complete")) for k in ("BA-TFFPD", "TFPD", "CTC"))
     if ba and tf and ctc:

@@ -168,13 +168,16 @@ class RobustnessStudy(Study):
         widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
         ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
             directory); studies given the same directory share one run.
+        controllers: a subset of :data:`~._common.CONTROLLERS` (default: every one).
     """
 
     name: ClassVar[str] = "robustness"
     title: ClassVar[str] = "Robustness: payload, friction, encoder, rotor inertia, torque bandwidth"
     uses_backend: ClassVar[bool] = True
 
-    def __init__(self, robot, *, quick=False, runs=None, seed=0, widths=None, ba_dir=None):
+    def __init__(
+        self, robot, *, quick=False, runs=None, seed=0, widths=None, ba_dir=None, controllers=None
+    ):
         super().__init__(robot, quick=quick)
         self.runs = int(runs) if runs is not None else (20 if quick else 200)
         if self.runs < 2:
@@ -183,6 +186,13 @@ class RobustnessStudy(Study):
         self.widths = None if widths is None else [float(w) for w in widths]
         self.ba_dir = None if ba_dir is None else Path(ba_dir)
         self.chunk = 20 if quick else 50
+        self.controllers = list(CONTROLLERS) if controllers is None else list(controllers)
+        bad = [c for c in self.controllers if c not in CONTROLLERS]
+        if bad or not self.controllers:
+            raise ValueError(
+                f"controllers must be a non-empty subset of {', '.join(CONTROLLERS)}, got "
+                f"{controllers!r}"
+            )
 
     def config(self) -> dict[str, Any]:
         return {
@@ -193,14 +203,14 @@ class RobustnessStudy(Study):
             "ba_budget": None if self.widths else list(_ba_budget(self.quick)),
             "distributions": {k: list(v) for k, v in DISTRIBUTIONS.items()},
             "protocols": {k: list(v) for k, v in PROTOCOLS.items()},
-            "controllers": list(CONTROLLERS),
+            "controllers": self.controllers,
             "plant": "complete",
         }
 
     def tasks(self) -> list[str]:
         keys = ["widths"]
         for protocol in PROTOCOLS:
-            for label in CONTROLLERS:
+            for label in self.controllers:
                 keys.append(f"nominal/{protocol}/{label}")
                 keys += [f"mc/{protocol}/{label}/{i}" for i in range(0, self.runs, self.chunk)]
         return keys
@@ -209,7 +219,7 @@ class RobustnessStudy(Study):
         from ...simulation import PlantVariation
 
         if key == "widths":
-            if self.widths is not None:
+            if self.widths is not None or "BA-TFFPD" not in self.controllers:
                 return {"widths": self.widths, "given": True}
             where = self.ba_dir if self.ba_dir is not None else self.out
             return ba_widths(
@@ -231,7 +241,7 @@ class RobustnessStudy(Study):
         results: dict[str, dict[str, Any]] = {}
         for protocol in PROTOCOLS:
             results[protocol] = {}
-            for label in CONTROLLERS:
+            for label in self.controllers:
                 rows = [
                     np.asarray(done[f"mc/{protocol}/{label}/{i}"], dtype=float)
                     for i in range(0, self.runs, self.chunk)
@@ -259,9 +269,11 @@ class RobustnessStudy(Study):
                 }
         pairs = {}
         for protocol, by in results.items():
-            a = np.max(by["BA-TFFPD"]["rms"], axis=1)
             pairs[protocol] = {}
-            for other in CONTROLLERS:
+            if "BA-TFFPD" not in by:
+                continue
+            a = np.max(by["BA-TFFPD"]["rms"], axis=1)
+            for other in self.controllers:
                 if other == "BA-TFFPD":
                     continue
                 b = np.max(by[other]["rms"], axis=1)
@@ -285,7 +297,7 @@ class RobustnessStudy(Study):
 
     def _figure(self, results, protocol: str, out: Path) -> str:
         name = f"robustness_{protocol}.png"
-        labels = list(CONTROLLERS)
+        labels = list(self.controllers)
         with png_figure(out / name, 1, 3, size=(14.0, 4.6)) as (fig, axes):
             for ax, (key, title, scale) in zip(
                 axes,
@@ -371,15 +383,20 @@ class RobustnessStudy(Study):
             strongest = "; ".join(
                 f"{k}: {n.replace('_', ' ')} ({rho:+.2f})" for k, (n, rho) in sens.items()
             )
+            paired = (
+                f" BA-TFFPD against the others, plant by plant (better / tie within "
+                f"{100 * TIE:.0f} % / worse): {versus}."
+                if better
+                else ""
+            )
             blocks += [
                 ("h3", f"{protocol.capitalize()} protocol"),
                 ("table", rows),
                 (
                     "p",
-                    "Ranking by the median RMS: " + " < ".join(order) + ". BA-TFFPD against "
-                    f"the others, plant by plant (better / tie within {100 * TIE:.0f} % / "
-                    f"worse): {versus}. The perturbation most correlated with the worst "
-                    f"joint's RMS (Spearman): {strongest}.",
+                    "Ranking by the median RMS: " + " < ".join(order) + "." + paired + " The "
+                    "perturbation most correlated with the worst joint's RMS (Spearman): "
+                    f"{strongest}.",
                 ),
                 ("figure", (figure, f"Distributions over the varied plants, {protocol} protocol.")),
             ]
