@@ -24,6 +24,7 @@ nav:
   - Failure modes: failure-modes.md
   - Performance: performance.md
   - Paper notes: paper-notes.md
+  - What the results depend on: results-depend-on.md
   - Contributing: contributing.md
   # generated and executed at build time from notebooks/*.ipynb (docs/_hooks/notebooks.py)
   - Notebooks:

@@ -92,7 +92,10 @@ class PlatformParameters:
         lower_mass: m_low [kg] (Table I), shaft included.
         disc_radius: radius of each sub-platform modelled as a thin disc [m] (complete model).
         shaft_mass: part of ``lower_mass`` that rotates with the end-effector [kg].
-        shaft_inertia: I_zz of the shaft about its axis [kg m²].
+        shaft_inertia: the end-effector's I_zz: of everything that turns with φ (shaft and
+            tool, no payload) about the φ axis [kg m²]. The default 5·10⁻⁶ is the bare
+            50 g shaft; the helix multiplies it by (2π/h)² into an apparent mass on the
+            sub-platforms' relative motion (see ``docs/parameters.md``).
         shaft_length: length of the shaft below the lower sub-platform [m].
     """
 

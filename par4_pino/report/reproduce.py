@@ -411,28 +411,17 @@ def _with_studies(blocks: list[Block], studies, out: Path) -> list[Block]:
 
 def render_markdown(blocks: list[Block]) -> str:
     """The report as Markdown (figures referenced by relative path)."""
-    from ..analysis.studies.base import table_markdown
+    from ..analysis.studies.base import block_markdown
 
     out = []
     for kind, value in blocks:
-        if kind == "h1":
-            out.append(f"# {value}\n")
-        elif kind == "h2":
-            out.append(f"## {value}\n")
-        elif kind in ("h3", "h4"):
-            out.append(f"{'#' * int(kind[1])} {value}\n")
-        elif kind == "figure":
-            rel, caption = value
-            out.append(f"![{caption}]({Path(rel).as_posix()})\n\n*{caption}*\n")
-        elif kind == "p":
-            out.append(f"{value}\n")
-        elif kind == "md":
+        if kind == "md":
             out.append(value)
-        elif kind == "table":
-            out.append(table_markdown(value))
         elif kind == "img":
             caption = figure_caption(value)
             out.append(f"![{caption}](figures/{value.name})\n\n*{caption}*\n")
+        else:
+            out.append(block_markdown(kind, value))
     return "\n".join(out) + "\n"
 
 

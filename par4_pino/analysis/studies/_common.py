@@ -12,21 +12,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..._io import output_lock
+from ..comparison import CONTROLLER_SET
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
     from ...params import RobotParameters
 
-#: The paper's controllers and the exact-model rows: label → (controller, uses the BA widths,
-#: model of the feedforward or of the online terms).
-CONTROLLERS: dict[str, tuple[str, bool, str]] = {
-    "BA-TFFPD": ("tffpd", True, "simplified"),
-    "TFFPD": ("tffpd", False, "simplified"),
-    "TFPD": ("tfpd", False, "simplified"),
-    "CTC": ("ctc", False, "simplified"),
-    "TFPD (exact model)": ("tfpd", False, "complete"),
-    "CTC (exact model)": ("ctc", False, "complete"),
-}
+#: The paper's controllers and the exact-model rows (Table III's):
+#: label → (controller, uses the BA widths, model of the feedforward or the online terms).
+CONTROLLERS: dict[str, tuple[str, bool, str]] = CONTROLLER_SET
 
 #: The bat-algorithm budget of the BA widths: (bats, iterations), quick and full.
 BA_BUDGET = {True: (10, 3), False: (20, 50)}

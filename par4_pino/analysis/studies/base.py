@@ -306,21 +306,29 @@ def table_markdown(rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def block_markdown(kind: str, value: Any, prefix: str = "") -> str:
+    """One block as Markdown: ``h1``–``h4``, ``p``, ``table`` or ``figure`` (its file linked
+    as ``prefix + name``).
+
+    Raises:
+        ValueError: another kind of block.
+    """
+    if kind in ("h1", "h2", "h3", "h4"):
+        return f"{'#' * int(kind[1])} {value}\n"
+    if kind == "p":
+        return f"{value}\n"
+    if kind == "table":
+        return table_markdown(value)
+    if kind == "figure":
+        name, caption = value
+        return f"![{caption}]({prefix}{Path(name).as_posix()})\n\n*{caption}*\n"
+    raise ValueError(f"unknown block kind {kind!r}")
+
+
 def section_markdown(blocks: Iterable[Block], title: str | None = None, prefix: str = "") -> str:
     """A study's section as Markdown; figures are linked as ``prefix + file name``."""
     out = [f"## {title}\n"] if title else []
-    for kind, value in blocks:
-        if kind == "h3":
-            out.append(f"### {value}\n")
-        elif kind == "p":
-            out.append(f"{value}\n")
-        elif kind == "table":
-            out.append(table_markdown(value))
-        elif kind == "figure":
-            name, caption = value
-            out.append(f"![{caption}]({prefix}{name})\n\n*{caption}*\n")
-        else:  # pragma: no cover - a study's own mistake
-            raise ValueError(f"unknown block kind {kind!r}")
+    out += [block_markdown(kind, value, prefix) for kind, value in blocks]
     return "\n".join(out)
 
 
