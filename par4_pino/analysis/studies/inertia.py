@@ -306,7 +306,7 @@ class InertiaStudy(Study):
             (
                 "p",
                 "The rods' inertia model: with a fraction f of each rod's mass at its ends "
-                "(ball-joint cups), the peaks fall linearly from "
+                "(ball-joint cups), the peaks fall almost in proportion to 1 − f, from "
                 f"{joints(f_peaks[0])} N m (uniform rods) to {joints(f_peaks[-1])} N m at "
                 "f = 1, where only the end-effector's I_zz is left (the paper's Fig. 3 "
                 "model). The rods' radius (0 to 20 mm) moves the peaks by at most "

@@ -284,6 +284,17 @@ class RobustnessStudy(Study):
                     "worse": float(np.mean((a > b) & ~tie)),
                 }
         figures = [self._figure(results, protocol, out) for protocol in PROTOCOLS]
+        bins = np.linspace(0.0, DISTRIBUTIONS["payload_inertia"][2], 4)
+        izz = np.asarray(drawn["payload_inertia"])
+        by_izz = {}
+        for protocol, by in results.items():
+            by_izz[protocol] = {
+                label: [
+                    _median_in(np.max(r["rms"], axis=1), (izz >= a) & (izz < b))
+                    for a, b in zip(bins[:-1], bins[1:])
+                ]
+                for label, r in by.items()
+            }
         tr = self.robot.trajectory()
         chi0 = self.robot.forward_kinematics(tr.theta[0] - PROTOCOLS["paper"][0], guess=tr.chi[0])
         data = {
@@ -291,6 +302,8 @@ class RobustnessStudy(Study):
             "paper_start_phi": float(chi0[3] - tr.chi[0][3]),
             "results": results,
             "ba_tffpd_better_than": pairs,
+            "payload_inertia_bins": bins,
+            "median_rms_by_payload_inertia": by_izz,
             "sample": drawn,
         }
         return data, self._section(data, figures)
@@ -398,9 +411,27 @@ class RobustnessStudy(Study):
                     "perturbation most correlated with the worst joint's RMS (Spearman): "
                     f"{strongest}.",
                 ),
+                ("table", _izz_table(d, protocol)),
                 ("figure", (figure, f"Distributions over the varied plants, {protocol} protocol.")),
             ]
         return blocks
+
+
+def _median_in(values: np.ndarray, mask: np.ndarray) -> float:
+    v = np.asarray(values, dtype=float)[mask]
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else float("nan")
+
+
+def _izz_table(d: dict[str, Any], protocol: str) -> list[list[str]]:
+    """Median RMS of the worst joint by the payload's I_zz (the strongest perturbation)."""
+    bins = d["payload_inertia_bins"]
+    head = ["median RMS [10⁻³ rad] with a payload I_zz of"]
+    head += [f"{a:.0e}–{b:.0e} kg m²" for a, b in zip(bins[:-1], bins[1:])]
+    rows = [head]
+    for label, v in d["median_rms_by_payload_inertia"][protocol].items():
+        rows.append([label, *(fmt(1e3 * x, ".3f") if x is not None else "—" for x in v)])
+    return rows
 
 
 def _strongest(sensitivity: dict[str, float]) -> tuple[str, float]:
