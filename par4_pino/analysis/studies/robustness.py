@@ -427,7 +427,7 @@ def _izz_table(d: dict[str, Any], protocol: str) -> list[list[str]]:
     """Median RMS of the worst joint by the payload's I_zz (the strongest perturbation)."""
     bins = d["payload_inertia_bins"]
     head = ["median RMS [10⁻³ rad] with a payload I_zz of"]
-    head += [f"{a:.0e}–{b:.0e} kg m²" for a, b in zip(bins[:-1], bins[1:])]
+    head += [f"{1e4 * a:g}–{1e4 * b:g}·10⁻⁴ kg m²" for a, b in zip(bins[:-1], bins[1:])]
     rows = [head]
     for label, v in d["median_rms_by_payload_inertia"][protocol].items():
         rows.append([label, *(fmt(1e3 * x, ".3f") if x is not None else "—" for x in v)])
