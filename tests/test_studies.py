@@ -76,6 +76,20 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     assert run_study(other, tmp_path / "b", restart=True).ran == 9
 
 
+def test_robustness_through_worker_processes_is_the_same(robot, tmp_path):
+    """The Monte-Carlo split over two worker processes (each building its own compiled loop)
+    gives the numbers of the in-process run, bit for bit."""
+    from par4_pino.optimisation import make_backend
+
+    small = {"runs": 4, "controllers": ["TFPD"]}
+    here = run_study(make_study("robustness", robot, quick=True, **small), tmp_path / "a")
+    with make_backend("process", workers=2) as be:
+        there = run_study(
+            make_study("robustness", robot, quick=True, **small), tmp_path / "b", backend=be
+        )
+    assert here.data["results"] == there.data["results"]
+
+
 def test_robustness_batch_is_the_single_runs(robot):
     """A chunk of plants through the backend's callable equals each plant run alone, with
     the metrics recomputed here from the SimulationResult."""

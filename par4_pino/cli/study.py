@@ -58,12 +58,16 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
     optimisers: BA, DE, CMA-ES and random search at equal budget over seeds. Each study writes
     NAME.json, PNG figures and NAME.md (its section of par4 reproduce --extended) into DIR and
     checkpoints every task there: a re-run with the same arguments continues where an
-    interrupted one stopped, and a finished study recomputes nothing.
+    interrupted one stopped, and a finished study recomputes nothing. The Monte-Carlo and
+    the optimisers' populations go through the optimisation backends; --scheduler ADDR runs
+    them on that Dask cluster.
     """
     from par4_pino.analysis.studies import STUDIES, make_study, run_studies, run_study
     from par4_pino.cli._core import usage_errors
     from par4_pino.optimisation.widths import load_widths
 
+    if args.scheduler and args.backend == "batched":  # a scheduler means Dask
+        args.backend = "dask"
     check_backend(args)
     names = list(STUDIES) if args.name == "all" else [args.name]
     widths = load_widths(args.widths) if args.widths else None
