@@ -5,7 +5,8 @@
 * :func:`write_evaluation_figures`: Figs 4–7 as PNG files (shared by ``par4 evaluate`` and
   notebook 03);
 * :func:`error_budget` → :class:`ErrorBudget`: the difference split into physical sources;
-* :mod:`par4_pino.analysis.figures`: the package's plotting style and atomic PNG writing.
+* :mod:`par4_pino.analysis.figures`: the package's plotting style and atomic PNG writing;
+* :mod:`par4_pino.analysis.studies`: what the paper's results depend on (``par4 study``).
 """
 
 from __future__ import annotations

@@ -51,6 +51,7 @@ from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._ops import backend
 from ..errors import DriftError, ParameterError
@@ -195,7 +196,8 @@ def measure(theta: Any, dtheta: Any, previous: Any, resolution: Any, dt: float, 
     """What the controller measures: (θ_m, θ̇_m) (numpy or CasADi).
 
     Args:
-        theta, dtheta: the true joint angles and rates [rad, rad/s], (n,).
+        theta: the true joint angles [rad], (n,).
+        dtheta: the true joint rates [rad/s], (n,).
         previous: θ_m of the previous sample [rad], (n,) (used when ``differenced``).
         resolution: q [rad]; 0: θ_m = θ exactly.
         dt: the control period [s].
@@ -331,10 +333,20 @@ class VariedPlant:
         robot: the robot.
         plant: the plant's name (``"simplified"`` or ``"complete"``).
         variation: the variation's numbers (:meth:`PlantVariation.vector`).
-        theta0, dtheta0, chi0: the initial state and its pose.
+        theta0: the initial joint angles [rad], (n,).
+        dtheta0: the initial rates [rad/s], (n,).
+        chi0: the initial pose FK(θ₀), (4,).
     """
 
-    def __init__(self, robot: Robot, plant: str, variation, theta0, dtheta0, chi0) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        plant: str,
+        variation: ArrayLike,
+        theta0: ArrayLike,
+        dtheta0: ArrayLike,
+        chi0: ArrayLike,
+    ) -> None:
         self._step = varied_library(robot, plant).evaluator("varied_plant_step")
         self.name = plant
         self.variation = np.array(variation, dtype=float)

@@ -232,7 +232,8 @@ def run_study(
         backend: a :class:`~par4_pino.optimisation.Backend` (left open) or a backend name for
             :func:`~par4_pino.optimisation.make_backend` (made when a task first needs it,
             closed at the end).
-        workers, scheduler: the backend's options (``scheduler``: a Dask address).
+        workers: the backend's workers (``process``, ``dask``).
+        scheduler: a Dask scheduler's address (``dask``).
         restart: discard a checkpoint of another (or the same) configuration.
         on_task: called as ``on_task(key, k, n)`` after task k of n has finished and been
             checkpointed (progress; a test raises in it to interrupt the study).

@@ -29,6 +29,7 @@ from .base import Block, Study, fmt
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
+    from ...robot import Robot
 
 __all__ = ["GeneralisationStudy", "random_cycles"]
 
@@ -112,7 +113,16 @@ class GeneralisationStudy(Study):
     title: ClassVar[str] = "Generalisation: other cycles, and a smooth start"
     uses_backend: ClassVar[bool] = True
 
-    def __init__(self, robot, *, quick=False, cycles=None, seed=0, widths=None, ba_dir=None):
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        quick: bool = False,
+        cycles: int | None = None,
+        seed: int = 0,
+        widths: Any = None,
+        ba_dir: str | Path | None = None,
+    ) -> None:
         super().__init__(robot, quick=quick)
         self.n_cycles = int(cycles) if cycles is not None else (5 if quick else 24)
         if self.n_cycles < 1:

@@ -30,6 +30,7 @@ from .base import Block, Study
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
+    from ...robot import Robot
 
 __all__ = ["CONFIGURATIONS", "OptimisersStudy", "sign_test"]
 
@@ -83,7 +84,15 @@ class OptimisersStudy(Study):
     title: ClassVar[str] = "Optimisers: does the bat algorithm earn its place?"
     uses_backend: ClassVar[bool] = True
 
-    def __init__(self, robot, *, quick=False, seeds=None, budget=None, ba_dir=None):
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        quick: bool = False,
+        seeds: int | None = None,
+        budget: int | None = None,
+        ba_dir: str | Path | None = None,
+    ) -> None:
         super().__init__(robot, quick=quick)
         self.n_seeds = int(seeds) if seeds is not None else (2 if quick else 10)
         self.budget = int(budget) if budget is not None else (40 if quick else 100)

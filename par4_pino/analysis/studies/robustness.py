@@ -27,6 +27,7 @@ backends (``map_rows``: a chunk of plants per worker, each worker's compiled loo
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -39,6 +40,7 @@ from .base import Block, Study, fmt
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
     from ...params import RobotParameters
+    from ...robot import Robot
 
 __all__ = ["DISTRIBUTIONS", "PROTOCOLS", "RobustnessBatch", "RobustnessStudy", "sample_variations"]
 
@@ -176,8 +178,16 @@ class RobustnessStudy(Study):
     uses_backend: ClassVar[bool] = True
 
     def __init__(
-        self, robot, *, quick=False, runs=None, seed=0, widths=None, ba_dir=None, controllers=None
-    ):
+        self,
+        robot: Robot,
+        *,
+        quick: bool = False,
+        runs: int | None = None,
+        seed: int = 0,
+        widths: Any = None,
+        ba_dir: str | Path | None = None,
+        controllers: Sequence[str] | None = None,
+    ) -> None:
         super().__init__(robot, quick=quick)
         self.runs = int(runs) if runs is not None else (20 if quick else 200)
         if self.runs < 2:
