@@ -7,7 +7,9 @@ the model-error terms, integrated over the cycle:
     K_p\int_0^T e\,dt = K_d\,(e_0 - e(T)) - \big[M\dot e\big]_0^T + \int_0^T \dot M \dot e\,dt
     + \int_0^T r\,dt .
 
-With ė(0) = 0 (θ̇_d(0) = 0), e(T) ≈ 0 and ė(T) ≈ 0, and r of the size of e², the mean error
+With ė(0) = 0 (θ̇_d(0) = 0), e(T) ≈ 0 and ė(T) ≈ 0, the last two integrals weighted by the
+reference's motion (Ṁ ≈ (∂M/∂θ)θ̇_d, r ∝ θ̈_d, θ̇_d²), which has barely started while the error
+lasts (the 4-5-6-7 cycle starts with zero velocity, acceleration and jerk), the mean error
 is ē = (K_d/K_p)·e₀/T, whatever M is (exactly so for constant M). For CTC, ë + K_cd ė + K_cp e
 = 0 gives ē = (K_cd/K_cp)·e₀/T. With e₀ = −0.2 rad, T = 0.5 s and §V's gains: −4.0·10⁻³ rad
 for TFPD and −8.0·10⁻³ rad for CTC — already 4–13× Table III, and in the opposite order.
