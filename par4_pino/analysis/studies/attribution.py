@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -117,16 +117,17 @@ def _integral(t: np.ndarray, e: np.ndarray) -> np.ndarray:
     return np.trapezoid(e, t, axis=0)
 
 
-class AttributionStudy(Study):
+class AttributionStudy(
+    Study,
+    name="attribution",
+    title="Attribution: what sets the mean errors and the convergence times",
+):
     """Table III's mean errors and the convergence times, attributed (module docstring).
 
     Args:
         robot: the robot.
         quick: the complete plant only (full: the simplified plant too).
     """
-
-    name: ClassVar[str] = "attribution"
-    title: ClassVar[str] = "Attribution: what sets the mean errors and the convergence times"
 
     def plants(self) -> tuple[str, ...]:
         """The plants of the runs."""

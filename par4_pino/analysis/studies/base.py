@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "CHECKPOINT",
+    "BatWidthsStudy",
     "Block",
     "Study",
     "StudyCheckpointError",
@@ -101,7 +102,8 @@ def _dumps(obj: Any) -> str:
 class Study(ABC):
     """One study: its configuration, its tasks, and how their results become outputs.
 
-    Subclasses set :attr:`name` and :attr:`title` and implement :meth:`config`,
+    Subclasses give :attr:`name` and :attr:`title` as class keywords
+    (``class MyStudy(Study, name="mine", title="...")``) and implement :meth:`config`,
     :meth:`tasks`, :meth:`run_task` and :meth:`finish`. A study is built with the robot and
     ``quick`` (a reduced configuration, ≤ 2 min) and its own keyword options.
 
@@ -114,6 +116,15 @@ class Study(ABC):
     title: ClassVar[str]
     #: Does a task evaluate populations on an optimisation backend?
     uses_backend: ClassVar[bool] = False
+
+    def __init_subclass__(
+        cls, *, name: str = "", title: str = "", uses_backend: bool | None = None, **kwargs: Any
+    ) -> None:
+        super().__init_subclass__(**kwargs)
+        if name:
+            cls.name, cls.title = name, title
+        if uses_backend is not None:
+            cls.uses_backend = uses_backend
 
     def __init__(self, robot: Robot, *, quick: bool = False) -> None:
         self.robot = robot
@@ -143,6 +154,36 @@ class Study(ABC):
         return plain(
             {"study": self.name, "robot": p.name, "fingerprint": p.fingerprint(), **self.config()}
         )
+
+
+class BatWidthsStudy(Study):
+    """A study of BA-TFFPD: its widths are given, or optimised once by the study (their bat
+    run checkpointed in ``ba_dir``, which studies can share).
+
+    Args:
+        robot: the robot.
+        quick: the reduced configuration (and a short bat run).
+        seed: of the study's sample and of the bat algorithm.
+        widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
+        ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
+            directory); studies given the same directory share one run.
+    """
+
+    uses_backend: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        quick: bool = False,
+        seed: int = 0,
+        widths: Any = None,
+        ba_dir: str | Path | None = None,
+    ) -> None:
+        super().__init__(robot, quick=quick)
+        self.seed = int(seed)
+        self.widths = None if widths is None else [float(w) for w in widths]
+        self.ba_dir = None if ba_dir is None else Path(ba_dir)
 
 
 @dataclass(frozen=True)

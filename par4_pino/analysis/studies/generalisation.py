@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..figures import png_figure
 from ._common import BA_BUDGET, ba_widths, bootstrap_ci
-from .base import Block, Study, fmt
+from .base import BatWidthsStudy, Block, fmt
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
@@ -96,40 +96,24 @@ def _scores(theta, theta_d, t, window: float) -> dict[str, np.ndarray]:
     }
 
 
-class GeneralisationStudy(Study):
+class GeneralisationStudy(
+    BatWidthsStudy, name="generalisation", title="Generalisation: other cycles, and a smooth start"
+):
     """The study of the module docstring.
 
     Args:
         robot: the robot.
         quick: 5 random cycles (full: 24) and a short BA run.
         cycles: the number of random cycles (default: by ``quick``).
-        seed: of the cycles and of the bat algorithm.
-        widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
-        ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
-            directory); studies given the same directory share one run.
+        **options: ``seed`` (of the cycles and the bat algorithm), ``widths``, ``ba_dir``
+            (:class:`~.base.BatWidthsStudy`).
     """
 
-    name: ClassVar[str] = "generalisation"
-    title: ClassVar[str] = "Generalisation: other cycles, and a smooth start"
-    uses_backend: ClassVar[bool] = True
-
-    def __init__(
-        self,
-        robot: Robot,
-        *,
-        quick: bool = False,
-        cycles: int | None = None,
-        seed: int = 0,
-        widths: Any = None,
-        ba_dir: str | Path | None = None,
-    ) -> None:
-        super().__init__(robot, quick=quick)
-        self.n_cycles = int(cycles) if cycles is not None else (5 if quick else 24)
+    def __init__(self, robot: Robot, *, cycles: int | None = None, **options: Any) -> None:
+        super().__init__(robot, **options)
+        self.n_cycles = int(cycles) if cycles is not None else (5 if self.quick else 24)
         if self.n_cycles < 1:
             raise ValueError(f"cycles must be at least 1, got {cycles!r}")
-        self.seed = int(seed)
-        self.widths = None if widths is None else [float(w) for w in widths]
-        self.ba_dir = None if ba_dir is None else Path(ba_dir)
 
     def config(self) -> dict[str, Any]:
         return {

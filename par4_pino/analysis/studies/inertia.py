@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -70,16 +70,17 @@ def _with(params, *, izz=None, rod_radius=None, inner_radius=None):
     )
 
 
-class InertiaStudy(Study):
+class InertiaStudy(
+    Study,
+    name="inertia",
+    title="Inertia: the model evaluation against what the paper does not give",
+):
     """Peak torque difference against I_zz, the rods' end-mass fraction and radius.
 
     Args:
         robot: the robot.
         quick: coarser grids and fewer direct checks.
     """
-
-    name: ClassVar[str] = "inertia"
-    title: ClassVar[str] = "Inertia: the model evaluation against what the paper does not give"
 
     def grids(self) -> dict[str, list[float]]:
         """The swept values: I_zz [kg m²], end-mass fraction f [1], rod radius r [m]."""

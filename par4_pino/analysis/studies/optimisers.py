@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -67,7 +67,12 @@ def _on_bounds(x, lo: float, hi: float) -> int:
     return int(np.sum(np.isclose(x, lo, rtol=TIE, atol=0) | np.isclose(x, hi, rtol=TIE, atol=0)))
 
 
-class OptimisersStudy(Study):
+class OptimisersStudy(
+    Study,
+    name="optimisers",
+    title="Optimisers: does the bat algorithm earn its place?",
+    uses_backend=True,
+):
     """The study of the module docstring.
 
     Args:
@@ -79,10 +84,6 @@ class OptimisersStudy(Study):
         ba_dir: where the long BA run's checkpoint lives (default: the study's output
             directory); the robustness and generalisation studies' BA run is the same one.
     """
-
-    name: ClassVar[str] = "optimisers"
-    title: ClassVar[str] = "Optimisers: does the bat algorithm earn its place?"
-    uses_backend: ClassVar[bool] = True
 
     def __init__(
         self,

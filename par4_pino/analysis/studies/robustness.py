@@ -29,13 +29,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..figures import png_figure
 from ._common import CONTROLLERS, ba_widths, cached_loop, loop_key, quantiles, spearman
-from .base import Block, Study, fmt
+from .base import BatWidthsStudy, Block, fmt
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
@@ -158,7 +158,11 @@ class RobustnessBatch:
         return out
 
 
-class RobustnessStudy(Study):
+class RobustnessStudy(
+    BatWidthsStudy,
+    name="robustness",
+    title="Robustness: payload, friction, encoder, rotor inertia, torque bandwidth",
+):
     """The Monte-Carlo of the module docstring.
 
     Args:
@@ -166,35 +170,24 @@ class RobustnessStudy(Study):
         quick: 20 runs per controller (full: 200) and a short BA run (10 bats × 3 iterations;
             full: 20 × 50).
         runs: runs per controller and protocol (default: by ``quick``).
-        seed: of the sample and of the bat algorithm.
-        widths: the BA-TFFPD widths (21 numbers); None: optimised by the study.
-        ba_dir: where the bat algorithm's checkpoint lives (default: the study's output
-            directory); studies given the same directory share one run.
         controllers: a subset of :data:`~._common.CONTROLLERS` (default: every one).
+        **options: ``seed`` (of the sample and the bat algorithm), ``widths``, ``ba_dir``
+            (:class:`~.base.BatWidthsStudy`).
     """
-
-    name: ClassVar[str] = "robustness"
-    title: ClassVar[str] = "Robustness: payload, friction, encoder, rotor inertia, torque bandwidth"
-    uses_backend: ClassVar[bool] = True
 
     def __init__(
         self,
         robot: Robot,
         *,
-        quick: bool = False,
         runs: int | None = None,
-        seed: int = 0,
-        widths: Any = None,
-        ba_dir: str | Path | None = None,
         controllers: Sequence[str] | None = None,
+        **options: Any,
     ) -> None:
-        super().__init__(robot, quick=quick)
+        super().__init__(robot, **options)
+        quick = self.quick
         self.runs = int(runs) if runs is not None else (20 if quick else 200)
         if self.runs < 2:
             raise ValueError(f"runs must be at least 2, got {runs!r}")
-        self.seed = int(seed)
-        self.widths = None if widths is None else [float(w) for w in widths]
-        self.ba_dir = None if ba_dir is None else Path(ba_dir)
         self.chunk = 20 if quick else 50
         self.controllers = list(CONTROLLERS) if controllers is None else list(controllers)
         bad = [c for c in self.controllers if c not in CONTROLLERS]
