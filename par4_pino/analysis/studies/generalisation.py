@@ -103,10 +103,9 @@ class GeneralisationStudy(
 
     Args:
         robot: the robot.
-        quick: 5 random cycles (full: 24) and a short BA run.
-        cycles: the number of random cycles (default: by ``quick``).
-        **options: ``seed`` (of the cycles and the bat algorithm), ``widths``, ``ba_dir``
-            (:class:`~.base.BatWidthsStudy`).
+        cycles: the number of random cycles (default: 5 with ``quick``, else 24).
+        **options: ``quick`` (5 cycles and a short BA run), ``seed`` (of the cycles and the
+            bat algorithm), ``widths``, ``ba_dir`` (:class:`~.base.BatWidthsStudy`).
     """
 
     def __init__(self, robot: Robot, *, cycles: int | None = None, **options: Any) -> None:

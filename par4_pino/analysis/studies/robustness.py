@@ -167,11 +167,10 @@ class RobustnessStudy(
 
     Args:
         robot: the robot.
-        quick: 20 runs per controller (full: 200) and a short BA run (10 bats × 3 iterations;
-            full: 20 × 50).
-        runs: runs per controller and protocol (default: by ``quick``).
+        runs: runs per controller and protocol (default: 20 with ``quick``, else 200).
         controllers: a subset of :data:`~._common.CONTROLLERS` (default: every one).
-        **options: ``seed`` (of the sample and the bat algorithm), ``widths``, ``ba_dir``
+        **options: ``quick`` (20 runs and a short BA run, 10 bats × 3 iterations; full:
+            20 × 50), ``seed`` (of the sample and the bat algorithm), ``widths``, ``ba_dir``
             (:class:`~.base.BatWidthsStudy`).
     """
 
