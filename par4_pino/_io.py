@@ -24,6 +24,7 @@ import codecs
 import errno
 import fcntl
 import hashlib
+import math
 import os
 import re
 import shutil
@@ -34,6 +35,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
+
+import numpy as np
 
 from par4_pino.errors import OutputError, OutputLockedError, ParameterError
 
@@ -306,6 +309,31 @@ def clean_stale_temporaries(directory: str | os.PathLike, prefix: str) -> list[P
         except OSError:
             pass
     return removed
+
+
+def to_plain(obj: Any) -> Any:
+    """Plain data for strict JSON: numpy arrays and scalars (nested in dicts, lists, tuples)
+    as Python lists and numbers, paths as strings, keys as strings.
+
+    Non-finite floats (an infinite condition number at a singularity) become ``None``.
+    """
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind == "f" and not np.isfinite(obj).all():
+            return to_plain(obj.astype(object))
+        if obj.dtype == object:
+            return [to_plain(v) for v in obj]
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None  # JSON has no inf or nan
+    if isinstance(obj, dict):
+        return {str(k): to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
 
 
 # ---------------------------------------------------------------------------------- inputs

@@ -38,6 +38,7 @@ from typing import IO, TYPE_CHECKING, Any, NoReturn
 import numpy as np
 
 from par4_pino._checks import check_finite
+from par4_pino._io import to_plain
 
 if TYPE_CHECKING:  # pragma: no cover
     from par4_pino.robot import Robot
@@ -286,30 +287,6 @@ class Context:
 
 
 # ---------------------------------------------------------------------------------- output
-def to_plain(obj: Any) -> Any:
-    """numpy arrays and scalars (nested in dicts, lists, tuples) -> plain Python for JSON.
-
-    Non-finite floats (an infinite condition number at a singularity) become ``None``.
-    """
-    if isinstance(obj, np.ndarray):
-        if obj.dtype.kind == "f" and not np.isfinite(obj).all():
-            return to_plain(obj.astype(object))
-        if obj.dtype == object:
-            return [to_plain(v) for v in obj]
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None  # JSON has no inf or nan
-    if isinstance(obj, dict):
-        return {str(k): to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_plain(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
 def dump_json(obj: Any, stream: IO[str], *, compact: bool = False) -> None:
     """Write ``obj`` as JSON (strict: no NaN) and a newline."""
     text = json.dumps(

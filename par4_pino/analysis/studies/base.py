@@ -28,9 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
-import numpy as np
-
-from ..._io import atomic_write_text, output_dir, output_lock
+from ..._io import atomic_write_text, output_dir, output_lock, to_plain
 from ..._versions import versions
 from ...errors import Par4Error
 
@@ -77,22 +75,8 @@ class StudyCheckpointError(Par4Error, ValueError):
         )
 
 
-def plain(obj: Any) -> Any:
-    """``obj`` as strict-JSON data: numpy to lists and floats, non-finite floats to None,
-    tuples to lists, keys to strings."""
-    if isinstance(obj, np.ndarray):
-        return [plain(v) for v in obj.tolist()] if obj.ndim else plain(obj.item())
-    if isinstance(obj, np.generic):
-        return plain(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [plain(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
+#: Plain strict-JSON data of results (numpy to lists, non-finite floats to None).
+plain = to_plain
 
 
 def _dumps(obj: Any) -> str:
