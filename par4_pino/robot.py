@@ -164,8 +164,27 @@ def _gated(library: FunctionLibrary, name: str, *args):
     return check_finite(name, ev(*args), inputs=dict(zip(ev.input_shapes, args)))
 
 
-def check_model(name: str) -> str:
-    """Normalise a model name, or raise ValueError listing the valid ones."""
+#: What a model object must have to stand for a name (the ``par4_pino.control.Model``
+#: protocol, duck-typed here: the robot sits below the control layer).
+MODEL_METHODS = (
+    "mass_matrix",
+    "coriolis_dtheta",
+    "gravity",
+    "inverse_dynamics",
+    "forward_dynamics",
+)
+
+
+def is_model(obj: Any) -> bool:
+    """Is ``obj`` a model object (not a name): every method of :data:`MODEL_METHODS`?"""
+    return not isinstance(obj, str) and all(callable(getattr(obj, m, None)) for m in MODEL_METHODS)
+
+
+def check_model(name: Any) -> Any:
+    """Normalise a model name, or raise ValueError listing the valid ones; a model object
+    (:func:`is_model`, such as an identified model) is returned as it is."""
+    if is_model(name):
+        return name
     key = str(name).lower()
     if key not in MODELS:
         raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
@@ -252,6 +271,11 @@ class Robot:
                 (no C++ compiler, no Pinocchio headers, ``PAR4_NO_COMPILE``).
         """
         key = check_model(name)
+        if not isinstance(key, str):
+            raise ValueError(
+                f"model {key!r} is a numeric model object: it has no CasADi form here "
+                "(the reference engine takes it, the compiled engine takes names)"
+            )
         if key == "simplified":
             return self.simplified_model
         models = self.__dict__.setdefault("_symbolic_models", {})
@@ -261,17 +285,21 @@ class Robot:
             models[key] = ExactModel(self.params, lumped=key == "lumped", cache_dir=self._cache_dir)
         return models[key]
 
-    def model(self, name: str = "simplified") -> Any:
+    def model(self, name: Any = "simplified") -> Any:
         """A dynamic model on numpy arrays (:data:`MODELS`), compiled (cached on disk).
 
         Where the exact model's generator cannot be built, ``"lumped"`` and ``"complete"``
         fall back to the numeric Pinocchio model (same numbers, ~200× slower) after one
-        :class:`~par4_pino.codegen.CodegenWarning` line.
+        :class:`~par4_pino.codegen.CodegenWarning` line. A model object (anything with the
+        methods of :data:`MODEL_METHODS`, such as an
+        :class:`~par4_pino.identification.IdentifiedModel`) is returned as it is.
 
         Raises:
             ValueError: an unknown model name.
         """
         key = check_model(name)
+        if not isinstance(key, str):
+            return key
         models = self.__dict__.setdefault("_models", {})
         if key not in models:
             models[key] = self._build_model(key)
@@ -288,10 +316,15 @@ class Robot:
         except ToolchainUnavailableError as exc:
             _warn_numeric(key, str(exc))
             return NumericModel(self.complete_model(lumped=key == "lumped"), key)
-        fns, name = exact.functions(), library_name(exact)
+        return CompiledModel(key, self.function_library(exact.functions(), library_name(exact)))
+
+    def function_library(self, functions: dict, name: str) -> FunctionLibrary:
+        """Single-sample CasADi Functions as a library on this robot's terms: compiled and
+        cached in its cache directory, or symbolic if the robot was made with
+        ``compiled=False`` (the models and the identification's regressor take this path)."""
         if not self._compiled:
-            return CompiledModel(key, symbolic_library(fns, name=name))
-        return CompiledModel(key, compile_functions(fns, name=name, cache_dir=self._cache_dir))
+            return symbolic_library(functions, name=name)
+        return compile_functions(functions, name=name, cache_dir=self._cache_dir)
 
     # ------------------------------------------------------------------ kinematics
     def inverse_kinematics(self, chi: np.ndarray) -> np.ndarray:
@@ -510,11 +543,11 @@ class Robot:
             spec=spec,
         )
 
-    def feedforward(self, trajectory: Trajectory, model: str = "simplified") -> np.ndarray:
+    def feedforward(self, trajectory: Trajectory, model: Any = "simplified") -> np.ndarray:
         """Offline feedforward τ_d = M(θ_d)θ̈_d + C(θ_d, θ̇_d)θ̇_d + G(θ_d) (eq 31), (N, n) [N m].
 
-        One batched call of the compiled inverse dynamics of ``model`` (:data:`MODELS`) over
-        the whole trajectory.
+        One batched call of the compiled inverse dynamics of ``model`` over the whole
+        trajectory: a name of :data:`MODELS` or a model object (see :meth:`model`).
         """
         tr = trajectory
         return self.model(model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)

@@ -258,6 +258,23 @@ class ExactModel:
         """
         return self._terms["plant_step"](chi, theta, dtheta, tau, dt)
 
+    def regressor(self, chi, theta, dtheta, ddtheta) -> ca.SX:
+        """The closed chain's joint-torque regressor Y = Sᵀ Y_tree(q, Sθ̇, Sθ̈ + s),
+        n × 10(njoints − 1), τ = Y π: Pinocchio's ``computeJointTorqueRegressor`` of the tree
+        (generated like the RNEA) reduced by Sᵀ. π stacks the tree joints' inertial
+        parameters (``model.inertias[j].toDynamicParameters()``, j = 1 … njoints − 1)."""
+        return self.reduced(chi, theta, dtheta).regressor(ca.SX(ddtheta))
+
+    def regressor_function(self) -> ca.Function:
+        """``regressor`` (chi, theta, dtheta, ddtheta) → Y as a named Function (compiled
+        apart from :meth:`functions`: its 4 × 10(njoints − 1) output is bigger than the
+        whole model's)."""
+        x, t, dt, ddt = self.chi, self.theta, self.dtheta, self.ddtheta
+        Y = self.regressor(x, t, dt, ddt)
+        return make_function(
+            "regressor", [x, t, dt, ddt], [Y], ["chi", "theta", "dtheta", "ddtheta"], ["Y"]
+        )
+
     def functions(self) -> dict[str, ca.Function]:
         """Named single-sample Functions, with the names and ports of
         :meth:`par4_pino.simplified.SimplifiedModel.functions`.
@@ -347,6 +364,10 @@ class NumericModel:
     def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
         """τ = Sᵀ(M a + b) [N m], (n,) or (N, n) (:meth:`CompleteModel.inverse_dynamics`)."""
         return self.complete.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
+
+    def regressor(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+        """Y with τ = Y π, (n, p) or (N, n, p) (:meth:`CompleteModel.regressor`)."""
+        return self.complete.regressor(theta, dtheta, ddtheta, chi=chi)
 
     def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
         """θ̈ = M_red⁻¹(τ − h_red) [rad/s²], (n,) or (N, n)."""

@@ -499,6 +499,32 @@ class CompleteModel:
         Raises:
             NonFiniteError: τ overflows float64 (huge rates or accelerations).
         """
+        return self._along("inverse_dynamics", self._tau, theta, dtheta, ddtheta, chi)
+
+    def regressor(
+        self,
+        theta: ArrayLike,
+        dtheta: ArrayLike,
+        ddtheta: ArrayLike,
+        *,
+        chi: ArrayLike | None = None,
+    ) -> np.ndarray:
+        r"""The closed chain's joint-torque regressor Y = Sᵀ Y_tree(q, v, a), τ = Y π.
+
+        Y_tree is ``pinocchio.computeJointTorqueRegressor`` at the assembly (q, v = Sθ̇,
+        a = a₀ + S(θ̈ − a₀,θ)); π stacks ``model.inertias[j].toDynamicParameters()`` of the
+        tree's joints j = 1 … njoints − 1 (m, m c, I about the joint frame's origin).
+
+        Args:
+            theta, dtheta, ddtheta, chi: as for :meth:`inverse_dynamics`.
+
+        Returns:
+            Y, (4, p) or (N, 4, p) with p = 10 (njoints − 1).
+        """
+        return self._along("regressor", self._regressor, theta, dtheta, ddtheta, chi)
+
+    def _along(self, what: str, fn, theta, dtheta, ddtheta, chi) -> np.ndarray:
+        """``fn(assembly)`` at every sample of a batch (or one sample), inputs checked."""
         th = np.asarray(theta, dtype=float)
         single = th.ndim == 1
         if th.ndim not in (1, 2) or th.shape[-1] != 4:
@@ -522,16 +548,21 @@ class CompleteModel:
             if x is not None and not np.all(np.isfinite(x)):
                 raise ValueError(f"{name} must be finite")
         chis = arrs[2]
-        tau = np.empty((n, 4))
+        out = []
         guess = None
         for k in range(n):
             asm = self._assemble(
                 th[k], arrs[0][k], arrs[1][k], None if chis is None else chis[k], guess
             )
             guess = asm.chi
-            tau[k] = self._tau(asm)
-        check_finite("complete inverse_dynamics", tau, inputs={"theta": th, "dtheta": arrs[0]})
-        return tau[0] if single else tau
+            out.append(fn(asm))
+        out = np.array(out)
+        check_finite(f"complete {what}", out, inputs={"theta": th, "dtheta": arrs[0]})
+        return out[0] if single else out
+
+    def _regressor(self, asm: Assembly) -> np.ndarray:
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, asm.q, asm.v, asm.a)
+        return asm.S.T @ Y
 
     def plant(self, theta0, dtheta0=None, **kwargs):
         """A constrained forward-dynamics simulator started at (θ₀, θ̇₀).

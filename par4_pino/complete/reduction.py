@@ -184,6 +184,12 @@ class ReducedDynamics:
         """τ = Sᵀ rnea(q, v, S θ̈ + s) (m): one RNEA, no mass matrix."""
         return self.S.T @ self.tree.rnea(self.q, self.v, self.acceleration(ddtheta))
 
+    def regressor(self, ddtheta: ca.SX) -> ca.SX:
+        """Y = Sᵀ Y_tree(q, v, S θ̈ + s) (m × 10(njoints−1)): τ = Y π, linear in the tree's
+        inertial parameters π (Pinocchio's ``toDynamicParameters`` of every joint's body, in
+        joint order); the closure forces drop out as in :meth:`inverse_dynamics`."""
+        return self.S.T @ self.tree.regressor(self.q, self.v, self.acceleration(ddtheta))
+
     @cached_property
     def mass_matrix(self) -> ca.SX:
         """M_red = SᵀMS (m×m), from m RNEA columns M S e_j = rnea(q, 0, S e_j) − g(q).

@@ -26,6 +26,11 @@ from .fuzzy import DEFAULT_WIDTHS, FuzzyTuner, _np_check_widths
 TUNER_OPTIONS = ("input_scale", "kp_range", "kd_range", "output_scale", "joint_controller")
 
 
+def model_label(model: Any) -> str:
+    """A model's name for results: the name itself, or a model object's ``name``."""
+    return model if isinstance(model, str) else str(getattr(model, "name", type(model).__name__))
+
+
 class GainController:
     """Base of the gain-based controllers: gains K_p, K_d sized to the joints, no tunable
     parameters. A subclass is a frozen dataclass with fields ``kp``, ``kd``, ``model`` and
@@ -44,8 +49,10 @@ class GainController:
         object.__setattr__(self, "n_joints", n)
         object.__setattr__(self, "kp", gain_vector("kp", self.kp, n))
         object.__setattr__(self, "kd", gain_vector("kd", self.kd, n))
-        if not isinstance(self.model, str) or not self.model:
-            raise ValueError(f"model must be a model name, got {self.model!r}")
+        m = self.model
+        named = isinstance(m, str) and bool(m)
+        if not (named or not isinstance(m, str) and callable(getattr(m, "inverse_dynamics", None))):
+            raise ValueError(f"model must be a model name or a model object, got {self.model!r}")
 
     @property
     def n_parameters(self) -> int:
@@ -74,7 +81,7 @@ class GainController:
             "name": self.name,
             "kp": self.kp.tolist(),
             "kd": self.kd.tolist(),
-            "model": self.model,
+            "model": model_label(self.model),
         }
 
 
@@ -86,7 +93,8 @@ class TFPD(GainController):
     Attributes:
         kp: K_p, (n,) or a scalar [N m/rad] (§V: 2·10⁴).
         kd: K_d, (n,) or a scalar [N m s/rad] (§V: 2·10²).
-        model: the model of the offline feedforward τ_d (eq 31).
+        model: the model of the offline feedforward τ_d (eq 31): a name, or a model object
+            such as an identified model.
         n_joints: number of joints the gains are sized to.
     """
 
@@ -94,7 +102,7 @@ class TFPD(GainController):
 
     kp: Any = 2e4
     kd: Any = 2e2
-    model: str = "simplified"
+    model: Any = "simplified"
     n_joints: int = N_LIMBS
 
     def _gains(self, e: Any, de: Any, parameters: Any) -> tuple[Any, Any]:
@@ -196,7 +204,8 @@ class CTC(GainController):
     Attributes:
         kp: K_cp [1/s²] (§V: 2·10⁴).
         kd: K_cd [1/s] (§V: 4·10²).
-        model: the model evaluated online.
+        model: the model evaluated online: a name, or a model object with ``terms`` (the
+            reference engine only; the compiled engine needs its CasADi form).
         n_joints: number of joints the gains are sized to.
     """
 
@@ -206,7 +215,7 @@ class CTC(GainController):
 
     kp: Any = 2e4
     kd: Any = 4e2
-    model: str = "simplified"
+    model: Any = "simplified"
     n_joints: int = N_LIMBS
 
     def control(

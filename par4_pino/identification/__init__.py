@@ -1,0 +1,1 @@
+"""Dynamic identification (issue 15)."""
