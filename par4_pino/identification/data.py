@@ -1,0 +1,306 @@
+r"""Measured motion: the CSV format, its checks, and the states estimated from it.
+
+Format. A CSV file with the header ``t,theta1,theta2,theta3,theta4,tau1,tau2,tau3,tau4`` (a
+unit in brackets after a name, ``t [s]``, is accepted), then one row per sample: time [s],
+the actuated angles θ [rad] and the actuator torques τ [N m], uniformly sampled (every step
+within :data:`UNIFORM_TOLERANCE` of the median step). Velocities and accelerations are not
+given: :func:`estimate_states` computes them.
+
+Estimation. θ is low-pass filtered with a Butterworth filter of order 4 run forwards and
+backwards (``scipy.signal.sosfiltfilt``: zero phase, so the filtered angles are not delayed
+against the torques, and an effective order 8 with gain |H|² = 1/(1 + (f/f_c)⁸)), then
+differentiated by central differences: θ̇_k = (θ_{k+1} − θ_{k−1})/2Δt,
+θ̈_k = (θ_{k+1} − 2θ_k + θ_{k−1})/Δt². The cut-off f_c (default :data:`DEFAULT_CUTOFF`,
+20 Hz) must lie well above the motion's bandwidth and well below the noise: the default
+exciting trajectory holds nothing above 2.5 Hz (5 harmonics of 0.5 Hz), where the filter's
+gain differs from 1 by 2·10⁻⁸, while the second derivative amplifies white angle noise by
+(2πf)², 1.6·10⁴ at 20 Hz against 9.9·10⁶ at 500 Hz, the Nyquist frequency of 1 kHz
+sampling. The torques are
+used as measured: their noise stays white, which is what the least-squares covariance
+assumes. The first and last :data:`TRIM_PERIODS` cut-off periods (0.1 s at 20 Hz) are
+dropped, where the filter's start-up transient sits.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_open, read_text_input
+from ..errors import Par4Error
+from ._deps import scipy_module
+
+__all__ = [
+    "DATA_HEADER",
+    "DEFAULT_CUTOFF",
+    "DataError",
+    "MotionData",
+    "StateEstimate",
+    "estimate_states",
+    "read_motion",
+]
+
+#: Column names of a data file, in order.
+DATA_HEADER = ("t", *(f"theta{i}" for i in range(1, 5)), *(f"tau{i}" for i in range(1, 5)))
+#: Largest relative deviation of a time step from the median step.
+UNIFORM_TOLERANCE = 1e-3
+#: Fewest samples a data file may hold.
+MIN_SAMPLES = 50
+#: Default cut-off of the zero-phase Butterworth filter on θ [Hz].
+DEFAULT_CUTOFF = 20.0
+#: Order of the Butterworth filter (doubled by the forward-backward pass).
+FILTER_ORDER = 4
+#: Cut-off periods dropped at both ends (the filter's start-up transient).
+TRIM_PERIODS = 2.0
+
+_UNIT = re.compile(r"\s*\[[^\]]*\]\s*$")
+
+
+class DataError(Par4Error, ValueError):
+    """A motion data file (or array) is unusable.
+
+    Attributes:
+        source: the file (or ``"<data>"``).
+        reason: what is wrong.
+        line: the 1-based line of the file, if one is to blame.
+    """
+
+    def __init__(self, source: str | None, reason: str, line: int | None = None):
+        self.source = source or "<data>"
+        self.reason = reason
+        self.line = line
+        where = f", line {line}" if line is not None else ""
+        super().__init__(f"motion data {self.source}{where}: {reason}")
+
+
+@dataclass(frozen=True)
+class MotionData:
+    """Sampled joint angles and torques of the robot (measured, or simulated).
+
+    Attributes:
+        t: sample times (N,) [s], uniform.
+        theta: actuated angles (N, n) [rad].
+        tau: actuator torques (N, n) [N m].
+        source: where it came from (a file name, ``"simulated ..."``).
+
+    Raises:
+        DataError: shapes disagree, a value is not finite, the sampling is not uniform, or
+            there are fewer than :data:`MIN_SAMPLES` samples.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    tau: np.ndarray
+    source: str | None = None
+
+    def __post_init__(self):
+        src = self.source
+        t = np.asarray(self.t, dtype=float)
+        th, tau = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (self.theta, self.tau))
+        if t.ndim != 1 or th.shape != tau.shape or th.shape[0] != t.size:
+            raise DataError(
+                src,
+                f"t (N,), theta and tau (N, n) expected, got {t.shape}, {th.shape}, {tau.shape}",
+            )
+        for name, a in (("t", t), ("theta", th), ("tau", tau)):
+            if not np.isfinite(a).all():
+                k = int(np.argwhere(~np.isfinite(a.reshape(len(t), -1)))[0][0])
+                raise DataError(src, f"{name} is not finite at sample {k}")
+        if t.size < MIN_SAMPLES:
+            raise DataError(src, f"too few samples: {t.size}, need at least {MIN_SAMPLES}")
+        _check_uniform(t, src)
+        for name, a in (("t", t), ("theta", th), ("tau", tau)):
+            object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    @property
+    def dt(self) -> float:
+        """The sample time [s] (the median step)."""
+        return float(np.median(np.diff(self.t)))
+
+    @property
+    def n_joints(self) -> int:
+        """n."""
+        return self.theta.shape[1]
+
+    def write(self, path: str | Path) -> Path:
+        """Write the data as CSV (:data:`DATA_HEADER`, numbers round-trip exactly), atomically."""
+        data = np.column_stack([self.t, self.theta, self.tau]) + 0.0
+        header = (
+            DATA_HEADER[:1]
+            + DATA_HEADER[1 : 1 + self.n_joints]
+            + DATA_HEADER[5 : 5 + self.n_joints]
+        )
+        with atomic_open(path, "w", newline="") as fh:
+            fh.write(",".join(header) + "\n")
+            for row in data.tolist():
+                fh.write(",".join(map(repr, row)) + "\n")
+        return Path(path)
+
+
+def _check_uniform(t: np.ndarray, src: str | None) -> None:
+    step = np.diff(t)
+    dt = float(np.median(step))
+    if not dt > 0:
+        raise DataError(src, f"time does not increase (median step {dt!r} s)")
+    off = np.abs(step - dt) > UNIFORM_TOLERANCE * dt
+    if off.any():
+        k = int(np.argmax(off))
+        raise DataError(
+            src,
+            f"not uniformly sampled: step {step[k]:.6g} s from t = {t[k]:.6g} s, the median "
+            f"step is {dt:.6g} s (tolerance {UNIFORM_TOLERANCE:g} relative)",
+            line=k + 3,  # header is line 1, sample k is line k + 2, its successor k + 3
+        )
+
+
+def read_motion(path: str | Path) -> MotionData:
+    """Read a motion data file (see the module docstring).
+
+    Raises:
+        ParameterError: the file cannot be read or is not UTF-8 text (naming the file).
+        DataError: wrong header, a bad row (naming the line), non-finite values,
+            non-uniform sampling, too few samples.
+    """
+    src = str(path)
+    text = read_text_input(path, field="data")
+    lines = text.splitlines()
+    if not lines or not lines[0].strip():
+        raise DataError(src, f"empty: expected the header {','.join(DATA_HEADER)}", line=1)
+    names = tuple(_UNIT.sub("", c).strip().lower() for c in lines[0].split(","))
+    if names != DATA_HEADER:
+        raise DataError(
+            src, f"header is {lines[0].strip()!r}, expected {','.join(DATA_HEADER)!r}", line=1
+        )
+    rows = []
+    for i, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        if len(cells) != len(DATA_HEADER):
+            raise DataError(src, f"{len(cells)} values, expected {len(DATA_HEADER)}", line=i)
+        try:
+            row = [float(c) for c in cells]
+        except ValueError:
+            bad = next(c for c in cells if not _is_float(c))
+            raise DataError(src, f"not a number: {bad.strip()!r}", line=i) from None
+        for name, v in zip(DATA_HEADER, row):
+            if not math.isfinite(v):
+                raise DataError(src, f"{name} is not a finite number ({v!r})", line=i)
+        rows.append(row)
+    if len(rows) < MIN_SAMPLES:
+        raise DataError(src, f"too few samples: {len(rows)}, need at least {MIN_SAMPLES}")
+    a = np.array(rows)
+    return MotionData(a[:, 0], a[:, 1:5], a[:, 5:9], source=src)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class StateEstimate:
+    """States estimated from motion data (after trimming the filter's ends).
+
+    Attributes:
+        t: times (M,) [s].
+        theta, dtheta, ddtheta: filtered θ and its central differences (M, n).
+        tau: the measured torques at those samples (M, n) [N m].
+        cutoff: the filter's cut-off [Hz]; order: its order (per pass); trim: samples
+            dropped at each end; dt: the sample time [s]; source: the data's source.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    tau: np.ndarray
+    cutoff: float
+    order: int
+    trim: int
+    dt: float
+    source: str | None = None
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    @classmethod
+    def given(cls, t, theta, dtheta, ddtheta, tau, source: str | None = None) -> StateEstimate:
+        """Exact states (of a simulation), in this form: nothing filtered or trimmed."""
+        t = np.asarray(t, dtype=float)
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        arrs = (np.asarray(a, dtype=float) for a in (theta, dtheta, ddtheta, tau))
+        return cls(t, *arrs, cutoff=math.inf, order=0, trim=0, dt=dt, source=source)
+
+    def settings(self) -> dict:
+        """How the states were estimated, for results."""
+        if self.order == 0:
+            return {"states": "given (exact)", "sample_time_s": self.dt}
+        return {
+            "filter": f"Butterworth order {self.order}, zero-phase (sosfiltfilt), on theta only",
+            "cutoff_hz": self.cutoff,
+            "derivatives": "central differences of the filtered theta",
+            "trim_samples": self.trim,
+            "sample_time_s": self.dt,
+        }
+
+
+def estimate_states(
+    data: MotionData, *, cutoff: float = DEFAULT_CUTOFF, order: int = FILTER_ORDER
+) -> StateEstimate:
+    """θ, θ̇, θ̈ from sampled θ: zero-phase Butterworth low-pass, then central differences.
+
+    Args:
+        data: the motion.
+        cutoff: the filter's cut-off [Hz], below the Nyquist frequency 1/(2Δt).
+        order: the filter's order (per pass).
+
+    Raises:
+        DataError: the cut-off is not below the Nyquist frequency, or too few samples are
+            left after dropping :data:`TRIM_PERIODS` cut-off periods at each end.
+    """
+    signal = scipy_module("signal", "the state estimation (zero-phase filtering)")
+    dt = data.dt
+    nyquist = 0.5 / dt
+    if not (math.isfinite(cutoff) and 0 < cutoff < 0.9 * nyquist):
+        raise DataError(
+            data.source,
+            f"filter cut-off {cutoff!r} Hz must be positive and below 0.9 x the Nyquist "
+            f"frequency {nyquist:.4g} Hz of the sample time {dt:.4g} s",
+        )
+    trim = max(1, int(math.ceil(TRIM_PERIODS / (cutoff * dt))))
+    if len(data) - 2 * trim < MIN_SAMPLES:
+        raise DataError(
+            data.source,
+            f"too few samples: {len(data)}, of which {2 * trim} are dropped at the ends (two "
+            f"periods of the {cutoff:g} Hz filter); need at least {MIN_SAMPLES + 2 * trim}",
+        )
+    sos = signal.butter(order, cutoff, fs=1.0 / dt, output="sos")
+    theta = signal.sosfiltfilt(sos, data.theta, axis=0)
+    dtheta = np.empty_like(theta)
+    ddtheta = np.empty_like(theta)
+    dtheta[1:-1] = (theta[2:] - theta[:-2]) / (2.0 * dt)
+    ddtheta[1:-1] = (theta[2:] - 2.0 * theta[1:-1] + theta[:-2]) / dt**2
+    keep = slice(trim, len(data) - trim)
+    return StateEstimate(
+        t=data.t[keep],
+        theta=theta[keep],
+        dtheta=dtheta[keep],
+        ddtheta=ddtheta[keep],
+        tau=data.tau[keep],
+        cutoff=float(cutoff),
+        order=int(order),
+        trim=trim,
+        dt=dt,
+        source=data.source,
+    )
