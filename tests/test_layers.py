@@ -30,7 +30,7 @@ LAYERS = (
     ("control",),
     ("simulation",),
     ("optimisation",),
-    ("analysis", "viewer"),
+    ("analysis", "viewer", "identification"),
     ("report",),
     ("cli", "__main__", "__init__"),
 )

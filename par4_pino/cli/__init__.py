@@ -29,6 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.evaluate",
     "par4_pino.cli.control",
     "par4_pino.cli.compare",
+    "par4_pino.cli.identify",
     "par4_pino.cli.reproduce",
     "par4_pino.cli.view",
 )

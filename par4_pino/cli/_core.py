@@ -200,11 +200,47 @@ def add_objective(p: argparse.ArgumentParser) -> None:
     add_choice(p, "--objective", "objective", FORMS, FORMS[0], "form of eq (48)")
 
 
-def add_model(p: argparse.ArgumentParser, help: str) -> None:
-    """``--model``: one of the robot's dynamic models (:data:`par4_pino.robot.MODELS`)."""
+def add_model(p: argparse.ArgumentParser, help: str, *, identified: bool = False) -> None:
+    """``--model``: one of the robot's dynamic models (:data:`par4_pino.robot.MODELS`), or
+    with ``identified`` also an ``identification.json`` of ``par4 identify`` (a path ending
+    in ``.json``; :func:`resolve_model` loads it)."""
     from par4_pino.robot import MODELS
 
-    add_choice(p, "--model", "model", MODELS, "simplified", help)
+    if not identified:
+        add_choice(p, "--model", "model", MODELS, "simplified", help)
+        return
+    names = one_of("model", MODELS)
+
+    def parse(text: str) -> str:
+        if text.lower().endswith(".json"):
+            return text
+        try:
+            return names(text)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(
+                f"{exc}, or an identification.json of 'par4 identify'"
+            ) from None
+
+    parse.__name__ = "model"
+    p.add_argument(
+        "--model",
+        type=parse,
+        default="simplified",
+        metavar="{" + ",".join(MODELS) + "}|FILE.json",
+        help=f"{help}; or the identified model of FILE.json (par4 identify)",
+    )
+
+
+def resolve_model(ctx: Context, value: str) -> Any:
+    """A ``--model`` value of :func:`add_model`: the name, or the identified model of the file
+    (errors name the file)."""
+    from par4_pino.robot import MODELS
+
+    if value in MODELS:
+        return value
+    from par4_pino.identification import load_identified_model
+
+    return load_identified_model(value, ctx.robot)
 
 
 def check_backend(args: argparse.Namespace) -> None:

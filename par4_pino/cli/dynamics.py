@@ -19,6 +19,7 @@ from par4_pino.cli._core import (
     command,
     dump_json,
     finite_float,
+    resolve_model,
     write_csv,
 )
 from par4_pino.trajectory import PickAndPlaceSpec
@@ -142,7 +143,7 @@ def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
 
 def _feedforward_arguments(p: argparse.ArgumentParser) -> None:
     _spec_arguments(p)
-    add_model(p, "the model of the feedforward (the exact closed chain: complete)")
+    add_model(p, "the model of the feedforward (the exact closed chain: complete)", identified=True)
 
 
 @command("feedforward", _feedforward_arguments)
@@ -151,13 +152,15 @@ def feedforward(args: argparse.Namespace, ctx: Context) -> int:
 
     The offline feedforward torques tau_d = M theta_dd + C theta_d + G [N m] along the pick-
     and-place cycle (same options as 'par4 trajectory'), as CSV or JSON; the peak |tau| of each
-    joint goes to stderr (or into the JSON).
+    joint goes to stderr (or into the JSON). --model takes a model name or the
+    identification.json of 'par4 identify' (the identified model).
     """
     spec = spec_from_args(args)
+    model = resolve_model(ctx, args.model)  # a bad identification file fails before --out
 
     def compute():
         tr = ctx.robot.trajectory(spec)
-        tau = ctx.robot.feedforward(tr, model=args.model)
+        tau = ctx.robot.feedforward(tr, model=model)
         peaks = peak_torques(tr.t, tau)
         data = {
             "spec": tr.to_dict()["spec"],

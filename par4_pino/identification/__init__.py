@@ -43,9 +43,16 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         design_excitation,
         excitation_trajectory,
     )
-    from .fit import Identification, IdentifiedModel, identify, identify_states, validate  # noqa: F401
+    from .fit import (  # noqa: F401
+        Identification,
+        IdentifiedModel,
+        identify,
+        identify_states,
+        load_identified_model,
+        validate,
+    )
     from .parameters import InertialParameters  # noqa: F401
-    from .regressor import ParametricDynamics  # noqa: F401
+    from .regressor import ParametricDynamics, dynamics_of  # noqa: F401
     from .simulate import MeasurementNoise, SimulatedMeasurement, simulate_measurements  # noqa: F401
 
 _MODULES = {
@@ -69,9 +76,16 @@ _MODULES = {
         "design_excitation",
         "excitation_trajectory",
     ),
-    "fit": ("Identification", "IdentifiedModel", "identify", "identify_states", "validate"),
+    "fit": (
+        "Identification",
+        "IdentifiedModel",
+        "identify",
+        "identify_states",
+        "load_identified_model",
+        "validate",
+    ),
     "parameters": ("InertialParameters",),
-    "regressor": ("ParametricDynamics",),
+    "regressor": ("ParametricDynamics", "dynamics_of"),
     "simulate": ("MeasurementNoise", "SimulatedMeasurement", "simulate_measurements"),
 }
 

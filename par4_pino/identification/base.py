@@ -27,6 +27,7 @@ identifiable, in any combination.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -255,10 +256,18 @@ def base_parameters(
         IdentifiabilityError: no clear gap between kept and dropped columns (fewer samples
             than needed, or a tolerance inside the spectrum).
     """
-    states = random_states(dynamics.robot, samples, seed=seed)
-    Y = dynamics.regressor(*states)
-    W = Y.reshape(-1, Y.shape[-1])
-    return from_regressor(W, dynamics.parameters, tol=tol, samples=samples, seed=seed)
+    cache = _FOUND.setdefault(dynamics, {})
+    key = (int(samples), int(seed), float(tol))
+    if key not in cache:
+        states = random_states(dynamics.robot, samples, seed=seed)
+        Y = dynamics.regressor(*states)
+        W = Y.reshape(-1, Y.shape[-1])
+        cache[key] = from_regressor(W, dynamics.parameters, tol=tol, samples=samples, seed=seed)
+    return cache[key]
+
+
+#: Base parameters found, per regressor (the sampled QR is deterministic: found once).
+_FOUND: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def from_regressor(

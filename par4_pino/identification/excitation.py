@@ -511,12 +511,12 @@ def design_excitation(
         ExcitationError: no admissible motion was found (not even the shrunk optimum).
     """
     from .base import base_parameters
-    from .regressor import ParametricDynamics
+    from .regressor import dynamics_of
 
     optimize = scipy_module("optimize", "the exciting trajectory (SLSQP)")
     limits = limits if limits is not None else ExcitationLimits()
     start = time.perf_counter()
-    dynamics = dynamics if dynamics is not None else ParametricDynamics(robot)
+    dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     base = base if base is not None else base_parameters(dynamics)
     if theta0 is None:
         theta0 = robot.inverse_kinematics(np.asarray(DEFAULT_CENTRE))

@@ -37,12 +37,20 @@ from ..errors import ParameterError
 from .base import BaseParameters, base_parameters, random_states
 from .consistency import PhysicalConsistency, physical_consistency
 from .data import DEFAULT_CUTOFF, DataError, MotionData, StateEstimate, estimate_states
-from .regressor import ParametricDynamics
+from .regressor import ParametricDynamics, dynamics_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
-__all__ = ["FORMAT", "Identification", "IdentifiedModel", "identify", "identify_states", "validate"]
+__all__ = [
+    "FORMAT",
+    "Identification",
+    "IdentifiedModel",
+    "identify",
+    "identify_states",
+    "load_identified_model",
+    "validate",
+]
 
 #: ``format`` of ``identification.json``.
 FORMAT = "par4_pino.identification/1"
@@ -316,7 +324,7 @@ def identify_states(
         ForwardKinematicsError: a sample's θ has no pose.
     """
     start = time.perf_counter()
-    dynamics = dynamics if dynamics is not None else ParametricDynamics(robot)
+    dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     base = base if base is not None else base_parameters(dynamics)
     n, r, m = states.theta.shape[1], base.rank, len(states)
     if n * m < 4 * r:
@@ -454,3 +462,17 @@ def validate(
         "ratio": (rms_r / rms_m).tolist(),
         "units": "N m",
     }
+
+
+def load_identified_model(
+    path: str | Path, robot: Robot, *, dynamics: ParametricDynamics | None = None
+) -> IdentifiedModel:
+    """The identified model of an ``identification.json`` (``par4 identify``), for a robot.
+
+    Raises:
+        ParameterError: naming the file: unreadable, not UTF-8 or not JSON, not an
+            identification, or identified on another robot geometry.
+    """
+    dynamics = dynamics if dynamics is not None else dynamics_of(robot)
+    ident = Identification.load(path, dynamics)
+    return IdentifiedModel(dynamics, ident.base, ident.beta, name=f"identified ({path})")

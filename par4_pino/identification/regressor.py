@@ -24,6 +24,7 @@ assembly, ~200 µs per sample), after one warning.
 from __future__ import annotations
 
 import warnings
+import weakref
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -37,7 +38,7 @@ from .parameters import InertialParameters
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
-__all__ = ["ParametricDynamics", "parametric_functions"]
+__all__ = ["ParametricDynamics", "dynamics_of", "parametric_functions"]
 
 #: The functions of :func:`parametric_functions`, with their inputs (``pi`` last).
 PARAMETRIC_PORTS = {
@@ -228,3 +229,14 @@ class ParametricDynamics:
     def _numeric_forward_dynamics(self, chi, theta, dtheta, tau, pi) -> np.ndarray:
         M, c, g = self._numeric_model_terms(chi, theta, dtheta, pi)
         return np.linalg.solve(M, (np.asarray(tau, float) - c - g)[..., None])[..., 0]
+
+
+_DYNAMICS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def dynamics_of(robot: Robot) -> ParametricDynamics:
+    """The :class:`ParametricDynamics` of a robot, built once per robot object."""
+    out = _DYNAMICS.get(robot)
+    if out is None:
+        out = _DYNAMICS[robot] = ParametricDynamics(robot)
+    return out

@@ -1,0 +1,387 @@
+"""``par4 excite`` and ``par4 identify``: the exciting trajectory, identification from data."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from par4_pino._io import atomic_open, atomic_write_text, output_dir, output_lock, parse_text_input
+from par4_pino.cli._core import (
+    Context,
+    UsageError,
+    add_json,
+    command,
+    emit,
+    finite_float,
+    fmt_vec,
+    to_plain,
+    usage_errors,
+    write_csv,
+)
+
+_JOINTS = tuple(f"theta{k}" for k in range(1, 5))
+#: Control period of the simulated data's closed loop [s] (the §V setting's).
+CONTROL_PERIOD = 1e-4
+
+
+def excitation_header() -> list[str]:
+    """CSV header of ``par4 excite``: t, θ, θ̇, θ̈ with units."""
+    head = ["t [s]"]
+    for prefix, per in (("", ""), ("d", "/s"), ("dd", "/s^2")):
+        head += [f"{prefix}{n} [rad{per}]" for n in _JOINTS]
+    return head
+
+
+def _limit_arguments(p: argparse.ArgumentParser) -> None:
+    from par4_pino.identification import ExcitationLimits
+
+    d = ExcitationLimits()
+    g = p.add_argument_group("limits of the exciting trajectory (checked at every sample)")
+    for flag, name, unit, text in (
+        ("--torque-limit", "torque", "N m", "peak |tau| of the complete model per joint"),
+        ("--speed-limit", "speed", "rad/s", "peak |dtheta| per joint"),
+        ("--singularity-limit", "singularity", "", "largest cond of normalised J_chi, J_theta"),
+        ("--range", "joint_range", "rad", "largest |theta - theta0| per joint"),
+    ):
+        g.add_argument(
+            flag,
+            type=finite_float,
+            default=getattr(d, name),
+            metavar="X",
+            help=f"{text}" + (f" [{unit}]" if unit else ""),
+        )
+
+
+def _design_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("the Fourier motion")
+    g.add_argument("--harmonics", type=int, default=5, help="harmonics per joint")
+    g.add_argument("--period", type=finite_float, default=2.0, help="period T [s]")
+    g.add_argument("--iterations", type=int, default=60, help="SLSQP iterations of the design")
+    g.add_argument("--design-seed", type=int, default=0, help="seed of the design's start")
+    _limit_arguments(p)
+
+
+def _limits(args):
+    from par4_pino.identification import ExcitationLimits
+
+    with usage_errors():
+        return ExcitationLimits(
+            torque=args.torque_limit,
+            speed=args.speed_limit,
+            singularity=args.singularity_limit,
+            joint_range=args.range,
+        )
+
+
+def _design(ctx: Context, args, robot=None):
+    from par4_pino.identification import design_excitation
+
+    if args.harmonics < 2 or args.iterations < 0:
+        raise UsageError("--harmonics must be at least 2 and --iterations non-negative")
+    ctx.note(f"designing the exciting trajectory ({args.iterations} SLSQP iterations)")
+    with usage_errors():
+        return design_excitation(
+            robot or ctx.robot,
+            harmonics=args.harmonics,
+            period=args.period,
+            dt=getattr(args, "dt", 1e-3),
+            periods=args.periods,
+            limits=_limits(args),
+            iterations=args.iterations,
+            seed=args.design_seed,
+        )
+
+
+def _excite_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out",
+        metavar="FILE.csv",
+        required=True,
+        help="the sampled motion t, theta, dtheta, ddtheta (CSV); the Fourier coefficients "
+        "and the design go to FILE.json beside it",
+    )
+    p.add_argument("--dt", type=finite_float, default=1e-3, help="sample time [s]")
+    p.add_argument("--periods", type=int, default=5, help="periods written")
+    _design_arguments(p)
+    add_json(p)
+
+
+@command("excite", _excite_arguments)
+def excite(args: argparse.Namespace, ctx: Context) -> int:
+    """An exciting trajectory for identification: a periodic Fourier joint motion.
+
+    Five harmonics per joint (by default) of a 2 s period, at rest at the start of every
+    period, optimised (SLSQP) for the condition number of the base regressor under the
+    limits below, checked on the fine grid with the robot's forward kinematics, singularity
+    measures and complete model. Writes the motion (t, theta, dtheta, ddtheta) as CSV and the
+    Fourier coefficients, the condition number and the checks as JSON beside it; a summary
+    goes to stdout (or the JSON with --json).
+    """
+    from par4_pino.identification import excitation_trajectory
+
+    out = Path(args.out)
+    sidecar = out.with_suffix(".json")
+    if sidecar == out:
+        raise UsageError(f"--out {out} must not end in .json (the coefficients go there)")
+    if not out.parent.is_dir():
+        raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+    if args.periods < 1:
+        raise UsageError("--periods must be at least 1")
+    robot = ctx.robot
+    with output_lock(out):
+        design = _design(ctx, args)
+        tr = excitation_trajectory(robot, design.spec)
+        with atomic_open(out, "w", newline="") as fh:
+            write_csv(
+                fh,
+                excitation_header(),
+                (tr.t, tr.theta, tr.dtheta, tr.ddtheta),
+                time_step=design.spec.dt,
+            )
+        data = {"robot": ctx.robot_info(), **design.to_dict(), "csv": str(out)}
+        atomic_write_text(sidecar, json.dumps(to_plain(data), indent=2) + "\n")
+    ctx.note(f"wrote {len(tr)} samples to {out} and the coefficients to {sidecar}")
+    spec, rep = design.spec, design.report
+
+    def text():
+        yield (
+            f"exciting trajectory: {spec.harmonics} harmonics of {spec.period:g} s "
+            f"(bandwidth {spec.bandwidth:g} Hz), {spec.periods} periods at dt = {spec.dt:g} s"
+        )
+        yield f"cond(Y_base): {design.cond_start:.4g} at the start, {design.cond:.4g} optimised"
+        yield f"SLSQP: {design.iterations} iterations, {design.seconds:.1f} s"
+        yield f"peak |tau| [N m]     {fmt_vec(rep.peak_torque, '8.3f')}"
+        yield f"peak |dtheta| [rad/s] {fmt_vec(rep.peak_speed, '8.3f')}"
+        yield f"max cond J_chi, J_theta: {rep.max_cond_chi:.3g}, {rep.max_cond_theta:.3g}"
+
+    return emit(ctx, args.json, data, text)
+
+
+# ---------------------------------------------------------------------------------- identify
+def _identify_arguments(p: argparse.ArgumentParser) -> None:
+    from par4_pino.identification.data import DEFAULT_CUTOFF
+
+    p.add_argument(
+        "data",
+        nargs="?",
+        metavar="DATA.csv",
+        help="measured motion: header t,theta1..theta4,tau1..tau4 [s, rad, N m], uniform",
+    )
+    p.add_argument("--validate", metavar="VALID.csv", help="data to validate the result on")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument(
+        "--cutoff",
+        type=finite_float,
+        default=DEFAULT_CUTOFF,
+        help="cut-off of the zero-phase Butterworth filter on theta [Hz]",
+    )
+    p.add_argument(
+        "--constrained",
+        action="store_true",
+        help="report the nearest physically consistent estimate instead of the least squares",
+    )
+    g = p.add_argument_group("simulated data (--simulate: on the complete plant, instead of DATA)")
+    g.add_argument("--simulate", action="store_true", help="simulate DATA and VALID.csv")
+    g.add_argument("--noise", type=finite_float, metavar="SIGMA", help="torque noise [N m] (0.02)")
+    g.add_argument("--theta-noise", type=finite_float, metavar="RAD", help="angle noise (0)")
+    g.add_argument("--encoder-bits", type=int, metavar="B", help="encoder resolution (18)")
+    g.add_argument("--seed", type=int, help="noise seed (0)")
+    g.add_argument(
+        "--excitation", metavar="FILE.json", help="the motion of 'par4 excite' (default: design)"
+    )
+    g.add_argument("--periods", type=int, help="periods simulated (5: 10 s at T = 2 s)")
+    g.add_argument(
+        "--true-robot",
+        metavar="FILE",
+        help="parameter file of the robot simulated (default --robot): identify a robot "
+        "that differs from the nominal one",
+    )
+    _design_arguments(p)
+    add_json(p)
+
+
+_SIMULATE_OPTIONS = {
+    "noise": 0.02,
+    "theta_noise": 0.0,
+    "encoder_bits": 18,
+    "seed": 0,
+    "periods": 5,
+    "excitation": None,
+    "true_robot": None,
+}
+
+
+@command("identify", _identify_arguments)
+def identify_command(args: argparse.Namespace, ctx: Context) -> int:
+    """Identify the robot's base parameters from motion data (or simulated data).
+
+    Estimates theta, dtheta, ddtheta from DATA.csv (zero-phase Butterworth filter at
+    --cutoff, central differences), fits the base parameters of the closed-chain regressor
+    by weighted least squares (per-joint weights from a first pass), with standard
+    deviations, the regressor's condition number and a physical-consistency check. Writes
+    DIR/identification.json: the base parameters (named by the physical bodies), their sigma,
+    the condition number, the residual RMS per joint and, with --validate, the per-joint
+    torque RMS of the identified and of the nominal simplified model on VALID.csv. The
+    identified model is then usable as 'par4 feedforward --model DIR/identification.json'.
+
+    With --simulate, DATA is recorded on the complete plant (TFPD with the simplified
+    feedforward tracking the exciting trajectory, sensor noise added) and written to
+    DIR/data.csv, and VALID.csv is the pick-and-place cycle recorded the same way
+    (DIR/validation.csv); the validation then also compares the models' torques with the
+    plant's own along the noise-free cycle (model_error).
+    """
+    from par4_pino.identification import identify, read_motion, validate
+
+    given = [k for k in _SIMULATE_OPTIONS if getattr(args, k) is not None]
+    if args.simulate and args.data:
+        raise UsageError("DATA and --simulate exclude each other")
+    if not args.simulate and not args.data:
+        raise UsageError("give DATA.csv, or --simulate")
+    if not args.simulate and given:
+        opts = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise UsageError(f"{opts} apply to --simulate only")
+    robot = ctx.robot
+    data = None if args.simulate else read_motion(args.data)  # bad input fails before DIR
+    valid = read_motion(args.validate) if args.validate else None
+    out = output_dir(args.out)
+    with output_lock(out):
+        extra: dict[str, Any] = {}
+        if args.simulate:
+            data, sim_valid, extra = _simulate(args, ctx, out)
+            valid = valid if valid is not None else sim_valid
+        ctx.note(f"identifying from {len(data)} samples of {data.source}")
+        with usage_errors():
+            ident = identify(data, robot, cutoff=args.cutoff, constrained=args.constrained)
+        model = ident.model(_dynamics(robot))
+        if valid is not None:
+            v = validate(model, valid, robot, cutoff=args.cutoff)
+            if "model_error" in extra:
+                v["model_error"] = _model_error(model, robot, extra.pop("model_error"))
+            ident = ident.with_validation(v)
+        path = ident.save(out / "identification.json")
+        if extra:
+            atomic_write_text(out / "simulation.json", json.dumps(to_plain(extra), indent=2))
+    ctx.note(f"wrote {path}")
+    result = ident.to_dict()
+    return emit(ctx, args.json, result, lambda: _summary(ident))
+
+
+def _dynamics(robot):
+    from par4_pino.identification import dynamics_of
+
+    return dynamics_of(robot)
+
+
+def _simulate(args, ctx: Context, out: Path):
+    """DATA and VALID recorded on the complete plant (see ``identify``'s help)."""
+    from par4_pino.identification import (
+        FourierExcitation,
+        MeasurementNoise,
+        excitation_trajectory,
+        simulate_measurements,
+    )
+    from par4_pino.robot import Robot
+
+    opts = {
+        k: (getattr(args, k) if getattr(args, k) is not None else v)
+        for k, v in _SIMULATE_OPTIONS.items()
+    }
+    with usage_errors():
+        noise = MeasurementNoise(
+            tau=opts["noise"], theta=opts["theta_noise"], encoder_bits=opts["encoder_bits"]
+        )
+    if opts["periods"] < 1:
+        raise UsageError("--periods must be at least 1")
+    truth = Robot.from_file(opts["true_robot"]) if opts["true_robot"] else ctx.robot
+    if opts["excitation"]:
+        doc = parse_text_input(opts["excitation"], json.loads, kind="JSON", field="excitation")
+        try:
+            spec = FourierExcitation.from_dict(doc.get("excitation", doc))
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
+            from par4_pino.errors import ParameterError
+
+            raise ParameterError(
+                "excitation", f"not an excitation: {exc}", opts["excitation"]
+            ) from None
+        design = None
+    else:
+        args.periods = opts["periods"]
+        design = _design(ctx, args)
+        spec = design.spec
+    fine = replace(spec, dt=CONTROL_PERIOD, periods=opts["periods"])
+    ctx.note(
+        f"simulating {fine.duration:g} s on the complete plant (TFPD, simplified feedforward, "
+        f"torque noise {noise.tau:g} N m, {noise.encoder_bits}-bit encoder)"
+    )
+    meas = simulate_measurements(
+        truth,
+        excitation_trajectory(truth, fine),
+        noise=noise,
+        seed=opts["seed"],
+        source=str(out / "data.csv"),
+    )
+    cycle = truth.trajectory()
+    vmeas = simulate_measurements(
+        truth, cycle, noise=noise, seed=opts["seed"] + 1, source=str(out / "validation.csv")
+    )
+    meas.data.write(out / "data.csv")
+    vmeas.data.write(out / "validation.csv")
+    extra = {
+        "data": meas.settings,
+        "validation": vmeas.settings,
+        "excitation": spec.to_dict() if design is None else design.to_dict(),
+        "true_robot": truth.params.to_dict(),
+        "model_error": (truth, cycle),
+    }
+    return meas.data, vmeas.data, extra
+
+
+def _model_error(model, robot, truth_and_cycle) -> dict[str, Any]:
+    """The models' torques against the plant's own along the noise-free cycle."""
+    truth, cycle = truth_and_cycle
+    args = (cycle.chi, cycle.theta, cycle.dtheta, cycle.ddtheta)
+    tau = truth.model("complete").inverse_dynamics(*args)
+    rms = {
+        name: np.sqrt(np.mean((tau - robot.model(m).inverse_dynamics(*args)) ** 2, axis=0))
+        for name, m in (("rms_identified", model), ("rms_simplified", "simplified"))
+    }
+    return {
+        "reference": "the complete plant's inverse dynamics along the noise-free cycle",
+        **{k: v.tolist() for k, v in rms.items()},
+        "ratio": (rms["rms_simplified"] / rms["rms_identified"]).tolist(),
+        "units": "N m",
+    }
+
+
+def _summary(ident):
+    p = ident.physical
+    yield (
+        f"{ident.base.rank} base parameters from {ident.samples} samples of "
+        f"{ident.data.get('source')} ({ident.seconds:.2f} s)"
+    )
+    yield f"condition number {ident.cond:.4g} (unit columns: {ident.cond_scaled:.4g})"
+    yield f"residual RMS [N m]     {fmt_vec(ident.residual_rms, '9.4g')}"
+    if p is not None:
+        verdict = "yes" if p.consistent else "not shown"
+        yield (
+            f"physically consistent: {verdict} (chi2 {p.chi2:.4g} vs {p.chi2_limit:.4g}; "
+            f"{sum(c.ok for c in p.sign_checks)} of {len(p.sign_checks)} sign checks pass)"
+        )
+    v = ident.validation
+    if v is not None:
+        yield f"validation on {v['source']} ({v['samples']} samples), torque RMS [N m]:"
+        yield f"  identified           {fmt_vec(v['rms_identified'], '9.4g')}"
+        yield f"  simplified           {fmt_vec(v['rms_simplified'], '9.4g')}"
+        if "model_error" in v:
+            me = v["model_error"]
+            yield "against the plant along the noise-free cycle [N m]:"
+            yield f"  identified           {fmt_vec(me['rms_identified'], '9.4g')}"
+            yield f"  simplified           {fmt_vec(me['rms_simplified'], '9.4g')}"
+    yield "base parameter (independent one; * absorbs others: see the JSON) value ± sigma"
+    for sym, b, s, n in zip(ident.base.symbols, ident.beta, ident.sigma, ident.nominal):
+        yield f"  {sym:<22} {b:+.5e} ± {s:.2e}  (nominal {n:+.5e})"
