@@ -554,9 +554,12 @@ def design_excitation(
         cache[key] = out
         if len(cache) > 512:
             cache.pop(next(iter(cache)))
+        if out[0] < best["f"] and np.all(out[1] >= 0):  # the best admissible point seen
+            best["f"], best["x"] = out[0], np.array(x, dtype=float)
         return out
 
     counter = {"n": 0}
+    best: dict[str, Any] = {"f": np.inf, "x": None}
 
     def objective(x):
         counter["n"] += 1
@@ -565,7 +568,7 @@ def design_excitation(
     f0, c0 = evaluate(x0)
     if f0 >= _FAILED or not np.all(c0 >= 0):
         raise ExcitationError(("the start (small random amplitudes about theta0) breaks a limit",))
-    cond_start = 10.0**f0
+    cond_start = 10.0**f0  # x0 is admissible: best["x"] is set
     res = optimize.minimize(
         objective,
         x0,
@@ -574,7 +577,8 @@ def design_excitation(
         constraints=[{"type": "ineq", "fun": lambda x: evaluate(x)[1]}],
         options={"maxiter": int(iterations), "ftol": 1e-6},
     )
-    x = res.x if np.all(evaluate(res.x)[1] >= -1e-9) else x0
+    evaluate(res.x)
+    x = best["x"]  # SLSQP may stop at an infeasible iterate: keep the best admissible one
     spec = FourierExcitation.from_free(theta0, x, h, **kw)
     shrink = 1.0
     report = check_excitation(robot, spec, limits)
