@@ -32,6 +32,7 @@ nav:
       - 03 Complete model: notebooks/03_complete_model.md
       - 04 Controllers: notebooks/04_controllers.md
       - 05 Bat optimisation: notebooks/05_bat_optimisation.md
+      - 06 Identification: notebooks/06_identification.md
   - Python API:
       - par4_pino.robot: api/robot.md
       - par4_pino.kinematics.symbolic: api/kinematics.md
@@ -45,6 +46,7 @@ nav:
       - par4_pino.simulation: api/simulation.md
       - par4_pino.optimisation: api/optimisation.md
       - par4_pino.analysis: api/analysis.md
+      - par4_pino.identification: api/identification.md
       - par4_pino.report: api/report.md
       - par4_pino.viewer: api/viewer.md
 
