@@ -397,20 +397,25 @@ def test_tfpd_on_the_complete_plant_with_the_identified_feedforward(
     assert np.allclose(errors["identified"], errors["complete"], rtol=0.01), errors
 
 
-def test_perturbed_robot_is_recovered(robot, dynamics, base, excitation):
-    """The true robot's shaft (the end-effector's rotating part) has 20× the nominal I_zz;
-    identified with the nominal robot's regressor, the data give the true value."""
+def test_perturbed_robot_is_recovered(robot, dynamics, base, design):
+    """The true robot's shaft (the end-effector's rotating part) has 20× the nominal I_zz.
+    Its torques come from numeric Pinocchio (``constraintDynamics``, an independent code
+    path) along 4 s of the exciting trajectory at 1 kHz, with noise; identified with the
+    nominal robot's regressor, they give the true value."""
     p = robot.params
-    true = Robot(
-        replace(p, platform=replace(p.platform, shaft_inertia=20 * p.platform.shaft_inertia))
-    )
-    meas = simulate_measurements(true, excitation, noise=NOISE, seed=2)
+    true_izz = 20 * p.platform.shaft_inertia
+    true = Robot(replace(p, platform=replace(p.platform, shaft_inertia=true_izz)))
+    tr = excitation_trajectory(robot, replace(design.spec, dt=1e-3, periods=2))
+    plant = NumericModel(true.complete_model())
+    meas = simulate_measurements(true, tr, noise=NOISE, seed=2, loop="open", plant=plant)
     ident = identify(meas.data, robot, dynamics=dynamics, base=base)
     k = base.symbols.index("shaft.Izz")
-    true_izz = 20 * p.platform.shaft_inertia
     assert abs(ident.beta[k] - true_izz) <= 4 * ident.sigma[k]
     assert abs(ident.beta[k] - p.platform.shaft_inertia) >= 50 * ident.sigma[k]
     assert abs(ident.nominal[k] - p.platform.shaft_inertia) <= 1e-15  # nominal = the file's
+    others = np.arange(base.rank) != k  # the rest is the nominal robot's
+    z = (ident.beta - base.beta(dynamics.parameters.values))[others] / ident.sigma[others]
+    assert np.sqrt(np.mean(z**2)) <= 2.0
 
 
 def test_identification_saves_and_loads_for_the_same_geometry_only(

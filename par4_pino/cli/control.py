@@ -20,6 +20,7 @@ from par4_pino.cli._core import (
     emit,
     finite_float,
     fmt_vec,
+    resolve_model,
     usage_errors,
 )
 
@@ -33,7 +34,11 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     add_choice(p, "--controller", "controller", CONTROLLERS, "tffpd", "the control law")
     add_choice(p, "--plant", "plant", PLANTS, "simplified", "the simulated robot")
     add_choice(p, "--engine", "engine", ENGINES, "reference", "the loop that runs it")
-    add_model(p, "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC)")
+    add_model(
+        p,
+        "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC)",
+        identified=True,
+    )
     p.add_argument("--widths", metavar="FILE", help="fuzzy widths JSON (from par4 optimize)")
     gains = ", ".join(
         f"{n} {c.kp:g} {c.units[0]}" for n, c in CONTROLLERS.items() if hasattr(c, "kp")
@@ -62,7 +67,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.trajectory import PickAndPlaceSpec
 
     options = {k: getattr(args, k) for k in ("kp", "kd") if getattr(args, k) is not None}
-    options["model"] = args.model
+    options["model"] = resolve_model(ctx, args.model)
     with usage_errors():
         settings = SimulationSettings(
             torque_limit=args.torque_limit,

@@ -153,7 +153,10 @@ def excite(args: argparse.Namespace, ctx: Context) -> int:
             f"exciting trajectory: {spec.harmonics} harmonics of {spec.period:g} s "
             f"(bandwidth {spec.bandwidth:g} Hz), {spec.periods} periods at dt = {spec.dt:g} s"
         )
-        yield f"cond(Y_base): {design.cond_start:.4g} at the start, {design.cond:.4g} optimised"
+        yield (
+            f"cond(Y_base), unit columns: {design.cond_start:.4g} at the start, "
+            f"{design.cond:.4g} optimised (raw regressor: {design.cond_raw:.4g})"
+        )
         yield f"SLSQP: {design.iterations} iterations, {design.seconds:.1f} s"
         yield f"peak |tau| [N m]     {fmt_vec(rep.peak_torque, '8.3f')}"
         yield f"peak |dtheta| [rad/s] {fmt_vec(rep.peak_speed, '8.3f')}"

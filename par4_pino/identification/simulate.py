@@ -111,7 +111,7 @@ def simulate_measurements(
         seed: the noise's seed.
         sample_time: the data's sample time [s].
         plant: a plant of :data:`~par4_pino.simulation.PLANTS` (closed loop), or a model
-            name (open loop: its inverse dynamics).
+            name or object (open loop: its inverse dynamics).
         loop: ``"closed"`` or ``"open"``.
         feedforward: the closed loop's feedforward model (a name or a model object).
         source: the data's label.
@@ -149,7 +149,7 @@ def simulate_measurements(
     rng = np.random.default_rng(seed)
     th_n, tau_n = noise.apply(theta, tau, rng)
     info = {
-        "plant": plant,
+        "plant": str(getattr(plant, "name", plant)),
         "loop": loop,
         "controller": "tfpd" if loop == "closed" else None,
         "feedforward": str(getattr(feedforward, "name", feedforward)) if loop == "closed" else None,
