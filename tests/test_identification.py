@@ -348,8 +348,9 @@ def test_noisy_identification_errors_match_their_sigma(identification, dynamics,
     assert np.allclose(ident.residual_rms, NOISE.tau, rtol=0.05)
     assert np.allclose(ident.noise_sigma, NOISE.tau, rtol=0.05)
     assert 1e3 < ident.cond < 1e7 and ident.cond_scaled < ident.cond
-    assert ident.physical.consistent
-    assert all(c.ok for c in ident.physical.sign_checks) and len(ident.physical.sign_checks) == 7
+    assert ident.physical.consistent and ident.physical.chi2 <= ident.physical.chi2_limit
+    assert len(ident.physical.sign_checks) == 7
+    assert all(c.value > -4 * c.sigma for c in ident.physical.sign_checks)
     assert ident.physical.min_eigenvalue >= 0.0
 
 

@@ -373,7 +373,8 @@ def _summary(ident):
         verdict = "yes" if p.consistent else "not shown"
         yield (
             f"physically consistent: {verdict} (chi2 {p.chi2:.4g} vs {p.chi2_limit:.4g}; "
-            f"{sum(c.ok for c in p.sign_checks)} of {len(p.sign_checks)} sign checks pass)"
+            f"{sum(c.ok for c in p.sign_checks)} of {len(p.sign_checks)} positive "
+            "combinations above -3 sigma)"
         )
     v = ident.validation
     if v is not None:

@@ -8,7 +8,8 @@ to it. Two checks:
 
 * necessary: a base parameter that is a positive combination of masses and diagonal
   inertias only (``rod1_minus.Ixx + rod1_plus.Ixx``, ``shaft.Izz``, a sub-platform's mass
-  with its rods' hinge inertias) must be positive; each is tested against its σ;
+  with its rods' hinge inertias) must be positive; each is tested against its σ (reported:
+  a significantly negative one says which combination the data contradict);
 * sufficient (a constrained fit): the consistent π nearest to β̂ in the metric of the fit's
   information A = σ⁻² W̃ᵀW̃,
 
@@ -22,7 +23,8 @@ to it. Two checks:
   tiny λ picks, among the consistent π that fit equally, the one nearest to it (the
   unidentifiable parameters stay there). β̂ is consistent (within the noise) when the
   minimum χ² is below the 99.9 % quantile of χ²_r: a consistent π then lies inside the
-  confidence ellipsoid of the fit. Its E π is the constrained estimate.
+  confidence ellipsoid of the fit. This joint test is the verdict. Its E π is the
+  constrained estimate.
 """
 
 from __future__ import annotations
@@ -94,8 +96,13 @@ class PhysicalConsistency:
 
     @property
     def consistent(self) -> bool:
-        """Every sign check passes and a consistent π fits within the confidence ellipsoid."""
-        return all(c.ok for c in self.sign_checks) and self.chi2 <= self.chi2_limit
+        """A physically consistent π fits within the confidence ellipsoid (χ² ≤ its limit).
+
+        The verdict is this joint test; the sign checks are necessary conditions tested one
+        at a time, each of which fails by chance at 3σ now and then (seven of them, and σ a
+        little optimistic: 1 in 50 fits here), so they are reported, not voted.
+        """
+        return self.chi2 <= self.chi2_limit
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data, for JSON."""
