@@ -513,10 +513,8 @@ class CompleteModel:
 
         Y_tree is ``pinocchio.computeJointTorqueRegressor`` at the assembly (q, v = Sθ̇,
         a = a₀ + S(θ̈ − a₀,θ)); π stacks ``model.inertias[j].toDynamicParameters()`` of the
-        tree's joints j = 1 … njoints − 1 (m, m c, I about the joint frame's origin).
-
-        Args:
-            theta, dtheta, ddtheta, chi: as for :meth:`inverse_dynamics`.
+        tree's joints j = 1 … njoints − 1 (m, m c, I about the joint frame's origin). The
+        arguments are those of :meth:`inverse_dynamics`.
 
         Returns:
             Y, (4, p) or (N, 4, p) with p = 10 (njoints − 1).

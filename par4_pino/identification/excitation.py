@@ -508,7 +508,7 @@ def design_excitation(
     period: float = 2.0,
     dt: float = 1e-3,
     periods: int = 5,
-    theta0=None,
+    theta0: Any = None,
     limits: ExcitationLimits | None = None,
     iterations: int = 60,
     grid: int = 100,

@@ -414,7 +414,8 @@ def identify(
         data: the measurements.
         robot: the robot (its geometry: the regressor; its masses: the nominal values
             reported beside the estimates).
-        dynamics, base: the regressor and its base parameters (built if None).
+        dynamics: the regressor (built if None).
+        base: its base parameters (found if None).
         cutoff: the filter's cut-off [Hz].
         weighted: two-pass weighted least squares (else ordinary).
         constrained: report the nearest physically consistent estimate.
