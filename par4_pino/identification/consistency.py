@@ -198,16 +198,8 @@ def physical_consistency(
     )
     f = ca.Function("residual", [u], [res, ca.jacobian(res, u)])
     u0 = np.concatenate([_factor(_regular(pseudo_inertia(b))) for b in params.body_blocks(pi0)])
-    sol = optimize.least_squares(
-        lambda x: np.asarray(f(x)[0]).ravel(),
-        u0,
-        jac=lambda x: np.asarray(f(x)[1]),
-        method="trf",
-        xtol=1e-12,
-        ftol=1e-12,
-        gtol=1e-12,
-        max_nfev=MAX_EVALUATIONS,
-    )
+    with np.errstate(over="ignore", invalid="ignore"):  # trial steps may overflow exp(u)
+        sol = _solve(optimize, f, u0)
     pi_phys = np.asarray(ca.Function("pi", [u], [pi])(sol.x)).ravel()
     beta_phys = base.beta(pi_phys)
     d = beta_phys - beta
@@ -239,3 +231,19 @@ def _scales(pi0: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
         vals = np.abs([v for v, kk in zip(pi0, kinds) if kk == k])
         typical[k] = float(np.max(vals)) if vals.size and np.max(vals) > 0 else 1.0
     return np.array([max(abs(v), 1e-3 * typical[k]) for v, k in zip(pi0, kinds)])
+
+
+def _solve(optimize: Any, f: ca.Function, u0: np.ndarray) -> Any:
+    """The constrained fit: trust-region least squares on the exact Jacobian."""
+    return optimize.least_squares(
+        lambda x: np.asarray(f(x)[0]).ravel(),
+        u0,
+        jac=lambda x: np.asarray(f(x)[1]),
+        method="trf",
+        tr_solver="lsmr",  # no dense SVD per step (robust where BLAS threads contend)
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=MAX_EVALUATIONS,
+    )

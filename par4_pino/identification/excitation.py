@@ -39,7 +39,7 @@ import numpy as np
 from .._checks import check_finite
 from ..errors import ForwardKinematicsError, Par4Error, SingularityError
 from ..trajectory import MAX_SAMPLES, Trajectory
-from ._deps import scipy_module
+from ._deps import scipy_module, single_blas_thread
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
@@ -595,14 +595,15 @@ def design_excitation(
     if f0 >= _FAILED or not np.all(c0 >= 0):
         raise ExcitationError(("the start (small random amplitudes about theta0) breaks a limit",))
     cond_start = 10.0**f0  # x0 is admissible: best["x"] is set
-    res = optimize.minimize(
-        objective,
-        x0,
-        method="SLSQP",
-        bounds=list(zip(-bound, bound)),
-        constraints=[{"type": "ineq", "fun": lambda x: evaluate(x)[1]}],
-        options={"maxiter": int(iterations), "ftol": 1e-6},
-    )
+    with single_blas_thread():
+        res = optimize.minimize(
+            objective,
+            x0,
+            method="SLSQP",
+            bounds=list(zip(-bound, bound)),
+            constraints=[{"type": "ineq", "fun": lambda x: evaluate(x)[1]}],
+            options={"maxiter": int(iterations), "ftol": 1e-6},
+        )
     evaluate(res.x)
     x = best["x"]  # SLSQP may stop at an infeasible iterate: keep the best admissible one
     spec = FourierExcitation.from_free(theta0, x, h, **kw)

@@ -34,6 +34,7 @@ import numpy as np
 from .._io import atomic_write_text, parse_text_input
 from .._version import __version__
 from ..errors import ParameterError
+from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
 from .consistency import PhysicalConsistency, physical_consistency
 from .data import DEFAULT_CUTOFF, DataError, MotionData, StateEstimate, estimate_states
@@ -422,9 +423,10 @@ def identify(
     """
     start = time.perf_counter()
     states = estimate_states(data, cutoff=cutoff)
-    out = identify_states(
-        states, robot, dynamics=dynamics, base=base, weighted=weighted, constrained=constrained
-    )
+    with single_blas_thread():
+        out = identify_states(
+            states, robot, dynamics=dynamics, base=base, weighted=weighted, constrained=constrained
+        )
     from dataclasses import replace
 
     return replace(out, seconds=time.perf_counter() - start)
