@@ -35,6 +35,7 @@ from par4_pino.identification import (
     identify,
     simulate_measurements,
 )
+from par4_pino.identification._deps import single_blas_thread
 from par4_pino.identification.consistency import physical_consistency
 from par4_pino.robot import Robot
 
@@ -79,17 +80,30 @@ def main() -> None:
     assert np.sqrt(np.mean(z**2)) < 3.0, "the identification is off: not timing it"
 
     wall, cpu, _ = wall_and_cpu(lambda: identify(data, robot, dynamics=dyn, base=base), args.repeat)
+    with single_blas_thread():  # as identify() runs them
+        parts = _parts(data, robot, dyn, base, ident, args.repeat)
+    print(f"identification of {len(data)} samples (10 s at 1 kHz), best of {args.repeat}:")
+    print(
+        f"  whole: {wall:.2f} s wall, {cpu:.2f} s CPU (target ≤ {TARGET_S:g} s: "
+        f"{'met' if wall <= TARGET_S else 'NOT met'}, {TARGET_S / wall:.1f}× margin)"
+    )
+    for name, sec in parts.items():
+        print(f"  {name:<26} {sec * 1e3:9.1f} ms")
+
+
+def _parts(data, robot, dyn, base, ident, repeat: int) -> dict[str, float]:
+    """Best times of the identification's parts [s]."""
     states = estimate_states(data)
     chi = robot.forward_kinematics(states.theta)
     args4 = (chi, states.theta, states.dtheta, states.ddtheta)
     Y = base.select(dyn.regressor(*args4))
-    parts = {
-        "state estimation": best_of(lambda: estimate_states(data), args.repeat),
-        "forward kinematics": best_of(lambda: robot.forward_kinematics(states.theta), args.repeat),
-        "regressor": best_of(lambda: dyn.regressor(*args4), args.repeat),
+    return {
+        "state estimation": best_of(lambda: estimate_states(data), repeat),
+        "forward kinematics": best_of(lambda: robot.forward_kinematics(states.theta), repeat),
+        "regressor": best_of(lambda: dyn.regressor(*args4), repeat),
         "least squares (one pass)": best_of(
             lambda: np.linalg.lstsq(Y.reshape(-1, base.rank), states.tau.ravel(), rcond=None),
-            args.repeat,
+            repeat,
         ),
         "physical consistency": best_of(
             lambda: physical_consistency(
@@ -98,13 +112,6 @@ def main() -> None:
             1,
         ),
     }
-    print(f"identification of {len(data)} samples (10 s at 1 kHz), best of {args.repeat}:")
-    print(
-        f"  whole: {wall:.2f} s wall, {cpu:.2f} s CPU (target ≤ {TARGET_S:g} s: "
-        f"{'met' if wall <= TARGET_S else 'NOT met'}, {TARGET_S / wall:.1f}× margin)"
-    )
-    for name, sec in parts.items():
-        print(f"  {name:<26} {sec * 1e3:9.1f} ms")
 
 
 if __name__ == "__main__":
