@@ -551,8 +551,8 @@ def design_excitation(
     if h < 2:
         raise ValueError(f"harmonics must be at least 2 (one is fixed by the rest start), got {h}")
     kw = {"period": period, "dt": dt, "periods": periods}
-    FourierExcitation.from_free(theta0, np.zeros(n * 2 * (h - 1)), h, **kw)  # checks kw
-    t = _period_grid(FourierExcitation.from_free(theta0, np.zeros(2 * n * (h - 1)), h, **kw), grid)
+    rest = FourierExcitation.from_free(theta0, np.zeros(2 * n * (h - 1)), h, **kw)  # checks kw
+    t = _period_grid(rest, grid)
     kk = np.tile(np.arange(2, h + 1), 2 * n).astype(float)
     bound = amplitude / kk
     rng = np.random.default_rng(seed)
