@@ -3,21 +3,30 @@
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Sequence
 from typing import Any
 
 
-def lazy_exports(package: str, modules: Mapping[str, tuple[str, ...]]) -> Callable[[str], Any]:
-    """A module ``__getattr__`` that imports each name of ``modules[m]`` from ``package.m``.
+def lazy_exports(package: str, modules: Sequence[str]) -> Callable[[str], Any]:
+    """A module ``__getattr__`` exporting the ``__all__`` of each of ``package``'s ``modules``.
 
-    Keeps ``import package`` cheap when its modules load heavy libraries (Pinocchio,
-    meshcat) that only some names need.
+    A name is looked up in the modules in the order given, importing each only when the
+    names before it did not match (list light modules first), so ``import package`` stays
+    cheap when some modules load heavy libraries (Pinocchio, meshcat). ``package.__all__``
+    is the union of the modules' ``__all__`` (it imports them all).
     """
-    where = {name: module for module, names in modules.items() for name in names}
+    modules = tuple(modules)
+
+    def module(name: str) -> Any:
+        return importlib.import_module(f".{name}", package)
 
     def __getattr__(name: str) -> Any:  # noqa: N807 - it becomes the module's
-        if name in where:
-            return getattr(importlib.import_module(f".{where[name]}", package), name)
+        if name == "__all__":
+            return sorted({n for m in modules for n in module(m).__all__})
+        for m in modules:
+            mod = module(m)
+            if name in mod.__all__:
+                return getattr(mod, name)
         raise AttributeError(f"module {package!r} has no attribute {name!r}")
 
     return __getattr__

@@ -529,19 +529,7 @@ class Robot:
             ),
             (BranchSwitchError, SingularityError),
         )
-        for name, value in (("theta", theta), ("dtheta", dtheta), ("ddtheta", ddtheta)):
-            check_finite(f"trajectory {name}", value, inputs={"chi": chi})
-        return Trajectory(
-            t=t,
-            chi=chi,
-            dchi=dchi,
-            ddchi=ddchi,
-            jerk=jerk,
-            theta=theta,
-            dtheta=dtheta,
-            ddtheta=ddtheta,
-            spec=spec,
-        )
+        return Trajectory(t, chi, dchi, ddchi, jerk, theta, dtheta, ddtheta, spec)
 
     def feedforward(self, trajectory: Trajectory, model: Any = "simplified") -> np.ndarray:
         """Offline feedforward τ_d = M(θ_d)θ̈_d + C(θ_d, θ̇_d)θ̇_d + G(θ_d) (eq 31), (N, n) [N m].

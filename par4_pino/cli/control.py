@@ -107,17 +107,20 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         "versions": result.versions,
     }
 
+    rows = (
+        ("mean error [1e-3 rad]", m.mean_error * 1e3, "8.3f"),
+        ("mean |e| [1e-3 rad]", m.mean_abs_error * 1e3, "8.3f"),
+        ("RMS [1e-3 rad]", m.rms_error * 1e3, "8.3f"),
+        (f"max |e|, t>={m.settle_time:g} s [1e-3]", m.max_abs_error_after * 1e3, "8.3f"),
+        ("convergence time [s]", m.convergence_time, "8.4f"),
+        ("peak torque [N m]", m.peak_torque, "8.2f"),
+        ("time saturated [s]", m.saturation_time, "8.4f"),
+    )
+
     def text():
         yield f"{result.name}: {len(result.t)} samples, dt = {result.settings['dt']:g} s"
-        yield f"mean error [1e-3 rad]        {fmt_vec(m.mean_error * 1e3, '8.3f')}"
-        yield f"mean |e| [1e-3 rad]          {fmt_vec(m.mean_abs_error * 1e3, '8.3f')}"
-        yield f"RMS [1e-3 rad]               {fmt_vec(m.rms_error * 1e3, '8.3f')}"
-        after = f"max |e|, t>={m.settle_time:g} s [1e-3]"
-        yield f"{after:<29}{fmt_vec(m.max_abs_error_after * 1e3, '8.3f')}"
-        yield f"convergence time [s]         {fmt_vec(m.convergence_time, '8.4f')}"
-        yield f"peak torque [N m]            {fmt_vec(m.peak_torque, '8.2f')}"
-        yield f"time saturated [s]           {fmt_vec(m.saturation_time, '8.4f')}"
-        yield f"controller cost [us/step]    {m.controller_us_per_step:8.2f}"
+        yield from (f"{label:<29}{fmt_vec(v, spec)}" for label, v, spec in rows)
+        yield f"{'controller cost [us/step]':<29}{m.controller_us_per_step:8.2f}"
 
     return emit(ctx, args.json, data, text)
 

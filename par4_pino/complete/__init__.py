@@ -22,15 +22,15 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
     from .reduction import ClosedChain, ReducedDynamics, reduce_closed_chain  # noqa: F401
     from .urdf import closure_pairs, frame_names, generate_closures, generate_urdf, write_urdf  # noqa: F401
 
-_MODULES = {
-    "exact": ("ExactModel", "NumericModel"),
-    "generator": ("TreeFunctions", "tree_functions"),
-    "mjcf": ("generate_mjcf", "mujoco_state", "write_mjcf"),
-    "model": ("Assembly", "AssemblyError", "CompleteModel", "build_pinocchio_model"),
-    "plant": ("CompletePlant", "DriftError"),  # DriftError: par4_pino.errors', re-exported
-    "reduction": ("ClosedChain", "ReducedDynamics", "reduce_closed_chain"),
-    "urdf": ("closure_pairs", "frame_names", "generate_closures", "generate_urdf", "write_urdf"),
-}
+#: The modules whose ``__all__`` this package exports, light ones first.
+_MODULES = (
+    "urdf",
+    "model",
+    "plant",
+    "mjcf",
+    "exact",
+    "generator",
+    "reduction",
+)
 
-__all__ = sorted(n for names in _MODULES.values() for n in names)
 __getattr__ = lazy_exports(__name__, _MODULES)

@@ -50,6 +50,14 @@ from .urdf import (
     rod_joint_names,
 )
 
+__all__ = [
+    "Assembly",
+    "AssemblyError",
+    "CompleteModel",
+    "build_pinocchio_model",
+    "universal_joint_angles",
+]
+
 #: Target of the Newton polish on the closure residual [m] (max over closures of ‖p₂ − p₁‖):
 #: tighter than forward kinematics' rod-length tolerance, since the 24 closure rows are what
 #: the plant's drift monitor and the reduced dynamics see.

@@ -45,6 +45,8 @@ from ..errors import DriftError
 from .constraints import LoopClosures
 from .urdf import closure_pairs
 
+__all__ = ["CompletePlant", "DriftError"]
+
 #: Baumgarte gains (K_p [1/s²], K_d [1/s]): critically damped error dynamics, ë + K_d ė + K_p e
 #: = 0 with K_d = 2√K_p, time constant 1/√K_p = 10 ms.
 DEFAULT_BAUMGARTE = (1e4, 2e2)

@@ -62,6 +62,8 @@ from .._io import atomic_write_text, output_dir
 from ..errors import OutputError, Par4Error
 from ..params import RobotParameters, load_robot
 
+__all__ = ["closure_pairs", "frame_names", "generate_closures", "generate_urdf", "write_urdf"]
+
 #: Directory of the shipped URDF files and sidecar of the default robot (package data).
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 URDF_FILE = "par4_pino.urdf"

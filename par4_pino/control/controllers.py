@@ -77,12 +77,8 @@ class GainController:
 
     def settings(self) -> dict[str, Any]:
         """Plain-data description (saved with results)."""
-        return {
-            "name": self.name,
-            "kp": self.kp.tolist(),
-            "kd": self.kd.tolist(),
-            "model": model_label(self.model),
-        }
+        kp, kd = self.kp.tolist(), self.kd.tolist()
+        return {"name": self.name, "kp": kp, "kd": kd, "model": model_label(self.model)}
 
 
 @register_controller

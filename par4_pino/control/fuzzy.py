@@ -557,41 +557,27 @@ def fuzzy_gains(
     )
 
 
-def casadi_fuzzy_gains(
-    e: Any,
-    de: Any,
-    widths: Any = DEFAULT_WIDTHS,
-    *,
-    input_scale: tuple[float, float] = DEFAULT_INPUT_SCALE,
-    kp_range: float = 4000.0,
-    kd_range: float = 40.0,
-    output_scale: tuple[float, float] | None = None,
-) -> FuzzyGains:
+def casadi_fuzzy_gains(e: Any, de: Any, widths: Any = DEFAULT_WIDTHS, **options: Any) -> FuzzyGains:
     """CasADi expressions of :func:`fuzzy_gains`, elementwise over ``SX``/``MX`` matrices.
 
     Args:
         e: error [rad], CasADi matrix (or number).
         de: its derivative [rad/s], same shape.
         widths: L of eq 47: a CasADi vector of 21 symbols, or 21 numbers (checked).
-        input_scale: (s_e [1/rad], s_ė [s/rad]), numbers.
-        kp_range: see :func:`fuzzy_gains`.
-        kd_range: see :func:`fuzzy_gains`.
-        output_scale: see :func:`fuzzy_gains`.
+        **options: ``input_scale`` (numbers), ``kp_range``, ``kd_range``, ``output_scale`` of
+            :func:`fuzzy_gains`.
 
     Returns:
-        :class:`FuzzyGains` of CasADi expressions shaped like ``e``; the vertices and
-        centres are built once and shared by every element.
+        :class:`FuzzyGains` of CasADi expressions shaped like ``e`` (common subexpressions,
+        the vertices and centres, are shared by every element once in a Function).
     """
+    if "ops" in options:
+        raise TypeError("casadi_fuzzy_gains() always uses CASADI_OPS")
     e_m, de_m = _as_casadi(e, "e"), _as_casadi(de, "de")
     if e_m.shape != de_m.shape:
         raise FuzzyInputError("de", f"shape {de_m.shape} differs from e's {e_m.shape}")
-    ops = CASADI_OPS
-    sets = _sets(ops.check_widths(widths, N_WIDTHS), ops)
-    kp_scale, kd_scale = _output_scale(kp_range, kd_range, output_scale)
-    s_e, s_de = (float(_positive("input_scale", s)) for s in input_scale)
     out = [
-        _gains(e_m[k], de_m[k], sets, s_e, s_de, kp_range, kd_range, kp_scale, kd_scale, ops)
-        for k in range(e_m.numel())
+        fuzzy_gains(e_m[k], de_m[k], widths, ops=CASADI_OPS, **options) for k in range(e_m.numel())
     ]
     return FuzzyGains(
         ca.reshape(ca.vertcat(*[o.dkp for o in out]), *e_m.shape),

@@ -55,39 +55,16 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
     from .regressor import ParametricDynamics, dynamics_of  # noqa: F401
     from .simulate import MeasurementNoise, SimulatedMeasurement, simulate_measurements  # noqa: F401
 
-_MODULES = {
-    "base": ("BaseParameters", "IdentifiabilityError", "base_parameters", "random_states"),
-    "consistency": ("PhysicalConsistency", "physical_consistency"),
-    "data": (
-        "DATA_HEADER",
-        "DataError",
-        "MotionData",
-        "StateEstimate",
-        "estimate_states",
-        "read_motion",
-    ),
-    "excitation": (
-        "ExcitationDesign",
-        "ExcitationError",
-        "ExcitationLimits",
-        "ExcitationReport",
-        "FourierExcitation",
-        "check_excitation",
-        "design_excitation",
-        "excitation_trajectory",
-    ),
-    "fit": (
-        "Identification",
-        "IdentifiedModel",
-        "identify",
-        "identify_states",
-        "load_identified_model",
-        "validate",
-    ),
-    "parameters": ("InertialParameters",),
-    "regressor": ("ParametricDynamics", "dynamics_of"),
-    "simulate": ("MeasurementNoise", "SimulatedMeasurement", "simulate_measurements"),
-}
+#: The modules whose ``__all__`` this package exports, light ones first.
+_MODULES = (
+    "base",
+    "consistency",
+    "data",
+    "excitation",
+    "fit",
+    "parameters",
+    "regressor",
+    "simulate",
+)
 
-__all__ = sorted(n for names in _MODULES.values() for n in names)
 __getattr__ = lazy_exports(__name__, _MODULES)

@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._checks import check_finite
 from ..errors import ForwardKinematicsError, Par4Error, SingularityError
 from ..trajectory import MAX_SAMPLES, Trajectory
 from ._deps import scipy_module, single_blas_thread
@@ -412,19 +411,7 @@ def excitation_trajectory(robot: Robot, spec: FourierExcitation) -> Trajectory:
     dchi = np.einsum("kij,kj->ki", J, dtheta)
     ddchi = np.einsum("kij,kj->ki", J, ddtheta) + robot.jdot_dtheta(theta, dtheta, chi)
     jerk = np.gradient(ddchi, spec.dt, axis=0) if len(t) > 1 else np.zeros_like(ddchi)
-    for name, v in (("theta", theta), ("dtheta", dtheta), ("ddtheta", ddtheta)):
-        check_finite(f"excitation {name}", v)
-    return Trajectory(
-        t=t,
-        chi=chi,
-        dchi=dchi,
-        ddchi=ddchi,
-        jerk=jerk,
-        theta=theta,
-        dtheta=dtheta,
-        ddtheta=ddtheta,
-        spec=spec,
-    )
+    return Trajectory(t, chi, dchi, ddchi, jerk, theta, dtheta, ddtheta, spec)
 
 
 @dataclass(frozen=True)

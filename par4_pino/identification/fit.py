@@ -396,14 +396,7 @@ def _lstsq(Y: np.ndarray, tau: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
 
 
 def identify(
-    data: MotionData,
-    robot: Robot,
-    *,
-    dynamics: ParametricDynamics | None = None,
-    base: BaseParameters | None = None,
-    cutoff: float = DEFAULT_CUTOFF,
-    weighted: bool = True,
-    constrained: bool = False,
+    data: MotionData, robot: Robot, *, cutoff: float = DEFAULT_CUTOFF, **options: Any
 ) -> Identification:
     """Identify the robot's base parameters from measured motion and torque.
 
@@ -415,20 +408,16 @@ def identify(
         data: the measurements.
         robot: the robot (its geometry: the regressor; its masses: the nominal values
             reported beside the estimates).
-        dynamics: the regressor (built if None).
-        base: its base parameters (found if None).
         cutoff: the filter's cut-off [Hz].
-        weighted: two-pass weighted least squares (else ordinary).
-        constrained: report the nearest physically consistent estimate.
+        **options: the options of :func:`identify_states` (``dynamics``, ``base``,
+            ``weighted``, ``constrained``).
     """
+    from dataclasses import replace
+
     start = time.perf_counter()
     states = estimate_states(data, cutoff=cutoff)
     with single_blas_thread():
-        out = identify_states(
-            states, robot, dynamics=dynamics, base=base, weighted=weighted, constrained=constrained
-        )
-    from dataclasses import replace
-
+        out = identify_states(states, robot, **options)
     return replace(out, seconds=time.perf_counter() - start)
 
 

@@ -11,6 +11,7 @@ It computes exactly what the reference engine computes (tested to ≤ 1e-9 rad).
 from __future__ import annotations
 
 import json
+import re
 import time
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
@@ -20,6 +21,7 @@ import numpy as np
 
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
+from ..control.controllers import model_label
 from .spine import ClosedLoop, register_engine
 from .variations import actuate, measure, split_vector, varied_step
 
@@ -95,7 +97,8 @@ class CompiledLoop:
             robot, ctrl = loop.robot, loop.controller
             varied = "" if loop.variation is None else "_varied"
             fp = robot.params.fingerprint()
-            name = f"par4_loop_{ctrl.name}_{ctrl.model}_{kind.name}{varied}_{fp}"
+            model = re.sub(r"\W", "_", model_label(ctrl.model))  # a name, or a model object's
+            name = f"par4_loop_{ctrl.name}_{model}_{kind.name}{varied}_{fp}"
             funcs = {fn.name(): fn}
             make = compile_functions if compiled else symbolic_library
             _LIBRARIES[key] = make(funcs, name=name)

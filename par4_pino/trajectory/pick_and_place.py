@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .._checks import check_finite
+
 #: Most samples a cycle may have: every trajectory, feedforward and simulation is bounded by
 #: it (1e6 samples is 100 s at the default 1e-4 s, and ~1 GB of arrays for a simulation).
 MAX_SAMPLES = 1_000_000
@@ -148,6 +150,10 @@ class Trajectory:
     dtheta: np.ndarray
     ddtheta: np.ndarray
     spec: PickAndPlaceSpec = field(default_factory=PickAndPlaceSpec)
+
+    def __post_init__(self) -> None:
+        for name in ("theta", "dtheta", "ddtheta"):  # the finiteness gate of the joint motion
+            check_finite(f"trajectory {name}", getattr(self, name), inputs={"chi": self.chi})
 
     def __len__(self) -> int:
         return self.t.size

@@ -35,17 +35,10 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         frame_indices,
     )
 
-_MODULES = {
-    "errors": ("ViewerError",),
-    "viewer": (
-        "DEFAULT_FPS",
-        "AnimationInfo",
-        "RobotViewer",
-        "animate_reference",
-        "animate_result",
-        "frame_indices",
-    ),
-}
+#: The modules whose ``__all__`` this package exports, light ones first.
+_MODULES = (
+    "errors",
+    "viewer",
+)
 
-__all__ = sorted(n for names in _MODULES.values() for n in names)
 __getattr__ = lazy_exports(__name__, _MODULES)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from ..errors import Par4Error
 
+__all__ = ["ViewerError"]
+
 
 class ViewerError(Par4Error, RuntimeError):
     """The meshcat server cannot be started or reached, or a viewer call failed."""
