@@ -5,7 +5,8 @@ Oracles and tolerances:
 * the ``complete`` plant (the exact reduced dynamics, compiled, RK4) against the
   ``pinocchio`` plant (numeric ``constraintDynamics``, velocity Verlet with Baumgarte terms):
   two integrators of the same physics; ≤ 1e-6 rad over the cycle (measured 1–4e-7, the
-  Verlet's second-order error at h = 1e-4 s);
+  Verlet's second-order error at h = 1e-4 s); on another robot, through a saturated
+  transient, the Verlet plant converges to the exact one at second order in its substeps;
 * the compiled engine against the reference engine on the complete plant: the same
   arithmetic, ≤ 1e-9 rad (measured 0 to 2e-16);
 * exact CTC on the complete plant, no uncertainty, no saturation: the designed error dynamics
@@ -71,6 +72,61 @@ def test_exact_ctc_follows_the_designed_error_dynamics(robot):
     assert np.max(np.abs(exact.error - decay[:, None])) < 1e-4  # the sampling error only
     mismatched = run("complete", "simplified")
     assert np.max(np.abs(mismatched.error - designed.error)) > 1e-4
+
+
+def other_robot(tmp_path) -> Robot:
+    """A robot that is not the default: other arm and rod lengths and masses, axis angles and
+    attachment angles without symmetry, a finer screw and a 40× heavier end-effector."""
+    from par4_pino.params import DEFAULT_ROBOT_FILE, load_robot
+
+    text = DEFAULT_ROBOT_FILE.read_text()
+    for old, new in [
+        ("inner_length = 0.300", "inner_length = 0.330"),
+        ("rod_length = 0.550", "rod_length = 0.600"),
+        ("rod_mass = 0.421", "rod_mass = 0.300"),
+        ("upper_mass = 0.955", "upper_mass = 0.700"),
+        ("screw_lead = 0.040", "screw_lead = 0.030"),
+        ("shaft_inertia = 5.0e-6", "shaft_inertia = 2.0e-4"),
+        ("alpha_deg = [-15.0, 15.0, -15.0, 15.0]", "alpha_deg = [-10.0, 20.0, -12.0, 18.0]"),
+        ("[30.0, 150.0, 210.0, 330.0]", "[25.0, 155.0, 205.0, 335.0]"),
+    ]:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "other.toml"
+    path.write_text(text)
+    return Robot(load_robot(path))
+
+
+def test_other_robot_exact_model_and_plant(tmp_path):
+    """Another robot through the same generator (no new C++ build): the exact inverse
+    dynamics equals numeric Pinocchio's (≤ 1e-10 relative, measured 3e-14). Its exact CTC
+    saturates for ~0.18 s (the paper's 0.2 rad start turns the heavy end-effector 4.7
+    turns), where the Verlet plant's O(h²) error shows: replaying the exact plant's torques,
+    the Verlet plant converges to it at second order in its substeps (error ratio ~16 per
+    4× substeps; ≥ 8 asserted) and comes within 1e-6 rad at 16 substeps."""
+    robot = other_robot(tmp_path)
+    traj = robot.trajectory()
+    rng = np.random.default_rng(7)
+    k = rng.choice(len(traj.t), 20, replace=False)
+    dth, ddth = rng.normal(0, 3, (20, 4)), rng.normal(0, 50, (20, 4))
+    exact = robot.model("complete").inverse_dynamics(traj.chi[k], traj.theta[k], dth, ddth)
+    numeric = robot.complete_model().inverse_dynamics(traj.theta[k], dth, ddth, chi=traj.chi[k])
+    assert np.max(np.abs(exact - numeric)) <= 1e-10 * np.max(np.abs(numeric))
+
+    run = simulate("ctc", "complete", robot=robot, trajectory=traj, model="complete")
+    n = 1000  # the first 0.1 s, replayed
+    assert np.all(np.abs(run.tau[:n]).max(axis=1) == 100.0)  # saturated: a hard transient
+    applied = run.tau - run.disturbance
+    gaps = []
+    for substeps in (1, 4, 16):
+        plant = robot.complete_model().plant(run.theta[0], run.dtheta[0], substeps=substeps)
+        theta = [plant.theta]
+        for tau in applied[: n - 1]:
+            plant.step(tau, traj.t[1] - traj.t[0])
+            theta.append(plant.theta)
+        gaps.append(np.max(np.abs(np.array(theta) - run.theta[:n])))
+    assert gaps[0] / gaps[1] >= 8 and gaps[1] / gaps[2] >= 8, gaps
+    assert gaps[2] <= 1e-6, gaps
 
 
 def test_exact_feedforward_options(robot):

@@ -45,7 +45,7 @@ def simulate(
     Args:
         controller: a name of :data:`~par4_pino.control.CONTROLLERS` (``"ctc"``, ``"tfpd"``,
             ``"tffpd"``) or a controller object.
-        plant: a name of :data:`PLANTS` (``"simplified"``, ``"complete"``).
+        plant: a name of :data:`PLANTS` (``"simplified"``, ``"complete"``, ``"pinocchio"``).
         widths: the 21 fuzzy widths (eq 47) for ``"tffpd"`` (default: Fig. 9/10's).
         robot: a :class:`~par4_pino.robot.Robot` (default: the default robot).
         trajectory: the reference (default: the paper's pick-and-place cycle).
