@@ -183,7 +183,8 @@ class AssemblyModeError(ForwardKinematicsError):
         mode: the mode found (one of :data:`par4_pino.kinematics.ASSEMBLY_MODES`).
         chi: the pose found, (4,) [m, m, m, rad].
         theta: the joint angles θ [rad] of the sample, (n,).
-        residual: the rod-length violation left at ``chi`` [m] (converged: ≤ the tolerance).
+        residual: the rod-length violation left at ``chi`` [m] (converged: ≤ the tolerance;
+            NaN for a simulated plant's pose, checked by its state, not by a solve).
         sample: index of the sample of a batch, if a batch was given.
     """
 

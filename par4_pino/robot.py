@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -487,17 +488,26 @@ class Robot:
         """The pick-and-place cycle in task and joint space (Figs 4–5).
 
         Args:
-            spec: the cycle (default: the paper's); keyword arguments override its fields.
+            spec: the cycle (default: the paper's), or a mapping of its fields; keyword
+                arguments override its fields.
 
         Raises:
+            TypeError: ``spec`` is neither a :class:`PickAndPlaceSpec` nor a mapping.
             WorkspaceError: naming the first time and limb that cannot reach the path, or
                 the first time the path leaves the working assembly mode.
             BranchSwitchError: naming the first time a limb would leave its IK branch.
             SingularityError: naming the first time (and limb) near a singularity.
             NonFiniteError: the joint motion overflows float64.
         """
+        if isinstance(spec, Mapping):
+            spec, changes = None, {**spec, **changes}
         if spec is None:
             spec = PickAndPlaceSpec(**changes)
+        elif not isinstance(spec, PickAndPlaceSpec):
+            raise TypeError(
+                f"trajectory spec must be a PickAndPlaceSpec or a mapping of its fields, "
+                f"got {type(spec).__name__}"
+            )
         elif changes:
             from dataclasses import replace
 

@@ -77,3 +77,26 @@ def tree_generator():
         return generator()
     except ToolchainUnavailableError as exc:
         pytest.skip(f"no C++ toolchain for the Pinocchio-CasADi generator: {exc}")
+
+
+def other_robot(tmp_path: Path) -> Robot:
+    """A robot that is not the default: other arm and rod lengths and masses, axis angles and
+    attachment angles without symmetry, a finer screw and a 40× heavier end-effector."""
+    from par4_pino.params import DEFAULT_ROBOT_FILE, load_robot
+
+    text = DEFAULT_ROBOT_FILE.read_text()
+    for old, new in [
+        ("inner_length = 0.300", "inner_length = 0.330"),
+        ("rod_length = 0.550", "rod_length = 0.600"),
+        ("rod_mass = 0.421", "rod_mass = 0.300"),
+        ("upper_mass = 0.955", "upper_mass = 0.700"),
+        ("screw_lead = 0.040", "screw_lead = 0.030"),
+        ("shaft_inertia = 5.0e-6", "shaft_inertia = 2.0e-4"),
+        ("alpha_deg = [-15.0, 15.0, -15.0, 15.0]", "alpha_deg = [-10.0, 20.0, -12.0, 18.0]"),
+        ("[30.0, 150.0, 210.0, 330.0]", "[25.0, 155.0, 205.0, 335.0]"),
+    ]:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "other.toml"
+    path.write_text(text)
+    return Robot(load_robot(path))

@@ -1,7 +1,8 @@
 """The optimiser comparison (BA vs random search, CMA-ES, DE): budgets, bounds, statistics, CLI.
 
-The closed-loop runs use a short cycle (0.05 s, 501 samples) and ``settle_time = 0.02`` s so
-that the ``max_after`` form of eq (48) has samples to measure; the statistics and validation
+The closed-loop runs use a short cycle (0.2 s, 2001 samples: a faster one drives the
+sub-platforms into each other in the paper's 0.2 rad transient) and ``settle_time = 0.05`` s
+so that the ``max_after`` form of eq (48) has samples to measure; the statistics and validation
 tests use the cheap :class:`~par4_pino.optimisation.testfunctions.Sphere`.
 """
 
@@ -28,12 +29,12 @@ from par4_pino.optimisation.objective import WidthsObjective, default_bounds
 from par4_pino.optimisation.testfunctions import Sphere
 
 BUDGET, POPULATION, SEEDS = 20, 5, (0, 1)
-SHORT = {"duration": 0.05}
+SHORT = {"duration": 0.2}
 
 
 @pytest.fixture(scope="module")
 def objective() -> WidthsObjective:
-    return WidthsObjective(trajectory=SHORT, settle_time=0.02)
+    return WidthsObjective(trajectory=SHORT, settle_time=0.05)
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +43,9 @@ def comparison(objective):
 
 
 def test_short_trajectory_option_reaches_the_loop(objective):
-    """The trajectory option is passed to PickAndPlaceSpec: 0.05 s at 1e-4 s, 501 samples."""
-    assert objective.loop.trajectory.spec.duration == pytest.approx(0.05)
-    assert objective.loop.n_samples == 501
+    """The trajectory option is passed to PickAndPlaceSpec: 0.2 s at 1e-4 s, 2001 samples."""
+    assert objective.loop.trajectory.spec.duration == pytest.approx(0.2)
+    assert objective.loop.n_samples == 2001
 
 
 def test_every_method_spends_the_budget_inside_the_bounds(comparison):
@@ -178,8 +179,8 @@ def test_cli_writes_its_files(tmp_path, capsys):
             "--budget", "10",
             "--seeds", "1",
             "--population", "5",
-            "--duration", "0.05",
-            "--settle-time", "0.02",
+            "--duration", "0.2",
+            "--settle-time", "0.05",
             "--out", str(out),
         ]
     )  # fmt: skip
@@ -193,6 +194,18 @@ def test_cli_writes_its_files(tmp_path, capsys):
     assert [r["method"] for r in rows] == list(METHODS)
     assert all(int(r["evaluations"]) == 10 for r in rows)
     assert stderr.count("seed 0: best") == len(METHODS)
+
+
+def test_a_comparison_where_every_run_fails_says_so(tmp_path, capsys):
+    """The cycle in 0.05 s: every candidate's loop drives the sub-platforms into each other
+    (the plant leaves the working assembly mode), so no objective value is finite; the
+    comparison stops with one line instead of ranking infinities."""
+    argv = ["compare-optimizers", "--budget", "10", "--seeds", "1", "--population", "5"]
+    argv += ["--duration", "0.05", "--settle-time", "0.02", "--out", str(tmp_path / "x")]
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 1 and out == "" and len(err.splitlines()) == 1
+    assert "every one of the 10 evaluations of bat (seed 0) failed" in err
 
 
 @pytest.mark.parametrize(

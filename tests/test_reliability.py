@@ -54,7 +54,7 @@ from par4_pino.params.robot import (
 from par4_pino.robot import Robot
 from par4_pino.trajectory import MAX_SAMPLES, PickAndPlaceSpec
 
-from .conftest import python_child
+from .conftest import other_robot, python_child
 from .test_cli import assert_one_error_line, run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -456,6 +456,45 @@ def test_ik_refuses_a_pose_outside_the_working_mode(capsys, robot, chi, mode):
     assert info.value.mode == mode and info.value.limb is None
     rc, out, err = run(capsys, "ik", *map(repr, chi))
     assert_one_error_line(rc, out, err, 1, f"outside the working assembly mode ('{mode}')")
+
+
+def test_a_plant_leaving_the_working_mode_stops_both_engines_alike(tmp_path, capsys):
+    """The paper's cycle squeezed into 0.1 s on another robot: TFPD drives the simplified
+    plant's sub-platforms into each other (the screw carries φ below φ_min). Both engines
+    raise AssemblyModeError at the same sample and time, the population flags the run, and
+    the CLI says so in one line. Before, the compiled engine returned the numbers."""
+    from par4_pino.simulation import ClosedLoop
+
+    robot = other_robot(tmp_path)
+    short = robot.trajectory(duration=0.1)
+    loop = ClosedLoop("tfpd", "simplified", robot=robot, trajectory=short)
+    found = []
+    for engine in ("reference", "compiled"):
+        with pytest.raises(AssemblyModeError, match="simplified plant at t = ") as info:
+            loop.run(engine)
+        assert info.value.mode == "sub-platforms inverted"
+        assert info.value.chi[3] <= robot.params.phi_limits[0]
+        found.append((info.value.sample, info.value.theta))
+    assert found[0][0] == found[1][0] > 0
+    np.testing.assert_allclose(found[0][1], found[1][1], atol=1e-9)
+    runs = loop.compiled().population(np.tile(loop.parameters(), (2, 1)))
+    assert not runs.ok.any() and np.all(runs.drift <= 1e-9)  # the mode, not the drift
+    # At its own pace the simplified plant (no I_zz) stays in the working mode; the closed
+    # chain's end-effector, 40x the default's I_zz, turned 4.7 turns by the 0.2 rad start,
+    # swings φ to the sub-platforms' contact at t = 0.1204 s: the same sample on the exact
+    # plant (both engines) and on the Verlet one.
+    full = ClosedLoop("tfpd", "simplified", robot=robot)
+    assert full.compiled().population(full.parameters()[None, :]).ok.all()
+    full = ClosedLoop("tfpd", "complete", robot=robot)
+    assert not full.compiled().population(full.parameters()[None, :]).ok.any()
+    for plant, engine in [("complete", "compiled"), ("complete", "reference"), ("pinocchio", "")]:
+        loop = ClosedLoop("tfpd", plant, robot=robot)
+        with pytest.raises(AssemblyModeError, match=f"the {plant} plant at t = 0.1204 s"):
+            loop.run(engine or "reference")
+    argv = ["simulate", "--robot", str(robot.params.source), "--controller", "tfpd"]
+    rc = main([*argv, "--duration", "0.1"])
+    out, err = capsys.readouterr()
+    assert_one_error_line(rc, out, err, 1, "sub-platforms inverted", "t = 0.0469 s")
 
 
 def test_the_mode_limits_are_documented_numbers(robot):

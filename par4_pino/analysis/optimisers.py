@@ -52,7 +52,7 @@ from ..optimisation import (
     nevergrad_optimize,
     random_search,
 )
-from ..optimisation.backends import objective_identity
+from ..optimisation.backends import OptimisationInputError, objective_identity
 from ..optimisation.bat import check_box, fitness_from_values, resolved_backend, versions
 from .figures import png_figure
 
@@ -463,7 +463,9 @@ def compare_optimisers(
 
     Raises:
         ValueError: unknown or repeated method, bad seeds, a budget below ``population``,
-            ``population < 5`` with ``"de"``, or a reference of the wrong length.
+            ``population < 5`` with ``"de"``, or a reference of the wrong length;
+            :class:`~par4_pino.optimisation.OptimisationInputError` if every evaluation of
+            a run failed (no finite objective value to compare).
     """
     from ..control.fuzzy import DEFAULT_WIDTHS, N_WIDTHS
     from ..optimisation.objective import WidthsObjective, default_bounds
@@ -497,6 +499,14 @@ def compare_optimisers(
             for m in methods:
                 c0 = time.process_time()
                 res = _run_method(m, objective, lo, hi, budget, population, seed, be)
+                if not math.isfinite(res.f):
+                    raise OptimisationInputError(
+                        f"every one of the {res.n_evaluations} evaluations of {m} (seed "
+                        f"{seed}) failed (a non-finite objective: the closed loop left the "
+                        "working assembly mode or lost its forward kinematics in each run), so "
+                        "there is nothing to compare; use a slower cycle or a smaller "
+                        "initial error"
+                    )
                 cpu_times[(m, seed)] = time.process_time() - c0
                 results[(m, seed)] = res
                 if on_run is not None:

@@ -22,6 +22,7 @@ import numpy as np
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
 from ..control.controllers import model_label
+from ..kinematics.modes import mode_codes
 from .spine import ClosedLoop, register_engine
 from .variations import actuate, measure, split_vector, varied_step
 
@@ -36,7 +37,8 @@ class PopulationRuns:
     Attributes:
         theta: θ(t) of every run, (P, N, n) [rad].
         drift: largest plant drift of every run, (P,) [m].
-        ok: runs whose drift stayed within the plant's tolerance, (P,) bool.
+        ok: runs whose drift stayed within the plant's tolerance and whose pose stayed in the
+            working assembly mode (:meth:`~.spine.ClosedLoop.check_modes`), (P,) bool.
         tau: the torque applied (after saturation and any actuator lag) of every run,
             (P, N, n) [N m], if asked for (``torque=True``), else None.
     """
@@ -201,7 +203,13 @@ class CompiledLoop:
         args, _ = self._inputs(parameters, variation)
         states, ys = self._run(*args)
         loop.check_drift(ys[loop.layout.outputs["drift"]][0])
+        self._check_modes(states)
         return self._states_to_theta(args[0], states)
+
+    def _check_modes(self, states: np.ndarray) -> None:
+        """The assembly-mode check of the reference engine, on the states x_1..x_{N-1}."""
+        lay = self.loop.layout.state
+        self.loop.check_modes(states[lay["chi"], :-1].T, states[lay["theta"], :-1].T, 1)
 
     def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
         """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
@@ -214,6 +222,7 @@ class CompiledLoop:
         wall = time.perf_counter() - t0
         out = lay.outputs.split(ys)
         loop.check_drift(out.pop("drift")[0])
+        self._check_modes(states)
         full = np.vstack([x0[None, :], states[:, :-1].T])  # x_0..x_{N-1}, (N, state)
         signals = {k: v.T for k, v in out.items()}
         signals["theta"] = full[:, lay.state["theta"]]
@@ -240,8 +249,8 @@ class CompiledLoop:
         None: the controller's own parameters, or the loop's own variation, for every run.
 
         Rows are not checked (the caller screens them); a run that lost its plant's forward
-        kinematics is flagged in ``ok``, not raised. ``torque``: also return the applied
-        torques.
+        kinematics or left the working assembly mode is flagged in ``ok``, not raised.
+        ``torque``: also return the applied torques.
 
         Raises:
             ValueError: neither is given, their numbers of rows differ, or ``variations`` for
@@ -271,15 +280,18 @@ class CompiledLoop:
         n = loop.n_samples
         fn = self._population_function(p, int(threads), bool(torque))
         outs = [np.asarray(v) for v in fn(*args)]
-        th, drift = outs[0], outs[1]
+        th, chi, drift = outs[0], outs[1], outs[2]
         theta = np.empty((p, n, th.shape[0]))
         theta[:, 0] = X0[lay.state["theta"]].T
         theta[:, 1:] = th.reshape(th.shape[0], p, n).transpose(1, 2, 0)[:, :-1]
+        poses = chi.reshape(chi.shape[0], p, n)[:, :, :-1].transpose(1, 2, 0)  # x_1..x_{N-1}
+        working = ~mode_codes(loop.robot.params, poses).any(axis=1)
         worst = drift.reshape(p, n).max(axis=1)
         tau = None
         if torque:
-            tau = outs[2].reshape(outs[2].shape[0], p, n).transpose(1, 2, 0)
-        return PopulationRuns(theta, worst, worst <= loop.plant_kind.drift_tolerance, tau)
+            tau = outs[3].reshape(outs[3].shape[0], p, n).transpose(1, 2, 0)
+        ok = (worst <= loop.plant_kind.drift_tolerance) & working
+        return PopulationRuns(theta, worst, ok, tau)
 
     def _population_function(self, p: int, threads: int, torque: bool = False) -> ca.Function:
         fn = self._populations.get((p, threads, torque))
@@ -294,7 +306,11 @@ class CompiledLoop:
             if self.loop.variation is not None:
                 ins.append(ca.MX.sym("variation", lay.n_variation, p))
             states, outputs = mapped(ins[0], ca.repmat(ref, 1, p), *ins[2:])
-            outs = [states[lay.state["theta"], :], outputs[lay.outputs["drift"], :]]
+            outs = [
+                states[lay.state["theta"], :],
+                states[lay.state["chi"], :],
+                outputs[lay.outputs["drift"], :],
+            ]
             if torque:
                 outs.append(outputs[lay.outputs["tau"], :])
             fn = self._populations[(p, threads, torque)] = ca.Function("population", ins, outs)

@@ -99,6 +99,7 @@ def run_reference(
             out[key][k] = val
         if k + 1 < n:
             plant.step(tau - f, dt)
+            loop.check_modes(plant.chi, plant.theta, k + 1)
     return loop.result(
         out,
         parameters=p,

@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ..control import Controller, make_controller
-from ..errors import DriftError
+from ..errors import AssemblyModeError, DriftError
+from ..kinematics.modes import describe_mode, first_outside
 from ..params import POSE_DOF
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .plants import PLANTS, PlantKind, check_plant
@@ -348,6 +349,37 @@ class ClosedLoop:
                 float(self.trajectory.t[min(k + 1, self.n_samples - 1)]),
                 f"forward kinematics of the {self.plant} plant",
             )
+
+    def check_modes(self, chi: np.ndarray, theta: np.ndarray, start: int = 0) -> None:
+        """Raise :class:`~par4_pino.errors.AssemblyModeError` at the first sample whose plant
+        pose left the working assembly mode (:mod:`par4_pino.kinematics.modes`).
+
+        The plant's forward kinematics tracks its pose continuously, so a state can carry it
+        into another assembly (the sub-platforms crossing on the screw, or the screw beyond
+        its travel): there the robot as built would have collided, and the numbers are not
+        its motion. Both engines stop there alike.
+
+        Args:
+            chi: the plant's poses, (4,) or (K, 4) [m, rad].
+            theta: the joint angles of those samples, the same leading shape [rad].
+            start: the sample index of the first row.
+        """
+        outside = first_outside(self.robot.params, chi)
+        if outside is None:
+            return
+        k, mode = outside
+        found, th = np.atleast_2d(chi)[k], np.atleast_2d(theta)[k]
+        sample = start + k
+        t = float(self.trajectory.t[min(sample, self.n_samples - 1)])
+        raise AssemblyModeError(
+            mode,
+            found,
+            th,
+            float("nan"),
+            detail=f"the {self.plant} plant at t = {t:.6g} s left the working mode; "
+            + describe_mode(self.robot.params, found),
+            sample=sample,
+        )
 
     # ------------------------------------------------------------------ results
     def result(

@@ -100,8 +100,13 @@ def ranks(x: np.ndarray) -> np.ndarray:
 
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman's rank correlation of two samples (NaN if either is constant)."""
-    ra, rb = ranks(a), ranks(b)
+    """Spearman's rank correlation of two samples over the pairs where both are finite (NaN
+    if either is constant there)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    both = np.isfinite(a) & np.isfinite(b)
+    ra, rb = ranks(a[both]), ranks(b[both])
+    if ra.size < 2:
+        return float("nan")
     sa, sb = ra.std(), rb.std()
     if sa == 0 or sb == 0:
         return float("nan")

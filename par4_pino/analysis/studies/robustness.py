@@ -279,11 +279,15 @@ class RobustnessStudy(
                 if other == "BA-TFFPD":
                     continue
                 b = np.max(by[other]["rms"], axis=1)
-                tie = np.abs(a - b) <= TIE * np.maximum(np.abs(a), np.abs(b))
+                both = np.isfinite(a) & np.isfinite(b)  # plants where neither run failed
+                a2, b2 = a[both], b[both]
+                tie = np.abs(a2 - b2) <= TIE * np.maximum(np.abs(a2), np.abs(b2))
+                share = (lambda m: float(np.mean(m))) if both.any() else (lambda m: float("nan"))
                 pairs[protocol][other] = {
-                    "better": float(np.mean((a < b) & ~tie)),
-                    "tie": float(np.mean(tie)),
-                    "worse": float(np.mean((a > b) & ~tie)),
+                    "better": share((a2 < b2) & ~tie),
+                    "tie": share(tie),
+                    "worse": share((a2 > b2) & ~tie),
+                    "plants": int(both.sum()),
                 }
         figures = [self._figure(results, protocol, out) for protocol in PROTOCOLS]
         bins = np.linspace(0.0, DISTRIBUTIONS["payload_inertia"][2], 4)
@@ -323,7 +327,7 @@ class RobustnessStudy(
                 ),
             ):
                 data = [
-                    scale * np.nanmax(np.asarray(results[protocol][k][key]), axis=1) for k in labels
+                    scale * np.max(np.asarray(results[protocol][k][key]), axis=1) for k in labels
                 ]
                 data = [d[np.isfinite(d)] for d in data]
                 ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops={"markersize": 2})
@@ -332,7 +336,8 @@ class RobustnessStudy(
                     [lab.replace(" (exact model)", "\n(exact)") for lab in labels],
                     fontsize=8,
                 )
-                ax.set(title=title, yscale="log" if key != "peak_tau" else "linear")
+                log = key != "peak_tau" and any(d.size for d in data)  # all failed: linear
+                ax.set(title=title, yscale="log" if log else "linear")
             window = PROTOCOLS[protocol][1]
             fig.suptitle(
                 f"{self.runs} varied plants per controller, {protocol} protocol "
@@ -351,9 +356,12 @@ class RobustnessStudy(
                 "place of eq (50)'s −2 sin θ̇), encoder 2²⁰–2²⁶ counts per joint revolution "
                 "with the velocity differenced over one 10⁻⁴ s period, rotor inertia "
                 "[0, 0.02] kg m² per joint, torque lag 0.05–1 ms. Median [5 %–95 %] of the "
-                "worst joint's metric. The paper's protocol starts 0.2 rad below the reference "
-                f"on every joint: that is the end-effector turned by {d['paper_start_phi']:.1f} "
-                f"rad ({d['paper_start_phi'] / (2 * np.pi):.1f} turns), which the transient "
+                "worst joint's metric over the runs that did not fail; a run fails when its "
+                "plant leaves the working assembly mode (the sub-platforms meet on the screw: "
+                "the robot as built would collide). The paper's protocol starts 0.2 rad below "
+                "the reference on every joint: that is the end-effector turned by "
+                f"{d['paper_start_phi']:.1f} rad ({d['paper_start_phi'] / (2 * np.pi):.1f} "
+                "turns), which the transient "
                 "must undo — cheap with a bare shaft, slow with a gripper's I_zz.",
             )
         ]
@@ -392,15 +400,16 @@ class RobustnessStudy(
             better = d["ba_tffpd_better_than"][protocol]
             sens = {label: _strongest(r["sensitivity"]) for label, r in by.items()}
             versus = ", ".join(
-                f"{k} {100 * v['better']:.0f} / {100 * v['tie']:.0f} / {100 * v['worse']:.0f} %"
+                f"{k} {100 * v['better']:.0f} / {100 * v['tie']:.0f} / {100 * v['worse']:.0f} % "
+                f"(of {v['plants']})"
                 for k, v in better.items()
             )
             strongest = "; ".join(
                 f"{k}: {n.replace('_', ' ')} ({rho:+.2f})" for k, (n, rho) in sens.items()
             )
             paired = (
-                f" BA-TFFPD against the others, plant by plant (better / tie within "
-                f"{100 * TIE:.0f} % / worse): {versus}."
+                f" BA-TFFPD against the others, plant by plant, on the plants where neither "
+                f"failed (better / tie within {100 * TIE:.0f} % / worse): {versus}."
                 if better
                 else ""
             )
