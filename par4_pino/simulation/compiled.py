@@ -207,7 +207,7 @@ class CompiledLoop:
         return self._states_to_theta(args[0], states)
 
     def _check_modes(self, states: np.ndarray) -> None:
-        """The assembly-mode check of the reference engine, on the states x_1..x_{N-1}."""
+        """The reference engine's assembly-mode check, on the states x_1..x_{N-1}."""
         lay = self.loop.layout.state
         self.loop.check_modes(states[lay["chi"], :-1].T, states[lay["theta"], :-1].T, 1)
 
