@@ -202,14 +202,19 @@ class CompiledLoop:
         loop = self.loop
         args, _ = self._inputs(parameters, variation)
         states, ys = self._run(*args)
-        loop.check_drift(ys[loop.layout.outputs["drift"]][0])
-        self._check_modes(states)
+        self._check(states, ys[loop.layout.outputs["drift"]][0])
         return self._states_to_theta(args[0], states)
 
-    def _check_modes(self, states: np.ndarray) -> None:
-        """The reference engine's assembly-mode check, on the states x_1..x_{N-1}."""
-        lay = self.loop.layout.state
-        self.loop.check_modes(states[lay["chi"], :-1].T, states[lay["theta"], :-1].T, 1)
+    def _check(self, states: np.ndarray, drift: np.ndarray) -> None:
+        """The reference engine's checks on the states x_1..x_{N-1}, in its order: the drift
+        and the assembly mode of each sample, the first failing sample raising."""
+        loop, lay = self.loop, self.loop.layout.state
+        chi, theta = states[lay["chi"], :-1].T, states[lay["theta"], :-1].T
+        bad = ~(np.asarray(drift) <= loop.plant_kind.drift_tolerance)
+        outside = mode_codes(loop.robot.params, chi) != 0
+        if outside.any() and not (bad.any() and np.argmax(bad) <= np.argmax(outside)):
+            loop.check_modes(chi, theta, 1)
+        loop.check_drift(drift)
 
     def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
         """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
@@ -221,8 +226,7 @@ class CompiledLoop:
         states, ys = self._run(*args)
         wall = time.perf_counter() - t0
         out = lay.outputs.split(ys)
-        loop.check_drift(out.pop("drift")[0])
-        self._check_modes(states)
+        self._check(states, out.pop("drift")[0])
         full = np.vstack([x0[None, :], states[:, :-1].T])  # x_0..x_{N-1}, (N, state)
         signals = {k: v.T for k, v in out.items()}
         signals["theta"] = full[:, lay.state["theta"]]
