@@ -291,3 +291,18 @@ def test_optimisers_study_spends_the_budget(robot, tmp_path):
         )
         assert run.data["summary"][c]["methods"]["bat"]["widths_on_bounds"] == [on]
     assert (tmp_path / "o" / "optimisers_wide.png").exists()
+
+
+def test_a_checkpoint_of_runs_judged_before_the_mode_check_is_refused(robot, tmp_path):
+    """A checkpoint whose runs were judged without the plants' assembly-mode check (no
+    ``run_checks`` in its identity: collisions were scored as errors) is refused, naming
+    the difference; ``restart`` starts afresh."""
+    from par4_pino.analysis.studies import base
+
+    study = make_study("robustness", robot, quick=True)
+    old = {k: v for k, v in study.identity().items() if k != "run_checks"}
+    path = tmp_path / "checkpoint.json"
+    path.write_text(json.dumps({"format": base._FORMAT, "identity": old, "done": {}}))
+    with pytest.raises(base.StudyCheckpointError, match="run_checks: None in the checkpoint"):
+        base._load_checkpoint(path, study.identity(), restart=False)
+    assert base._load_checkpoint(path, study.identity(), restart=True) == {}

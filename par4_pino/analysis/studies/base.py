@@ -51,6 +51,9 @@ __all__ = [
 #: The checkpoint file of a study, in its output directory.
 CHECKPOINT = "checkpoint.json"
 _FORMAT = "par4_pino study checkpoint 1"
+#: What makes a closed-loop run fail (in the checkpoint's identity: a checkpoint of runs
+#: judged otherwise, before the plants checked their assembly mode, is refused).
+RUN_CHECKS = "drift, assembly mode"
 
 #: One block of a study's Markdown section: ``("h3", text)``, ``("p", text)``,
 #: ``("table", [header, *rows])`` (lists of cells) or ``("figure", (file name, caption))``.
@@ -133,10 +136,17 @@ class Study(ABC):
         """The study's data (for ``<name>.json``) and its section, figures written to ``out``."""
 
     def identity(self) -> dict[str, Any]:
-        """What the checkpoint must match: the study, the robot and :meth:`config`."""
+        """What the checkpoint must match: the study, the robot, :data:`RUN_CHECKS` and
+        :meth:`config`."""
         p = self.robot.params
         return plain(
-            {"study": self.name, "robot": p.name, "fingerprint": p.fingerprint(), **self.config()}
+            {
+                "study": self.name,
+                "robot": p.name,
+                "fingerprint": p.fingerprint(),
+                "run_checks": RUN_CHECKS,
+                **self.config(),
+            }
         )
 
 
