@@ -282,11 +282,10 @@ class RobustnessStudy(
                 both = np.isfinite(a) & np.isfinite(b)  # plants where neither run failed
                 a2, b2 = a[both], b[both]
                 tie = np.abs(a2 - b2) <= TIE * np.maximum(np.abs(a2), np.abs(b2))
-                share = (lambda m: float(np.mean(m))) if both.any() else (lambda m: float("nan"))
                 pairs[protocol][other] = {
-                    "better": share((a2 < b2) & ~tie),
-                    "tie": share(tie),
-                    "worse": share((a2 > b2) & ~tie),
+                    "better": _fraction((a2 < b2) & ~tie),
+                    "tie": _fraction(tie),
+                    "worse": _fraction((a2 > b2) & ~tie),
                     "plants": int(both.sum()),
                 }
         figures = [self._figure(results, protocol, out) for protocol in PROTOCOLS]
@@ -426,6 +425,11 @@ class RobustnessStudy(
                 ("figure", (figure, f"Distributions over the varied plants, {protocol} protocol.")),
             ]
         return blocks
+
+
+def _fraction(mask: np.ndarray) -> float:
+    """The share of True in ``mask`` (NaN if it is empty: every plant failed)."""
+    return float(np.mean(mask)) if mask.size else float("nan")
 
 
 def _median_in(values: np.ndarray, mask: np.ndarray) -> float:
