@@ -53,7 +53,7 @@ def check_dynamics(loop: NumpyClosedLoop, robot: Robot, traj, n: int = 20) -> fl
     for k in rng.integers(0, len(traj), n):
         th, chi = traj.theta[k], traj.chi[k]
         dth, tau = rng.normal(size=4) * 5.0, rng.normal(size=4) * 20.0
-        a = loop.model.forward_dynamics(chi, th, dth, tau)
+        a = loop.model.forward_dynamics(th, dth, tau, chi=chi)
         b = robot.forward_dynamics(th, dth, tau, chi)
         worst = max(worst, float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
     return worst

@@ -131,29 +131,31 @@ def main() -> None:
     args_chi = (tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
 
     def with_fk():
-        return exact.inverse_dynamics(robot.forward_kinematics(tr.theta), *args_chi[1:])
+        return exact.inverse_dynamics(*args_chi[1:], chi=robot.forward_kinematics(tr.theta))
 
-    tau = exact.inverse_dynamics(*args_chi)
+    tau = exact.inverse_dynamics(*args_chi[1:], chi=args_chi[0])
     t_num, c_num, ref = wall_and_cpu(
         lambda: cm.inverse_dynamics(*args_chi[1:], chi=tr.chi), args.numeric_repeat, warm_up=False
     )
     assert rel(tau, ref) <= 1e-10, rel(tau, ref)
-    assert rel(closures.inverse_dynamics(*args_chi), ref) <= 1e-10
+    assert rel(closures.inverse_dynamics(*args_chi[1:], chi=args_chi[0]), ref) <= 1e-10
     assert rel(with_fk(), ref) <= 1e-10
     simplified = robot.feedforward(tr)
 
-    t_ex = best_of(lambda: exact.inverse_dynamics(*args_chi), args.repeat)
+    t_ex = best_of(lambda: exact.inverse_dynamics(*args_chi[1:], chi=args_chi[0]), args.repeat)
     t_fk = best_of(with_fk, args.repeat)
-    t_cl = best_of(lambda: closures.inverse_dynamics(*args_chi), args.repeat)
+    t_cl = best_of(lambda: closures.inverse_dynamics(*args_chi[1:], chi=args_chi[0]), args.repeat)
     t_sim = best_of(lambda: robot.feedforward(tr), args.repeat)
     kernel, count = mapped_kernel(exact, "inverse_dynamics", n)  # the raw C block kernel
     trigger, keep = bound_buffer(kernel, [a[:count] for a in args_chi])
     trigger()
     assert rel(keep[-2].reshape(-1, 4), tau[:count]) == 0.0
     t_raw = best_of(trigger, args.repeat, number=5) / count
-    tau_fd = exact.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau)
+    tau_fd = exact.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi)
     assert rel(tau_fd, tr.ddtheta) <= 1e-10
-    t_fd = best_of(lambda: exact.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau), args.repeat)
+    t_fd = best_of(
+        lambda: exact.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi), args.repeat
+    )
 
     us = 1e6 / n
     print(

@@ -7,6 +7,8 @@ model), :func:`load_robot`, :func:`pick_and_place` (the paper's cycle) and :func
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from ._version import __version__
 from .errors import (
     ConvergenceError,
@@ -17,8 +19,18 @@ from .errors import (
 )
 from .params import load_robot
 from .robot import Robot
-from .simulation import simulate
 from .trajectory import PickAndPlaceSpec, Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover - loaded on first use (``par4 info`` needs no loop)
+    from .simulation import simulate
+
+
+def __getattr__(name: str) -> Any:
+    if name == "simulate":
+        from .simulation import simulate
+
+        return simulate
+    raise AttributeError(f"module 'par4_pino' has no attribute {name!r}")
 
 
 def pick_and_place(robot: Robot | None = None, **spec) -> Trajectory:

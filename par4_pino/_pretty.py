@@ -6,7 +6,7 @@ instruction counts. CasADi prints an expression graph with its shared subexpress
 SymPy, which prints LaTeX::
 
     from par4_pino._pretty import latex
-    latex(model.potential(chi, theta))   # 'V = ...' ready for $$ ... $$
+    latex(model.potential(theta, chi=chi))   # 'V = ...' ready for $$ ... $$
 
 Symbols are renamed to the paper's notation: ``chi_0..3`` → x, y, z, φ; ``theta_k`` →
 θ_{k+1}; ``dtheta_k`` → θ̇_{k+1}; an ``SX.sym("J", 4, 4)`` entry ``J_k`` (column-major) →

@@ -327,3 +327,20 @@ def _short(v, limit: int = 8) -> str:
     if isinstance(v, float | int):
         return f"{v:.6g}"
     return str(v)
+
+
+class UnknownNameError(Par4Error, ValueError):
+    """A name that no registry entry carries (a model, plant, controller, engine, backend,
+    study): the message lists the valid ones.
+
+    Attributes:
+        what: the kind of thing asked for (``"plant"``).
+        name: the name given.
+        choices: the registered names, in registration order.
+    """
+
+    def __init__(self, what: str, name, choices) -> None:
+        self.what = what
+        self.name = name
+        self.choices = tuple(choices)
+        super().__init__(f"unknown {what} {name!r}; choose one of {', '.join(self.choices)}")

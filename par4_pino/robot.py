@@ -12,8 +12,8 @@ output is finite: a result that float64 cannot hold raises
 
 from __future__ import annotations
 
+import json
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._checks import check_finite
-from .codegen import CodegenWarning, FunctionLibrary, compile_functions, symbolic_library
+from ._source import source_key
+from .codegen import FunctionLibrary, compile_functions, symbolic_library
 from .errors import BranchSwitchError, SingularityError, WorkspaceError
 from .kinematics import (
     ASSEMBLY_MODES,
@@ -33,6 +34,16 @@ from .kinematics import (
     describe_mode,
     mode_codes,
     solve_fk,
+)
+from .models import (  # noqa: F401 - public names of this module before models.py
+    MODEL_METHODS,
+    MODELS,
+    CompiledModel,
+    check_model,
+    gated,
+    is_model,
+    resolve_model,
+    symbolic_model,
 )
 from .params import RobotParameters, load_robot
 from .simplified import SimplifiedModel
@@ -44,11 +55,6 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Largest condition number of the normalised J_χ or J_θ accepted before a
 #: :class:`SingularityError` (see :meth:`KinematicModel.normalized_jacobians`).
 DEFAULT_SINGULARITY_LIMIT = 1e3
-#: The dynamic models of a robot, by name (``Robot.model``, ``feedforward(model=)``):
-#: the paper's simplified model (eqs 22–25); the exact closed chain of the complete model
-#: (Pinocchio's algorithms on CasADi symbols, reduced to θ) with the simplified model's mass
-#: distribution (``lumped``: equals the simplified model, a check) or the real one.
-MODELS = ("simplified", "lumped", "complete")
 
 
 @dataclass(frozen=True)
@@ -98,100 +104,6 @@ class SingularityMeasures:
         raise SingularityError("J_chi", cc[k], limit, time=t, pose=pose)
 
 
-class CompiledModel:
-    """A compiled dynamic model on numpy arrays: the :class:`~par4_pino.control.Model`
-    protocol over a library of functions named like ``SimplifiedModel.functions()``.
-
-    Every method takes one sample or a batch (time first) of a known (χ, θ) pair.
-
-    Args:
-        name: the model's name (``"simplified"``).
-        library: its compiled (or symbolic) functions.
-    """
-
-    def __init__(self, name: str, library: FunctionLibrary):
-        self.name = name
-        self.library = library
-
-    def __repr__(self) -> str:
-        return f"CompiledModel({self.name!r}, compiled={self.library.compiled})"
-
-    def _call(self, fn: str, *args):
-        return _gated(self.library, fn, *args)
-
-    def mass_matrix(self, chi, theta) -> np.ndarray:
-        """M [kg m²], (n, n) or (N, n, n)."""
-        return self._call("mass_matrix", chi, theta)
-
-    def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
-        """C θ̇ [N m], (n,) or (N, n)."""
-        return self._call("coriolis_dtheta", chi, theta, dtheta)
-
-    def gravity(self, chi, theta) -> np.ndarray:
-        """G [N m], (n,) or (N, n)."""
-        return self._call("gravity", chi, theta)
-
-    def terms(self, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
-        return self._call("model_terms", chi, theta, dtheta)
-
-    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
-        """τ = M θ̈ + C θ̇ + G [N m], (n,) or (N, n)."""
-        return self._call("inverse_dynamics", chi, theta, dtheta, ddtheta)
-
-    def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
-        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
-        return self._call("forward_dynamics", chi, theta, dtheta, tau)
-
-
-_numeric_warned: set[str] = set()
-
-
-def _warn_numeric(model: str, reason: str) -> None:
-    if not _numeric_warned:  # one line per process, whichever model asks first
-        _numeric_warned.add(model)
-        warnings.warn(
-            f"par4_pino: the exact {model} model cannot be generated here ({reason}); using "
-            "the numeric Pinocchio model instead",
-            CodegenWarning,
-            stacklevel=4,
-        )
-
-
-def _gated(library: FunctionLibrary, name: str, *args):
-    """Evaluate function ``name`` of ``library`` on numpy arrays, through the finiteness gate
-    (a non-finite result raises NonFiniteError naming the function and its inputs)."""
-    ev = library.evaluator(name)
-    return check_finite(name, ev(*args), inputs=dict(zip(ev.input_shapes, args)))
-
-
-#: What a model object must have to stand for a name (the ``par4_pino.control.Model``
-#: protocol, duck-typed here: the robot sits below the control layer).
-MODEL_METHODS = (
-    "mass_matrix",
-    "coriolis_dtheta",
-    "gravity",
-    "inverse_dynamics",
-    "forward_dynamics",
-)
-
-
-def is_model(obj: Any) -> bool:
-    """Is ``obj`` a model object (not a name): every method of :data:`MODEL_METHODS`?"""
-    return not isinstance(obj, str) and all(callable(getattr(obj, m, None)) for m in MODEL_METHODS)
-
-
-def check_model(name: Any) -> Any:
-    """Normalise a model name, or raise ValueError listing the valid ones; a model object
-    (:func:`is_model`, such as an identified model) is returned as it is."""
-    if is_model(name):
-        return name
-    key = str(name).lower()
-    if key not in MODELS:
-        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
-    return key
-
-
 class Robot:
     """One robot: parameters, symbolic and compiled model, and numpy entry points.
 
@@ -227,6 +139,20 @@ class Robot:
         return cls(load_robot(), **kwargs)
 
     @classmethod
+    def shared(cls, params: RobotParameters | None = None) -> Robot:
+        """One robot per parameters for the whole process (default options), so that calls
+        that are given no robot (``simulate()``) build its models once: a small cache keyed
+        by every parameter (:data:`SHARED_ROBOTS` entries, oldest dropped first)."""
+        key = None if params is None else json.dumps(params.to_dict(), sort_keys=True)
+        robot = _SHARED.pop(key, None)  # None: the default robot (its file read once)
+        if robot is None:
+            robot = cls(params)
+        _SHARED[key] = robot  # most recent last
+        while len(_SHARED) > SHARED_ROBOTS:
+            _SHARED.pop(next(iter(_SHARED)))
+        return robot
+
+    @classmethod
     def from_file(cls, path: str | Path, **kwargs) -> Robot:
         """A robot from a TOML parameter file (see :func:`par4_pino.load_robot`)."""
         return cls(load_robot(path), **kwargs)
@@ -252,18 +178,20 @@ class Robot:
 
     @cached_property
     def library(self) -> FunctionLibrary:
-        """The model functions, compiled (or symbolic, see ``compiled``); one protocol."""
-        fns = self.symbolic_functions()
+        """The model functions, compiled (or symbolic, see ``compiled``); one protocol.
+
+        A warm cache loads the compiled library by its source key (the parameters, the
+        package's sources and the libraries' versions) without building any expression."""
         name = f"par4_model_{self.params.fingerprint()}"
-        if not self._compiled:
-            return symbolic_library(fns, name=name)
-        return compile_functions(fns, name=name, cache_dir=self._cache_dir)
+        return self.function_library(
+            self.symbolic_functions, name, source_key=self.source_key(name)
+        )
 
     def _eval(self, name: str, *args):
         return self.library.evaluator(name)(*args)
 
     def symbolic_model(self, name: str = "simplified") -> Any:
-        """A dynamic model as CasADi expressions of (χ, θ, …) (:data:`MODELS`): the
+        """A dynamic model as CasADi expressions of (θ, …; ``chi=``) (:data:`MODELS`): the
         :class:`SimplifiedModel`, or the exact :class:`~par4_pino.complete.ExactModel`.
 
         Raises:
@@ -271,61 +199,44 @@ class Robot:
             ToolchainUnavailableError: an exact model where its generator cannot be built
                 (no C++ compiler, no Pinocchio headers, ``PAR4_NO_COMPILE``).
         """
-        key = check_model(name)
-        if not isinstance(key, str):
-            raise ValueError(
-                f"model {key!r} is a numeric model object: it has no CasADi form here "
-                "(the reference engine takes it, the compiled engine takes names)"
-            )
-        if key == "simplified":
-            return self.simplified_model
-        models = self.__dict__.setdefault("_symbolic_models", {})
-        if key not in models:
-            from .complete.exact import ExactModel
-
-            models[key] = ExactModel(self.params, lumped=key == "lumped", cache_dir=self._cache_dir)
-        return models[key]
+        return symbolic_model(name, self)
 
     def model(self, name: Any = "simplified") -> Any:
-        """A dynamic model on numpy arrays (:data:`MODELS`), compiled (cached on disk).
+        """A dynamic model on numpy arrays (:data:`MODELS`), compiled (cached on disk), built
+        once (:func:`~par4_pino.models.resolve_model`).
 
         Where the exact model's generator cannot be built, ``"lumped"`` and ``"complete"``
         fall back to the numeric Pinocchio model (same numbers, ~200× slower) after one
-        :class:`~par4_pino.codegen.CodegenWarning` line. A model object (anything with the
-        methods of :data:`MODEL_METHODS`, such as an
+        :class:`~par4_pino.codegen.CodegenWarning` line. A model object (the
+        :class:`~par4_pino._model.Model` protocol, such as an
         :class:`~par4_pino.identification.IdentifiedModel`) is returned as it is.
 
         Raises:
-            ValueError: an unknown model name.
+            UnknownNameError: an unknown model name (a ValueError).
         """
-        key = check_model(name)
-        if not isinstance(key, str):
-            return key
-        models = self.__dict__.setdefault("_models", {})
-        if key not in models:
-            models[key] = self._build_model(key)
-        return models[key]
+        return resolve_model(name, self)
 
-    def _build_model(self, key: str) -> Any:
-        if key == "simplified":
-            return CompiledModel(key, self.library)
-        from .codegen import ToolchainUnavailableError
-        from .complete.exact import NumericModel, library_name
+    def source_key(self, *parts: str) -> str:
+        """The source key (:func:`par4_pino._source.source_key`) of code generated for this
+        robot from ``parts``: they, every parameter, the package's sources and versions."""
+        return source_key(*parts, json.dumps(self.params.to_dict(), sort_keys=True))
 
-        try:
-            exact = self.symbolic_model(key)
-        except ToolchainUnavailableError as exc:
-            _warn_numeric(key, str(exc))
-            return NumericModel(self.complete_model(lumped=key == "lumped"), key)
-        return CompiledModel(key, self.function_library(exact.functions(), library_name(exact)))
-
-    def function_library(self, functions: dict, name: str) -> FunctionLibrary:
+    def function_library(
+        self, functions: Any, name: str, *, source_key: str | None = None
+    ) -> FunctionLibrary:
         """Single-sample CasADi Functions as a library on this robot's terms: compiled and
         cached in its cache directory, or symbolic if the robot was made with
-        ``compiled=False`` (the models and the identification's regressor take this path)."""
+        ``compiled=False`` (the models and the identification's regressor take this path).
+
+        ``functions``: a mapping name -> Function, or, with a ``source_key``
+        (:func:`par4_pino._source.source_key`), a callable building it only when the cache
+        does not know that source (see :func:`~par4_pino.codegen.compile_functions`)."""
         if not self._compiled:
-            return symbolic_library(functions, name=name)
-        return compile_functions(functions, name=name, cache_dir=self._cache_dir)
+            fns = functions() if callable(functions) else functions
+            return symbolic_library(fns, name=name)
+        return compile_functions(
+            functions, name=name, cache_dir=self._cache_dir, source_key=source_key
+        )
 
     # ------------------------------------------------------------------ kinematics
     def inverse_kinematics(self, chi: np.ndarray) -> np.ndarray:
@@ -460,28 +371,38 @@ class Robot:
 
     def _out(self, name: str, *args):
         """Evaluate ``name`` through the finiteness gate."""
-        return _gated(self.library, name, *args)
+        return gated(self.library, name, *args)
 
     # ------------------------------------------------------------------ simplified dynamics
+    # The paper's model, delegated to ``self.model("simplified")`` at the checked pose.
     def mass_matrix(self, theta, chi=None) -> np.ndarray:
         """M(θ) (eq 23) [kg m²], (4, 4) or (N, 4, 4)."""
-        return self._out("mass_matrix", self._pose(theta, chi), theta)
+        return self.model().mass_matrix(theta, chi=self._pose(theta, chi))
 
     def coriolis(self, theta, dtheta, chi=None) -> np.ndarray:
-        """C(θ, θ̇) (eq 24) [kg m²/s], (4, 4) or (N, 4, 4)."""
+        """The matrix C(θ, θ̇) (eq 24) [kg m²/s], (4, 4) or (N, 4, 4); the torque C θ̇ is
+        :meth:`coriolis_dtheta`."""
         return self._out("coriolis", self._pose(theta, chi), theta, dtheta)
+
+    def coriolis_dtheta(self, theta, dtheta, chi=None) -> np.ndarray:
+        """The torque C(θ, θ̇)θ̇ (eq 22) [N m], (4,) or (N, 4)."""
+        return self.model().coriolis_dtheta(theta, dtheta, chi=self._pose(theta, chi))
 
     def gravity(self, theta, chi=None) -> np.ndarray:
         """G(θ) (eq 25) [N m], (4,) or (N, 4)."""
-        return self._out("gravity", self._pose(theta, chi), theta)
+        return self.model().gravity(theta, chi=self._pose(theta, chi))
+
+    def terms(self, theta, dtheta, chi=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
+        return self.model().terms(theta, dtheta, chi=self._pose(theta, chi))
 
     def inverse_dynamics(self, theta, dtheta, ddtheta, chi=None) -> np.ndarray:
         """τ = M θ̈ + C θ̇ + G (eq 22) [N m], (4,) or (N, 4)."""
-        return self._out("inverse_dynamics", self._pose(theta, chi), theta, dtheta, ddtheta)
+        return self.model().inverse_dynamics(theta, dtheta, ddtheta, chi=self._pose(theta, chi))
 
     def forward_dynamics(self, theta, dtheta, tau, chi=None) -> np.ndarray:
         """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (4,) or (N, 4)."""
-        return self._out("forward_dynamics", self._pose(theta, chi), theta, dtheta, tau)
+        return self.model().forward_dynamics(theta, dtheta, tau, chi=self._pose(theta, chi))
 
     # ------------------------------------------------------------------ trajectories
     def trajectory(self, spec: PickAndPlaceSpec | None = None, **changes) -> Trajectory:
@@ -548,7 +469,7 @@ class Robot:
         trajectory: a name of :data:`MODELS` or a model object (see :meth:`model`).
         """
         tr = trajectory
-        return self.model(model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+        return self.model(model).inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
 
     # ------------------------------------------------------------------ complete model
     def complete_model(self, lumped: bool = False) -> CompleteModel:
@@ -567,6 +488,10 @@ class Robot:
             models[key] = CompleteModel(self.params, lumped=key)
         return models[key]
 
+
+#: Robots kept by :meth:`Robot.shared`.
+SHARED_ROBOTS = 4
+_SHARED: dict[str | None, Robot] = {}
 
 #: A step of θ that differs from the trapezoidal integral of θ̇ by more than this [rad]
 #: is a switch of the IK branch, not motion.

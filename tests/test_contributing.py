@@ -28,7 +28,7 @@ def test_the_worked_controller_runs_on_both_engines():
         ref = namespace["ref"]
         assert ref.controller["name"] == "pdg" and ref.plant == "simplified"
     finally:
-        CONTROLLERS.pop("pdg", None)
+        CONTROLLERS.unregister("pdg")
 
 
 def test_the_spine_example_runs():
@@ -39,3 +39,23 @@ def test_the_spine_example_runs():
     assert abs(a.theta - b.theta).max() <= 1e-9
     assert runs.theta.shape == (3, len(a.t), 4) and runs.ok.all()
     assert abs(runs.theta[1] - b.theta).max() == 0.0
+
+
+def test_the_worked_model_is_one_class_and_one_registration():
+    from par4_pino.models import MODELS
+
+    blocks = _python_blocks()
+    example = next(b for b in blocks if "class QuasiStatic" in b)
+    check = next(b for b in blocks if 'model="quasistatic"' in b)
+    namespace: dict = {}
+    try:
+        exec(compile(example, "contributing-model", "exec"), namespace)  # noqa: S102
+        assert MODELS["quasistatic"] is namespace["QuasiStatic"]
+        exec(compile(check, "contributing-model-test", "exec"), namespace)  # noqa: S102
+        robot = namespace["robot"]
+        model = robot.model("quasistatic")
+        assert model is robot.model("quasistatic")  # built once per robot
+        with __import__("pytest").raises(ValueError, match="no CasADi form"):
+            robot.symbolic_model("quasistatic")
+    finally:
+        MODELS.unregister("quasistatic")

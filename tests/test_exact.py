@@ -35,7 +35,7 @@ import pinocchio as pin
 import pytest
 
 import par4_pino.complete.generator as gen_mod
-import par4_pino.robot as robot_mod
+import par4_pino.models as models_mod
 from par4_pino.codegen import (
     CodegenError,
     CodegenWarning,
@@ -302,7 +302,7 @@ def test_compiled_exact_dynamics_equals_numeric_along_the_cycle(dynamics, cycle,
     as the robot's exact feedforward."""
     assert isinstance(dynamics, CompiledModel) and dynamics.library.compiled
     tr = cycle
-    tau = dynamics.inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+    tau = dynamics.inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
     np.testing.assert_array_equal(robot.feedforward(tr, model="complete"), tau)
     k = np.arange(0, len(tr.t), 10)
     ref = CompleteModel(params).inverse_dynamics(
@@ -311,23 +311,23 @@ def test_compiled_exact_dynamics_equals_numeric_along_the_cycle(dynamics, cycle,
     assert rel(tau[k], ref) <= 1e-10
     # the pose from the robot's forward kinematics changes nothing beyond its tolerance
     chi = robot.forward_kinematics(tr.theta[k])
-    again = dynamics.inverse_dynamics(chi, tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    again = dynamics.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=chi)
     assert rel(again, tau[k]) <= 1e-10
 
 
 def test_forward_dynamics_inverts_inverse_dynamics(dynamics, cycle, robot):
     tr = cycle
-    tau = dynamics.inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
-    ddth = dynamics.forward_dynamics(tr.chi, tr.theta, tr.dtheta, tau)
+    tau = dynamics.inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
+    ddth = dynamics.forward_dynamics(tr.theta, tr.dtheta, tau, chi=tr.chi)
     assert rel(ddth, tr.ddtheta) <= 1e-10
     chi, th, dth, ddth = states(robot, tr, 20, seed=8)
-    tau = dynamics.inverse_dynamics(chi, th, dth, ddth)
-    assert rel(dynamics.forward_dynamics(chi, th, dth, tau), ddth) <= 1e-10
+    tau = dynamics.inverse_dynamics(th, dth, ddth, chi=chi)
+    assert rel(dynamics.forward_dynamics(th, dth, tau, chi=chi), ddth) <= 1e-10
 
 
 def test_mass_matrix_spd_and_kinetic_energy(exact, dynamics, robot, cycle):
     chi, th, dth, _ = states(robot, cycle, 20, seed=9)
-    M = dynamics.mass_matrix(chi, th)
+    M = dynamics.mass_matrix(th, chi=chi)
     np.testing.assert_array_equal(M, np.swapaxes(M, 1, 2))
     assert np.all(np.linalg.eigvalsh(M) > 0)
     for k in range(5):
@@ -339,7 +339,7 @@ def test_mass_matrix_spd_and_kinetic_energy(exact, dynamics, robot, cycle):
 def test_gravity_is_the_gradient_of_the_potential(exact, robot, cycle):
     """G_red = dV/dθ along the manifold: ∂V/∂θ + ∂V/∂χ J with χ̇ = Jθ̇ (eq 5)."""
     x, t = exact.chi, exact.theta
-    V = exact.potential(x, t)
+    V = exact.potential(t, chi=x)
     dV = ca.jacobian(V, t) + ca.jacobian(V, x) @ exact.kin.jacobian(x, t)
     grad = ca.Function("dV", [x, t], [dV.T])
     G = exact.functions()["gravity"]
@@ -353,25 +353,25 @@ def test_gravity_is_the_gradient_of_the_potential(exact, robot, cycle):
 
 def test_exact_dynamics_shapes(dynamics, cycle):
     tr = cycle
-    one = dynamics.inverse_dynamics(tr.chi[7], tr.theta[7], tr.dtheta[7], tr.ddtheta[7])
+    one = dynamics.inverse_dynamics(tr.theta[7], tr.dtheta[7], tr.ddtheta[7], chi=tr.chi[7])
     assert one.shape == (4,)
-    batch = dynamics.inverse_dynamics(tr.chi[:9], tr.theta[:9], tr.dtheta[:9], tr.ddtheta[:9])
+    batch = dynamics.inverse_dynamics(tr.theta[:9], tr.dtheta[:9], tr.ddtheta[:9], chi=tr.chi[:9])
     assert batch.shape == (9, 4)
     np.testing.assert_array_equal(batch[7], one)
-    assert dynamics.mass_matrix(tr.chi[:3], tr.theta[:3]).shape == (3, 4, 4)
-    assert dynamics.gravity(tr.chi[3], tr.theta[3]).shape == (4,)
-    M, c, g = dynamics.terms(tr.chi[:3], tr.theta[:3], tr.dtheta[:3])
+    assert dynamics.mass_matrix(tr.theta[:3], chi=tr.chi[:3]).shape == (3, 4, 4)
+    assert dynamics.gravity(tr.theta[3], chi=tr.chi[3]).shape == (4,)
+    M, c, g = dynamics.terms(tr.theta[:3], tr.dtheta[:3], chi=tr.chi[:3])
     assert M.shape == (3, 4, 4) and c.shape == g.shape == (3, 4)
     with pytest.raises(ValueError, match="dtheta"):
-        dynamics.inverse_dynamics(tr.chi[:3], tr.theta[:3], tr.dtheta[:2], tr.ddtheta[:3])
+        dynamics.inverse_dynamics(tr.theta[:3], tr.dtheta[:2], tr.ddtheta[:3], chi=tr.chi[:3])
 
 
 def test_compiled_equals_symbolic(dynamics, params, cycle):
     sym = Robot(params, compiled=False).model("complete")
     assert not sym.library.compiled
     tr, k = cycle, slice(0, 5001, 500)
-    a = dynamics.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
-    b = sym.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    a = dynamics.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
+    b = sym.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
     assert rel(a, b) <= 1e-12
 
 
@@ -390,7 +390,7 @@ def test_exported_c_library_of_the_exact_model_builds(exact, tmp_path):
 
 
 def _reset(monkeypatch):
-    monkeypatch.setattr(robot_mod, "_numeric_warned", set())
+    monkeypatch.setattr(models_mod, "_numeric_warned", set())
 
 
 def _check_numeric_fallback(params, cycle, pattern: str) -> None:
@@ -407,12 +407,12 @@ def _check_numeric_fallback(params, cycle, pattern: str) -> None:
         tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k]
     )
     assert isinstance(first, NumericModel) and isinstance(second, NumericModel)
-    got = first.inverse_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k])
+    got = first.inverse_dynamics(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k])
     np.testing.assert_array_equal(got, ref)
-    fd = first.forward_dynamics(tr.chi[k], tr.theta[k], tr.dtheta[k], ref)
+    fd = first.forward_dynamics(tr.theta[k], tr.dtheta[k], ref, chi=tr.chi[k])
     assert rel(fd, tr.ddtheta[k]) <= 1e-9  # constraintDynamics' accuracy
-    assert first.mass_matrix(tr.chi[0], tr.theta[0]).shape == (4, 4)
-    M, c, g = first.terms(tr.chi[k], tr.theta[k], tr.dtheta[k])
+    assert first.mass_matrix(tr.theta[0], chi=tr.chi[0]).shape == (4, 4)
+    M, c, g = first.terms(tr.theta[k], tr.dtheta[k], chi=tr.chi[k])
     np.testing.assert_allclose(M @ tr.ddtheta[k][..., None], (ref - c - g)[..., None], atol=1e-9)
 
 

@@ -24,7 +24,7 @@ import warnings
 import numpy as np
 import pytest
 
-import par4_pino.robot as robot_mod
+import par4_pino.models as models_mod
 from par4_pino import Robot, simulate
 from par4_pino.cli import main
 from par4_pino.codegen import CodegenWarning
@@ -88,7 +88,7 @@ def test_other_robot_exact_model_and_plant(tmp_path):
     rng = np.random.default_rng(7)
     k = rng.choice(len(traj.t), 20, replace=False)
     dth, ddth = rng.normal(0, 3, (20, 4)), rng.normal(0, 50, (20, 4))
-    exact = robot.model("complete").inverse_dynamics(traj.chi[k], traj.theta[k], dth, ddth)
+    exact = robot.model("complete").inverse_dynamics(traj.theta[k], dth, ddth, chi=traj.chi[k])
     numeric = robot.complete_model().inverse_dynamics(traj.theta[k], dth, ddth, chi=traj.chi[k])
     assert np.max(np.abs(exact - numeric)) <= 1e-10 * np.max(np.abs(numeric))
 
@@ -166,7 +166,7 @@ def test_cli_model_and_plant_options(robot, tmp_path, capsys):
 def test_without_the_generator_the_complete_plant_is_the_numeric_one(params, tmp_path, monkeypatch):
     """No C++ compiler: one warning line, the exact model is the numeric one, the complete
     plant is the Pinocchio plant (the same physics), and the compiled engine says why not."""
-    monkeypatch.setattr(robot_mod, "_numeric_warned", set())
+    monkeypatch.setattr(models_mod, "_numeric_warned", set())
     monkeypatch.setenv("CXX", str(tmp_path / "no-such-c++"))
     robot = Robot(params)
     short = robot.trajectory(duration=0.05)

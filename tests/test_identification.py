@@ -120,7 +120,7 @@ def test_regressor_times_pi_is_the_complete_inverse_dynamics(robot, dynamics, st
     """Y(χ, θ, θ̇, θ̈)·π against the exact model's τ = Sᵀ rnea(q, Sθ̇, Sθ̈ + s)."""
     Y = dynamics.regressor(*states)
     assert Y.shape == (len(states[0]), 4, len(dynamics.parameters))
-    tau = robot.model("complete").inverse_dynamics(*states)
+    tau = robot.model("complete").inverse_dynamics(*states[1:], chi=states[0])
     assert rel(Y @ dynamics.parameters.values, tau) <= 1e-10
 
 
@@ -129,7 +129,7 @@ def test_regressor_against_numeric_pinocchio(robot, dynamics, states):
     and both times π against ``constraintDynamics``-based inverse dynamics."""
     chi, th, dth, ddth = (s[:3] for s in states)
     numeric = NumericModel(robot.complete_model())
-    Yn = numeric.regressor(chi, th, dth, ddth)[..., dynamics.parameters.columns]
+    Yn = numeric.regressor(th, dth, ddth, chi=chi)[..., dynamics.parameters.columns]
     assert rel(Yn, dynamics.regressor(chi, th, dth, ddth)) <= 1e-10
     tau = robot.complete_model().inverse_dynamics(th, dth, ddth, chi=chi)
     assert rel(Yn @ dynamics.parameters.values, tau) <= 1e-10
@@ -139,10 +139,10 @@ def test_parametric_dynamics_at_the_robots_pi_is_the_exact_model(robot, dynamics
     chi, th, dth, ddth = states
     pi = dynamics.parameters.values
     exact = robot.model("complete")
-    assert rel(dynamics.mass_matrix(chi, th, pi), exact.mass_matrix(chi, th)) <= 1e-10
-    assert rel(dynamics.gravity(chi, th, pi), exact.gravity(chi, th)) <= 1e-10
+    assert rel(dynamics.mass_matrix(chi, th, pi), exact.mass_matrix(th, chi=chi)) <= 1e-10
+    assert rel(dynamics.gravity(chi, th, pi), exact.gravity(th, chi=chi)) <= 1e-10
     assert (
-        rel(dynamics.coriolis_dtheta(chi, th, dth, pi), exact.coriolis_dtheta(chi, th, dth))
+        rel(dynamics.coriolis_dtheta(chi, th, dth, pi), exact.coriolis_dtheta(th, dth, chi=chi))
         <= 1e-10
     )
     tau = dynamics.inverse_dynamics(chi, th, dth, ddth, pi)
@@ -329,7 +329,7 @@ def test_noise_free_recovery_of_the_nominal_robot(robot, dynamics, base, excitat
     tr = excitation
     k = slice(0, None, 10)
     tau = robot.model("complete").inverse_dynamics(
-        tr.chi[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k]
+        tr.theta[k], tr.dtheta[k], tr.ddtheta[k], chi=tr.chi[k]
     )
     st = StateEstimate.given(tr.t[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k], tau)
     out = identify_states(st, robot, dynamics=dynamics, base=base, physical=False, chi=tr.chi[k])
@@ -361,15 +361,15 @@ def test_identified_model_is_a_model_and_beats_the_simplified_one(robot, identif
     assert isinstance(model, Model)
     cycle = robot.trajectory()
     args = (cycle.chi, cycle.theta, cycle.dtheta, cycle.ddtheta)
-    plant = robot.model("complete").inverse_dynamics(*args)
+    plant = robot.model("complete").inverse_dynamics(*args[1:], chi=args[0])
     ff = robot.feedforward(cycle, model=model)
-    assert np.array_equal(ff, model.inverse_dynamics(*args))
+    assert np.array_equal(ff, model.inverse_dynamics(*args[1:], chi=args[0]))
     rms_id = np.sqrt(np.mean((ff - plant) ** 2, axis=0))
     rms_simplified = np.sqrt(np.mean((robot.feedforward(cycle) - plant) ** 2, axis=0))
     assert np.all(5 * rms_id <= rms_simplified), (rms_id, rms_simplified)  # measured ~200×
-    M = model.mass_matrix(cycle.chi[::500], cycle.theta[::500])
+    M = model.mass_matrix(cycle.theta[::500], chi=cycle.chi[::500])
     assert np.allclose(M, np.swapaxes(M, 1, 2), atol=1e-14) and np.all(np.linalg.eigvalsh(M) > 0)
-    a = model.forward_dynamics(*args[:3], ff)
+    a = model.forward_dynamics(*args[1:3], ff, chi=args[0])
     assert rel(a, cycle.ddtheta) <= 1e-9
 
 
@@ -477,7 +477,7 @@ def test_cli_identify_validate_and_feedforward(capsys, tmp_path, robot, measured
     model = identification.model(dynamics_of(robot))
     cycle = robot.trajectory()
     assert (
-        rel(tau, model.inverse_dynamics(cycle.chi, cycle.theta, cycle.dtheta, cycle.ddtheta))
+        rel(tau, model.inverse_dynamics(cycle.theta, cycle.dtheta, cycle.ddtheta, chi=cycle.chi))
         <= 1e-12
     )
 

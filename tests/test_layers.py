@@ -18,7 +18,20 @@ ROOT = Path(__file__).resolve().parents[1] / "par4_pino"
 
 #: Layers from the bottom up; a module may import its own layer and those below.
 LAYERS = (
-    ("errors", "_version", "_versions", "_ops", "_io", "_proc", "_lazy", "_progress", "_checks"),
+    (
+        "errors",
+        "_version",
+        "_versions",
+        "_ops",
+        "_io",
+        "_proc",
+        "_lazy",
+        "_progress",
+        "_checks",
+        "_registry",
+        "_model",
+        "_source",
+    ),
     ("_pretty",),
     ("params",),
     ("kinematics",),
@@ -26,7 +39,7 @@ LAYERS = (
     ("codegen",),
     ("trajectory",),
     ("complete",),
-    ("robot",),
+    ("robot", "models"),
     ("control",),
     ("simulation",),
     ("optimisation",),

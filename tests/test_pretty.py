@@ -29,7 +29,7 @@ def exprs(symbolic_robot):
     return {
         "jac_chi": ((x, t), km.jac_chi(x, t)),
         "jac_theta": ((x, t), km.jac_theta(x, t)),
-        "potential": ((x, t), sm.potential(x, t)),
+        "potential": ((x, t), sm.potential(t, chi=x)),
         "elbows": ((t,), km.elbows(t)),
         "M_of_J": ((J,), J.T @ sm.weight @ J + sm.i_b * ca.DM.eye(4)),
         "Cdtheta_of_J": ((J, a), J.T @ (sm.weight @ a)),

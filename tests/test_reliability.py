@@ -562,7 +562,7 @@ def test_huge_inputs_raise_instead_of_returning_non_finite(robot):
     with pytest.raises(NonFiniteError, match="inverse_dynamics"):
         robot.inverse_dynamics(theta, huge, np.zeros(4))
     with pytest.raises(NonFiniteError, match="coriolis_dtheta"):
-        robot.model().coriolis_dtheta(np.array(HOME_POSE), theta, huge)
+        robot.model().coriolis_dtheta(theta, huge, chi=np.array(HOME_POSE))
     batch = np.stack([theta, theta])
     rates = np.stack([np.zeros(4), huge])
     with pytest.raises(NonFiniteError) as info:

@@ -151,7 +151,7 @@ def test_payload_and_rotor_on_the_simplified_plant(robot):
     k = robot.kinematic_model
     dd = ca.SX.sym("dd", 4)
     want_fn = ca.Function(
-        "w", [k.chi, k.theta, k.dtheta, dd], [sm.inverse_dynamics(k.chi, k.theta, k.dtheta, dd)]
+        "w", [k.chi, k.theta, k.dtheta, dd], [sm.inverse_dynamics(k.theta, k.dtheta, dd, chi=k.chi)]
     )
     for chi, th, dth, ddth in zip(*_random_states(robot, 4, seed=1)):
         want = (
@@ -177,7 +177,7 @@ def test_friction_dissipates_exactly_its_power():
     M = free.model("simplified")
     dt, energy, power = 1e-4, [], []
     for _ in range(400):
-        Mm = M.mass_matrix(plant.chi, plant.theta)
+        Mm = M.mass_matrix(plant.theta, chi=plant.chi)
         energy.append(0.5 * plant.dtheta @ Mm @ plant.dtheta)
         power.append(
             plant.dtheta

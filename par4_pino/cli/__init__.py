@@ -59,8 +59,22 @@ def _global_options(parser: argparse.ArgumentParser, default: object) -> None:
     )
 
 
-def build_parser() -> Parser:
-    """The argument parser of every registered command."""
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The command ``argv`` names (the first word that is not a global option), if any."""
+    _load_commands()
+    words = iter(argv)
+    for word in words:
+        if word == "--robot":
+            next(words, None)
+        elif not word.startswith("-"):
+            return word if word in REGISTRY else None
+    return None
+
+
+def build_parser(only: str | None = None) -> Parser:
+    """The argument parser of every registered command; with ``only`` (a command's name),
+    the other commands get their help line but not their arguments (``par4 info`` then
+    imports nothing the other commands need)."""
     _load_commands()
     parser = Parser(
         prog=PROG,
@@ -80,7 +94,7 @@ def build_parser() -> Parser:
             description=cmd.description or cmd.help,
             parents=[common],
         )
-        if cmd.arguments is not None:
+        if cmd.arguments is not None and (only is None or only == cmd.name):
             cmd.arguments(p)
         p.set_defaults(_run=cmd.run)
     return parser
@@ -108,7 +122,8 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``par4`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(only=_command_of(argv) or "")
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed

@@ -33,7 +33,14 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     s, spec = SimulationSettings(), PickAndPlaceSpec()
     add_choice(p, "--controller", "controller", CONTROLLERS, "tffpd", "the control law")
     add_choice(p, "--plant", "plant", PLANTS, "simplified", "the simulated robot")
-    add_choice(p, "--engine", "engine", ENGINES, "reference", "the loop that runs it")
+    add_choice(
+        p,
+        "--engine",
+        "engine",
+        (*ENGINES, "auto"),
+        "auto",
+        "the loop that runs it (auto: the compiled loop if it is cached, else the reference)",
+    )
     add_model(
         p,
         "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC)",

@@ -347,10 +347,12 @@ def _simulate(args, ctx: Context, out: Path):
 def _model_error(model, robot, truth_and_cycle) -> dict[str, Any]:
     """The models' torques against the plant's own along the noise-free cycle."""
     truth, cycle = truth_and_cycle
-    args = (cycle.chi, cycle.theta, cycle.dtheta, cycle.ddtheta)
-    tau = truth.model("complete").inverse_dynamics(*args)
+    args = (cycle.theta, cycle.dtheta, cycle.ddtheta)
+    tau = truth.model("complete").inverse_dynamics(*args, chi=cycle.chi)
     rms = {
-        name: np.sqrt(np.mean((tau - robot.model(m).inverse_dynamics(*args)) ** 2, axis=0))
+        name: np.sqrt(
+            np.mean((tau - robot.model(m).inverse_dynamics(*args, chi=cycle.chi)) ** 2, axis=0)
+        )
         for name, m in (("rms_identified", model), ("rms_simplified", "simplified"))
     }
     return {

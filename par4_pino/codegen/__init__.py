@@ -21,6 +21,7 @@ from par4_pino.codegen.build import (
     BLOCK_MAX_IO,
     BLOCK_SIZE,
     DEFAULT_FLAGS,
+    cached_library,
     compile_functions,
     default_cache_dir,
 )
@@ -47,6 +48,7 @@ __all__ = [
     "Program",
     "ToolchainUnavailableError",
     "build_program",
+    "cached_library",
     "compile_functions",
     "default_cache_dir",
     "export_c_library",

@@ -15,6 +15,7 @@ artefact and moved into place with :func:`os.replace`, so readers never see a pa
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -23,12 +24,13 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 
 import casadi
 
+from par4_pino._io import atomic_write_text
 from par4_pino.codegen._generate import CODEGEN_OPTIONS, check_functions, check_name, generate_c
 from par4_pino.codegen.cache import (
     Artefact,
@@ -37,12 +39,20 @@ from par4_pino.codegen.cache import (
     default_cache_dir,
     env_true,
     read_sidecar,
+    sha256_file,
 )
 from par4_pino.codegen.errors import CodegenWarning, ToolchainUnavailableError
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
 from par4_pino.codegen.toolchain import Compiler, find_compiler, run_compiler
 
-__all__ = ["BLOCK_MAX_IO", "BLOCK_SIZE", "DEFAULT_FLAGS", "compile_functions", "default_cache_dir"]
+__all__ = [
+    "BLOCK_MAX_IO",
+    "BLOCK_SIZE",
+    "DEFAULT_FLAGS",
+    "cached_library",
+    "compile_functions",
+    "default_cache_dir",
+]
 
 logger = logging.getLogger("par4_pino.codegen")
 
@@ -82,12 +92,13 @@ def _fallback(functions: Mapping[str, casadi.Function], name: str, reason: str) 
 
 
 def compile_functions(
-    functions: Mapping[str, casadi.Function],
+    functions: Mapping[str, casadi.Function] | Callable[[], Mapping[str, casadi.Function]],
     *,
     name: str,
     cache_dir: str | Path | None = None,
     flags: Sequence[str] = DEFAULT_FLAGS,
     compiler: str | None = None,
+    source_key: str | None = None,
 ) -> FunctionLibrary:
     """Compile functions into one cached shared library and return them loaded.
 
@@ -100,13 +111,21 @@ def compile_functions(
     processes, are serialised by a lock file; the waiting builder reuses the first one's
     artefact.
 
+    With a ``source_key`` (:func:`par4_pino._source.source_key`: what the functions are made
+    from), ``functions`` may be a callable that builds them: a cache entry
+    ``<name>-<alias>.alias.json`` records which content key that source gave, so a warm call
+    loads the library without building a single expression. A source key must change with
+    anything that shapes the functions (a stale hit would be silently wrong).
+
     Args:
-        functions: name -> Function; each key must equal its function's ``name()``.
+        functions: name -> Function (each key must equal its function's ``name()``), or,
+            with ``source_key``, a callable returning them (called only on a miss).
         name: library name (letters, digits, ``_``; starts with a letter).
         cache_dir: artefact directory; default :func:`default_cache_dir`.
         flags: compiler flags, added before ``-shared -fPIC``.
         compiler: compiler command (may include arguments); default ``$CC``, else the first
             of ``cc``, ``gcc``, ``clang`` on ``PATH``.
+        source_key: the functions' source key (see above), or None: key by content only.
 
     Returns:
         A compiled :class:`FunctionLibrary`, or — when ``PAR4_NO_COMPILE`` is set to a true
@@ -119,21 +138,41 @@ def compile_functions(
         ValueError, TypeError: invalid ``name``, ``functions`` or ``flags``.
     """
     check_name(name)
-    funcs = check_functions(functions)
+    lazy = callable(functions) and not isinstance(functions, Mapping)
+    if lazy and source_key is None:
+        raise TypeError("functions must be a mapping unless a source_key is given")
     if isinstance(flags, str) or not all(isinstance(f, str) for f in flags):
         raise TypeError(f"flags must be a sequence of strings, got {flags!r}")
     flags = tuple(flags)
+    built: list[dict[str, casadi.Function]] = []
+
+    def resolve() -> dict[str, casadi.Function]:
+        if not built:
+            built.append(check_functions(functions() if lazy else functions))
+        return built[0]
+
+    if not lazy:
+        resolve()  # checked before any work, as without a source key
     if env_true("PAR4_NO_COMPILE"):
-        return _fallback(funcs, name, "PAR4_NO_COMPILE is set")
+        return _fallback(resolve(), name, "PAR4_NO_COMPILE is set")
     try:
         tool = find_compiler(compiler)
+        alias = None if source_key is None else _alias_key(name, source_key, tool, flags)
+        if alias is not None:
+            hit = _load_alias(cache_directory(cache_dir), name, alias)
+            if hit is not None:
+                return hit
+    except ToolchainUnavailableError as exc:
+        return _fallback(resolve(), name, str(exc))
+    funcs = resolve()
+    try:
         blocks = _blocks(funcs)
         key = _key(name, funcs, blocks, tool, flags)
         for attempt in (1, 2):
             directory = cache_directory(cache_dir)
             art = Artefact.at(directory, name, key, ".so")
             try:
-                return cached_build(
+                lib = cached_build(
                     art,
                     lambda art=art: _load(art, name, key, funcs, blocks),
                     lambda scratch: _build(scratch, name, key, {**funcs, **blocks}, tool, flags),
@@ -145,9 +184,126 @@ def compile_functions(
                     return _fallback(
                         funcs, name, f"cache directory vanished during the build: {exc}"
                     )
+                continue
+            if alias is not None:
+                _write_alias(directory, name, alias, lib)
+            return lib
         raise AssertionError("unreachable")  # pragma: no cover
     except ToolchainUnavailableError as exc:
         return _fallback(funcs, name, str(exc))
+
+
+def cached_library(
+    name: str,
+    source_key: str,
+    *,
+    functions: Callable[[], Mapping[str, casadi.Function]] | None = None,
+    cache_dir: str | Path | None = None,
+    flags: Sequence[str] = DEFAULT_FLAGS,
+    compiler: str | None = None,
+) -> FunctionLibrary | None:
+    """The compiled library ``name`` of ``source_key`` if the cache has it, loaded without
+    compiling; else None.
+
+    Known by its source key, it loads at once. Else, with ``functions`` (a callable building
+    them), the functions are built once and looked up by content: an artefact compiled
+    before under no source key is found (and its source key recorded); a miss is recorded
+    too (``<name>-<alias>.none``), so the next call answers None without building (a
+    compilation under this source key, by :func:`compile_functions`, supersedes it).
+    """
+    if env_true("PAR4_NO_COMPILE"):
+        return None
+    try:
+        tool = find_compiler(compiler)
+        flags = tuple(flags)
+        alias = _alias_key(name, source_key, tool, flags)
+        directory = cache_directory(cache_dir)
+    except ToolchainUnavailableError:
+        return None
+    lib = _load_alias(directory, name, alias)
+    miss = _alias_path(directory, name, alias).with_suffix("").with_suffix(".none")
+    if lib is not None or functions is None or miss.exists():
+        return lib
+    funcs = check_functions(functions())
+    blocks = _blocks(funcs)
+    key = _key(name, funcs, blocks, tool, flags)
+    lib, _ = _load(Artefact.at(directory, name, key, ".so"), name, key, funcs, blocks)
+    if lib is None:
+        with contextlib.suppress(OSError):
+            atomic_write_text(miss, key)
+        return None
+    lib = replace(lib, origin="loaded from cache")
+    _write_alias(directory, name, alias, lib)
+    return lib
+
+
+def _alias_key(name: str, source_key: str, tool: Compiler, flags: tuple[str, ...]) -> str:
+    """The alias of a source key: it and everything of the build that is not the content."""
+    return digest(
+        [
+            _FORMAT,
+            "alias",
+            name,
+            source_key,
+            casadi.__version__,
+            json.dumps(list(tool.argv)),
+            tool.version,
+            json.dumps(list(flags)),
+            json.dumps(CODEGEN_OPTIONS, sort_keys=True),
+            f"block={BLOCK_SIZE},{BLOCK_MAX_IO}",
+            platform.machine(),
+            platform.system(),
+            str(sys.implementation.cache_tag),
+        ]
+    )
+
+
+def _alias_path(directory: Path, name: str, alias: str) -> Path:
+    return directory / f"{name}-{alias}.alias.json"
+
+
+def _load_alias(directory: Path, name: str, alias: str) -> FunctionLibrary | None:
+    """The library an alias names, loaded by function names alone; None on any doubt."""
+    path = _alias_path(directory, name, alias)
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+        key, names, blocks = rec["key"], list(rec["functions"]), dict(rec["blocks"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    art = Artefact.at(directory, name, key, ".so")
+    meta, _ = read_sidecar(art, key, ("so_sha256", sha256_file))
+    if meta is None:
+        return None
+    try:
+        loaded = {n: casadi.external(n, str(art.path)) for n in names}
+        block_map = {n: casadi.external(b, str(art.path)) for n, b in blocks.items()}
+    except RuntimeError:
+        return None
+    logger.debug("loaded %r by its source key (%s)", name, alias[:12])
+    return FunctionLibrary(
+        name=name,
+        functions=loaded,
+        compiled=True,
+        path=art.path,
+        key=key,
+        blocks=block_map,
+        block_size=BLOCK_SIZE,
+        origin="loaded from cache",
+    )
+
+
+def _write_alias(directory: Path, name: str, alias: str, lib: FunctionLibrary) -> None:
+    """Record which content key this source gave (atomically; a failure only costs speed)."""
+    rec = {
+        "format": _FORMAT,
+        "key": lib.key,
+        "functions": sorted(lib.functions),
+        "blocks": {n: n + _BLOCK_SUFFIX for n in sorted(lib.blocks)},
+    }
+    try:
+        atomic_write_text(_alias_path(directory, name, alias), json.dumps(rec, indent=1))
+    except OSError as exc:  # pragma: no cover - a read-only cache still works
+        logger.debug("cannot record the alias of %r: %s", name, exc)
 
 
 def _blocks(funcs: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:

@@ -39,18 +39,20 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .._model import chi_keyword, require_chi
 from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
 from .model import CompleteModel, universal_joint_angles
 from .reduction import ClosedChain, ReducedDynamics
 from .urdf import SIDES, closure_pairs
 
-__all__ = ["VELOCITY_MAPS", "ExactModel", "NumericModel", "library_name"]
+__all__ = ["VELOCITY_MAPS", "ExactModel", "NumericModel", "exact_library_name", "library_name"]
 
 #: The two exact ways of forming S and s (see the module docstring).
 VELOCITY_MAPS = ("assembly", "closures")
 
 
+@chi_keyword
 class ExactModel:
     """Symbolic exact dynamics of the closed chain, as expressions of a known (χ, θ) pair.
 
@@ -221,33 +223,36 @@ class ExactModel:
         )
         return out
 
-    def mass_matrix(self, chi, theta) -> ca.SX:
+    def _call(self, name: str, chi, *state):
+        return self._terms[name](require_chi(self, chi), *state)
+
+    def mass_matrix(self, theta, *, chi=None) -> ca.SX:
         """M_red = SᵀMS, 4×4 [kg m²]."""
-        return self._terms["mass_matrix"](chi, theta)
+        return self._call("mass_matrix", chi, theta)
 
-    def coriolis_dtheta(self, chi, theta, dtheta) -> ca.SX:
+    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> ca.SX:
         """Velocity-product torques h_red − G_red = Sᵀ(rnea(q, v, s) − g(q)), 4×1 [N m]."""
-        return self._terms["coriolis_dtheta"](chi, theta, dtheta)
+        return self._call("coriolis_dtheta", chi, theta, dtheta)
 
-    def gravity(self, chi, theta) -> ca.SX:
+    def gravity(self, theta, *, chi=None) -> ca.SX:
         """G_red = Sᵀ g(q), 4×1 [N m]."""
-        return self._terms["gravity"](chi, theta)
+        return self._call("gravity", chi, theta)
 
-    def potential(self, chi, theta) -> ca.SX:
+    def potential(self, theta, *, chi=None) -> ca.SX:
         """Potential energy V(q) [J] of the tree (zero at z = 0, gravity along −z)."""
-        return self._terms["potential"](chi, theta)
+        return self._call("potential", chi, theta)
 
-    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> ca.SX:
+    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> ca.SX:
         """τ = Sᵀ rnea(q, S θ̇, S θ̈ + s), 4×1 [N m]."""
-        return self._terms["inverse_dynamics"](chi, theta, dtheta, ddtheta)
+        return self._call("inverse_dynamics", chi, theta, dtheta, ddtheta)
 
-    def forward_dynamics(self, chi, theta, dtheta, tau) -> ca.SX:
+    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> ca.SX:
         """θ̈ = M_red⁻¹(τ − h_red), 4×1 [rad/s²]."""
-        return self._terms["forward_dynamics"](chi, theta, dtheta, tau)
+        return self._call("forward_dynamics", chi, theta, dtheta, tau)
 
-    def terms(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def terms(self, theta, dtheta, *, chi=None) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(M, C θ̇, G), the online terms of computed-torque control (eq 49)."""
-        return self._terms["model_terms"](chi, theta, dtheta)
+        return self._call("model_terms", chi, theta, dtheta)
 
     def plant_step(self, chi, theta, dtheta, tau, dt) -> tuple:
         """One RK4 step of the exact closed chain under a torque held over ``dt``
@@ -258,19 +263,19 @@ class ExactModel:
         """
         return self._terms["plant_step"](chi, theta, dtheta, tau, dt)
 
-    def regressor(self, chi, theta, dtheta, ddtheta) -> ca.SX:
+    def regressor(self, theta, dtheta, ddtheta, *, chi=None) -> ca.SX:
         """The closed chain's joint-torque regressor Y = Sᵀ Y_tree(q, Sθ̇, Sθ̈ + s),
         n × 10(njoints − 1), τ = Y π: Pinocchio's ``computeJointTorqueRegressor`` of the tree
         (generated like the RNEA) reduced by Sᵀ. π stacks the tree joints' inertial
         parameters (``model.inertias[j].toDynamicParameters()``, j = 1 … njoints − 1)."""
-        return self.reduced(chi, theta, dtheta).regressor(ca.SX(ddtheta))
+        return self.reduced(require_chi(self, chi), theta, dtheta).regressor(ca.SX(ddtheta))
 
     def regressor_function(self) -> ca.Function:
         """``regressor`` (chi, theta, dtheta, ddtheta) → Y as a named Function (compiled
         apart from :meth:`functions`: its 4 × 10(njoints − 1) output is bigger than the
         whole model's)."""
         x, t, dt, ddt = self.chi, self.theta, self.dtheta, self.ddtheta
-        Y = self.regressor(x, t, dt, ddt)
+        Y = self.regressor(t, dt, ddt, chi=x)
         return make_function(
             "regressor", [x, t, dt, ddt], [Y], ["chi", "theta", "dtheta", "ddtheta"], ["Y"]
         )
@@ -292,19 +297,26 @@ class ExactModel:
 # ---------------------------------------------------------------------------------- numpy
 def library_name(model: ExactModel) -> str:
     """The compiled library's name: robot fingerprint, variant and velocity map."""
-    suffix = ("_lumped" if model.lumped else "") + (
-        "_closures" if model.velocity_map == "closures" else ""
-    )
-    return f"par4_exact_{model.params.fingerprint()}{suffix}"
+    return exact_library_name(model.params, lumped=model.lumped, velocity_map=model.velocity_map)
 
 
+def exact_library_name(
+    params: RobotParameters, *, lumped: bool = False, velocity_map: str = "assembly"
+) -> str:
+    """:func:`library_name` of the exact model of ``params``, without building it."""
+    suffix = ("_lumped" if lumped else "") + ("_closures" if velocity_map == "closures" else "")
+    return f"par4_exact_{params.fingerprint()}{suffix}"
+
+
+@chi_keyword
 class NumericModel:
     """The exact closed-chain model on numpy arrays through the numeric Pinocchio model:
     the :class:`~par4_pino.control.Model` protocol where the generator cannot be built.
 
     Same numbers as the compiled :class:`ExactModel` (to the accuracy of
     ``constraintDynamics``, ~1e-12), ~200 µs per sample instead of ~1 µs. Every method takes
-    one sample or a batch (time first) of a known (χ, θ).
+    one sample or a batch (time first) of θ (and its rates); χ = FK(θ) is solved by the
+    numeric model unless given (``chi=``).
 
     Args:
         complete: the numeric :class:`CompleteModel`.
@@ -320,6 +332,8 @@ class NumericModel:
 
     def _each(self, fn, chi, theta, *rest):
         theta = np.asarray(theta, dtype=float)
+        if chi is None:
+            chi = self.complete.forward_kinematics(theta)
         if theta.ndim == 1:
             return fn(np.asarray(chi, float), theta, *(np.asarray(r, float) for r in rest))
         cols = [np.asarray(a, dtype=float) for a in (chi, *rest)]
@@ -334,7 +348,7 @@ class NumericModel:
         asm = self.complete.assemble(theta, dtheta=dtheta, chi=chi)
         return self.complete.reduced_dynamics(asm)  # (M_red, h_red)
 
-    def terms(self, chi, theta, dtheta):
+    def terms(self, theta, dtheta, *, chi=None):
         """(M, C θ̇, G) in one pass (computed-torque control, eq 49)."""
 
         def one(x, t, dt):
@@ -349,27 +363,27 @@ class NumericModel:
         M, c, g = out[..., : n * n], out[..., n * n : n * n + n], out[..., n * n + n :]
         return M.reshape(M.shape[:-1] + (n, n)), c, g
 
-    def mass_matrix(self, chi, theta) -> np.ndarray:
+    def mass_matrix(self, theta, *, chi=None) -> np.ndarray:
         """M_red [kg m²], (n, n) or (N, n, n)."""
         return self._each(lambda x, t: self._reduced(x, t, np.zeros_like(t))[0], chi, theta)
 
-    def gravity(self, chi, theta) -> np.ndarray:
+    def gravity(self, theta, *, chi=None) -> np.ndarray:
         """G_red [N m], (n,) or (N, n)."""
         return self._each(lambda x, t: self._reduced(x, t, np.zeros_like(t))[1], chi, theta)
 
-    def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
+    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> np.ndarray:
         """h_red − G_red [N m], (n,) or (N, n)."""
-        return self.terms(chi, theta, dtheta)[1]
+        return self.terms(theta, dtheta, chi=chi)[1]
 
-    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
         """τ = Sᵀ(M a + b) [N m], (n,) or (N, n) (:meth:`CompleteModel.inverse_dynamics`)."""
         return self.complete.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
 
-    def regressor(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+    def regressor(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
         """Y with τ = Y π, (n, p) or (N, n, p) (:meth:`CompleteModel.regressor`)."""
         return self.complete.regressor(theta, dtheta, ddtheta, chi=chi)
 
-    def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
+    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> np.ndarray:
         """θ̈ = M_red⁻¹(τ − h_red) [rad/s²], (n,) or (N, n)."""
 
         def one(x, t, dt, u):

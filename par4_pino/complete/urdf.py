@@ -60,7 +60,7 @@ import numpy as np
 
 from .._io import atomic_write_text, output_dir
 from ..errors import OutputError, Par4Error
-from ..params import RobotParameters, load_robot
+from ..params import N_LIMBS, RobotParameters, load_robot
 
 __all__ = ["closure_pairs", "frame_names", "generate_closures", "generate_urdf", "write_urdf"]
 
@@ -70,7 +70,8 @@ URDF_FILE = "par4_pino.urdf"
 URDF_LUMPED_FILE = "par4_pino_lumped.urdf"
 CLOSURES_FILE = "par4_pino.closures.json"
 
-LIMBS = (1, 2, 3, 4)
+#: The limbs, 1-based (the robot's count, :data:`~par4_pino.params.N_LIMBS`).
+LIMBS = tuple(range(1, N_LIMBS + 1))
 SIDES = ("plus", "minus")
 #: Actuated joints, in limb order.
 ACTUATED_JOINTS = tuple(f"theta{i}" for i in LIMBS)

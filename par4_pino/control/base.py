@@ -14,7 +14,9 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._model import Model
 from .._ops import backend
+from .._registry import Registry
 from ..errors import ParameterError
 
 __all__ = [
@@ -51,32 +53,6 @@ class ControlOutput(NamedTuple):
 
 #: Online model terms at the measured state: (θ, θ̇) → (M, C θ̇, G).
 Dynamics = Callable[[Any, Any], tuple[Any, Any, Any]]
-
-
-@runtime_checkable
-class Model(Protocol):
-    """A dynamic model in actuated coordinates, as controllers and plants consume it.
-
-    Every method takes a known pair (χ, θ) (χ = FK(θ), eq 1) and works either on CasADi
-    expressions (a symbolic model such as :class:`~par4_pino.simplified.SimplifiedModel`)
-    or on numpy arrays, one sample or a batch (a compiled model, ``Robot.model(name)``).
-    Shapes of one sample: χ (4,), θ, θ̇, θ̈, τ (n,), M (n, n).
-    """
-
-    def mass_matrix(self, chi: Any, theta: Any) -> Any:
-        """M(θ) [kg m²]."""
-
-    def coriolis_dtheta(self, chi: Any, theta: Any, dtheta: Any) -> Any:
-        """C(θ, θ̇)θ̇ [N m]."""
-
-    def gravity(self, chi: Any, theta: Any) -> Any:
-        """G(θ) [N m]."""
-
-    def inverse_dynamics(self, chi: Any, theta: Any, dtheta: Any, ddtheta: Any) -> Any:
-        """τ = M θ̈ + C θ̇ + G [N m]."""
-
-    def forward_dynamics(self, chi: Any, theta: Any, dtheta: Any, tau: Any) -> Any:
-        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²]."""
 
 
 @runtime_checkable
@@ -128,18 +104,12 @@ class Controller(Protocol):
 
 
 #: The controllers by name, read by :func:`make_controller`, the CLI and the docs.
-CONTROLLERS: dict[str, type] = {}
+CONTROLLERS: Registry[type] = Registry("controller")
 
 
 def register_controller(cls: type) -> type:
     """Class decorator adding ``cls`` to :data:`CONTROLLERS` under ``cls.name``."""
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str) or not name.isidentifier() or name != name.lower():
-        raise ValueError(f"a controller needs a lower-case identifier as name, got {name!r}")
-    if name in CONTROLLERS and CONTROLLERS[name] is not cls:
-        raise ValueError(f"controller {name!r} is registered already ({CONTROLLERS[name]})")
-    CONTROLLERS[name] = cls
-    return cls
+    return CONTROLLERS.register(getattr(cls, "name", None), cls)
 
 
 def make_controller(name: str, *, widths: Any = None, **options: Any) -> Controller:
@@ -152,12 +122,11 @@ def make_controller(name: str, *, widths: Any = None, **options: Any) -> Control
             options); a class may accept them through a ``from_options`` classmethod.
 
     Raises:
-        ValueError: unknown name, widths for a controller without them, or an unknown option.
+        UnknownNameError: an unknown name (a ValueError, listing the names).
+        ValueError: widths for a controller without them, or an unknown option.
     """
-    key = str(name).lower()
-    cls = CONTROLLERS.get(key)
-    if cls is None:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+    key = CONTROLLERS.key(name)
+    cls = CONTROLLERS[key]
     factory = getattr(cls, "from_options", cls)
     if widths is not None:
         if not getattr(cls, "has_widths", False):

@@ -348,7 +348,7 @@ def _margins(robot, limits, theta0, chi, theta, dtheta, tau, s) -> dict[str, np.
 
 def _report(robot, limits, t, chi, theta, dtheta, ddtheta, theta0) -> ExcitationReport:
     s = robot.singularity(theta, chi)
-    tau = robot.model("complete").inverse_dynamics(chi, theta, dtheta, ddtheta)
+    tau = robot.model("complete").inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
     peak_tau = np.max(np.abs(tau), axis=0)
     peak_speed = np.max(np.abs(dtheta), axis=0)
     m = _margins(robot, limits, theta0, chi, theta, dtheta, tau, s)
@@ -556,7 +556,7 @@ def design_excitation(
         try:
             chi = robot.forward_kinematics(theta)
             s = robot.singularity(theta, chi)
-            tau = robot.model("complete").inverse_dynamics(chi, theta, dtheta, ddtheta)
+            tau = robot.model("complete").inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
             cond = regressor_condition(dynamics, base, chi, theta, dtheta, ddtheta)
         except (ForwardKinematicsError, SingularityError, ValueError):
             out = (_FAILED, -np.ones(n_con))

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._io import atomic_write_text, parse_text_input
+from .._model import chi_keyword
 from .._version import __version__
 from ..errors import ParameterError
 from ._deps import single_blas_thread
@@ -60,11 +61,12 @@ FORMAT = "par4_pino.identification/1"
 CHECK_RTOL = 1e-9
 
 
+@chi_keyword
 class IdentifiedModel:
     """The identified closed chain: the :class:`~par4_pino.control.Model` protocol of β̂.
 
-    Every method takes one sample or a batch (time first) of a known (χ, θ) pair, like
-    ``Robot.model(name)``.
+    Every method takes one sample or a batch (time first) of θ (and its rates), like
+    ``Robot.model(name)``; χ = FK(θ) is solved on the robot unless given (``chi=``).
 
     Args:
         dynamics: the robot's :class:`ParametricDynamics`.
@@ -96,29 +98,34 @@ class IdentifiedModel:
     def __repr__(self) -> str:
         return f"IdentifiedModel({self.name!r}, {self.base.rank} base parameters)"
 
-    def mass_matrix(self, chi, theta) -> np.ndarray:
+    def _pose(self, theta, chi):
+        return self.dynamics.robot.forward_kinematics(theta) if chi is None else chi
+
+    def mass_matrix(self, theta, *, chi=None) -> np.ndarray:
         """M [kg m²], (n, n) or (N, n, n)."""
-        return self.dynamics.mass_matrix(chi, theta, self.pi)
+        return self.dynamics.mass_matrix(self._pose(theta, chi), theta, self.pi)
 
-    def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
+    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> np.ndarray:
         """C θ̇ [N m], (n,) or (N, n)."""
-        return self.dynamics.coriolis_dtheta(chi, theta, dtheta, self.pi)
+        return self.dynamics.coriolis_dtheta(self._pose(theta, chi), theta, dtheta, self.pi)
 
-    def gravity(self, chi, theta) -> np.ndarray:
+    def gravity(self, theta, *, chi=None) -> np.ndarray:
         """G [N m], (n,) or (N, n)."""
-        return self.dynamics.gravity(chi, theta, self.pi)
+        return self.dynamics.gravity(self._pose(theta, chi), theta, self.pi)
 
-    def terms(self, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def terms(self, theta, dtheta, *, chi=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
-        return self.dynamics.terms(chi, theta, dtheta, self.pi)
+        return self.dynamics.terms(self._pose(theta, chi), theta, dtheta, self.pi)
 
-    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
         """τ = Y₁ β̂ [N m], (n,) or (N, n)."""
-        return self.dynamics.inverse_dynamics(chi, theta, dtheta, ddtheta, self.pi)
+        x = self._pose(theta, chi)
+        return self.dynamics.inverse_dynamics(x, theta, dtheta, ddtheta, self.pi)
 
-    def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
+    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> np.ndarray:
         """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
-        return self.dynamics.forward_dynamics(chi, theta, dtheta, tau, self.pi)
+        x = self._pose(theta, chi)
+        return self.dynamics.forward_dynamics(x, theta, dtheta, tau, self.pi)
 
 
 @dataclass(frozen=True)
@@ -286,7 +293,8 @@ def _check_states(robot: Robot) -> tuple[np.ndarray, ...]:
 def _check_torques(model: IdentifiedModel, check: dict[str, Any]) -> None:
     states = [np.asarray(check[k], dtype=float) for k in ("chi", "theta", "dtheta", "ddtheta")]
     tau = np.asarray(check["tau"], dtype=float)
-    got = model.inverse_dynamics(*states)
+    chi, *state = states
+    got = model.inverse_dynamics(*state, chi=chi)
     scale = max(float(np.max(np.abs(tau))), 1e-12)
     err = float(np.max(np.abs(got - tau))) / scale
     if not err <= CHECK_RTOL:
@@ -364,7 +372,8 @@ def identify_states(
         beta = phys.beta
         res = tau - np.einsum("kjr,r->kj", Y, beta)
     check_states = _check_states(robot)
-    check_tau = IdentifiedModel(dynamics, base, beta).inverse_dynamics(*check_states)
+    check_chi, *check_state = check_states
+    check_tau = IdentifiedModel(dynamics, base, beta).inverse_dynamics(*check_state, chi=check_chi)
     names = ("chi", "theta", "dtheta", "ddtheta")
     return Identification(
         base=base,
@@ -441,9 +450,9 @@ def validate(
     """
     states = estimate_states(data, cutoff=cutoff)
     chi = robot.forward_kinematics(states.theta)
-    args = (chi, states.theta, states.dtheta, states.ddtheta)
-    e_model = states.tau - robot.model(model).inverse_dynamics(*args)
-    e_ref = states.tau - robot.model(reference).inverse_dynamics(*args)
+    args = (states.theta, states.dtheta, states.ddtheta)
+    e_model = states.tau - robot.model(model).inverse_dynamics(*args, chi=chi)
+    e_ref = states.tau - robot.model(reference).inverse_dynamics(*args, chi=chi)
     rms_m = np.sqrt(np.mean(e_model**2, axis=0))
     rms_r = np.sqrt(np.mean(e_ref**2, axis=0))
     return {

@@ -142,7 +142,7 @@ def simulate_measurements(
         tracking = float(np.max(np.abs(run.error)))
     else:
         theta, dtheta = tr.theta, tr.dtheta
-        tau = robot.model(plant).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+        tau = robot.model(plant).inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
         tracking = 0.0
     keep = slice(0, None, step)
     t, theta, dtheta, tau = tr.t[keep], theta[keep], dtheta[keep], tau[keep]

@@ -56,9 +56,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._registry import Registry
 from ..errors import Par4Error
 
-BACKEND_NAMES: tuple[str, ...] = ("serial", "batched", "process", "dask")
+#: The evaluation backends by name: ``factory(workers, scheduler, timeout) -> Backend``.
+BACKENDS: Registry[Callable[..., Backend]] = Registry("backend")
+#: Their names, in order (set as they register below).
+BACKEND_NAMES: tuple[str, ...] = ()
 #: Seconds to connect to a Dask scheduler and complete its handshake before giving up
 #: (overridden by the environment variable ``PAR4_DASK_TIMEOUT``).
 DASK_CONNECT_TIMEOUT = 10.0
@@ -392,10 +396,8 @@ def check_backend_options(
     Raises:
         OptimisationInputError: see :func:`make_backend`.
     """
-    if name not in BACKEND_NAMES:
-        raise OptimisationInputError(
-            f"unknown backend {name!r}; allowed: {', '.join(BACKEND_NAMES)}"
-        )
+    if name not in BACKENDS.names():
+        raise OptimisationInputError(f"unknown backend {name!r}; allowed: {', '.join(BACKENDS)}")
     workers = _check_workers(workers)
     if scheduler is not None and name != "dask":
         raise OptimisationInputError(f"scheduler applies to the 'dask' backend only, not {name!r}")
@@ -432,27 +434,35 @@ def make_backend(
             does not speak Dask's protocol.
     """
     workers = check_backend_options(name, workers=workers, scheduler=scheduler)
-    if name == "serial":
-        return ExecutorBackend(InlineExecutor(), "serial", n_chunks=None)
-    if name == "batched":
-        return BatchedBackend()
-    if name == "process":
-        n = workers or _default_workers()
-        pool = ProcessPoolExecutor(max_workers=n)
-        try:
-            # Start every worker now (before progress bars or other threads exist): with the
-            # fork start method the pool would otherwise fork lazily at the first submission.
-            for f in [pool.submit(int) for _ in range(n)]:
-                f.result()
-        except BaseException:
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        return ExecutorBackend(
-            pool, "process", n_chunks=n, on_close=[lambda: pool.shutdown(wait=True)]
-        )
-    return _make_dask_backend(workers, scheduler, timeout)
+    return BACKENDS[name](workers, scheduler, timeout)
 
 
+@BACKENDS.register("serial")
+def _make_serial_backend(workers, scheduler, timeout) -> Backend:
+    return ExecutorBackend(InlineExecutor(), "serial", n_chunks=None)
+
+
+@BACKENDS.register("batched")
+def _make_batched_backend(workers, scheduler, timeout) -> Backend:
+    return BatchedBackend()
+
+
+@BACKENDS.register("process")
+def _make_process_backend(workers, scheduler, timeout) -> Backend:
+    n = workers or _default_workers()
+    pool = ProcessPoolExecutor(max_workers=n)
+    try:
+        # Start every worker now (before progress bars or other threads exist): with the
+        # fork start method the pool would otherwise fork lazily at the first submission.
+        for f in [pool.submit(int) for _ in range(n)]:
+            f.result()
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    return ExecutorBackend(pool, "process", n_chunks=n, on_close=[lambda: pool.shutdown(wait=True)])
+
+
+@BACKENDS.register("dask")
 def _make_dask_backend(
     workers: int | None, scheduler: str | None, timeout: float | None = None
 ) -> Backend:
@@ -559,3 +569,6 @@ def _quietly(close: Callable[[], Any]) -> Callable[[], Any]:
             log.setLevel(level)
 
     return run
+
+
+BACKEND_NAMES = BACKENDS.names()

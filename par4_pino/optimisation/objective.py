@@ -78,6 +78,8 @@ class WidthsObjective:
             exact closed chain, compiled — the plant Table III scores).
         model: the model of TFFPD's offline feedforward (the paper's: ``"simplified"``).
         threads: threads of the population map (CasADi ``thread`` map).
+        controller: the controller whose fuzzy widths are optimised (a registered one with
+            widths; the paper's ``"tffpd"``).
     """
 
     def __init__(
@@ -92,6 +94,7 @@ class WidthsObjective:
         plant: str = "simplified",
         model: str = "simplified",
         threads: int = 1,
+        controller: str = "tffpd",
     ):
         from ..params import load_robot
         from ..trajectory import PickAndPlaceSpec
@@ -119,6 +122,11 @@ class WidthsObjective:
         if PLANTS[self.plant].symbolic_step is None:
             raise ValueError(f"the {self.plant!r} plant cannot run in the compiled loop")
         self.model = check_model(model)
+        from ..control import CONTROLLERS
+
+        self.controller = CONTROLLERS.key(controller)
+        if not getattr(CONTROLLERS[self.controller], "has_widths", False):
+            raise ValueError(f"controller {self.controller!r} has no fuzzy widths to optimise")
         self.threads = int(threads)
         self._loop = None
 
@@ -131,7 +139,7 @@ class WidthsObjective:
             "robot_fingerprint": self.robot.fingerprint(),
             "trajectory": self.trajectory,
             "settings": self.settings,
-            "controller": "tffpd",
+            "controller": self.controller,
             "plant": self.plant,
             "model": self.model,
         }
@@ -156,7 +164,7 @@ class WidthsObjective:
             from ..trajectory import PickAndPlaceSpec
 
             self._loop = ClosedLoop(
-                "tffpd",
+                self.controller,
                 self.plant,
                 robot=Robot(self.robot),
                 trajectory=PickAndPlaceSpec(**self.trajectory),

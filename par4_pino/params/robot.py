@@ -159,6 +159,12 @@ class RobotParameters:
         return np.stack([r * np.cos(g), r * np.sin(g), np.zeros_like(g)], axis=1)
 
     @property
+    def platform_groups(self) -> tuple[int, ...]:
+        """The sub-platform of each limb as an index, 0 upper and 1 lower: which joints share
+        a fuzzy controller (§IV-B: joints 1, 3 and joints 2, 4 on the default robot)."""
+        return tuple(0 if p == "upper" else 1 for p in self.platform.limb_platform)
+
+    @property
     def on_upper(self) -> np.ndarray:
         """σ_i = 1.0 if limb i is on the upper sub-platform, else 0.0, (4,)."""
         return np.array([1.0 if p == "upper" else 0.0 for p in self.platform.limb_platform])

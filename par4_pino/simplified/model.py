@@ -26,12 +26,15 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .._model import chi_keyword, require_chi
 from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
 
 
+@chi_keyword
 class SimplifiedModel:
-    """Symbolic simplified dynamics of one robot, as expressions of a known (χ, θ) pair.
+    """Symbolic simplified dynamics of one robot: the :class:`~par4_pino._model.Model`
+    protocol on CasADi expressions, the pose given (``chi=``, χ = FK(θ)).
 
     Args:
         params: the robot.
@@ -86,9 +89,9 @@ class SimplifiedModel:
         ]
         return self.m_arm * self.g * ca.vertcat(*lever)
 
-    def mass_matrix(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
+    def mass_matrix(self, theta: ca.SX, *, chi: ca.SX = None) -> ca.SX:
         """M = J_lowᵀ M_low J_low + J_upᵀ M_up J_up + I_b (eq 23), 4×4 [kg m²]."""
-        J = self.kin.jacobian(chi, theta)
+        J = self.kin.jacobian(require_chi(self, chi), theta)
         return J.T @ self.weight @ J + self.i_b * ca.DM.eye(self.kin.n_limbs)
 
     def jacobian_rates(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX]:
@@ -101,58 +104,61 @@ class SimplifiedModel:
             out.append(ca.reshape(dv, *self.kin.jac_sub(chi, theta, which).shape))
         return out[0], out[1]
 
-    def coriolis(self, chi, theta, dtheta) -> ca.SX:
+    def coriolis(self, theta, dtheta, *, chi=None) -> ca.SX:
         """C(θ, θ̇) = J_lowᵀ M_low J̇_low + J_upᵀ M_up J̇_up (eq 24), 4×4 [kg m²/s]."""
+        chi = require_chi(self, chi)
         J_low = self.kin.jac_sub(chi, theta, "low")
         J_up = self.kin.jac_sub(chi, theta, "up")
         dJ_low, dJ_up = self.jacobian_rates(chi, theta, dtheta)
         S = self._sel
         return self.m_low * J_low.T @ S @ dJ_low + self.m_up * J_up.T @ S @ dJ_up
 
-    def coriolis_dtheta(self, chi, theta, dtheta) -> ca.SX:
+    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> ca.SX:
         r"""C θ̇ = Jᵀ W J̇θ̇ [N m], from the closed form of J̇θ̇ (cheaper than forming C).
 
         χ̈_k = T_k χ̈ for both sub-platforms (eqs 6–7), so S J̇_k θ̇ = T_k J̇θ̇.
         """
+        chi = require_chi(self, chi)
         J = self.kin.jacobian(chi, theta)
         return J.T @ (self.weight @ self.kin.jdot_dtheta(chi, theta, dtheta))
 
-    def gravity(self, chi, theta) -> ca.SX:
+    def gravity(self, theta, *, chi=None) -> ca.SX:
         """G = ∂V/∂θ (eq 25; arm term derived for tilted axes), 4×1 [N m]."""
-        J = self.kin.jacobian(chi, theta)
+        J = self.kin.jacobian(require_chi(self, chi), theta)
         return J.T @ self.weight_gravity + self._arm_gravity(theta)
 
-    def terms(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def terms(self, theta, dtheta, *, chi=None) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(M, C θ̇, G), the online terms of computed-torque control (eq 49)."""
         return (
-            self.mass_matrix(chi, theta),
-            self.coriolis_dtheta(chi, theta, dtheta),
-            self.gravity(chi, theta),
+            self.mass_matrix(theta, chi=chi),
+            self.coriolis_dtheta(theta, dtheta, chi=chi),
+            self.gravity(theta, chi=chi),
         )
 
-    def potential(self, chi, theta) -> ca.SX:
+    def potential(self, theta, *, chi=None) -> ca.SX:
         """V [J] of the lumped masses (platforms, elbow masses, arm centres), up to a constant."""
-        p_low, p_up = self.kin.platform_centres(chi)
+        p_low, p_up = self.kin.platform_centres(require_chi(self, chi))
         bb = self.kin.elbows(theta)
         return self.g * (
             self.m_low * p_low[2] + self.m_up * p_up[2] + self.m_arm * ca.sum2(bb[2, :])
         )
 
-    def kinetic_energy(self, chi, theta, dtheta) -> ca.SX:
+    def kinetic_energy(self, theta, dtheta, *, chi=None) -> ca.SX:
         """T = ½ θ̇ᵀ M θ̇ [J]."""
-        return 0.5 * dtheta.T @ self.mass_matrix(chi, theta) @ dtheta
+        return 0.5 * dtheta.T @ self.mass_matrix(theta, chi=chi) @ dtheta
 
-    def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> ca.SX:
+    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> ca.SX:
         """τ = M θ̈ + C θ̇ + G (eq 22), evaluated as Jᵀ(W(Jθ̈ + J̇θ̇) + W_g) + I_b θ̈ + G_b [N m]."""
+        chi = require_chi(self, chi)
         J = self.kin.jacobian(chi, theta)
         a = self.kin.jdot_dtheta(chi, theta, dtheta)
         plat = J.T @ (self.weight @ (J @ ddtheta + a) + self.weight_gravity)
         return plat + self.i_b * ddtheta + self._arm_gravity(theta)
 
-    def forward_dynamics(self, chi, theta, dtheta, tau) -> ca.SX:
+    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> ca.SX:
         """θ̈ = M⁻¹(τ − C θ̇ − G), 4×1 [rad/s²]."""
-        rhs = tau - self.coriolis_dtheta(chi, theta, dtheta) - self.gravity(chi, theta)
-        return ca.solve(self.mass_matrix(chi, theta), rhs)
+        rhs = tau - self.coriolis_dtheta(theta, dtheta, chi=chi) - self.gravity(theta, chi=chi)
+        return ca.solve(self.mass_matrix(theta, chi=chi), rhs)
 
     def plant_step(self, chi, theta, dtheta, tau, dt) -> tuple:
         """One RK4 step of the simplified plant under a torque held over ``dt``
@@ -161,7 +167,11 @@ class SimplifiedModel:
         Returns:
             (θ⁺, θ̇⁺, χ⁺, err): err is the rod-length violation at χ⁺ [m] (see ``fk_newton``).
         """
-        return rk4_step(self.kin, self.forward_dynamics, chi, theta, dtheta, tau, dt)
+
+        def fd(x, t, dt, u):
+            return self.forward_dynamics(t, dt, u, chi=x)
+
+        return rk4_step(self.kin, fd, chi, theta, dtheta, tau, dt)
 
     # -------------------------------------------------------------- Functions
     def functions(self) -> dict[str, ca.Function]:
@@ -178,24 +188,28 @@ class SimplifiedModel:
         h = ca.SX.sym("h")
         ct, ctd = ["chi", "theta"], ["chi", "theta", "dtheta"]
         fns = [
-            make_function("mass_matrix", [x, t], [self.mass_matrix(x, t)], ct, ["M"]),
-            make_function("coriolis", [x, t, dt], [self.coriolis(x, t, dt)], ctd, ["C"]),
+            make_function("mass_matrix", [x, t], [self.mass_matrix(t, chi=x)], ct, ["M"]),
+            make_function("coriolis", [x, t, dt], [self.coriolis(t, dt, chi=x)], ctd, ["C"]),
             make_function(
-                "coriolis_dtheta", [x, t, dt], [self.coriolis_dtheta(x, t, dt)], ctd, ["C_dtheta"]
+                "coriolis_dtheta",
+                [x, t, dt],
+                [self.coriolis_dtheta(t, dt, chi=x)],
+                ctd,
+                ["C_dtheta"],
             ),
-            make_function("gravity", [x, t], [self.gravity(x, t)], ct, ["G"]),
-            make_function("potential", [x, t], [self.potential(x, t)], ct, ["V"]),
+            make_function("gravity", [x, t], [self.gravity(t, chi=x)], ct, ["G"]),
+            make_function("potential", [x, t], [self.potential(t, chi=x)], ct, ["V"]),
             make_function(
                 "inverse_dynamics",
                 [x, t, dt, ddt],
-                [self.inverse_dynamics(x, t, dt, ddt)],
+                [self.inverse_dynamics(t, dt, ddt, chi=x)],
                 [*ctd, "ddtheta"],
                 ["tau"],
             ),
             make_function(
                 "forward_dynamics",
                 [x, t, dt, tau],
-                [self.forward_dynamics(x, t, dt, tau)],
+                [self.forward_dynamics(t, dt, tau, chi=x)],
                 [*ctd, "tau"],
                 ["ddtheta"],
             ),
@@ -209,7 +223,7 @@ class SimplifiedModel:
             make_function(
                 "model_terms",
                 [x, t, dt],
-                list(self.terms(x, t, dt)),
+                list(self.terms(t, dt, chi=x)),
                 ctd,
                 ["M", "C_dtheta", "G"],
             ),

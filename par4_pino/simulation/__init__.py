@@ -36,7 +36,7 @@ def simulate(
     robot: Robot | None = None,
     trajectory: Trajectory | PickAndPlaceSpec | None = None,
     settings: SimulationSettings | None = None,
-    engine: str = "reference",
+    engine: str = "auto",
     variation: PlantVariation | dict | None = None,
     **controller_options: Any,
 ) -> SimulationResult:
@@ -50,8 +50,10 @@ def simulate(
         robot: a :class:`~par4_pino.robot.Robot` (default: the default robot).
         trajectory: the reference (default: the paper's pick-and-place cycle).
         settings: saturation, initial offset and uncertainty.
-        engine: ``"reference"`` (Python loop, measures the controller's online cost) or
-            ``"compiled"`` (one C function; same numbers to 1e-9 rad).
+        engine: ``"reference"`` (Python loop, measures the controller's online cost),
+            ``"compiled"`` (one C function; same numbers to 1e-9 rad), or ``"auto"``
+            (default): the compiled loop when it is ready without compiling, else the
+            reference (:meth:`ClosedLoop.auto_engine`).
         variation: how the plant departs from the nominal robot (:class:`PlantVariation`).
         **controller_options: gains ``kp``, ``kd``, ``model``, or fuzzy tuner options.
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from ..codegen import compile_functions, symbolic_library
+from ..codegen import cached_library, compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
 from ..control.controllers import model_label
 from ..kinematics.modes import mode_codes
@@ -74,6 +74,31 @@ def _structure(loop: ClosedLoop) -> str:
     return json.dumps(what, sort_keys=True, default=str)
 
 
+def _library_name(loop: ClosedLoop) -> str:
+    ctrl, kind = loop.controller, loop.plant_kind
+    varied = "" if loop.variation is None else "_varied"
+    model = re.sub(r"\W", "_", model_label(ctrl.model))  # a name, or a model object's
+    return f"par4_loop_{ctrl.name}_{model}_{kind.name}{varied}_{loop.robot.params.fingerprint()}"
+
+
+def _is_warm(loop: ClosedLoop) -> bool:
+    """Is the compiled loop of ``loop`` ready without compiling: built in this process, or
+    in the cache under its source key (then loaded now)? ``"auto"`` runs it if so."""
+    key = (_structure(loop), True)
+    if key not in _LIBRARIES:
+        name = _library_name(loop)
+
+        def functions() -> dict[str, ca.Function]:
+            fn = _loop_function(loop)
+            return {fn.name(): fn}
+
+        lib = cached_library(name, loop.robot.source_key(name, key[0]), functions=functions)
+        if lib is None:
+            return False
+        _LIBRARIES[key] = lib
+    return True
+
+
 @register_engine("compiled")
 class CompiledLoop:
     """The compiled engine of one :class:`~.spine.ClosedLoop` (build with ``loop.compiled()``).
@@ -95,18 +120,24 @@ class CompiledLoop:
         self.loop = loop
         key = (_structure(loop), bool(compiled))
         if key not in _LIBRARIES:  # built once per process for loops of the same structure
-            fn = self._build()
-            robot, ctrl = loop.robot, loop.controller
-            varied = "" if loop.variation is None else "_varied"
-            fp = robot.params.fingerprint()
-            model = re.sub(r"\W", "_", model_label(ctrl.model))  # a name, or a model object's
-            name = f"par4_loop_{ctrl.name}_{model}_{kind.name}{varied}_{fp}"
-            funcs = {fn.name(): fn}
-            make = compile_functions if compiled else symbolic_library
-            _LIBRARIES[key] = make(funcs, name=name)
+            name = _library_name(loop)
+
+            def functions() -> dict[str, ca.Function]:
+                fn = _loop_function(loop)
+                return {fn.name(): fn}
+
+            if compiled:  # a warm cache loads it by its source key, building nothing
+                _LIBRARIES[key] = compile_functions(
+                    functions, name=name, source_key=loop.robot.source_key(name, key[0])
+                )
+            else:
+                _LIBRARIES[key] = symbolic_library(functions(), name=name)
         self.library = _LIBRARIES[key]
         self._run = self.library.evaluator("closed_loop")
         self._populations: dict[tuple[int, int, bool], Any] = {}
+
+    #: Is this loop's compiled library ready without compiling (``engine="auto"``)?
+    is_warm = staticmethod(_is_warm)
 
     @property
     def trajectory(self):
@@ -117,66 +148,6 @@ class CompiledLoop:
     def n_samples(self) -> int:
         """N, the number of control samples."""
         return self.loop.n_samples
-
-    def _build(self) -> ca.Function:
-        loop = self.loop
-        lay, s, robot, ctrl = loop.layout, loop.settings, loop.robot, loop.controller
-        varied = loop.variation is not None
-        x = ca.SX.sym("x", lay.state.size)
-        r = ca.SX.sym("r", lay.reference.size)
-        w = ca.SX.sym("w", lay.n_parameters)
-        v = ca.SX.sym("v", lay.n_variation)
-        xs, rs = lay.state.split(x), lay.reference.split(r)
-        theta, dtheta, chi = xs["theta"], xs["dtheta"], xs["chi"]
-        ref = Reference(rs["theta"], rs["dtheta"], rs["ddtheta"], rs["tau"])
-        seen, rate, seen_chi = theta, dtheta, chi
-        if varied:
-            var = split_vector(v, robot.params.n_limbs)
-            differenced = loop.variation.differenced_velocity
-            seen, rate = measure(
-                theta, dtheta, xs["measured"], var["encoder_resolution"], loop.dt, differenced
-            )
-            # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
-            seen_chi = robot.kinematic_model.fk_newton(chi, seen, 1)[0]
-        dynamics = None
-        if ctrl.needs_model:
-            model = robot.symbolic_model(ctrl.model)
-
-            def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
-                return model.terms(seen_chi, th, dth)
-
-        cmd = ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
-        tau = saturate(cmd.tau, s.torque_limit)
-        f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
-        if varied:
-            tau = actuate(tau, xs["actuator"], var["torque_time_constant"], loop.dt)
-            th, dth, c, drift = varied_step(robot, loop.plant)(
-                chi, theta, dtheta, tau - f, loop.dt, v
-            )
-            x_next = ca.vertcat(th, dth, c, seen, tau)
-        else:
-            step = loop.plant_kind.symbolic_step(robot)
-            th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
-            x_next = ca.vertcat(th, dth, c)
-        y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, drift)
-        assert y.numel() == lay.outputs.size
-        ins, names = [x, r, w], ["x0", "reference", "parameters"]
-        if varied:
-            ins, names = [*ins, v], [*names, "variation"]
-        one = ca.Function("loop_step", ins, [x_next, y], {"cse": True})
-        n = loop.n_samples
-        acc = one.mapaccum("loop_acc", n)
-        x0 = ca.MX.sym("x0", lay.state.size)
-        refs = ca.MX.sym("reference", lay.reference.size, n)
-        wp = ca.MX.sym("parameters", lay.n_parameters)
-        outer = [x0, refs, wp]
-        args = [x0, refs, ca.repmat(wp, 1, n)]
-        if varied:
-            vp = ca.MX.sym("variation", lay.n_variation)
-            outer.append(vp)
-            args.append(ca.repmat(vp, 1, n))
-        states, outputs = acc(*args)
-        return ca.Function("closed_loop", outer, [states, outputs], names, ["states", "outputs"])
 
     def _inputs(self, parameters: Any, variation: Any) -> tuple[list[np.ndarray], np.ndarray]:
         """The compiled loop's inputs of one run, and the controller parameters used."""
@@ -319,3 +290,62 @@ class CompiledLoop:
                 outs.append(outputs[lay.outputs["tau"], :])
             fn = self._populations[(p, threads, torque)] = ca.Function("population", ins, outs)
         return fn
+
+
+def _loop_function(loop: ClosedLoop) -> ca.Function:
+    """The closed loop of ``loop`` as one CasADi Function (``mapaccum`` of one period)."""
+    lay, s, robot, ctrl = loop.layout, loop.settings, loop.robot, loop.controller
+    varied = loop.variation is not None
+    x = ca.SX.sym("x", lay.state.size)
+    r = ca.SX.sym("r", lay.reference.size)
+    w = ca.SX.sym("w", lay.n_parameters)
+    v = ca.SX.sym("v", lay.n_variation)
+    xs, rs = lay.state.split(x), lay.reference.split(r)
+    theta, dtheta, chi = xs["theta"], xs["dtheta"], xs["chi"]
+    ref = Reference(rs["theta"], rs["dtheta"], rs["ddtheta"], rs["tau"])
+    seen, rate, seen_chi = theta, dtheta, chi
+    if varied:
+        var = split_vector(v, robot.params.n_limbs)
+        differenced = loop.variation.differenced_velocity
+        seen, rate = measure(
+            theta, dtheta, xs["measured"], var["encoder_resolution"], loop.dt, differenced
+        )
+        # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
+        seen_chi = robot.kinematic_model.fk_newton(chi, seen, 1)[0]
+    dynamics = None
+    if ctrl.needs_model:
+        model = robot.symbolic_model(ctrl.model)
+
+        def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
+            return model.terms(th, dth, chi=seen_chi)
+
+    cmd = ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
+    tau = saturate(cmd.tau, s.torque_limit)
+    f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
+    if varied:
+        tau = actuate(tau, xs["actuator"], var["torque_time_constant"], loop.dt)
+        th, dth, c, drift = varied_step(robot, loop.plant)(chi, theta, dtheta, tau - f, loop.dt, v)
+        x_next = ca.vertcat(th, dth, c, seen, tau)
+    else:
+        step = loop.plant_kind.symbolic_step(robot)
+        th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
+        x_next = ca.vertcat(th, dth, c)
+    y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, drift)
+    assert y.numel() == lay.outputs.size
+    ins, names = [x, r, w], ["x0", "reference", "parameters"]
+    if varied:
+        ins, names = [*ins, v], [*names, "variation"]
+    one = ca.Function("loop_step", ins, [x_next, y], {"cse": True})
+    n = loop.n_samples
+    acc = one.mapaccum("loop_acc", n)
+    x0 = ca.MX.sym("x0", lay.state.size)
+    refs = ca.MX.sym("reference", lay.reference.size, n)
+    wp = ca.MX.sym("parameters", lay.n_parameters)
+    outer = [x0, refs, wp]
+    args = [x0, refs, ca.repmat(wp, 1, n)]
+    if varied:
+        vp = ca.MX.sym("variation", lay.n_variation)
+        outer.append(vp)
+        args.append(ca.repmat(vp, 1, n))
+    states, outputs = acc(*args)
+    return ca.Function("closed_loop", outer, [states, outputs], names, ["states", "outputs"])

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._registry import Registry
 from ..codegen import FunctionLibrary
 from ..errors import DriftError
 
@@ -140,33 +141,33 @@ def _exact_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
     return CompiledPlant(model.library, theta0, dtheta0, chi0, "complete")
 
 
-PLANTS: dict[str, PlantKind] = {
-    "simplified": PlantKind(
+#: The plants by name.
+PLANTS: Registry[PlantKind] = Registry("plant")
+for _kind in (
+    PlantKind(
         "simplified",
         "the paper's simplified model (eqs 22-25), compiled, RK4",
         _simplified_plant,
         lambda robot: robot.simplified_model.plant_step,
         model="simplified",
     ),
-    "complete": PlantKind(
+    PlantKind(
         "complete",
         "the exact closed chain (Pinocchio on CasADi symbols, reduced), compiled, RK4",
         _exact_plant,
         lambda robot: robot.symbolic_model("complete").plant_step,
         model="complete",
     ),
-    "pinocchio": PlantKind(
+    PlantKind(
         "pinocchio",
         "the numeric closed chain (Pinocchio constraintDynamics, velocity Verlet)",
         _pinocchio_plant,
     ),
-}
-"""The plants by name."""
+):
+    PLANTS.register(_kind.name, _kind)
 
 
 def check_plant(name: str) -> str:
-    """Normalise a plant name, or raise ValueError listing the valid ones."""
-    key = str(name).lower()
-    if key not in PLANTS:
-        raise ValueError(f"unknown plant {name!r}; choose one of {', '.join(PLANTS)}")
-    return key
+    """Normalise a plant name, or raise UnknownNameError (a ValueError) listing the valid
+    ones."""
+    return PLANTS.key(name)

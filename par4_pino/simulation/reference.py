@@ -30,7 +30,7 @@ def online_dynamics(loop: ClosedLoop) -> Dynamics:
     def dynamics(theta, dtheta):
         chi = robot.forward_kinematics(theta, guess=state["chi"])
         state["chi"] = chi
-        return model.terms(chi, theta, dtheta)
+        return model.terms(theta, dtheta, chi=chi)
 
     return dynamics
 

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from ..control import Controller, make_controller
+from .._registry import Registry
+from ..control import CONTROLLERS, Controller, make_controller
 from ..errors import AssemblyModeError, DriftError
 from ..kinematics.modes import describe_mode, first_outside
 from ..params import POSE_DOF
@@ -55,17 +56,36 @@ class Engine(Protocol):
 
 
 #: The engines by name (the modules :mod:`.reference` and :mod:`.compiled` register theirs).
-ENGINES: dict[str, type] = {}
+ENGINES: Registry[type] = Registry("engine")
 
 
 def register_engine(name: str):
     """Class decorator adding an engine to :data:`ENGINES`."""
+    return ENGINES.register(name)
 
-    def register(cls: type) -> type:
-        ENGINES[name] = cls
-        return cls
 
-    return register
+#: Reference trajectories kept per robot by :func:`_reference` (one cycle is ~1.3 MB).
+REFERENCES_PER_ROBOT = 8
+
+
+def _reference(robot: Robot, spec: PickAndPlaceSpec | None) -> Trajectory:
+    """``robot.trajectory(spec)``, computed once per robot and spec (its arrays read-only:
+    loops of the same cycle share it)."""
+    try:
+        hash(spec)
+    except TypeError:  # an unhashable spec: not cached
+        return robot.trajectory(spec)
+    cache = robot.__dict__.setdefault("_references", {})
+    tr = cache.get(spec)
+    if tr is None:
+        tr = robot.trajectory(spec)
+        for value in vars(tr).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        if len(cache) >= REFERENCES_PER_ROBOT:
+            cache.pop(next(iter(cache)))
+        cache[spec] = tr
+    return tr
 
 
 @dataclass(frozen=True)
@@ -184,7 +204,8 @@ class ClosedLoop:
         controller: a name of :data:`~par4_pino.control.CONTROLLERS` or a
             :class:`~par4_pino.control.Controller` object.
         plant: a name of :data:`~par4_pino.simulation.PLANTS`.
-        robot: the robot (default: the default robot).
+        robot: the robot (default: the default robot, one per process:
+            :meth:`Robot.shared <par4_pino.robot.Robot.shared>`).
         trajectory: the reference, a :class:`Trajectory` or a :class:`PickAndPlaceSpec`
             (default: the paper's pick-and-place cycle).
         settings: saturation, initial offset and uncertainty (:class:`SimulationSettings`).
@@ -214,10 +235,13 @@ class ClosedLoop:
         from ..robot import Robot
         from .variations import PlantVariation, check_variation
 
-        self.robot = robot if robot is not None else Robot.default()
+        self.robot = robot if robot is not None else Robot.shared()
         n = self.robot.params.n_limbs
         if isinstance(controller, str):
             controller_options.setdefault("n_joints", n)
+            if getattr(CONTROLLERS.get(controller, None), "has_widths", False):
+                # joints on one sub-platform share a fuzzy controller (§IV-B)
+                controller_options.setdefault("joint_controller", self.robot.params.platform_groups)
             controller = make_controller(controller, widths=widths, **controller_options)
         elif widths is not None or controller_options:
             raise ValueError("options and widths go with a controller given by name")
@@ -235,7 +259,7 @@ class ClosedLoop:
         self.plant_kind: PlantKind = PLANTS[check_plant(plant)]
         self.settings = settings if settings is not None else SimulationSettings()
         tr = trajectory
-        self.trajectory = tr if isinstance(tr, Trajectory) else self.robot.trajectory(tr)
+        self.trajectory = tr if isinstance(tr, Trajectory) else _reference(self.robot, tr)
         self.variation: PlantVariation | None = check_variation(variation)
         n_var = 0
         if self.variation is not None:
@@ -450,8 +474,7 @@ class ClosedLoop:
         Raises:
             ValueError: an unknown engine, or one that cannot run this loop's plant.
         """
-        if name not in ENGINES:
-            raise ValueError(f"unknown engine {name!r}; choose one of {', '.join(ENGINES)}")
+        name = ENGINES.key(name)
         cache = self.__dict__.setdefault("_engines", {})
         key = (name, tuple(sorted(options.items())))
         if key not in cache:
@@ -463,16 +486,30 @@ class ClosedLoop:
         evaluates it in CasADi's virtual machine."""
         return self.engine("compiled", compiled=compiled)
 
+    def auto_engine(self) -> str:
+        """The fastest engine for this loop that gives the same answer (to the engines'
+        agreement, 1e-9 rad): ``"compiled"`` if its compiled loop is ready without compiling
+        (built in this process or cached on disk), else ``"reference"`` (compiling a new
+        loop takes 1-25 s, more than one reference run)."""
+        ctrl = self.controller
+        if self.plant_kind.symbolic_step is None:
+            return "reference"
+        if ctrl.needs_model and not isinstance(ctrl.model, str):  # a numeric model object
+            return "reference"
+        return "compiled" if ENGINES["compiled"].is_warm(self) else "reference"
+
     def run(
-        self, engine: str = "reference", parameters: Any = None, variation: Any = None
+        self, engine: str = "auto", parameters: Any = None, variation: Any = None
     ) -> SimulationResult:
-        """One run on ``engine`` (``"reference"`` or ``"compiled"``).
+        """One run on ``engine`` (``"reference"``, ``"compiled"`` or ``"auto"``).
 
         Args:
-            engine: a name of :data:`ENGINES`.
+            engine: a name of :data:`ENGINES`, or ``"auto"`` (:meth:`auto_engine`).
             parameters: the controller's parameters (default: its own).
             variation: the plant variation's numbers (default: the loop's own, if any).
         """
+        if engine == "auto":
+            engine = self.auto_engine()
         if variation is None:
             return self.engine(engine).run(parameters)
         return self.engine(engine).run(parameters, variation)

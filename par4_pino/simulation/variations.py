@@ -248,7 +248,7 @@ def varied_terms(robot: Robot, plant: str):
     def terms(chi, theta, dtheta, v):
         p = split_vector(v, n)
         mp, ip = p["payload_mass"], p["payload_inertia"]
-        M, c, g = model.terms(chi, theta, dtheta)
+        M, c, g = model.terms(theta, dtheta, chi=chi)
         J = kin.jacobian(chi, theta)
         a = kin.jdot_dtheta(chi, theta, dtheta)
         jt, jphi = J[0:3, :], J[3, :]

@@ -126,9 +126,3 @@ def tube(points: np.ndarray, radius: float, sides: int = 8) -> mg.TriangularMesh
             b0, b1 = a0 + sides, a1 + sides
             faces += [(a0, a1, b1), (a0, b1, b0)]
     return mg.TriangularMeshGeometry(vertices, np.array(faces, dtype=np.uint32))
-
-
-def hex_color(rgb) -> int:
-    """(r, g, b) in [0, 1] -> 0xRRGGBB."""
-    r, g, b = (int(round(255 * min(max(float(v), 0.0), 1.0))) for v in rgb[:3])
-    return (r << 16) | (g << 8) | b

@@ -35,6 +35,7 @@ from pinocchio.visualize import MeshcatVisualizer
 from .._io import atomic_write_text
 from ..complete import AssemblyError, generate_urdf
 from ..errors import ForwardKinematicsError, OutputError
+from ..params import POSE_DOF
 from ._scene import facing, polyline, text_label, translation, tube
 from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
 from .errors import ViewerError
@@ -378,9 +379,10 @@ class RobotViewer:
         self._check_open()
         t = _times(times)
         n = t.size
-        th = _series(theta, "theta", n, 4)
-        chis = None if chi is None else _series(chi, "chi", n, 4)
-        err = None if error is None else _series(error, "error", n, 4)
+        joints = self.robot.params.n_limbs
+        th = _series(theta, "theta", n, joints)
+        chis = None if chi is None else _series(chi, "chi", n, POSE_DOF)
+        err = None if error is None else _series(error, "error", n, joints)
         pts = None
         if path is not None:
             pts = np.asarray(path, dtype=float)

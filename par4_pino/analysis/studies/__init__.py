@@ -23,6 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..._registry import Registry
 from .attribution import AttributionStudy
 from .base import CHECKPOINT, Block, Study, StudyCheckpointError, StudyRun, run_study
 from .generalisation import GeneralisationStudy
@@ -34,13 +35,15 @@ if TYPE_CHECKING:  # pragma: no cover
     from ...robot import Robot
 
 #: The studies by name, in the report's order.
-STUDIES: dict[str, type[Study]] = {
-    AttributionStudy.name: AttributionStudy,
-    InertiaStudy.name: InertiaStudy,
-    RobustnessStudy.name: RobustnessStudy,
-    GeneralisationStudy.name: GeneralisationStudy,
-    OptimisersStudy.name: OptimisersStudy,
-}
+STUDIES: Registry[type[Study]] = Registry("study")
+for _study in (
+    AttributionStudy,
+    InertiaStudy,
+    RobustnessStudy,
+    GeneralisationStudy,
+    OptimisersStudy,
+):
+    STUDIES.register(_study.name, _study)
 
 
 def make_study(
@@ -53,9 +56,7 @@ def make_study(
     """
     from ...robot import Robot
 
-    key = str(name).lower()
-    if key not in STUDIES:
-        raise ValueError(f"unknown study {name!r}; choose one of {', '.join(STUDIES)}")
+    key = STUDIES.key(name)
     robot = robot if robot is not None else Robot.default()
     try:
         return STUDIES[key](robot, quick=quick, **options)

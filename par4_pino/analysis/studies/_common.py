@@ -12,15 +12,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..._io import output_lock
-from ..comparison import CONTROLLER_SET
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
     from ...params import RobotParameters
-
-#: The paper's controllers and the exact-model rows (Table III's):
-#: label → (controller, uses the BA widths, model of the feedforward or the online terms).
-CONTROLLERS: dict[str, tuple[str, bool, str]] = CONTROLLER_SET
 
 #: The bat-algorithm budget of the BA widths: (bats, iterations), quick and full.
 BA_BUDGET = {True: (10, 3), False: (20, 50)}

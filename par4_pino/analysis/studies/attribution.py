@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["AttributionStudy", "ctc_error_fraction", "min_time_bounds"]
 
 #: (label, controller, model) of the runs.
-CONTROLLERS = (
+RUNS = (
     ("TFPD", "tfpd", "simplified"),
     ("TFFPD", "tffpd", "simplified"),
     ("CTC", "ctc", "simplified"),
@@ -92,7 +92,7 @@ def min_time_bounds(robot, trajectory, *, offset: float, torque_limit: float, ba
     th0 = tr.theta[0] - offset
     chi0 = robot.forward_kinematics(th0, guess=tr.chi[0])
     delta = offset - band
-    M0 = model.mass_matrix(chi0, th0)
+    M0 = model.mass_matrix(th0, chi=chi0)
     k_end = int(round(BOUND_WINDOW / float(tr.spec.dt)))
     acc_d = np.max(np.abs(tr.ddtheta[: k_end + 1]), axis=0)
     a = np.zeros(len(th0))
@@ -100,8 +100,8 @@ def min_time_bounds(robot, trajectory, *, offset: float, torque_limit: float, ba
     for s in np.linspace(0.0, 1.0, 25):
         th = th0 + s * (tr.theta[k_end] - th0)
         chi = robot.forward_kinematics(th, guess=chi)
-        Minv = np.linalg.inv(model.mass_matrix(chi, th))
-        G = model.gravity(chi, th)
+        Minv = np.linalg.inv(model.mass_matrix(th, chi=chi))
+        G = model.gravity(th, chi=chi)
         a = np.maximum(a, np.abs(Minv) @ (torque_limit + np.abs(G)))
     a = a + acc_d
     return {
@@ -139,7 +139,7 @@ class AttributionStudy(
         s = SimulationSettings()
         return {
             "plants": list(self.plants()),
-            "controllers": [list(c) for c in CONTROLLERS],
+            "controllers": [list(c) for c in RUNS],
             "settings": [list(c) for c in SETTINGS],
             "initial_offset": s.initial_offset,
             "trajectory": "paper",
@@ -149,7 +149,7 @@ class AttributionStudy(
         runs = [
             f"run/{plant}/{label}/{key}"
             for plant in self.plants()
-            for label, _, model in CONTROLLERS
+            for label, _, model in RUNS
             for key, _, _ in SETTINGS
             if not (plant == "simplified" and model != "simplified")
         ]
@@ -166,7 +166,7 @@ class AttributionStudy(
             )
             return {k: v.tolist() for k, v in b.items()}
         _, plant, label, setting = key.split("/")
-        name, model = next((c[1], c[2]) for c in CONTROLLERS if c[0] == label)
+        name, model = next((c[1], c[2]) for c in RUNS if c[0] == label)
         limit, amp = next((c[1], c[2]) for c in SETTINGS if c[0] == setting)
         r = simulate(
             name,

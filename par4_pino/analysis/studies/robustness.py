@@ -33,8 +33,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..comparison import CONTROLLER_SET
 from ..figures import png_figure
-from ._common import CONTROLLERS, ba_widths, cached_loop, loop_key, quantiles, spearman
+from ._common import ba_widths, cached_loop, loop_key, quantiles, spearman
 from .base import BatWidthsStudy, Block, fmt
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -98,7 +99,7 @@ class RobustnessBatch:
 
     Args:
         robot: the robot's parameters.
-        label: a controller of :data:`~._common.CONTROLLERS`.
+        label: a controller of :data:`~par4_pino.analysis.comparison.CONTROLLER_SET`.
         widths: the BA widths (for BA-TFFPD).
         protocol: a key of :data:`PROTOCOLS`.
     """
@@ -125,7 +126,7 @@ class RobustnessBatch:
             from ...robot import Robot
             from ...simulation import ClosedLoop, PlantVariation, SimulationSettings
 
-            name, optimised, model = CONTROLLERS[self.label]
+            name, optimised, model = CONTROLLER_SET[self.label]
             offset, _ = PROTOCOLS[self.protocol]
             return ClosedLoop(
                 name,
@@ -168,7 +169,8 @@ class RobustnessStudy(
     Args:
         robot: the robot.
         runs: runs per controller and protocol (default: 20 with ``quick``, else 200).
-        controllers: a subset of :data:`~._common.CONTROLLERS` (default: every one).
+        controllers: a subset of :data:`~par4_pino.analysis.comparison.CONTROLLER_SET`
+            (default: every one).
         **options: ``quick`` (20 runs and a short BA run, 10 bats × 3 iterations; full:
             20 × 50), ``seed`` (of the sample and the bat algorithm), ``widths``, ``ba_dir``
             (:class:`~.base.BatWidthsStudy`).
@@ -188,11 +190,11 @@ class RobustnessStudy(
         if self.runs < 2:
             raise ValueError(f"runs must be at least 2, got {runs!r}")
         self.chunk = 20 if quick else 50
-        self.controllers = list(CONTROLLERS) if controllers is None else list(controllers)
-        bad = [c for c in self.controllers if c not in CONTROLLERS]
+        self.controllers = list(CONTROLLER_SET) if controllers is None else list(controllers)
+        bad = [c for c in self.controllers if c not in CONTROLLER_SET]
         if bad or not self.controllers:
             raise ValueError(
-                f"controllers must be a non-empty subset of {', '.join(CONTROLLERS)}, got "
+                f"controllers must be a non-empty subset of {', '.join(CONTROLLER_SET)}, got "
                 f"{controllers!r}"
             )
 
