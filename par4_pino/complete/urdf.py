@@ -40,11 +40,12 @@ Two variants share every name and frame:
   ends), the inner arm is a thin rod (m_b b²/3 about its actuated axis), the shaft has no
   inertia.
 
-The generated files ship inside the package (``par4_pino/urdf/``, package data, so a wheel
-carries them: :data:`URDF_DIR`); ``par4 urdf OUTDIR`` writes them for any robot. In a source
-checkout, ``python -m par4_pino.complete.urdf`` regenerates the committed copies (``--check``
-compares); from an installed package it needs ``--out DIR``, it never writes into the
-installation.
+The generated files of the default robot are committed twice in a source checkout: in
+``urdf/`` at the repository's top (:data:`TOP_URDF_DIR`, where the design card draws them)
+and in ``par4_pino/urdf/`` (package data, so a wheel carries them: :data:`URDF_DIR`);
+``par4 urdf OUTDIR`` writes them for any robot. In a source checkout,
+``python -m par4_pino.complete.urdf`` regenerates both copies (``--check`` compares); from an
+installed package it needs ``--out DIR``, it never writes into the installation.
 """
 
 from __future__ import annotations
@@ -69,6 +70,8 @@ URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 URDF_FILE = "par4_pino.urdf"
 URDF_LUMPED_FILE = "par4_pino_lumped.urdf"
 CLOSURES_FILE = "par4_pino.closures.json"
+#: The top-level copy of a source checkout (``urdf/`` beside ``pyproject.toml``).
+TOP_URDF_DIR = URDF_DIR.parents[1] / "urdf"
 
 #: The limbs, 1-based (the robot's count, :data:`~par4_pino.params.N_LIMBS`).
 LIMBS = tuple(range(1, N_LIMBS + 1))
@@ -505,8 +508,8 @@ def write_urdf(
 
     Args:
         params: the robot; the default robot if None.
-        directory: where to write (created if missing); None: the committed files of a
-            source checkout (:func:`source_checkout_dir`).
+        directory: where to write (created if missing); None: both committed copies of a
+            source checkout (:func:`source_checkout_dir` and :data:`TOP_URDF_DIR`).
 
     Returns:
         The paths written.
@@ -516,8 +519,12 @@ def write_urdf(
             written.
     """
     params = load_robot() if params is None else params
-    out = source_checkout_dir() if directory is None else output_dir(directory)
-    return [atomic_write_text(out / f, text) for f, text in generated_files(params).items()]
+    if directory is None:  # both committed copies: the package's and the top-level one
+        outs = [source_checkout_dir(), output_dir(TOP_URDF_DIR)]
+    else:
+        outs = [output_dir(directory)]
+    files = generated_files(params).items()
+    return [atomic_write_text(out / f, text) for out in outs for f, text in files]
 
 
 def stale_files(
@@ -558,6 +565,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = load_robot(args.robot)
         if args.check:
             stale = stale_files(params, args.out)
+            if args.out is None and TOP_URDF_DIR.is_dir():  # a checkout's top-level copy too
+                stale += [f"urdf/{f}" for f in stale_files(params, TOP_URDF_DIR)]
             if stale:
                 sys.stderr.write(f"{ap.prog}: out of date: {', '.join(stale)}\n")
                 return 1
