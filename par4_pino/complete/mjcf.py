@@ -19,7 +19,12 @@ mass, inertias and visual shapes are those of the URDF by construction:
   constraints (3-D points, like the Pinocchio model's), the screw is a joint equality
   ``helix_lift = −(h/2π) · helix`` (``polycoef``, the URDF's ``<mimic>``);
 * the four actuators are ``<motor>`` elements on ``theta1`` … ``theta4`` (control = torque
-  [N m], unlimited); contacts are disabled (the geoms are visual only,
+  [N m]) limited to the peak torque of ``params.actuators``: ``ctrlrange`` clips the command
+  and ``forcerange`` the force, both ±``peak_torque`` (MuJoCo has no speed-dependent limit;
+  the torque-speed envelope is the planner's, not the MJCF's); the reflected rotor inertia
+  N² J_r is each ``theta{i}`` joint's ``armature`` (the URDF's ``rotor{i}`` links are left
+  out, MuJoCo adds the armature to the joint's diagonal of M); a payload is the URDF's
+  ``payload`` link, a body welded to the shaft; contacts are disabled (the geoms are visual only,
   ``inertiafromgeom="false"``);
 * a keyframe ``home`` holds an assembled configuration (loops closed), so a user's
   ``mj_resetDataKeyframe(model, data, 0)`` starts consistent.
@@ -152,7 +157,8 @@ def _is_identity(origin: ET.Element | None) -> bool:
 class _Converter:
     """URDF tree (ElementTree) → MJCF ``<worldbody>`` of the package's conventions."""
 
-    def __init__(self, urdf: ET.Element):
+    def __init__(self, urdf: ET.Element, armature: dict[str, float] | None = None):
+        self.armature = armature or {}
         self.links = {e.get("name"): e for e in urdf.iter("link")}
         self.materials = {
             m.get("name"): m.find("color").get("rgba")
@@ -217,11 +223,10 @@ class _Converter:
         if kind is None:
             raise ValueError(f"joint {joint.get('name')}: type {joint.get('type')!r} unsupported")
         axis = joint.find("axis")
-        ET.SubElement(
-            body,
-            "joint",
-            {"name": joint.get("name"), "type": kind, "axis": _v(_floats(axis.get("xyz")))},
-        )
+        attrs = {"name": joint.get("name"), "type": kind, "axis": _v(_floats(axis.get("xyz")))}
+        if self.armature.get(joint.get("name"), 0.0) > 0.0:
+            attrs["armature"] = _f(self.armature[joint.get("name")])
+        ET.SubElement(body, "joint", attrs)
 
     # -- the tree
     def link(self, name: str, body: ET.Element) -> None:
@@ -298,8 +303,9 @@ def generate_mjcf(
     Returns:
         The document, deterministic for given arguments.
     """
-    urdf = ET.fromstring(generate_urdf(params))
-    conv = _Converter(urdf)
+    urdf = ET.fromstring(generate_urdf(params, rotors=False))
+    acts = params.actuators
+    conv = _Converter(urdf, dict(zip(ACTUATED_JOINTS, acts.reflected_inertia.tolist())))
     root = ET.Element("mujoco", {"model": urdf.get("name")})
     root.append(
         ET.Comment(
@@ -337,8 +343,19 @@ def generate_mjcf(
             polycoef=_v((0.0, mult, 0.0, 0.0, 0.0)),
         )
     act = _subelement(root, "actuator")
-    for name in ACTUATED_JOINTS:
-        _subelement(act, "motor", name=name, joint=name, gear="1")
+    for name, peak in zip(ACTUATED_JOINTS, acts.peak_torque):
+        limit = _v((-peak, peak))
+        _subelement(
+            act,
+            "motor",
+            name=name,
+            joint=name,
+            gear="1",
+            ctrllimited="true",
+            ctrlrange=limit,
+            forcelimited="true",
+            forcerange=limit,
+        )
     if home_qpos is not None:
         keys = _subelement(root, "keyframe")
         _subelement(keys, "key", name="home", qpos=_v(np.asarray(home_qpos, dtype=float)))

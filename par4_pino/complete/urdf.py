@@ -20,6 +20,12 @@ Tree (joint names in ``code``; limb ``i`` = 1..4, rod side ``s`` = ``plus``/``mi
                       └─ helix_lift  prismatic along z, mimic helix × (−h/2π) → upper_platform
                           └─ fixed → upper_centre, C{i}, C{i}_s   (limbs on the upper one)
 
+With a payload (``params.payload``) a link ``payload`` hangs on a fixed joint at the shaft's
+tip (0, 0, −shaft_length); with rotor inertias (``params.actuators``) a massless link
+``rotor{i}`` sits on a fixed joint at the origin of each ``arm{i}`` with I_zz = N² J_r about
+the joint axis. Both are written only when non-zero, so the files of a robot without them are
+unchanged; Pinocchio's parser merges them into the shaft and the arms.
+
 Each rod hangs from its arm by a universal joint written as two revolutes (u1 about u_i, the
 parallelogram's hinge direction; u2 about the rotated y), so a rod cannot spin about its own
 axis and the loops close with 3-D points at ``rod{i}_s_end`` ≡ ``C{i}_s`` (C_i ± (w/2) u_i).
@@ -166,6 +172,33 @@ def body_inertias(params: RobotParameters, *, lumped: bool) -> dict[str, tuple]:
         (m_up * R**2 / 4, m_up * R**2 / 4, m_up * R**2 / 2),
     )
     out["shaft"] = (plat.shaft_mass, (0.0, 0.0, -plat.shaft_length / 2.0), shaft)
+    out.update(extra_inertias(params))
+    return out
+
+
+def extra_inertias(params: RobotParameters) -> dict[str, tuple]:
+    """The payload and rotor bodies, as in :func:`body_inertias`; only the non-zero ones.
+
+    * ``payload``: mass m_p at its link's origin, the shaft's tip (0, 0, −shaft_length in
+      the shaft frame), I_zz = ``payload.inertia_zz``, I_xx = I_yy = I_zz/2 (a thin disc:
+      the shaft only turns about z, so they never act; the disc keeps the triangle
+      inequality MuJoCo checks);
+    * ``rotor{i}``: no mass, I_zz = N² J_r about the axis u_i of ``arm{i}`` (the rotor turns
+      N times faster about the fixed joint axis: kinetic energy ½ N² J_r θ̇_i²), I_xx = I_yy
+      = I_zz/2 (never act either: the arm only turns about u_i).
+    """
+    out: dict[str, tuple] = {}
+    pay = params.payload
+    if not pay.is_zero:
+        izz = pay.inertia_zz
+        out["payload"] = (
+            pay.mass,
+            (0.0, 0.0, 0.0),
+            (izz / 2.0, izz / 2.0, izz),
+        )
+    for i, j in zip(LIMBS, params.actuators.reflected_inertia):
+        if j > 0.0:
+            out[f"rotor{i}"] = (0.0, (0.0, 0.0, 0.0), (j / 2.0, j / 2.0, float(j)))
     return out
 
 
@@ -275,13 +308,15 @@ def _sphere(radius: float) -> str:
 _X_ALONG = (0.0, math.pi / 2.0, 0.0)  # rpy turning a URDF cylinder's z-axis onto x
 
 
-def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
+def generate_urdf(params: RobotParameters, *, lumped: bool = False, rotors: bool = True) -> str:
     """The URDF text of the open-chain tree (see the module docstring for the structure).
 
     Args:
         params: the robot.
         lumped: write the simplified model's mass distribution (rods as end point masses,
             thin inner arm, massless-inertia shaft) instead of solid bodies.
+        rotors: write the ``rotor{i}`` links of non-zero rotor inertias (the MJCF writes
+            them as joint ``armature`` instead).
 
     Returns:
         The URDF document, deterministic for given parameters (byte-stable).
@@ -338,6 +373,9 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
         W.joint(
             f"theta{i}", "revolute", f"A{i}", f"arm{i}", axis=(0, 0, 1), limit=(-math.pi, math.pi)
         )
+        if rotors and f"rotor{i}" in inert:
+            W.link(f"rotor{i}", inertial=inert[f"rotor{i}"])
+            W.joint(f"rotor{i}_fixed", "fixed", f"arm{i}", f"rotor{i}")
         W.frame(f"B{i}", f"arm{i}", (b, 0.0, 0.0))
         for s, sign in zip(SIDES, (1.0, -1.0)):
             W.frame(f"B{i}_{s}", f"arm{i}", (b, 0.0, sign * w / 2))
@@ -397,6 +435,13 @@ def generate_urdf(params: RobotParameters, *, lumped: bool = False) -> str:
         limit=(-2 * math.pi, 2 * math.pi),
     )
     W.frame("end_effector", "shaft")
+    if "payload" in inert:
+        W.link(
+            "payload",
+            inertial=inert["payload"],
+            visuals=[(_sphere(2 * r_shaft), "shaft_yellow", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))],
+        )
+        W.joint("payload_fixed", "fixed", "shaft", "payload", (0.0, 0.0, -plat.shaft_length))
     W.link(HELIX_NUT_LINK)
     W.joint(
         HELIX_JOINT,

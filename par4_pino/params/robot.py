@@ -10,7 +10,7 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +112,145 @@ class PlatformParameters:
     shaft_length: float
 
 
+#: Defaults of the ``[actuators]`` section (assumptions, see ``docs/parameters.md``): the
+#: paper's saturation torque (Fig. 12), a continuous torque of about a third of it, a joint
+#: speed limit well above the paper's cycle, direct drive and no rotor inertia.
+ACTUATOR_DEFAULTS: dict[str, float | None] = {
+    "peak_torque": 100.0,
+    "continuous_torque": 35.0,
+    "max_speed": 30.0,
+    "knee_speed": None,
+    "gear_ratio": 1.0,
+    "rotor_inertia": 0.0,
+}
+
+
+def _per_joint(name: str, value: Any, *, positive: bool, n: int = N_LIMBS) -> tuple[float, ...]:
+    """One number for all joints or ``n`` numbers (one per joint), checked: finite, within
+    :data:`MAX_MAGNITUDE`, positive (``positive``) or not negative."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, list | tuple):
+        if len(value) != n:
+            raise ParameterError(
+                name, f"expected one number or {n} (one per joint), got {len(value)}"
+            )
+        items = [(v, f" (joint {k + 1})") for k, v in enumerate(value)]
+    else:
+        items = [(value, "")] * n
+    out = []
+    for v, where in items:
+        f = _check_value(name, "pos" if positive else "nonneg", v, None, where)
+        out.append(f)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class ActuatorParameters:
+    """The joint actuators, at the joint (after the gear): section ``[actuators]``.
+
+    Each field is one value per joint (the file may give one number for all). Constructed
+    values are validated and normalised to tuples of floats.
+
+    Attributes:
+        peak_torque: |τ| the drive can give [N m], (n,); the paper's 100 N m (Fig. 12).
+        continuous_torque: RMS torque sustainable without overheating [N m], (n,).
+        max_speed: largest joint speed [rad/s], (n,); no torque beyond it.
+        knee_speed: speed [rad/s] up to which the peak torque is available, (n,), or None
+            (flat peak up to ``max_speed``); beyond it the limit falls linearly to 0 at
+            ``max_speed``.
+        gear_ratio: N, motor turns per joint turn, (n,).
+        rotor_inertia: J_r, motor-side rotor inertia [kg m²], (n,); N² J_r adds to each
+            actuated joint's inertia in every model and plant.
+
+    Raises:
+        ParameterError: naming ``actuators.<field>`` and the reason (not a number, not
+            finite, not positive, negative inertia, wrong count, knee ≥ max speed,
+            continuous above peak).
+    """
+
+    peak_torque: tuple[float, ...] = (100.0,) * N_LIMBS
+    continuous_torque: tuple[float, ...] = (35.0,) * N_LIMBS
+    max_speed: tuple[float, ...] = (30.0,) * N_LIMBS
+    knee_speed: tuple[float, ...] | None = None
+    gear_ratio: tuple[float, ...] = (1.0,) * N_LIMBS
+    rotor_inertia: tuple[float, ...] = (0.0,) * N_LIMBS
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None and f.name == "knee_speed":
+                continue
+            norm = _per_joint(f"actuators.{f.name}", v, positive=f.name != "rotor_inertia")
+            object.__setattr__(self, f.name, norm)
+        for k in range(N_LIMBS):
+            if self.continuous_torque[k] > self.peak_torque[k]:
+                raise ParameterError(
+                    "actuators.continuous_torque",
+                    f"joint {k + 1}: must not exceed actuators.peak_torque "
+                    f"({self.peak_torque[k]:g} N m), got {self.continuous_torque[k]:g} N m",
+                )
+            if self.knee_speed is not None and not self.knee_speed[k] < self.max_speed[k]:
+                raise ParameterError(
+                    "actuators.knee_speed",
+                    f"joint {k + 1}: must be less than actuators.max_speed "
+                    f"({self.max_speed[k]:g} rad/s), got {self.knee_speed[k]:g} rad/s",
+                )
+
+    @property
+    def reflected_inertia(self) -> np.ndarray:
+        """N² J_r, the rotor inertia seen at each joint [kg m²], (n,)."""
+        return np.asarray(self.gear_ratio) ** 2 * np.asarray(self.rotor_inertia)
+
+    def torque_limit(self, dtheta: Any) -> np.ndarray:
+        """The envelope: largest |τ| [N m] available at joint speeds θ̇ [rad/s], (..., n).
+
+        Symmetric in |θ̇|: the peak torque up to the knee (or up to ``max_speed`` without a
+        knee), then falling linearly to 0 at ``max_speed``; 0 beyond ``max_speed``.
+        """
+        w = np.abs(np.asarray(dtheta, dtype=float))
+        if w.shape[-1:] != (N_LIMBS,):
+            raise ValueError(f"dtheta must have shape (..., {N_LIMBS}), got {w.shape}")
+        peak, top = np.asarray(self.peak_torque), np.asarray(self.max_speed)
+        if self.knee_speed is None:
+            lim = np.where(w <= top, peak, 0.0)
+        else:
+            knee = np.asarray(self.knee_speed)
+            falling = peak * (top - w) / (top - knee)
+            lim = np.where(w <= knee, peak, np.clip(falling, 0.0, None))
+        return np.where(np.isnan(w), np.nan, lim)
+
+
+@dataclass(frozen=True)
+class PayloadParameters:
+    """What the end-effector carries: section ``[payload]``.
+
+    The payload is rigid on the shaft axis (at the tool tip, ``platform.shaft_length``
+    below the lower sub-platform) and turns with φ.
+
+    Attributes:
+        mass: [kg], ≥ 0.
+        inertia_zz: its I_zz about the end-effector (φ) axis [kg m²], ≥ 0.
+
+    Raises:
+        ParameterError: naming ``payload.mass`` or ``payload.inertia_zz`` (not a number,
+            not finite, negative).
+    """
+
+    mass: float = 0.0
+    inertia_zz: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = _check_value(f"payload.{f.name}", "nonneg", getattr(self, f.name), None)
+            object.__setattr__(self, f.name, v)
+
+    @property
+    def is_zero(self) -> bool:
+        """True if the payload has neither mass nor inertia."""
+        return self.mass == 0.0 and self.inertia_zz == 0.0
+
+
 @dataclass(frozen=True)
 class RobotParameters:
     """Everything that describes one robot. Build with :func:`load_robot`.
@@ -121,6 +260,8 @@ class RobotParameters:
         base, arms, platform: the parts, see their classes.
         gravity: g [m/s²], acting along −z.
         source: the file it was read from (not part of the robot's identity).
+        actuators: the joint drives (limits, gear, rotor), :class:`ActuatorParameters`.
+        payload: what the end-effector carries, :class:`PayloadParameters`.
     """
 
     name: str
@@ -129,6 +270,8 @@ class RobotParameters:
     platform: PlatformParameters
     gravity: float
     source: str | None = field(default=None, compare=False)
+    actuators: ActuatorParameters = field(default_factory=ActuatorParameters)
+    payload: PayloadParameters = field(default_factory=PayloadParameters)
 
     # ----- derived geometry (numpy, read-only views recomputed on demand) -----
     @property
@@ -189,9 +332,27 @@ class RobotParameters:
         return d
 
     def fingerprint(self) -> str:
-        """A short hash of the robot's identity (used in cache keys)."""
-        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        """A short hash of the robot's identity (used in cache keys).
+
+        ``actuators`` and ``payload`` enter only when they differ from their defaults, so a
+        robot that does not use them keeps the fingerprint (and the compiled caches) it had
+        before the sections existed.
+        """
+        d = self.to_dict()
+        for key, default in (("actuators", ActuatorParameters()), ("payload", PayloadParameters())):
+            if getattr(self, key) == default:
+                d.pop(key)
+        blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+    def with_payload(self, mass: float, inertia_zz: float = 0.0) -> RobotParameters:
+        """The same robot carrying a payload of ``mass`` [kg] and ``inertia_zz`` [kg m²].
+
+        Raises:
+            ParameterError: a negative, NaN or infinite value (naming ``payload.mass`` or
+                ``payload.inertia_zz``).
+        """
+        return replace(self, payload=PayloadParameters(mass=mass, inertia_zz=inertia_zz))
 
 
 def _rz(a: float) -> np.ndarray:
@@ -239,8 +400,29 @@ _SCHEMA: dict[str, dict[str, str]] = {
 }
 
 
-def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
-    def num(v: Any, what: str = "") -> float:
+#: Sections a file may leave out: name -> their keys (the defaults are the classes').
+_OPTIONAL_SECTIONS: dict[str, tuple[str, ...]] = {
+    "actuators": tuple(ACTUATOR_DEFAULTS),
+    "payload": ("mass", "inertia_zz"),
+}
+
+
+def _optional_section(data: dict[str, Any], section: str, cls: type, source: str | None) -> Any:
+    """The dataclass ``cls`` of the optional ``section`` (its defaults where absent)."""
+    table = data.get(section, {})
+    if not isinstance(table, dict):
+        raise ParameterError(section, "expected a table", source)
+    for key in table:
+        if key not in _OPTIONAL_SECTIONS[section]:
+            raise ParameterError(f"{section}.{key}", "unknown field", source)
+    try:
+        return cls(**table)
+    except ParameterError as exc:
+        raise ParameterError(exc.field, exc.reason, source) from None
+
+
+def _check_value(name: str, kind: str, value: Any, src: str | None, where: str = "") -> Any:
+    def num(v: Any, what: str = where) -> float:
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise ParameterError(name, f"expected a number{what}, got {_brief(v)}", src)
         try:
@@ -265,11 +447,11 @@ def _check_value(name: str, kind: str, value: Any, src: str | None) -> Any:
     if kind in ("pos", "nonneg", "real"):
         v = num(value)
         if kind == "pos" and v <= 0:
-            raise ParameterError(name, f"must be positive, got {v!r}", src)
+            raise ParameterError(name, f"must be positive{where}, got {v!r}", src)
         if kind == "pos" and v < MIN_POSITIVE:
-            raise ParameterError(name, f"must be at least {MIN_POSITIVE:g}, got {v!r}", src)
+            raise ParameterError(name, f"must be at least {MIN_POSITIVE:g}{where}, got {v!r}", src)
         if kind == "nonneg" and v < 0:
-            raise ParameterError(name, f"must not be negative, got {v!r}", src)
+            raise ParameterError(name, f"must not be negative{where}, got {v!r}", src)
         return v
     if not isinstance(value, list):
         raise ParameterError(
@@ -320,7 +502,7 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
     if not isinstance(data, dict):
         raise ParameterError("<root>", "expected a table", source)
     for key in data:
-        if key not in _SCHEMA and key not in _SCHEMA[""]:
+        if key not in _SCHEMA and key not in _SCHEMA[""] and key not in _OPTIONAL_SECTIONS:
             raise ParameterError(key, "unknown field", source)
     vals: dict[str, Any] = {}
     for section, keys in _SCHEMA.items():
@@ -374,6 +556,8 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
         platform=platform,
         gravity=vals["environment.gravity"],
         source=source,
+        actuators=_optional_section(data, "actuators", ActuatorParameters, source),
+        payload=_optional_section(data, "payload", PayloadParameters, source),
     )
     check_home_pose(params)
     return params

@@ -9,6 +9,13 @@ Assumptions of the paper, kept exactly:
 * the sub-platforms translate; their masses are m_up + 2m_l and m_low + 2m_l (eqs 15, 17);
   the end-effector's rotational inertia is ignored.
 
+Payload and actuators (``params.payload``, ``params.actuators``; both zero by default, the
+paper's model). A payload m_p moves with the end-effector, which translates with the lower
+sub-platform: m_low' gains m_p. Its I_zz,p turns with φ: the lower sub-platform's weight
+becomes m_low' diag(1, 1, 1, 0) + I_zz,p e₄e₄ᵀ (the robot's own shaft inertia stays ignored,
+as in the paper). A rotor of inertia J_r behind a gear N spins about the fixed joint axis at
+N θ̇_i: N² J_r adds to the diagonal of M, beside I_b.
+
 Then (eqs 22–25), with M_k = m_k' diag(1, 1, 1, 0) and J_k from eq (11):
 
 .. math::
@@ -49,9 +56,14 @@ class SimplifiedModel:
         n_up = float(np.sum(params.on_upper))
         #: Lumped sub-platform masses m_k' = m_k + n_k m_l [kg] (eqs 15, 17).
         self.m_up = plat.upper_mass + n_up * arms.rod_mass
-        self.m_low = plat.lower_mass + (n - n_up) * arms.rod_mass
+        self.m_low = plat.lower_mass + (n - n_up) * arms.rod_mass + params.payload.mass
+        #: The payload's I_zz about the φ axis [kg m²] (0: the paper's model).
+        self.i_payload = params.payload.inertia_zz
         #: Arm inertia about its axis, elbow masses included [kg m²] (eq 16).
         self.i_b = arms.inner_mass * arms.inner_length**2 / 3 + arms.rod_mass * arms.inner_length**2
+        #: Reflected rotor inertias N² J_r per joint [kg m²], or None when all are zero.
+        rotor = params.actuators.reflected_inertia
+        self.i_rotor = ca.DM(rotor) if np.any(rotor) else None
         #: Mass acting at the arm's potential lever b (eq 14): m_b/2 + m_l [kg].
         self.m_arm = 0.5 * arms.inner_mass + arms.rod_mass
         self.g = params.gravity
@@ -69,7 +81,20 @@ class SimplifiedModel:
         """
         S = self._sel
         T_up = self.kin.t_up()
-        return self.m_low * S + self.m_up * T_up.T @ T_up
+        W = self.m_low * S + self.m_up * T_up.T @ T_up
+        if self.i_payload:
+            W = W + ca.diag(ca.DM([0, 0, 0, self.i_payload]))
+        return W
+
+    def _arm_inertia(self, ddtheta):
+        """(I_b + N² J_r) θ̈ [N m] (eq 16, plus the reflected rotor inertias)."""
+        out = self.i_b * ddtheta
+        return out if self.i_rotor is None else out + self.i_rotor * ddtheta
+
+    def _arm_inertia_matrix(self) -> ca.DM:
+        """I_b I₄ + diag(N² J_r) [kg m²]."""
+        eye = self.i_b * ca.DM.eye(self.kin.n_limbs)
+        return eye if self.i_rotor is None else eye + ca.diag(self.i_rotor)
 
     @property
     def weight_gravity(self) -> ca.DM:
@@ -87,9 +112,10 @@ class SimplifiedModel:
         return self.m_arm * self.g * ca.vertcat(*lever)
 
     def mass_matrix(self, chi: ca.SX, theta: ca.SX) -> ca.SX:
-        """M = J_lowᵀ M_low J_low + J_upᵀ M_up J_up + I_b (eq 23), 4×4 [kg m²]."""
+        """M = J_lowᵀ M_low J_low + J_upᵀ M_up J_up + I_b (eq 23), 4×4 [kg m²]
+        (+ diag(N² J_r) with rotor inertias)."""
         J = self.kin.jacobian(chi, theta)
-        return J.T @ self.weight @ J + self.i_b * ca.DM.eye(self.kin.n_limbs)
+        return J.T @ self.weight @ J + self._arm_inertia_matrix()
 
     def jacobian_rates(self, chi, theta, dtheta) -> tuple[ca.SX, ca.SX]:
         """J̇_low and J̇_up (eq 18): total time derivatives along θ̇ with χ̇ = J θ̇."""
@@ -147,7 +173,7 @@ class SimplifiedModel:
         J = self.kin.jacobian(chi, theta)
         a = self.kin.jdot_dtheta(chi, theta, dtheta)
         plat = J.T @ (self.weight @ (J @ ddtheta + a) + self.weight_gravity)
-        return plat + self.i_b * ddtheta + self._arm_gravity(theta)
+        return plat + self._arm_inertia(ddtheta) + self._arm_gravity(theta)
 
     def forward_dynamics(self, chi, theta, dtheta, tau) -> ca.SX:
         """θ̈ = M⁻¹(τ − C θ̇ − G), 4×1 [rad/s²]."""
