@@ -16,7 +16,15 @@ import warnings
 from collections.abc import Sequence
 
 from par4_pino._version import __version__
-from par4_pino.cli._core import PROG, REGISTRY, Context, Parser, UsageError, command
+from par4_pino.cli._core import (
+    PROG,
+    REGISTRY,
+    Context,
+    Parser,
+    UsageError,
+    command,
+    payload_mass,
+)
 from par4_pino.errors import Par4Error
 
 __all__ = ["COMMAND_MODULES", "Context", "UsageError", "build_parser", "command", "main"]
@@ -50,6 +58,14 @@ def _global_options(parser: argparse.ArgumentParser, default: object) -> None:
         metavar="FILE",
         default=default,
         help="robot parameter file (TOML; default: the shipped default_robot.toml)",
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="KG",
+        type=payload_mass,
+        default=default,
+        help="payload mass [kg] carried by the end-effector, replacing the robot file's "
+        "payload.mass (its payload.inertia_zz is kept)",
     )
     parser.add_argument(
         "--debug",
@@ -113,7 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-    ctx = Context(args.robot)
+    ctx = Context(args.robot, payload=args.payload)
     with warnings.catch_warnings():
         if not args.debug:
             warnings.showwarning = _warning_line

@@ -285,12 +285,29 @@ class ClosedOutput(io.TextIOBase):
         raise OSError(errno.EBADF, "standard output is closed")
 
 
+def payload_mass(text: str) -> float:
+    """argparse type of ``--payload KG``: a finite mass ≥ 0 [kg], else one line (exit 2)."""
+    from par4_pino.params import PayloadParameters
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a mass in kg, got {text!r}") from None
+    try:
+        return PayloadParameters(mass=value).mass
+    except ValueError as exc:
+        reason = getattr(exc, "reason", str(exc))
+        raise argparse.ArgumentTypeError(f"{reason} (a payload mass in kg)") from None
+
+
 class Context:
     """What a command needs beyond its arguments: the robot (loaded on first use), streams.
 
     Args:
         robot_file: the ``--robot`` parameter file, or None for the shipped default robot.
         stdout, stderr: the output streams (default: ``sys.stdout`` and ``sys.stderr``).
+        payload: the ``--payload`` mass [kg], replacing the robot's ``payload.mass`` (its
+            ``payload.inertia_zz`` kept); None keeps the robot's payload.
     """
 
     def __init__(
@@ -298,7 +315,10 @@ class Context:
         robot_file: str | Path | None = None,
         stdout: IO[str] | None = None,
         stderr: IO[str] | None = None,
+        *,
+        payload: float | None = None,
     ):
+        self.payload = payload
         self.robot_file = None if robot_file is None else Path(robot_file)
         self.stdout = stdout if stdout is not None else (sys.stdout or ClosedOutput())
         self.stderr = stderr if stderr is not None else (sys.stderr or io.StringIO())
@@ -308,9 +328,11 @@ class Context:
         """The robot of ``--robot`` (or the default robot); raises ParameterError if bad."""
         from par4_pino.robot import Robot
 
-        if self.robot_file is None:
-            return Robot.default()
-        return Robot.from_file(self.robot_file)
+        robot = Robot.default() if self.robot_file is None else Robot.from_file(self.robot_file)
+        if self.payload is None:
+            return robot
+        params = robot.params
+        return Robot(params.with_payload(self.payload, params.payload.inertia_zz))
 
     def note(self, text: str) -> None:
         """One line of commentary on stderr (``par4: ...``), kept out of stdout's data."""

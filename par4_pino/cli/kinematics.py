@@ -47,6 +47,14 @@ PARAMETER_UNITS: dict[str, str] = {
     "platform.shaft_inertia": "kg m^2",
     "platform.shaft_length": "m",
     "gravity": "m/s^2",
+    "actuators.peak_torque": "N m",
+    "actuators.continuous_torque": "N m",
+    "actuators.max_speed": "rad/s",
+    "actuators.knee_speed": "rad/s",
+    "actuators.gear_ratio": "",
+    "actuators.rotor_inertia": "kg m^2",
+    "payload.mass": "kg",
+    "payload.inertia_zz": "kg m^2",
 }
 
 #: Optional extras whose packages ``par4 info`` reports too.
@@ -123,6 +131,8 @@ def check_value(ctx: Context) -> dict[str, Any]:
 def _format_value(value: Any, unit: str | None) -> str:
     if isinstance(value, str):
         return value
+    if value is None:
+        return "none"
     if unit == "rad":
         value, unit = np.degrees(np.asarray(value, dtype=float)).tolist(), "deg"
     return f"{_nested(value)} {unit}".rstrip()
