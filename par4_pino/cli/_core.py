@@ -41,6 +41,7 @@ from par4_pino._checks import check_finite
 from par4_pino._io import to_plain
 
 if TYPE_CHECKING:  # pragma: no cover
+    from par4_pino.params import RobotParameters
     from par4_pino.robot import Robot
 
 PROG = "par4"
@@ -331,8 +332,19 @@ class Context:
         robot = Robot.default() if self.robot_file is None else Robot.from_file(self.robot_file)
         if self.payload is None:
             return robot
-        params = robot.params
-        return Robot(params.with_payload(self.payload, params.payload.inertia_zz))
+        return Robot(self._with_payload(robot.params))
+
+    def parameters(self) -> RobotParameters:
+        """The parameters of ``--robot`` (or the default robot) with ``--payload`` applied,
+        without building a :class:`Robot` (for commands that compile nothing)."""
+        from par4_pino.params import load_robot
+
+        return self._with_payload(load_robot(self.robot_file))
+
+    def _with_payload(self, params: RobotParameters) -> RobotParameters:
+        if self.payload is None:
+            return params
+        return params.with_payload(self.payload, params.payload.inertia_zz)
 
     def note(self, text: str) -> None:
         """One line of commentary on stderr (``par4: ...``), kept out of stdout's data."""

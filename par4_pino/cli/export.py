@@ -1,7 +1,7 @@
 """``par4 urdf``, ``par4 mjcf``: the robot's files for other tools (Pinocchio, yourdfpy, ROS
 tools, MuJoCo).
 
-Both read only the parameter file (``--robot``): no model is compiled.
+Both read only the parameter file (``--robot``, ``--payload``): no model is compiled.
 """
 
 from __future__ import annotations
@@ -13,9 +13,7 @@ from par4_pino.cli._core import Context, command, finite_float
 
 
 def _params(ctx: Context):
-    from par4_pino.params import load_robot
-
-    return load_robot(ctx.robot_file)
+    return ctx.parameters()  # --robot, with --payload applied
 
 
 def _report(ctx: Context, what: str, paths: list[Path]) -> None:
@@ -64,8 +62,10 @@ def mjcf(args: argparse.Namespace, ctx: Context) -> int:
 
     Write the robot as a MuJoCo model: the URDF's bodies and inertias, the eight loop closures
     as <connect> equalities, the helical pair as a joint equality (polycoef), motors on
-    theta1..theta4 (control = torque [N m]), options chosen for accuracy (RK4 at 1e-4 s,
-    Newton solver, stiff equalities) and the keyframe 'home', assembled at --home.
+    theta1..theta4 (control = torque [N m], clipped to +-actuators.peak_torque by ctrlrange
+    and forcerange), the reflected rotor inertia as joint armature, a payload body (--payload
+    or the file's [payload]), options chosen for accuracy (RK4 at 1e-4 s, Newton solver,
+    stiff equalities) and the keyframe 'home', assembled at --home.
     """
     from par4_pino.complete.mjcf import write_mjcf
 
