@@ -52,8 +52,8 @@ class WorkspaceError(Par4Error, ValueError):
         limb: 1-based limb number, or None when no single limb is to blame.
         pose: the pose χ = (x, y, z, φ) [m, m, m, rad] that was asked for.
         time: the trajectory time [s] if the pose came from a trajectory, else None.
-        mode: the assembly mode of the pose when it is not the working one
-            (:data:`par4_pino.kinematics.ASSEMBLY_MODES`), else None.
+        mode: the condition of the pose when it is not the robot's: another assembly mode or
+            an interference (:data:`par4_pino.kinematics.POSE_CONDITIONS`), else None.
     """
 
     def __init__(
@@ -74,7 +74,8 @@ class WorkspaceError(Par4Error, ValueError):
         extra = f": {detail}" if detail else ""
         if self.limb is None:
             super().__init__(
-                f"pose chi = {pose_txt}{at} is outside the working assembly mode ('{mode}'){extra}"
+                f"pose chi = {pose_txt}{at} is outside the working assembly mode or the "
+                f"interference limits ('{mode}'){extra}"
             )
         else:
             super().__init__(f"limb {self.limb} cannot reach pose chi = {pose_txt}{at}{extra}")
@@ -176,8 +177,9 @@ class AssemblyModeError(ForwardKinematicsError):
     """Forward kinematics converged, but to an assembly other than the working one.
 
     Eq (1) has several solutions for one θ; only the working assembly mode is physical (see
-    :func:`par4_pino.kinematics.assembly_mode`): the platform below the base plane, the upper
-    sub-platform above the lower within the screw's documented travel.
+    :mod:`par4_pino.kinematics.modes`): the platform below the base plane. A pose of the
+    working mode that breaks the interference limits (the sub-platforms' gap, the screw's
+    travel) raises :class:`InterferenceError` instead.
 
     Attributes:
         mode: the mode found (one of :data:`par4_pino.kinematics.ASSEMBLY_MODES`).
@@ -205,6 +207,58 @@ class AssemblyModeError(ForwardKinematicsError):
             f"forward kinematics found the assembly mode '{mode}', not the working one: "
             f"{where}theta = ({th}) gives chi = ({pose}){extra}",
         )
+
+
+class InterferenceError(Par4Error, ValueError):
+    """A pose of the working assembly mode breaks the robot's interference limits: the
+    sub-platforms closer than ``interference.min_gap`` (they touch or pass through each
+    other), or the screw beyond ``interference.screw_travel``
+    (:mod:`par4_pino.kinematics.modes`). Not a change of assembly mode: the robot as built
+    would collide there.
+
+    Attributes:
+        condition: ``"sub-platforms too close"`` or ``"screw beyond its travel"``.
+        chi: the pose, (4,) [m, m, m, rad].
+        theta: the joint angles θ [rad], (n,).
+        gap: g = Δz0 + pφ, the upper sub-platform's centre above the lower's [m].
+        limits: (g_min, g_max) [m], the robot's interference limits.
+        sample: the sample index (0: a simulation's start), if any.
+        time: the time [s], if any.
+    """
+
+    def __init__(
+        self,
+        condition: str,
+        chi,
+        theta,
+        gap: float,
+        limits,
+        *,
+        detail: str = "",
+        sample=None,
+        time: float | None = None,
+    ):
+        self.condition = condition
+        self.chi = tuple(float(v) for v in chi)
+        self.theta = tuple(float(t) for t in theta)
+        self.gap = float(gap)
+        self.limits = tuple(float(v) for v in limits)
+        self.sample = sample
+        self.time = time
+        where = f"sample {sample}, " if sample is not None else ""
+        th = ", ".join(f"{t:.6g}" for t in self.theta)
+        pose = ", ".join(f"{v:.6g}" for v in self.chi)
+        extra = f" ({detail})" if detail else ""
+        super().__init__(
+            f"interference, {condition}: the sub-platforms are {self.gap:.6g} m apart, "
+            f"outside ({self.limits[0]:.4g}, {self.limits[1]:.4g}) m: {where}theta = ({th}), "
+            f"chi = ({pose}){extra}"
+        )
+
+    @property
+    def mode(self) -> str:
+        """The condition (the name :class:`AssemblyModeError` uses)."""
+        return self.condition
 
 
 class DriftError(Par4Error, RuntimeError):

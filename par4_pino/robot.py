@@ -26,12 +26,12 @@ from ._checks import check_finite
 from .codegen import CodegenWarning, FunctionLibrary, compile_functions, symbolic_library
 from .errors import BranchSwitchError, SingularityError, WorkspaceError
 from .kinematics import (
-    ASSEMBLY_MODES,
     CHI_TOLERANCE,
+    POSE_CONDITIONS,
     KinematicModel,
     assembly_mode,
     describe_mode,
-    mode_codes,
+    pose_codes,
     solve_fk,
 )
 from .params import RobotParameters, load_robot
@@ -343,7 +343,8 @@ class Robot:
 
     def assembly_mode(self, chi: np.ndarray) -> str:
         """The assembly mode of one pose χ (4,): ``"working"`` or the condition it fails
-        (:data:`~par4_pino.kinematics.ASSEMBLY_MODES`)."""
+        (:data:`~par4_pino.kinematics.POSE_CONDITIONS`: another assembly mode or an
+        interference)."""
         return assembly_mode(self.params, chi)
 
     def rod_residual(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -351,14 +352,15 @@ class Robot:
         return np.max(self._rod_violation(chi, theta), axis=-1)
 
     def _check_mode(self, chi, times=None) -> None:
-        """Raise WorkspaceError at the first pose outside the working assembly mode."""
-        codes = np.atleast_1d(mode_codes(self.params, chi))
+        """Raise WorkspaceError at the first pose outside the working assembly mode or the
+        interference limits."""
+        codes = np.atleast_1d(pose_codes(self.params, chi))
         if not codes.any():
             return
         k = int(np.argmax(codes != 0))
         pose = np.atleast_2d(chi)[k]
         t = None if times is None else float(times[k])
-        mode = ASSEMBLY_MODES[int(codes[k])]
+        mode = POSE_CONDITIONS[int(codes[k])]
         raise WorkspaceError(None, pose, time=t, detail=describe_mode(self.params, pose), mode=mode)
 
     def joint_positions(self, chi: np.ndarray, theta: np.ndarray | None = None) -> LimbPositions:
@@ -379,6 +381,8 @@ class Robot:
         Raises:
             AssemblyModeError: Newton converged to another assembly mode (the error's
                 ``mode`` says which, ``chi`` where): θ has no working assembly near the start.
+            InterferenceError: it converged in the working mode, outside the interference
+                limits (the sub-platforms' gap, the screw's travel).
             ForwardKinematicsError: if the rod lengths are not within
                 :data:`~par4_pino.kinematics.FK_TOLERANCE` of l after the iteration budget (an
                 unreachable θ, or a start too far from any solution), naming the worst sample

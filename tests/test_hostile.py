@@ -23,6 +23,7 @@ from par4_pino.cli import main
 from par4_pino.errors import (
     AssemblyModeError,
     ForwardKinematicsError,
+    InterferenceError,
     NonFiniteError,
     OutputError,
     OutputLockedError,
@@ -152,12 +153,12 @@ CLI_CASES: list[tuple[str, int, str]] = [
     ("ik 1e300 0 -0.45 0", 1, "cannot reach pose"),
     ("ik 0 0 0.45 0", 1, "('platform above the base')"),
     ("ik 0 0 0 0", 1, "('platform above the base')"),
-    ("ik 0 0 -0.45 -20", 1, "('sub-platforms inverted')"),
+    ("ik 0 0 -0.45 -20", 1, "('sub-platforms too close')"),
     ("ik 0 0 -0.45 1e300", 1, "('screw beyond its travel')"),
     ("ik --degrees 0 0 -0.45 1e6", 1, "('screw beyond its travel')"),
     # ---- fk: joint angles
-    ("fk 0 0 0 0", 1, "assembly mode 'sub-platforms inverted'"),
-    ("fk 1e300 1e300 1e300 1e300", 1, "assembly mode 'sub-platforms inverted'"),
+    ("fk 0 0 0 0", 1, "interference, sub-platforms too close"),
+    ("fk 1e300 1e300 1e300 1e300", 1, "interference, sub-platforms too close"),
     ("fk 3 0 3 0", 1, "assembly mode 'platform above the base'"),
     (f"fk {H} --guess 0 0 0.45 0", 1, "assembly mode 'platform above the base'"),
     ("fk 0 1e300 0 0", 1, "forward kinematics did not converge"),
@@ -380,8 +381,8 @@ API_CASES = [
     (
         "fk zeros",
         lambda inp, r, tmp: r.forward_kinematics(np.zeros(4)),
-        AssemblyModeError,
-        "'sub-platforms inverted'",
+        InterferenceError,
+        "interference, sub-platforms too close",
     ),
     (
         "fk guess above base",
@@ -398,8 +399,8 @@ API_CASES = [
     (
         "complete fk zeros",
         lambda inp, r, tmp: r.complete_model().forward_kinematics(np.zeros(4)),
-        AssemblyModeError,
-        "'sub-platforms inverted'",
+        InterferenceError,
+        "interference, sub-platforms too close",
     ),
     (
         "ik above base",

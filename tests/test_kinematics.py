@@ -251,7 +251,7 @@ def test_every_limb_singular_at_once_is_detected(robot):
     with pytest.raises(SingularityError) as exc:
         s.check(robot.singularity_limit)
     assert exc.value.which == "J_theta"
-    with pytest.raises(WorkspaceError, match="sub-platforms inverted"):
+    with pytest.raises(WorkspaceError, match="sub-platforms too close"):
         robot.jacobian(theta, chi)
 
 

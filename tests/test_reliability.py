@@ -34,13 +34,14 @@ from par4_pino.codegen import CodegenWarning, compile_functions
 from par4_pino.errors import (
     AssemblyModeError,
     ForwardKinematicsError,
+    InterferenceError,
     NonFiniteError,
     OutputError,
     OutputLockedError,
     ParameterError,
     WorkspaceError,
 )
-from par4_pino.kinematics import ASSEMBLY_MODES, assembly_mode, mode_codes
+from par4_pino.kinematics import INTERFERENCES, POSE_CONDITIONS, assembly_mode, mode_codes
 from par4_pino.optimisation import OptimisationInputError, bat_optimize
 from par4_pino.optimisation.checkpoint import CheckpointError
 from par4_pino.optimisation.testfunctions import Sphere
@@ -388,20 +389,28 @@ def test_reproduce_rejects_bad_settings_before_any_stage(capsys, tmp_path, argv,
 @pytest.mark.parametrize(
     ("theta", "mode"),
     [
-        ((0.0, 0.0, 0.0, 0.0), "sub-platforms inverted"),
-        ((1e300, 1e300, 1e300, 1e300), "sub-platforms inverted"),
+        ((0.0, 0.0, 0.0, 0.0), "sub-platforms too close"),
+        ((1e300, 1e300, 1e300, 1e300), "sub-platforms too close"),
         ((3.0, 0.0, 3.0, 0.0), "platform above the base"),
     ],
 )
 def test_fk_refuses_an_unphysical_assembly_and_names_its_mode(capsys, robot, theta, mode):
-    with pytest.raises(AssemblyModeError) as info:
+    """Another branch of eq (1) is an AssemblyModeError (a ForwardKinematicsError); a pose of
+    the working branch with the sub-platforms through each other is an InterferenceError."""
+    interference = mode in INTERFERENCES
+    with pytest.raises(InterferenceError if interference else AssemblyModeError) as info:
         robot.forward_kinematics(np.array(theta))
     err = info.value
-    assert err.mode == mode and isinstance(err, ForwardKinematicsError)
+    assert err.mode == mode
+    assert isinstance(err, ForwardKinematicsError) is not interference
     assert assembly_mode(robot.params, err.chi) == mode
-    assert err.residual <= 1e-12  # it did converge, to the wrong assembly
+    if interference:
+        assert isinstance(err, ValueError) and not err.gap > robot.params.gap_limits[0]
+    else:
+        assert err.residual <= 1e-12  # it did converge, to the wrong assembly
     rc, out, err_text = run(capsys, "fk", *map(repr, theta))
-    assert_one_error_line(rc, out, err_text, 1, f"assembly mode '{mode}'")
+    text = f"interference, {mode}" if interference else f"assembly mode '{mode}'"
+    assert_one_error_line(rc, out, err_text, 1, text)
 
 
 def test_fk_from_a_guess_above_the_base_is_refused(capsys, robot):
@@ -428,7 +437,7 @@ def test_fk_prints_its_residual_and_mode(capsys, robot):
 def test_a_batch_names_the_sample_in_another_mode(robot):
     thetas = np.stack([home_theta(robot), np.zeros(4)])
     guesses = np.stack([np.array(HOME_POSE), robot._eval("fk_guess", np.zeros(4))])
-    with pytest.raises(AssemblyModeError) as info:
+    with pytest.raises(InterferenceError) as info:
         robot.forward_kinematics(thetas, guess=guesses)
     assert info.value.sample == 1 and "sample 1" in str(info.value)
 
@@ -446,7 +455,7 @@ def test_warm_started_fk_keeps_the_working_mode_along_the_cycle(robot):
     ("chi", "mode"),
     [
         ((0.0, 0.0, 0.45, 0.0), "platform above the base"),
-        ((0.0, 0.0, -0.45, -20.0), "sub-platforms inverted"),
+        ((0.0, 0.0, -0.45, -20.0), "sub-platforms too close"),
         ((0.0, 0.0, -0.45, 1e300), "screw beyond its travel"),
     ],
 )
@@ -455,26 +464,33 @@ def test_ik_refuses_a_pose_outside_the_working_mode(capsys, robot, chi, mode):
         robot.inverse_kinematics(np.array(chi))
     assert info.value.mode == mode and info.value.limb is None
     rc, out, err = run(capsys, "ik", *map(repr, chi))
-    assert_one_error_line(rc, out, err, 1, f"outside the working assembly mode ('{mode}')")
+    assert_one_error_line(
+        rc, out, err, 1, f"outside the working assembly mode or the interference limits ('{mode}')"
+    )
 
 
-def test_a_plant_leaving_the_working_mode_stops_both_engines_alike(
+def test_a_plant_breaking_the_interference_limits_stops_both_engines_alike(
     tmp_path, capsys, tree_generator
 ):
     """The paper's cycle squeezed into 0.1 s on another robot: TFPD drives the simplified
     plant's sub-platforms into each other (the screw carries φ below φ_min). Both engines
-    raise AssemblyModeError at the same sample and time, the population flags the run, and
-    the CLI says so in one line. Before, the compiled engine returned the numbers."""
-    from par4_pino.simulation import ClosedLoop
+    raise InterferenceError at the same sample and time, the population flags the run, and
+    the CLI says so in one line. Before, the compiled engine returned the numbers. The
+    full-cycle runs use the coordinates convention of the initial error (the one that turns
+    the end-effector 4.7 turns at the start); the physical one (every elbow raised) is
+    checked to run clean on the same robot in tests/test_interference.py."""
+    from par4_pino.simulation import ClosedLoop, SimulationSettings
+
+    coords = SimulationSettings(initial_error_convention="coordinates")
 
     robot = other_robot(tmp_path)
     short = robot.trajectory(duration=0.1)
-    loop = ClosedLoop("tfpd", "simplified", robot=robot, trajectory=short)
+    loop = ClosedLoop("tfpd", "simplified", robot=robot, trajectory=short, settings=coords)
     found = []
     for engine in ("reference", "compiled"):
-        with pytest.raises(AssemblyModeError, match="simplified plant at t = ") as info:
+        with pytest.raises(InterferenceError, match="simplified plant at t = ") as info:
             loop.run(engine)
-        assert info.value.mode == "sub-platforms inverted"
+        assert info.value.mode == "sub-platforms too close"
         assert info.value.chi[3] <= robot.params.phi_limits[0]
         found.append((info.value.sample, info.value.theta))
     assert found[0][0] == found[1][0] > 0
@@ -486,24 +502,24 @@ def test_a_plant_leaving_the_working_mode_stops_both_engines_alike(
     # swings φ to the sub-platforms' contact (measured at t = 0.1204 s): the same sample on
     # both engines of the exact plant, and within a sample or two on the Verlet one (another
     # integrator of the same physics).
-    full = ClosedLoop("tfpd", "simplified", robot=robot)
+    full = ClosedLoop("tfpd", "simplified", robot=robot, settings=coords)
     assert full.compiled().population(full.parameters()[None, :]).ok.all()
-    full = ClosedLoop("tfpd", "complete", robot=robot)
+    full = ClosedLoop("tfpd", "complete", robot=robot, settings=coords)
     assert not full.compiled().population(full.parameters()[None, :]).ok.any()
     samples = []
     for plant, engine in [("complete", "compiled"), ("complete", "reference")]:
-        with pytest.raises(AssemblyModeError, match=f"the {plant} plant at t = ") as info:
-            ClosedLoop("tfpd", plant, robot=robot).run(engine)
+        with pytest.raises(InterferenceError, match=f"the {plant} plant at t = ") as info:
+            ClosedLoop("tfpd", plant, robot=robot, settings=coords).run(engine)
         samples.append(info.value.sample)
-    with pytest.raises(AssemblyModeError, match="the pinocchio plant at t = ") as info:
-        ClosedLoop("tfpd", "pinocchio", robot=robot).run()
+    with pytest.raises(InterferenceError, match="the pinocchio plant at t = ") as info:
+        ClosedLoop("tfpd", "pinocchio", robot=robot, settings=coords).run()
     assert samples[0] == samples[1] > 0 and abs(info.value.sample - samples[0]) <= 2
     argv = ["simulate", "--robot", str(robot.params.source), "--controller", "tfpd"]
     capsys.readouterr()  # what the runs above printed (a cold cache's build progress)
-    rc = main([*argv, "--duration", "0.1"])
+    rc = main([*argv, "--duration", "0.1", "--initial-error-convention", "coordinates"])
     out, err = capsys.readouterr()
     t = f"t = {short.t[found[0][0]]:.6g} s"  # the sample the API named
-    assert_one_error_line(rc, out, err, 1, "sub-platforms inverted", t)
+    assert_one_error_line(rc, out, err, 1, "sub-platforms too close", t)
 
 
 def test_the_mode_limits_are_documented_numbers(robot):
@@ -514,9 +530,10 @@ def test_the_mode_limits_are_documented_numbers(robot):
     assert hi == pytest.approx((rod - dz0) / pitch, rel=1e-12)
     eps = 1e-9
     for phi, code in ((lo + eps, 0), (lo - eps, 2), (hi - eps, 0), (hi + eps, 3)):
-        assert ASSEMBLY_MODES[int(mode_codes(p, [0, 0, -0.45, phi]))] == ASSEMBLY_MODES[code]
+        assert POSE_CONDITIONS[int(mode_codes(p, [0, 0, -0.45, phi]))] == POSE_CONDITIONS[code]
     assert mode_codes(p, [0, 0, 0.0, 0]) == 1  # z = 0: the base plane itself is not below it
-    # the paper's initial state (0.2 rad below θ_d(0)) is a working assembly, far up the screw
+    # the coordinates start (0.2 rad below θ_d(0) on every coordinate) is a working assembly
+    # within the default interference limits, far up the screw
     tr = robot.trajectory()
     chi0 = robot.forward_kinematics(tr.theta[0] - 0.2, guess=tr.chi[0])
     assert 20 < chi0[3] < hi and robot.assembly_mode(chi0) == "working"

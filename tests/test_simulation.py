@@ -29,8 +29,9 @@ def test_every_controller_drives_the_error_to_zero_without_uncertainty(robot, na
 
 
 def test_ctc_follows_the_designed_second_order_decay(robot):
-    """Exact model, no uncertainty, no saturation: ë + K_cd ė + K_cp e = 0 with e(0) = −0.2,
-    ė(0) = 0 (θ̇_d(0) = 0). Roots −200 ± √(2·10⁴): e(t) is a sum of two exponentials.
+    """Exact model, no uncertainty, no saturation: ë + K_cd ė + K_cp e = 0 with e(0) = ∓0.2
+    (every elbow raised by 0.2 rad of its joint), ė(0) = 0 (θ̇_d(0) = 0). Roots
+    −200 ± √(2·10⁴): e(t) is a sum of two exponentials.
     With a 10 kHz zero-order-hold loop the match is to the sampling error, ~1e-3 relative."""
     spec = robot.trajectory().spec
     traj = robot.trajectory(spec, duration=0.1, dt=1e-5)
@@ -43,11 +44,13 @@ def test_ctc_follows_the_designed_second_order_decay(robot):
     )
     kp, kd = 2e4, 4e2
     s1, s2 = np.roots([1.0, kd, kp])
-    e0 = -0.2
-    c1 = e0 * s2 / (s2 - s1)
-    c2 = -e0 * s1 / (s2 - s1)
-    expected = c1 * np.exp(s1 * r.t) + c2 * np.exp(s2 * r.t)
+    # the physical convention: e(0) = θ(0) − θ_d(0) = 0.2 s_i, s = (−, +, −, +) the senses
+    np.testing.assert_allclose(r.error[0], [-0.2, 0.2, -0.2, 0.2], rtol=0, atol=1e-15)
     for j in range(4):
+        e0 = r.error[0, j]
+        c1 = e0 * s2 / (s2 - s1)
+        c2 = -e0 * s1 / (s2 - s1)
+        expected = c1 * np.exp(s1 * r.t) + c2 * np.exp(s2 * r.t)
         assert np.max(np.abs(r.error[:, j] - expected)) < 2e-3 * 0.2
 
 
@@ -65,7 +68,8 @@ def test_default_setting_saturates_and_respects_limits(robot):
     assert np.all(np.abs(r.tau) <= 100.0)
     assert np.max(np.abs(r.tau_command)) > 100.0  # the initial error drives it into saturation
     np.testing.assert_allclose(r.disturbance, 2 * np.sin(r.theta) - 2 * np.sin(r.dtheta))
-    np.testing.assert_allclose(r.theta[0], r.theta_d[0] - 0.2)
+    # every elbow raised by 0.2 rad (the physical convention): θ_i(0) = θ_d,i(0) + 0.2 s_i
+    np.testing.assert_allclose(r.theta[0], r.theta_d[0] + 0.2 * np.array([-1, 1, -1, 1]))
     np.testing.assert_array_equal(r.dtheta[0], 0.0)
 
 
@@ -195,6 +199,8 @@ def test_bad_gains():
         SimulationSettings(torque_limit=0.0)
 
 
+#: The first landing's initial error: the same offset on every joint coordinate.
+COORDINATES = SimulationSettings(initial_error_convention="coordinates")
 FIRST_LANDING = json.loads((Path(__file__).parent / "data" / "first_landing_runs.json").read_text())
 
 
@@ -206,11 +212,12 @@ def test_numbers_are_those_of_the_first_landing(robot, key):
     closed-chain plant is called ``pinocchio`` now). The simplified plant to 1e-9 rad (the
     issue's bound; in fact bit-equal); the Pinocchio plant to 1e-9 rad too (its start is
     assembled by Newton to 1e-13 m, the first landing's FK stopped at 1e-13 m of rod length
-    and now stops at 1e-12 m before the same polish)."""
+    and now stops at 1e-12 m before the same polish). The first landing applied the initial
+    error in joint coordinates, so the run asks for that convention explicitly."""
     ref = FIRST_LANDING[key]
     controller, plant = key.split("/")[:2]
     widths = np.linspace(0.05, 0.2, 21) if key.endswith("widths") else None
-    r = simulate(controller, plant, robot=robot, widths=widths)
+    r = simulate(controller, plant, robot=robot, widths=widths, settings=COORDINATES)
     idx = ref["idx"]
     np.testing.assert_allclose(r.theta[idx], ref["theta"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(r.tau[idx], ref["tau"], rtol=0, atol=1e-6)
@@ -225,4 +232,5 @@ def test_feedforward_and_objective_are_those_of_the_first_landing(robot):
     np.testing.assert_allclose(tau[ff["idx"]], ff["tau"], rtol=0, atol=1e-12)
     w = np.linspace(0.05, 0.2, 21)
     X = np.vstack([np.full(21, 0.1), w, np.linspace(0.3, 0.01, 21)])
-    np.testing.assert_allclose(WidthsObjective()(X), FIRST_LANDING["objective"], rtol=1e-12)
+    objective = WidthsObjective(settings={"initial_error_convention": "coordinates"})
+    np.testing.assert_allclose(objective(X), FIRST_LANDING["objective"], rtol=1e-12)

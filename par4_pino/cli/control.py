@@ -27,6 +27,7 @@ from par4_pino.cli._core import (
 
 def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.control import CONTROLLERS
+    from par4_pino.kinematics import INITIAL_ERROR_CONVENTIONS
     from par4_pino.simulation import ENGINES, PLANTS, SimulationSettings
     from par4_pino.trajectory import PickAndPlaceSpec
 
@@ -50,11 +51,23 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kd", type=finite_float, metavar="K", help=f"derivative gain (default {kd})")
     for flag, metavar, default, text in (
         ("--duration", "S", spec.duration, "cycle time T [s]"),
-        ("--initial-error", "RAD", s.initial_offset, "θ(0) = θ_d(0) − this, every joint [rad]"),
+        (
+            "--initial-error",
+            "RAD",
+            s.initial_offset,
+            "initial error e0 [rad]: θ(0) = θ_d(0) − e0 in the sense of --initial-error-convention",
+        ),
         ("--torque-limit", "NM", s.torque_limit, "saturation of every joint [N m]"),
         ("--uncertainty", "NM", s.uncertainty, "a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off"),
     ):
         p.add_argument(flag, type=finite_float, metavar=metavar, default=default, help=text)
+    p.add_argument(
+        "--initial-error-convention",
+        choices=tuple(INITIAL_ERROR_CONVENTIONS),
+        default=s.initial_error_convention,
+        help="physical (default, the paper's protocol): every elbow moves the same way, up "
+        "for e0 > 0; coordinates: θ_i(0) = θ_d,i(0) − e0 on every joint coordinate",
+    )
     p.add_argument("--out", metavar="FILE", help="save the result (.npz)")
     add_json(p)
 
@@ -72,6 +85,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         settings = SimulationSettings(
             torque_limit=args.torque_limit,
             initial_offset=args.initial_error,
+            initial_error_convention=args.initial_error_convention,
             uncertainty=args.uncertainty,
         )
         spec = PickAndPlaceSpec(duration=args.duration)

@@ -289,7 +289,8 @@ class CompleteModel:
         Raises:
             ForwardKinematicsError: if Newton does not converge (θ unreachable or singular),
                 naming θ, the limb whose rod misses most and by how much; its subclass
-                AssemblyModeError if it converges outside the working assembly mode.
+                AssemblyModeError if it converges outside the working assembly mode
+                (InterferenceError: in it, outside the interference limits).
         """
         theta = _as_angles(theta, "theta")
         return self._fk(theta, chi0)

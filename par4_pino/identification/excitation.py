@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ForwardKinematicsError, Par4Error, SingularityError
+from ..errors import ForwardKinematicsError, InterferenceError, Par4Error, SingularityError
 from ..trajectory import MAX_SAMPLES, Trajectory
 from ._deps import scipy_module, single_blas_thread
 
@@ -323,7 +323,7 @@ def check_excitation(
     theta, dtheta, ddtheta = spec.motion(t)
     try:
         chi = robot.forward_kinematics(theta)
-    except ForwardKinematicsError as exc:  # unreachable, or another assembly mode
+    except (ForwardKinematicsError, InterferenceError) as exc:  # unreachable, interference
         nan = np.full(spec.n_joints, np.nan)
         peak_speed = np.max(np.abs(dtheta), axis=0)
         return ExcitationReport(len(t), nan, peak_speed, np.inf, np.inf, (f"reach: {exc}",))

@@ -1,74 +1,143 @@
-r"""The working assembly mode: which solutions of eq (1) are the robot's.
+r"""The working assembly mode and the interference limits: which poses are the robot's.
 
-For one θ, eq (1) (four rod lengths) has several solutions χ, the assembly modes; Newton's
-method converges to the one nearest its start. Only one family is the robot as built, the
-**working mode**, defined on χ = (x, y, z, φ) alone:
+Two different things make a solution χ = (x, y, z, φ) of eq (1) not the robot's motion:
 
-1. the platform hangs below the base: the lower sub-platform's centre has z < 0 (else
-   ``"platform above the base"``);
-2. the upper sub-platform's centre is above the lower's, g = Δz0 + pφ > g_min = Δz0/100
-   (else ``"sub-platforms inverted"``: they touch or cross);
-3. the screw stays within its documented travel, g < g_max = l, one rod length (else
-   ``"screw beyond its travel"``; the paper gives no travel, and φ of tens of radians does
-   occur: the paper's 0.2 rad initial error starts the default cycle at φ ≈ 21.8 rad).
+**Assembly mode** (a branch of eq 1). For one θ, eq (1) (four rod lengths) has several
+solutions χ; Newton's method converges to the one nearest its start. The robot as built
+hangs below its base, the **working mode**: the lower sub-platform's centre has z < 0 (else
+``"platform above the base"``, :class:`~par4_pino.errors.AssemblyModeError`).
 
-Conditions 2–3 are φ_min < φ < φ_max with (φ_min, φ_max) =
-:attr:`~par4_pino.params.RobotParameters.phi_limits` (−7.78 to 78.5 rad for the default
-robot). Every forward kinematics of the package checks the mode of its result
-(:func:`~par4_pino.kinematics.solve_fk`), the :class:`~par4_pino.Robot`'s inverse kinematics
-that of the pose it is given, and :func:`~par4_pino.params.load_robot` that of the home pose.
+**Interference** (the mechanism's own limits, not a branch). Along the working branch the
+helical pair lifts the upper sub-platform's centre by g = Δz0 + pφ above the lower's. The
+robot as built keeps
+
+1. g > g_min, the minimum gap between the sub-platforms (else ``"sub-platforms too
+   close"``: they touch or pass through each other);
+2. g < g_max, the end of the screw's travel (else ``"screw beyond its travel"``).
+
+Neither limit is given by any source: they are the robot file's ``[interference]``
+parameters ``min_gap`` and ``screw_travel`` (:class:`~par4_pino.params.InterferenceParameters`;
+defaults g_min = Δz0/100 and g_max = l, one rod length), documented as assumptions. They
+change no model, only which motions are refused
+(:class:`~par4_pino.errors.InterferenceError`). In φ they read φ_min < φ < φ_max with
+(φ_min, φ_max) = :attr:`~par4_pino.params.RobotParameters.phi_limits` (−7.78 to 78.5 rad for
+the default robot).
+
+Every forward kinematics of the package checks its result (:func:`~par4_pino.kinematics.
+solve_fk`: a converged start outside is abandoned for the next, and the error names which
+condition the last one failed), the :class:`~par4_pino.Robot`'s inverse kinematics checks the
+pose it is given, :func:`~par4_pino.params.load_robot` the home pose, and a simulation its
+start (refused at t = 0) and every sample of its plant (stopped there).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import AssemblyModeError, InterferenceError
 from ..params import RobotParameters
 
-#: Assembly modes by code: 0 is the working one, the others say which condition fails.
-ASSEMBLY_MODES = (
-    "working",
-    "platform above the base",
-    "sub-platforms inverted",
-    "screw beyond its travel",
-)
+__all__ = [
+    "ASSEMBLY_MODES",
+    "INTERFERENCES",
+    "POSE_CONDITIONS",
+    "WORKING_MODE",
+    "assembly_mode",
+    "describe_mode",
+    "first_outside",
+    "gaps",
+    "mode_codes",
+    "pose_codes",
+    "pose_error",
+]
+
+#: Assembly modes (branches of eq 1) by code: 0 is the working one.
+ASSEMBLY_MODES = ("working", "platform above the base")
 WORKING_MODE = ASSEMBLY_MODES[0]
+#: Interferences by code (2, 3: after the assembly modes in :data:`POSE_CONDITIONS`).
+INTERFERENCES = ("sub-platforms too close", "screw beyond its travel")
+#: Every condition of a pose by code (:func:`pose_codes`): 0 is the robot's, 1 another
+#: assembly mode, 2–3 an interference.
+POSE_CONDITIONS = ASSEMBLY_MODES + INTERFERENCES
 
 
-def mode_codes(params: RobotParameters, chi) -> np.ndarray:
-    """Index into :data:`ASSEMBLY_MODES` of every pose, () or (N,) (0: the working mode)."""
+def gaps(params: RobotParameters, chi) -> np.ndarray:
+    """g = Δz0 + pφ, the upper sub-platform's centre above the lower's [m], () or (N,)."""
+    c = np.asarray(chi, dtype=float)
+    return params.platform.height_offset + params.pitch * c[..., 3]
+
+
+def pose_codes(params: RobotParameters, chi) -> np.ndarray:
+    """Index into :data:`POSE_CONDITIONS` of every pose, () or (N,): 0 the working mode
+    within the interference limits, 1 another assembly mode, 2–3 an interference."""
     c = np.asarray(chi, dtype=float)
     g_min, g_max = params.gap_limits
-    gap = params.platform.height_offset + params.pitch * c[..., 3]
+    gap = gaps(params, c)
     code = np.where(gap < g_max, 0, 3)
     code = np.where(gap > g_min, code, 2)
     return np.where(c[..., 2] < 0, code, 1)
 
 
+#: The name before interference was told apart (kept: other modules and users call it).
+mode_codes = pose_codes
+
+
 def assembly_mode(params: RobotParameters, chi) -> str:
-    """The assembly mode of one pose χ (4,): a name of :data:`ASSEMBLY_MODES`."""
-    return ASSEMBLY_MODES[int(mode_codes(params, np.asarray(chi, dtype=float).reshape(4)))]
+    """The condition of one pose χ (4,): a name of :data:`POSE_CONDITIONS` (``"working"``:
+    the working assembly mode within the interference limits)."""
+    return POSE_CONDITIONS[int(pose_codes(params, np.asarray(chi, dtype=float).reshape(4)))]
 
 
 def describe_mode(params: RobotParameters, chi) -> str:
-    """The numbers behind the mode of one pose: its height and the sub-platforms' gap."""
+    """The numbers behind the condition of one pose: its height and the sub-platforms' gap
+    against the interference limits."""
     c = np.asarray(chi, dtype=float).reshape(4)
-    gap = params.platform.height_offset + params.pitch * c[3]
+    gap = float(gaps(params, c))
+    g_min, g_max = params.gap_limits
     lo, hi = params.phi_limits
     return (
         f"z = {c[2]:.6g} m (working: < 0), upper sub-platform {gap:.6g} m above the lower "
-        f"(phi = {c[3]:.6g} rad; working: {lo:.4g} < phi < {hi:.4g} rad)"
+        f"(interference limits: {g_min:.4g} < gap < {g_max:.4g} m, interference.min_gap and "
+        f"interference.screw_travel; phi = {c[3]:.6g} rad, {lo:.4g} < phi < {hi:.4g} rad)"
     )
 
 
 def first_outside(params: RobotParameters, chi) -> tuple[int, str] | None:
-    """(sample, mode) of the first pose not in the working mode, or None if all are.
-
-    The sample is 0 for one pose (4,).
-    """
-    codes = np.atleast_1d(mode_codes(params, chi))
+    """(sample, condition) of the first pose not the robot's (another assembly mode or an
+    interference, a name of :data:`POSE_CONDITIONS`), or None if all are. Sample 0 for one
+    pose (4,)."""
+    codes = np.atleast_1d(pose_codes(params, chi))
     bad = np.flatnonzero(codes)
     if not bad.size:
         return None
     k = int(bad[0])
-    return k, ASSEMBLY_MODES[int(codes[k])]
+    return k, POSE_CONDITIONS[int(codes[k])]
+
+
+def pose_error(
+    params: RobotParameters,
+    condition: str,
+    chi,
+    theta,
+    residual: float = float("nan"),
+    *,
+    detail: str = "",
+    sample: int | None = None,
+    time: float | None = None,
+) -> AssemblyModeError | InterferenceError:
+    """The error of a pose in ``condition`` (not ``"working"``): :class:`AssemblyModeError`
+    for another assembly mode, :class:`InterferenceError` for an interference."""
+    extra = detail or describe_mode(params, chi)
+    if condition in INTERFERENCES:
+        g_min, g_max = params.gap_limits
+        return InterferenceError(
+            condition,
+            chi,
+            theta,
+            float(gaps(params, np.asarray(chi, dtype=float).reshape(4))),
+            (g_min, g_max),
+            detail=extra,
+            sample=sample,
+            time=time,
+        )
+    return AssemblyModeError(condition, chi, theta, residual, detail=extra, sample=sample)

@@ -11,9 +11,9 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ..errors import AssemblyModeError, ForwardKinematicsError
+from ..errors import ForwardKinematicsError
 from ..params import RobotParameters
-from .modes import describe_mode, first_outside
+from .modes import first_outside, pose_error
 from .symbolic import FK_STEPS_PER_CALL
 
 Step = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -90,6 +90,8 @@ def solve_fk(
     Raises:
         AssemblyModeError: a start converged, but every converged one outside the working
             mode; names the mode found, the sample, θ and χ.
+        InterferenceError: the same, the last converged one in the working mode but outside
+            the interference limits (the sub-platforms' gap, the screw's travel).
         ForwardKinematicsError: no start converged; names θ of the worst sample, its
             residual, the limb that misses most and, for a batch, the sample.
         ValueError: an empty batch.
@@ -114,14 +116,7 @@ def solve_fk(
     if wrong is not None:
         chi, worst, (k, mode) = wrong
         found = np.atleast_2d(chi)[k]
-        raise AssemblyModeError(
-            mode,
-            found,
-            th[k],
-            worst,
-            detail=describe_mode(params, found),
-            sample=k if theta.ndim == 2 else None,
-        )
+        raise pose_error(params, mode, found, th[k], worst, sample=k if theta.ndim == 2 else None)
     k, limb = 0, None
     if chi is not None and np.all(np.isfinite(chi)):
         with np.errstate(invalid="ignore", over="ignore"):

@@ -113,6 +113,24 @@ class PlatformParameters:
 
 
 @dataclass(frozen=True)
+class InterferenceParameters:
+    """The mechanism's interference limits (the robot file's ``[interference]``): assumptions,
+    no source gives them (see ``docs/parameters.md``). They change no model, only which poses
+    are refused (:mod:`par4_pino.kinematics.modes`).
+
+    Attributes:
+        min_gap: g_min, the smallest height of the upper sub-platform's centre above the
+            lower's [m]: below it the sub-platforms touch or pass through each other
+            (default Δz0/100).
+        screw_travel: g_max, the largest height of the upper sub-platform's centre above the
+            lower's that the screw's thread allows [m] (default l, one rod length).
+    """
+
+    min_gap: float
+    screw_travel: float
+
+
+@dataclass(frozen=True)
 class RobotParameters:
     """Everything that describes one robot. Build with :func:`load_robot`.
 
@@ -121,6 +139,8 @@ class RobotParameters:
         base, arms, platform: the parts, see their classes.
         gravity: g [m/s²], acting along −z.
         source: the file it was read from (not part of the robot's identity).
+        interference: the interference limits (:class:`InterferenceParameters`); None: the
+            defaults g_min = Δz0/100 and g_max = l (:attr:`gap_limits`).
     """
 
     name: str
@@ -129,6 +149,7 @@ class RobotParameters:
     platform: PlatformParameters
     gravity: float
     source: str | None = field(default=None, compare=False)
+    interference: InterferenceParameters | None = None
 
     # ----- derived geometry (numpy, read-only views recomputed on demand) -----
     @property
@@ -170,9 +191,13 @@ class RobotParameters:
 
     @property
     def gap_limits(self) -> tuple[float, float]:
-        """(g_min, g_max) [m]: the working assembly mode keeps the upper sub-platform's centre
-        g = Δz0 + pφ above the lower's with g_min < g < g_max, g_min = Δz0/100 (they neither
-        touch nor cross) and g_max = l, one rod length (the paper gives no screw travel)."""
+        """(g_min, g_max) [m], the interference limits: the robot keeps the upper
+        sub-platform's centre g = Δz0 + pφ above the lower's with g_min < g < g_max
+        (``interference.min_gap``, ``interference.screw_travel``; without them g_min =
+        Δz0/100, they neither touch nor cross, and g_max = l, one rod length: no source gives
+        either)."""
+        if self.interference is not None:
+            return self.interference.min_gap, self.interference.screw_travel
         return MIN_GAP_FRACTION * self.platform.height_offset, self.arms.rod_length
 
     @property
@@ -189,8 +214,13 @@ class RobotParameters:
         return d
 
     def fingerprint(self) -> str:
-        """A short hash of the robot's identity (used in cache keys)."""
-        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        """A short hash of the robot's mechanics (used in cache keys of compiled models).
+
+        The interference limits change no model, so they are not part of it: results
+        record them beside it (:meth:`to_dict`)."""
+        d = self.to_dict()
+        d.pop("interference")
+        blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
@@ -236,6 +266,10 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "shaft_length": "nonneg",
     },
     "environment": {"gravity": "nonneg"},
+}
+#: Optional sections: key → kind, as :data:`_SCHEMA` (absent: the defaults of their class).
+_OPTIONAL: dict[str, dict[str, str]] = {
+    "interference": {"min_gap": "pos", "screw_travel": "pos"},
 }
 
 
@@ -320,7 +354,7 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
     if not isinstance(data, dict):
         raise ParameterError("<root>", "expected a table", source)
     for key in data:
-        if key not in _SCHEMA and key not in _SCHEMA[""]:
+        if key not in _SCHEMA and key not in _SCHEMA[""] and key not in _OPTIONAL:
             raise ParameterError(key, "unknown field", source)
     vals: dict[str, Any] = {}
     for section, keys in _SCHEMA.items():
@@ -374,9 +408,36 @@ def parameters_from_dict(data: dict[str, Any], source: str | None = None) -> Rob
         platform=platform,
         gravity=vals["environment.gravity"],
         source=source,
+        interference=_interference(data, source),
     )
     check_home_pose(params)
     return params
+
+
+def _interference(data: dict[str, Any], source: str | None) -> InterferenceParameters | None:
+    """The optional ``[interference]`` section (None if absent), every key required in it."""
+    table = data.get("interference")
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise ParameterError("interference", "expected a table", source)
+    keys = _OPTIONAL["interference"]
+    for key in table:
+        if key not in keys:
+            raise ParameterError(f"interference.{key}", "unknown field", source)
+    vals = {}
+    for key, kind in keys.items():
+        if key not in table:
+            raise ParameterError(f"interference.{key}", "missing", source)
+        vals[key] = _check_value(f"interference.{key}", kind, table[key], source)
+    if not vals["screw_travel"] > vals["min_gap"]:
+        raise ParameterError(
+            "interference.screw_travel",
+            f"must exceed interference.min_gap ({vals['min_gap']:g} m), "
+            f"got {vals['screw_travel']:g} m",
+            source,
+        )
+    return InterferenceParameters(**vals)
 
 
 def home_reach(params: RobotParameters, chi=HOME_POSE) -> np.ndarray:
@@ -437,6 +498,13 @@ def check_home_pose(params: RobotParameters) -> None:
 def _check_gap(params: RobotParameters, src: str | None) -> None:
     dz0 = params.platform.height_offset
     g_min, g_max = params.gap_limits
+    if params.interference is not None and not (g_min < dz0 < g_max):
+        raise ParameterError(
+            "interference",
+            f"the home pose's gap dz0 = platform.height_offset = {dz0:g} m must lie within "
+            f"the interference limits (min_gap = {g_min:g} m, screw_travel = {g_max:g} m)",
+            src,
+        )
     if not (dz0 > 0 and g_min < dz0 < g_max):
         raise ParameterError(
             "platform.height_offset",

@@ -12,7 +12,10 @@ Setting (defaults of :class:`SimulationSettings`): the controller samples at the
 trajectory's sample time (10⁻⁴ s) and holds its torque over the period (zero-order hold);
 the torque is saturated at ±100 N m (Fig. 12); the un-modelled uncertainty f of eq (50),
 evaluated at the sample, acts on the plant as τ_plant = sat(τ) − f (eq 26);
-θ(0) = θ_d(0) − 0.2 rad on every joint, θ̇(0) = 0.
+θ(0) = θ_d(0) − 0.2 rad, every elbow moved the same physical way (the ``"physical"``
+initial-error convention, :mod:`par4_pino.kinematics.senses`; ``"coordinates"`` subtracts
+0.2 rad from every coordinate), θ̇(0) = 0. A start outside the interference limits
+(:mod:`par4_pino.kinematics.modes`) is refused at t = 0.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ..control import Controller, make_controller
-from ..errors import AssemblyModeError, DriftError
-from ..kinematics.modes import describe_mode, first_outside
+from ..errors import AssemblyModeError, DriftError, InterferenceError
+from ..kinematics.modes import describe_mode, first_outside, pose_error
+from ..kinematics.senses import check_convention, initial_offsets
 from ..params import POSE_DOF
 from ..trajectory import PickAndPlaceSpec, Trajectory
 from .plants import PLANTS, PlantKind, check_plant
@@ -74,21 +78,29 @@ class SimulationSettings:
 
     Attributes:
         torque_limit: saturation of every actuator [N m] (Fig. 12: 100).
-        initial_offset: θ(0) = θ_d(0) − initial_offset [rad] (§V: 0.2).
+        initial_offset: the initial error e0 [rad] (§V: 0.2): θ(0) = θ_d(0) − e0 in the
+            sense of ``initial_error_convention``.
         uncertainty: amplitude of eq (50)'s f_i = a sin θ_i − a sin θ̇_i [N m] (§V: 2); 0 off.
         velocity_uncertainty: keep eq (50)'s −a sin θ̇_i term (the paper's); False drops it,
             where a friction law of the plant (:class:`~par4_pino.simulation.PlantVariation`)
             takes its place.
+        initial_error_convention: ``"physical"`` (default, the paper's protocol: every elbow
+            moves the same physical way, up for e0 > 0, θ_i(0) = θ_d,i(0) + e0 s_i with the
+            joint senses s_i of :func:`~par4_pino.kinematics.senses.joint_senses`) or
+            ``"coordinates"`` (θ_i(0) = θ_d,i(0) − e0 on every coordinate).
     """
 
     torque_limit: float = 100.0
     initial_offset: float = 0.2
     uncertainty: float = 2.0
     velocity_uncertainty: bool = True
+    initial_error_convention: str = "physical"
 
     def __post_init__(self):
         for k, v in asdict(self).items():
-            if k == "velocity_uncertainty":
+            if k == "initial_error_convention":
+                check_convention(v)
+            elif k == "velocity_uncertainty":
                 if not isinstance(v, bool):
                     raise ValueError(f"simulation setting {k} must be True or False, got {v!r}")
             elif not math.isfinite(v):
@@ -281,10 +293,35 @@ class ClosedLoop:
 
     @cached_property
     def initial_state(self) -> LoopState:
-        """θ(0) = θ_d(0) − offset, θ̇(0) = 0, χ(0) = FK(θ(0)) warm-started at χ_d(0)."""
-        tr = self.trajectory
-        theta0 = tr.theta[0] - self.settings.initial_offset
-        chi0 = self.robot.forward_kinematics(theta0, guess=tr.chi[0])
+        """θ(0) = θ_d(0) − δ (δ of the setting's initial error in its convention,
+        :func:`~par4_pino.kinematics.senses.initial_offsets`), θ̇(0) = 0, χ(0) = FK(θ(0))
+        warm-started at χ_d(0).
+
+        Raises:
+            InterferenceError: χ(0) outside the robot's interference limits (the start
+                itself collides or lies beyond the screw's travel): refused at t = 0.
+        """
+        tr, s = self.trajectory, self.settings
+        offsets = initial_offsets(
+            self.robot.params, tr.theta[0], s.initial_offset, s.initial_error_convention
+        )
+        theta0 = tr.theta[0] - offsets
+        try:
+            chi0 = self.robot.forward_kinematics(theta0, guess=tr.chi[0])
+        except (AssemblyModeError, InterferenceError) as exc:
+            p = self.robot.params
+            txt = ", ".join(f"{d:+.4g}" for d in offsets)
+            raise pose_error(
+                p,
+                exc.mode,
+                exc.chi,
+                theta0,
+                detail=f"the start theta(0) = theta_d(0) - ({txt}) rad (initial error "
+                f"{s.initial_offset:g} rad, {s.initial_error_convention} convention) is "
+                "refused at t = 0; " + describe_mode(p, exc.chi),
+                sample=0,
+                time=float(tr.t[0]),
+            ) from None
         return LoopState(theta0, np.zeros_like(theta0), chi0)
 
     def parameters(self, values: Any = None) -> np.ndarray:
@@ -351,13 +388,15 @@ class ClosedLoop:
             )
 
     def check_modes(self, chi: np.ndarray, theta: np.ndarray, start: int = 0) -> None:
-        """Raise :class:`~par4_pino.errors.AssemblyModeError` at the first sample whose plant
-        pose left the working assembly mode (:mod:`par4_pino.kinematics.modes`).
+        """Raise at the first sample whose plant pose is not the robot's
+        (:mod:`par4_pino.kinematics.modes`): :class:`~par4_pino.errors.InterferenceError`
+        where it breaks the interference limits, :class:`~par4_pino.errors.AssemblyModeError`
+        where it left the working assembly mode.
 
-        The plant's forward kinematics tracks its pose continuously, so a state can carry it
-        into another assembly (the sub-platforms crossing on the screw, or the screw beyond
-        its travel): there the robot as built would have collided, and the numbers are not
-        its motion. Both engines stop there alike.
+        The plant's forward kinematics tracks its pose continuously, so a state can carry
+        the sub-platforms through each other on the screw, or the screw beyond its travel:
+        there the robot as built would have collided, and the numbers are not its motion.
+        Both engines stop there alike; sample 0 (the start) is refused before any step.
 
         Args:
             chi: the plant's poses, (4,) or (K, 4) [m, rad].
@@ -367,18 +406,19 @@ class ClosedLoop:
         outside = first_outside(self.robot.params, chi)
         if outside is None:
             return
-        k, mode = outside
+        k, condition = outside
         found, th = np.atleast_2d(chi)[k], np.atleast_2d(theta)[k]
         sample = start + k
         t = float(self.trajectory.t[min(sample, self.n_samples - 1)])
-        raise AssemblyModeError(
-            mode,
+        what = "starts" if sample == 0 else f"at t = {t:.6g} s left the robot's poses"
+        raise pose_error(
+            self.robot.params,
+            condition,
             found,
             th,
-            float("nan"),
-            detail=f"the {self.plant} plant at t = {t:.6g} s left the working mode; "
-            + describe_mode(self.robot.params, found),
+            detail=f"the {self.plant} plant {what}; " + describe_mode(self.robot.params, found),
             sample=sample,
+            time=t,
         )
 
     # ------------------------------------------------------------------ results

@@ -34,7 +34,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from .._io import atomic_write_text
 from ..complete import AssemblyError, generate_urdf
-from ..errors import ForwardKinematicsError, OutputError
+from ..errors import ForwardKinematicsError, InterferenceError, OutputError
 from ._scene import facing, polyline, text_label, translation, tube
 from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
 from .errors import ViewerError
@@ -275,7 +275,7 @@ class RobotViewer:
     def _assemble(self, theta, chi=None, t: float | None = None):
         try:
             asm = self.complete.assemble(theta, chi=chi, chi_guess=self._chi)
-        except (AssemblyError, ForwardKinematicsError) as exc:
+        except (AssemblyError, ForwardKinematicsError, InterferenceError) as exc:
             when = "" if t is None else f" at t = {t:.6g} s"
             raise ViewerError(f"cannot show the robot{when}: {exc}") from exc
         self._chi = asm.chi
