@@ -51,8 +51,9 @@ def _numbers(out: Path, name: str) -> dict:
 
 
 def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
-    """Interrupted after 5 of its 9 tasks and run again, the robustness study writes the same
-    JSON as an uninterrupted run, and only the missing tasks ran."""
+    """Interrupted after 5 of its 13 tasks (the BA widths, then 3 protocols × 2 controllers ×
+    (nominal + 1 chunk)) and run again, the robustness study writes the same JSON as an
+    uninterrupted run, and only the missing tasks ran."""
     whole = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "a")
     with pytest.raises(StopStudyError):
         run_study(
@@ -63,7 +64,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     saved = json.loads((tmp_path / "b" / CHECKPOINT).read_text(encoding="utf-8"))
     assert len(saved["done"]) == 5 and saved["finished"] is False
     resumed = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "b")
-    assert (whole.tasks, whole.ran, resumed.ran) == (9, 9, 4)
+    assert (whole.tasks, whole.ran, resumed.ran) == (13, 13, 8)
     assert _numbers(tmp_path / "a", "robustness") == _numbers(tmp_path / "b", "robustness")
     # finished: nothing recomputed, the same outputs
     again = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "b")
@@ -73,7 +74,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     other = make_study("robustness", robot, quick=True, runs=5, controllers=SMALL["controllers"])
     with pytest.raises(StudyCheckpointError, match="runs: 4 in the checkpoint, 5 now"):
         run_study(other, tmp_path / "b")
-    assert run_study(other, tmp_path / "b", restart=True).ran == 9
+    assert run_study(other, tmp_path / "b", restart=True).ran == 13
 
 
 def test_robustness_through_worker_processes_is_the_same(robot, tmp_path):
@@ -108,7 +109,12 @@ def test_robustness_batch_is_the_single_runs(robot):
         np.testing.assert_allclose(m[k, :4], np.sqrt(np.mean(r.error**2, axis=0)), rtol=1e-12)
         np.testing.assert_allclose(m[k, 4:8], np.max(np.abs(r.error), axis=0), rtol=1e-12)
         np.testing.assert_allclose(m[k, 8:12], np.max(np.abs(r.tau), axis=0), rtol=1e-12)
-    assert m[:, 12].tolist() == [1.0, 1.0]
+        # the gap range: g = Δz0 + pφ of the poses that forward kinematics gives for θ(t)
+        p = robot.params
+        chi = robot.forward_kinematics(r.theta, guess=robot.trajectory().chi)
+        g = p.platform.height_offset + p.pitch * chi[:, 3]
+        np.testing.assert_allclose(m[k, 13:15], [g.min(), g.max()], rtol=0, atol=1e-9)
+    assert m[:, 12].tolist() == [1.0, 1.0] and m[:, 15].tolist() == [1.0, 1.0]
     # the sample: seeded, within its distributions
     V2, again = sample_variations(2, seed=3)
     np.testing.assert_array_equal(V, V2)

@@ -131,10 +131,17 @@ class WidthsObjective:
             "robot_fingerprint": self.robot.fingerprint(),
             "trajectory": self.trajectory,
             "settings": self.settings,
+            # the default changed (issue 18): a checkpoint of the other start is refused
+            "initial_error_convention": self._convention(),
             "controller": "tffpd",
             "plant": self.plant,
             "model": self.model,
         }
+
+    def _convention(self) -> str:
+        from ..simulation import SimulationSettings
+
+        return SimulationSettings(**self.settings).initial_error_convention
 
     def fingerprint(self) -> str:
         """Hash of :meth:`describe`, so a checkpoint of another objective is refused."""

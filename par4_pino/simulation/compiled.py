@@ -22,7 +22,7 @@ import numpy as np
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference, saturate, uncertainty
 from ..control.controllers import model_label
-from ..kinematics.modes import mode_codes
+from ..kinematics.modes import gaps, mode_codes
 from .spine import ClosedLoop, register_engine
 from .variations import actuate, measure, split_vector, varied_step
 
@@ -41,12 +41,17 @@ class PopulationRuns:
             working assembly mode (:meth:`~.spine.ClosedLoop.check_modes`), (P,) bool.
         tau: the torque applied (after saturation and any actuator lag) of every run,
             (P, N, n) [N m], if asked for (``torque=True``), else None.
+        gap: the smallest and largest gap g = Δz0 + pφ between the sub-platforms of every
+            run over x_0..x_{N−1} (:func:`~par4_pino.kinematics.modes.gaps`), (P, 2) [m]
+            (NaN where a run's poses are not finite): what another choice of interference
+            limits would have refused.
     """
 
     theta: np.ndarray
     drift: np.ndarray
     ok: np.ndarray
     tau: np.ndarray | None = None
+    gap: np.ndarray | None = None
 
 
 #: Compiled closed loops of this process by structure (:func:`_structure`): loops that differ
@@ -60,7 +65,8 @@ def _structure(loop: ClosedLoop) -> str:
     period, the number of samples and the variation's structure. The reference, the initial
     state and the parameters are inputs."""
     ctrl = loop.controller
-    s = {k: v for k, v in asdict(loop.settings).items() if k != "initial_offset"}
+    start = ("initial_offset", "initial_error_convention")  # the initial state: an input
+    s = {k: v for k, v in asdict(loop.settings).items() if k not in start}
     what = {
         "controller": [type(ctrl).__module__, type(ctrl).__qualname__, repr(ctrl)],
         "settings": ctrl.settings(),
@@ -290,12 +296,22 @@ class CompiledLoop:
         theta[:, 1:] = th.reshape(th.shape[0], p, n).transpose(1, 2, 0)[:, :-1]
         poses = chi.reshape(chi.shape[0], p, n)[:, :, :-1].transpose(1, 2, 0)  # x_1..x_{N-1}
         working = ~mode_codes(loop.robot.params, poses).any(axis=1)
+        with np.errstate(invalid="ignore"):
+            g = np.concatenate(
+                [
+                    gaps(loop.robot.params, X0[lay.state["chi"]].T)[:, None],
+                    gaps(loop.robot.params, poses),
+                ],
+                axis=1,
+            )
+            finite = np.all(np.isfinite(g), axis=1)
+            gap = np.where(finite[:, None], np.column_stack([g.min(1), g.max(1)]), np.nan)
         worst = drift.reshape(p, n).max(axis=1)
         tau = None
         if torque:
             tau = outs[3].reshape(outs[3].shape[0], p, n).transpose(1, 2, 0)
         ok = (worst <= loop.plant_kind.drift_tolerance) & working
-        return PopulationRuns(theta, worst, ok, tau)
+        return PopulationRuns(theta, worst, ok, tau, gap)
 
     def _population_function(self, p: int, threads: int, torque: bool = False) -> ca.Function:
         fn = self._populations.get((p, threads, torque))

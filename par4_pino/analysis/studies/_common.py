@@ -120,3 +120,50 @@ def bootstrap_ci(x: Any, stat=np.median, n: int = 2000, level: float = 0.95, see
     boot = np.array([stat(v[rng.integers(0, v.size, v.size)]) for _ in range(n)])
     a = (1 - level) / 2
     return float(np.quantile(boot, a)), float(np.quantile(boot, 1 - a))
+
+
+#: z of a two-sided 95 % normal interval, Φ⁻¹(0.975).
+Z95 = 1.959963984540054
+
+
+def wilson_interval(failed: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``failed``/``n`` (95 % by default):
+    (p̂ + z²/2n ± z √(p̂(1 − p̂)/n + z²/4n²)) / (1 + z²/n). Chosen over the normal interval
+    because it stays inside [0, 1] and keeps its coverage at 0 or n failures."""
+    k, n = int(failed), int(n)
+    if n <= 0 or not 0 <= k <= n:
+        raise ValueError(f"need 0 <= failed <= n and n > 0, got failed={failed!r}, n={n!r}")
+    p = k / n
+    centre = p + z * z / (2 * n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return float((centre - half) / (1 + z * z / n)), float((centre + half) / (1 + z * z / n))
+
+
+def failure_rate(ok: Any) -> dict[str, Any]:
+    """The failures of a set of runs (``ok``: True where a run did not fail): count, runs,
+    rate and its 95 % Wilson interval (:func:`wilson_interval`)."""
+    good = np.asarray(ok, dtype=bool)
+    n, k = int(good.size), int(np.sum(~good))
+    lo, hi = wilson_interval(k, n)
+    return {"failed": k, "runs": n, "rate": k / n, "ci95": [lo, hi]}
+
+
+def scores_of_all_runs(x: Any, ok: Any) -> np.ndarray:
+    """The metric of every run with each failed run (or non-finite value) counted as a
+    failure: +inf, worse than any run that did not fail."""
+    v = np.asarray(x, dtype=float).copy()
+    bad = ~np.asarray(ok, dtype=bool)
+    if v.ndim > 1:
+        bad = bad.reshape(bad.shape + (1,) * (v.ndim - 1)) & np.ones(v.shape, dtype=bool)
+    v[bad | ~np.isfinite(v)] = np.inf
+    return v
+
+
+def quantiles_of_all(x: Any, qs=(0.05, 0.5, 0.95)) -> list[float]:
+    """Empirical quantiles over every run, failures included as +inf
+    (:func:`scores_of_all_runs`): the inverted-CDF order statistic (numpy's
+    ``method="inverted_cdf"``), so a quantile that falls among the failures is +inf rather
+    than an interpolation towards it."""
+    v = np.asarray(x, dtype=float)
+    v = np.where(np.isnan(v), np.inf, v)
+    return [float(np.quantile(v, q, method="inverted_cdf")) for q in qs]

@@ -52,8 +52,9 @@ __all__ = [
 CHECKPOINT = "checkpoint.json"
 _FORMAT = "par4_pino study checkpoint 1"
 #: What makes a closed-loop run fail (in the checkpoint's identity: a checkpoint of runs
-#: judged otherwise, before the plants checked their assembly mode, is refused).
-RUN_CHECKS = "drift, assembly mode"
+#: judged otherwise, before the plants checked their assembly mode and interference, is
+#: refused; the interference limits themselves are in the identity too).
+RUN_CHECKS = "drift, assembly mode, interference"
 
 #: One block of a study's Markdown section: ``("h3", text)``, ``("p", text)``,
 #: ``("table", [header, *rows])`` (lists of cells) or ``("figure", (file name, caption))``.
@@ -145,6 +146,7 @@ class Study(ABC):
                 "robot": p.name,
                 "fingerprint": p.fingerprint(),
                 "run_checks": RUN_CHECKS,
+                "interference_limits": list(p.gap_limits),
                 **self.config(),
             }
         )
