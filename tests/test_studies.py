@@ -147,14 +147,22 @@ def test_ctc_fraction_is_its_error_dynamics():
 
 @pytest.mark.parametrize("controller", ["tfpd", "tffpd", "ctc"])
 def test_no_run_enters_the_band_before_the_bound(robot, controller):
-    """The reach-only bound is a lower bound on when any run at ±100 N m first enters the
-    2·10⁻³ rad band (the paper's setting, every joint)."""
+    """The reach-only estimate is consistent with the runs: no run at ±100 N m enters the
+    2·10⁻³ rad band before it (the paper's setting, every joint; an estimate, not a bound:
+    it leaves out the Coriolis terms). The single-joint estimate uses the complete model's
+    effective inertia 1/(M⁻¹)_jj, which is below M_jj (M positive definite: (M⁻¹)_jj ≥
+    1/M_jj): by 5–8 % at the default robot's physical start."""
     tr = robot.trajectory()
     b = min_time_bounds(robot, tr, offset=0.2, torque_limit=100.0, band=2e-3)
     r = simulate(controller, "complete", robot=robot, trajectory=tr, engine="compiled")
     first = np.array([r.t[np.argmax(np.abs(r.error[:, j]) <= 2e-3)] for j in range(4)])
     assert np.all(first >= b["reach"])
-    assert np.all(b["reach"] < b["coupled"]) and np.all(b["coupled"] <= b["decoupled"] * 1.2)
+    assert np.all(b["reach"] < b["coupled"]) and np.all(b["coupled"] <= b["single_joint"] * 1.2)
+    ratio = b["effective_inertia"] / b["mass_diagonal"]
+    assert np.all((ratio > 0.85) & (ratio < 0.97)), ratio
+    np.testing.assert_allclose(
+        b["single_joint"], 2 * np.sqrt(0.198 * b["effective_inertia"] / 100.0), rtol=1e-12
+    )
 
 
 def test_inertia_sweep_is_the_complete_model(robot, tmp_path):

@@ -86,6 +86,7 @@ class ControllerComparison:
                     "controller": label,
                     "plant": plant,
                     **{f"mean_e{j + 1}": 1e3 * m.mean_error[j] for j in range(4)},
+                    **{f"mean_abs_e{j + 1}": 1e3 * m.mean_abs_error[j] for j in range(4)},
                     **{f"paper_e{j + 1}": (paper[j] if paper else None) for j in range(4)},
                     "mean_abs_e": 1e3 * float(np.mean(m.mean_abs_error)),
                     "rms_e": 1e3 * float(np.sqrt(np.mean(m.rms_error**2))),
@@ -99,13 +100,24 @@ class ControllerComparison:
             )
         return out
 
+    @property
+    def convention(self) -> str:
+        """The initial error's convention of the runs (:mod:`par4_pino.kinematics.senses`)."""
+        any_run = next(iter(self.results.values()))
+        return str(any_run.settings.get("initial_error_convention", "coordinates"))
+
     def table_markdown(self) -> str:
-        """Table III beside the paper's, and the further metrics, as Markdown."""
+        """Table III beside the paper's, and the further metrics, as Markdown: the signed
+        mean of e per joint (what Table III reports) and the mean of |e| per joint."""
         lines = [
-            "| controller | plant | mean e₁ | e₂ | e₃ | e₄ [10⁻³ rad] | paper e₁…e₄ | mean abs(e) |"
-            " RMS | max abs(e), t ≥ 0.1 s | conv. time j2 [s] (paper) | peak τ [N m] |"
-            " saturated [s] | controller µs/step |",
-            "|" + "---|" * 14,
+            f"Initial error: {self.convention} convention. Signed mean e = mean of θ − θ_d "
+            "(Table III's quantity); mean |e| = mean of |θ − θ_d|; both per joint over the "
+            "whole cycle [10⁻³ rad].",
+            "",
+            "| controller | plant | signed mean e₁ | e₂ | e₃ | e₄ | mean abs(e)₁ | ₂ | ₃ | ₄ |"
+            " paper (signed) e₁…e₄ | mean abs(e), joints | RMS | max abs(e), t ≥ 0.1 s |"
+            " conv. time j2 [s] (paper) | peak τ [N m] | saturated [s] | controller µs/step |",
+            "|" + "---|" * 18,
         ]
         for r in self.rows():
             paper = (
@@ -117,6 +129,8 @@ class ControllerComparison:
             lines.append(
                 f"| {r['controller']} | {r['plant']} | "
                 + " | ".join(f"{r[f'mean_e{j}']:+.3f}" for j in range(1, 5))
+                + " | "
+                + " | ".join(f"{r[f'mean_abs_e{j}']:.3f}" for j in range(1, 5))
                 + f" | {paper} | {r['mean_abs_e']:.3f} | {r['rms_e']:.3f} | "
                 f"{r['max_abs_e_after']:.3f} | {r['conv_time_j2']:.4f}"
                 + (f" ({pc})" if pc else "")
@@ -146,6 +160,7 @@ class ControllerComparison:
             "rows": rows,
             "robot": any_run.settings.get("robot"),
             "robot_fingerprint": any_run.settings.get("robot_fingerprint"),
+            "initial_error_convention": self.convention,
             "versions": any_run.versions,
             "widths": None if self.widths is None else self.widths.tolist(),
             "paper_table_iii": PAPER_TABLE_III,

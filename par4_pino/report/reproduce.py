@@ -274,7 +274,12 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
                 ["control sample", "1e-4 s", "1e-4 s, zero-order hold"],
                 ["saturation", "±100 N m", "±100 N m"],
                 ["uncertainty", "eq (50)", "eq (50), sampled with the controller"],
-                ["initial error", "0.2 rad", "0.2 rad, θ̇(0) = 0"],
+                [
+                    "initial error",
+                    "θ(0) = θ_d(0) − 0.2 rad",
+                    "0.2 rad, every elbow raised (the physical convention: the paper's "
+                    "eq (14) gives every θ_i one sense; ours alternate), θ̇(0) = 0",
+                ],
                 [
                     "BA",
                     "20 bats, α = γ = 0.9, A⁰ = 0.25, r⁰ = 0.5, f ∈ [0, 2]",
@@ -305,8 +310,10 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
         ("h2", "Controller comparison (§V, Table III)"),
         (
             "p",
-            "Signed mean tracking error per joint [10⁻³ rad] beside the paper's Table III, and "
-            "further metrics. The paper's convergence times of joint 2 [s] are in brackets "
+            "Signed mean tracking error per joint (Table III's quantity) and the mean of |e| "
+            "per joint [10⁻³ rad] beside the paper's Table III, and further metrics; the "
+            "initial error in the physical convention unless the table says otherwise. The "
+            "paper's convergence times of joint 2 [s] are in brackets "
             f"({_seconds_list(PAPER_CONVERGENCE_JOINT2)}).",
         ),
         ("md", comparison.table_markdown()),
@@ -341,9 +348,11 @@ def _discussion(rows: list[dict], comparison, robot) -> str:
     run = comparison.results[key]
     kp0 = float(np.max(np.abs(run.tau_command[0])))
     kp, kd = run.controller["kp"][0], run.controller["kd"][0]
-    e0 = -float(run.settings["initial_offset"])
+    e0 = float(run.settings["initial_offset"])  # |e₀|; its signs are the start's
     T = float(run.t[-1] - run.t[0])
-    ident = kd / kp * e0 / T  # the mean error of a linear PD from rest (attribution study)
+    ident = kd / kp * e0 / T  # |mean error| of a linear PD from rest (attribution study)
+    signs = "".join("+" if v > 0 else "−" for v in run.error[0])
+    convention = run.settings.get("initial_error_convention", "coordinates")
     adds = [abs(ref[f"mean_e{j}"]) / abs(1e3 * ident) - 1 for j in range(1, 5)]
     parts = [
         f"Our signed mean errors are {ours / paper:.0f} times the paper's ({key[0]} on the "
@@ -352,16 +361,18 @@ def _discussion(rows: list[dict], comparison, robot) -> str:
         + " ×10⁻³ rad). The gains and the initial error set them, not the model and not "
         "mainly the saturation: for a PD with exact feedforward started at rest, "
         "∫e dt = (K_d/K_p)·e₀ whatever the inertia, so the mean over the cycle is "
-        f"(K_d/K_p)·e₀/T = {1e3 * ident:+.1f}·10⁻³ rad with §V's gains "
+        f"(K_d/K_p)·|e₀|/T = {1e3 * ident:.1f}·10⁻³ rad with §V's gains "
         f"({abs(1e3 * ident) / paper:.1f}× Table III before any saturation; CTC's "
         "(K_cd/K_cp)·e₀/T is twice that). Saturation and eq (50) add "
         f"{100 * min(adds):.0f}–{100 * max(adds):.0f} % on top: the 0.2 rad error asks for "
         f"{kp0:.0f} N m at t = 0, the actuators sit at ±{run.settings['torque_limit']:.0f} N m "
         f"for up to {ref['saturation_time_max'] * 1e3:.0f} ms, and the error enters the "
         f"2·10⁻³ rad band after {ref['conv_time_max'] * 1e3:.0f} ms. The paper's 5.6–14.7 ms "
-        "are below the least time ±100 N m allow on these inertias (the attribution study). "
-        "Every joint starts with e = −0.2 rad, so every signed mean is negative; the paper's "
-        "positive means for joints 2 and 4 suggest a mirrored angle convention on those joints."
+        "are below our estimate of the least time ±100 N m allow on these inertias (the "
+        "attribution study; an estimate, not a bound). The initial error is applied in the "
+        f"{convention} convention: e(0) has the signs ({', '.join(signs)}), so the signed "
+        "means carry them; in the physical convention (every elbow raised) that is Table "
+        "III's pattern (−, +, −, +), since our joints' senses alternate (docs/conventions.md)."
     ]
     ba, tf, ctc = (by.get((k, "complete")) for k in ("BA-TFFPD", "TFPD", "CTC"))
     if ba and tf and ctc:

@@ -1,23 +1,36 @@
 r"""What sets Table III's mean errors and the convergence times (``par4 study attribution``).
 
-**The identity.** A PD with exact feedforward from rest, M(θ)ë + K_d ė + K_p e = r(t) with r
-the model-error terms, integrated over the cycle:
+**The two contradictions that hold whatever the unknowns.** (1) CTC's own error dynamics,
+ë + K_cd ė + K_cp e = 0 with §V's gains (roots −58.6 and −341.4 s⁻¹), need 82 ms to bring
+an error into its 1 % band and leave 71 % of it at the paper's 8.9 ms: no plant, cycle time or
+initial error changes that. (2) The identity below puts CTC's mean error at twice TFPD's
+((K_cd/K_cp)/(K_d/K_p) = 0.02/0.01), for any cycle time T and any e₀, where Table III puts CTC
+below TFPD.
+
+**The identity.** TFPD with exact feedforward on an exact, unsaturated plant without eq (50):
+M(θ)θ̈ + c(θ, θ̇) + G(θ) = τ_d − K_p e − K_d ė with τ_d the same terms at θ_d. With
+Mθ̈ + c = d(Mθ̇)/dt − ½ θ̇ᵀ(∂M/∂θ)θ̇ (Lagrange), integrated over the cycle:
 
 .. math::
-    K_p\int_0^T e\,dt = K_d\,(e_0 - e(T)) - \big[M\dot e\big]_0^T + \int_0^T \dot M \dot e\,dt
-    + \int_0^T r\,dt .
+    K_p\int_0^T e\,dt = K_d\,(e_0 - e(T)) - \big[M(θ)\dot θ - M(θ_d)\dot θ_d\big]_0^T
+    + \int_0^T \Big(\tfrac12 \dot θ^T \frac{∂M}{∂θ} \dot θ
+    - \tfrac12 \dot θ_d^T \frac{∂M}{∂θ}\Big|_{θ_d} \dot θ_d - G(θ) + G(θ_d)\Big) dt .
 
-With ė(0) = 0 (θ̇_d(0) = 0), e(T) ≈ 0 and ė(T) ≈ 0, the last two integrals weighted by the
-reference's motion (Ṁ ≈ (∂M/∂θ)θ̇_d, r ∝ θ̈_d, θ̇_d²), which has barely started while the error
-lasts (the 4-5-6-7 cycle starts with zero velocity, acceleration and jerk), the mean error
-is ē = (K_d/K_p)·e₀/T, whatever M is (exactly so for constant M). For CTC, ë + K_cd ė + K_cp e
-= 0 gives ē = (K_cd/K_cp)·e₀/T. With e₀ = −0.2 rad, T = 0.5 s and §V's gains: −4.0·10⁻³ rad
-for TFPD and −8.0·10⁻³ rad for CTC — already 4–13× Table III, and in the opposite order.
+The bracket vanishes (rest at both ends), e(T) ≈ 0, and the remainder is, while the error
+lasts and the reference has barely moved, ≈ ½ ėᵀ(∂M/∂θ)ė plus G(θ_d) − G(θ): measured at
+most about 1.2 % of K_d e₀. So ∫e dt ≈ (K_d/K_p) e₀ and ē = (K_d/K_p) e₀/T. For CTC on its
+exact model the error dynamics are linear and exact: ē = (K_cd/K_cp) e₀/T. The identity holds
+for CTC and TFPD only, not for TFFPD, whose gains vary in time. It scales with T: the e₀ that
+would give Table III's values scales with the (unknown) cycle time, and only the CTC/TFPD
+ratio of 2 is independent of T. With |e₀| = 0.2 rad, T = 0.5 s and §V's gains: 4.0·10⁻³ rad
+for TFPD and 8.0·10⁻³ rad for CTC — 4–13× Table III, and in the opposite order.
 
 The study checks the identity numerically (unsaturated runs without eq (50), exact model),
-measures what saturation and eq (50) add on top, bounds the convergence time from below
-(the least time the saturated actuators need to move the error by e₀), puts the paper's
-convergence times beside it, and shows why the signed mean misleads.
+measures what saturation and eq (50) add on top, estimates the least convergence time (the
+saturated actuators moving the error by e₀, with the complete model's effective inertia: an
+estimate, not a bound), puts the paper's convergence times beside it, and shows the signed
+mean beside the mean of |e|. The initial error is applied in the ``"physical"`` convention
+(every elbow raised by 0.2 rad: the paper's protocol, :mod:`par4_pino.kinematics.senses`).
 """
 
 from __future__ import annotations
@@ -74,25 +87,42 @@ def _band_time(fraction_fn, band_fraction: float, t_max: float = 1.0) -> float:
     return hi
 
 
-def min_time_bounds(robot, trajectory, *, offset: float, torque_limit: float, band: float):
-    """Lower bounds on the time the error of each joint needs to go from −offset to the band
-    (per joint, (n,) [s]), at the limit torque:
+def min_time_bounds(
+    robot,
+    trajectory,
+    *,
+    offset: float,
+    torque_limit: float,
+    band: float,
+    convention: str = "physical",
+    model: str = "complete",
+):
+    """Estimates of the least time the error of each joint needs to go from its initial
+    error (``offset`` [rad] in ``convention``) to the band, per joint, (n,) [s], at the limit
+    torque. None of them is a bound: each leaves out the Coriolis terms and eq (50), and the
+    coupled ones sample M along a straight joint segment only.
 
-    * ``decoupled``: rest to rest along joint j alone, t = 2√(Δ M_jj/τ_max), M at θ(0);
+    * ``single_joint``: rest to rest along joint j alone with the other joints free,
+      t = 2√(Δ m_j/τ_max) with the effective inertia m_j = 1/(M⁻¹)_jj at θ(0) (on the default
+      robot 5–8 % below M_jj at the physical start, 10–25 % at the coordinates one);
     * ``coupled``: |θ̈_j| ≤ a_j = Σ_k |M⁻¹_jk|(τ_max + |G_k|) + max |θ̈_d,j| (every joint at
       the limit with the worst signs, gravity helping), maximised along the segment from θ(0)
       to θ_d(t) for t ≤ :data:`BOUND_WINDOW`; rest to rest t = 2√(Δ/a_j);
-    * ``reach``: the same acceleration, without stopping: t = √(2Δ/a_j) (no controller can
-      enter the band earlier).
+    * ``reach``: the same acceleration, without stopping: t = √(2Δ/a_j).
 
-    Δ = offset − band. Returns a dict of the three (n,) arrays and ``a`` [rad/s²].
+    Δ = |offset| − band; M and G of ``model`` (default the complete model, the plant's: the
+    simplified M is about 7 % heavier). Returns a dict of the three (n,) arrays, ``a``
+    [rad/s²], the diagonal M_jj and the effective inertias m_j [kg m²].
     """
-    model = robot.model("simplified")
+    from ...kinematics import initial_offsets
+
+    dyn = robot.model(model)
     tr = trajectory
-    th0 = tr.theta[0] - offset
+    th0 = tr.theta[0] - initial_offsets(robot.params, tr.theta[0], offset, convention)
     chi0 = robot.forward_kinematics(th0, guess=tr.chi[0])
-    delta = offset - band
-    M0 = model.mass_matrix(chi0, th0)
+    delta = abs(offset) - band
+    M0 = np.asarray(dyn.mass_matrix(chi0, th0))
+    effective = 1.0 / np.diag(np.linalg.inv(M0))
     k_end = int(round(BOUND_WINDOW / float(tr.spec.dt)))
     acc_d = np.max(np.abs(tr.ddtheta[: k_end + 1]), axis=0)
     a = np.zeros(len(th0))
@@ -100,16 +130,17 @@ def min_time_bounds(robot, trajectory, *, offset: float, torque_limit: float, ba
     for s in np.linspace(0.0, 1.0, 25):
         th = th0 + s * (tr.theta[k_end] - th0)
         chi = robot.forward_kinematics(th, guess=chi)
-        Minv = np.linalg.inv(model.mass_matrix(chi, th))
-        G = model.gravity(chi, th)
+        Minv = np.linalg.inv(np.asarray(dyn.mass_matrix(chi, th)))
+        G = np.asarray(dyn.gravity(chi, th)).reshape(-1)
         a = np.maximum(a, np.abs(Minv) @ (torque_limit + np.abs(G)))
     a = a + acc_d
     return {
-        "decoupled": 2.0 * np.sqrt(delta * np.diag(M0) / torque_limit),
+        "single_joint": 2.0 * np.sqrt(delta * effective / torque_limit),
         "coupled": 2.0 * np.sqrt(delta / a),
         "reach": np.sqrt(2.0 * delta / a),
         "a": a,
         "mass_diagonal": np.diag(M0),
+        "effective_inertia": effective,
     }
 
 
@@ -142,6 +173,8 @@ class AttributionStudy(
             "controllers": [list(c) for c in CONTROLLERS],
             "settings": [list(c) for c in SETTINGS],
             "initial_offset": s.initial_offset,
+            "initial_error_convention": s.initial_error_convention,
+            "bounds": "estimates: effective inertia 1/(M^-1)_jj of the complete model",
             "trajectory": "paper",
         }
 
@@ -162,7 +195,12 @@ class AttributionStudy(
         if key == "bounds":
             s = SimulationSettings()
             b = min_time_bounds(
-                self.robot, tr, offset=s.initial_offset, torque_limit=s.torque_limit, band=2e-3
+                self.robot,
+                tr,
+                offset=s.initial_offset,
+                torque_limit=s.torque_limit,
+                band=2e-3,
+                convention=s.initial_error_convention,
             )
             return {k: v.tolist() for k, v in b.items()}
         _, plant, label, setting = key.split("/")
@@ -201,7 +239,7 @@ class AttributionStudy(
         runs = {k[4:]: v for k, v in done.items() if k.startswith("run/")}
         bounds = done["bounds"]
         T = 0.5
-        e0 = -0.2
+        e0 = 0.2  # |e₀|; its sign per joint is that of the start (the physical convention)
         tfpd_ratio = 2e2 / 2e4
         ctc_ratio = 4e2 / 2e4
         identity = {"TFPD": tfpd_ratio * e0 / T, "CTC": ctc_ratio * e0 / T}
@@ -313,19 +351,21 @@ class AttributionStudy(
         name = "attribution_transient_joint2.png"
         with png_figure(out / name, size=(8.0, 4.4)) as (fig, ax):
             for setting, ls in (("linear", "--"), ("paper", "-")):
-                e = np.asarray(runs[f"complete/TFPD/{setting}"]["error_j2"])
+                run = runs[f"complete/TFPD/{setting}"]
+                sign = -np.sign(run["e0"][1])  # drawn as from e₀ = −0.2 rad
+                e = sign * np.asarray(run["error_j2"])
                 t = np.arange(len(e)) * 1e-4
                 ax.plot(1e3 * t, 1e3 * e, ls, color=joint_color(2), label=f"TFPD, {setting} run")
             for lab, tc in PAPER_CONVERGENCE_JOINT2.items():
                 ax.axvline(1e3 * tc, color="0.4", ls=":", lw=1)
                 ax.text(1e3 * tc, -195, f" paper {lab}", rotation=90, fontsize=7, va="bottom")
             for key, color in (("reach", "#d62728"), ("coupled", "#9467bd")):
-                ax.axvline(1e3 * bounds[key][1], color=color, lw=1.2, label=f"bound ({key})")
+                ax.axvline(1e3 * bounds[key][1], color=color, lw=1.2, label=f"estimate ({key})")
             ax.axhspan(-2, 2, color="0.85", label="band ±2·10⁻³ rad")
             ax.set(
                 xlabel="t [ms]",
-                ylabel="e₂ [10⁻³ rad]",
-                title="Joint 2 from e₀ = −0.2 rad: the paper's times against the bounds",
+                ylabel="−sign(e₀) e₂ [10⁻³ rad]",
+                title="Joint 2 from |e₀| = 0.2 rad: the paper's times against the estimates",
                 ylim=(-205, 20),
             )
             ax.legend(loc="lower right", fontsize=8)
@@ -362,7 +402,7 @@ class AttributionStudy(
         for label, key in (("TFPD", "TFPD"), ("CTC", "CTC"), ("TFFPD", None)):
             v = s[label]
             paper = joints(np.abs(PAPER_TABLE_III[key]), ".2f") if key else "—"
-            ident = fmt(-1e3 * d["identity_mean_error"][key], ".1f") if key else "—"
+            ident = fmt(1e3 * d["identity_mean_error"][key], ".1f") if key else "—"
             mean_rows.append(
                 [
                     label,
@@ -383,9 +423,9 @@ class AttributionStudy(
         conv_rows = [
             [
                 "joint",
-                "bound: decoupled, rest to rest [ms]",
-                "coupled, rest to rest",
-                "coupled, reach only",
+                "estimate: one joint, others free, rest to rest [ms]",
+                "coupled estimate, rest to rest",
+                "coupled estimate, reach only",
                 "ours TFPD / TFFPD / CTC (paper setting)",
                 "paper (joint 2 only): BA-TFFPD / CTC / TFPD",
             ]
@@ -399,14 +439,13 @@ class AttributionStudy(
             conv_rows.append(
                 [
                     str(j + 1),
-                    ms(b["decoupled"][j]),
+                    ms(b["single_joint"][j]),
                     ms(b["coupled"][j]),
                     ms(b["reach"][j]),
                     " / ".join(ms(conv[k][j]) for k in ("TFPD", "TFFPD", "CTC")),
                     paper_cell,
                 ]
             )
-        ctc = d["ctc_linear"]
         sv_rows = [["plant", "controller", "signed mean e [10⁻³ rad]", "mean |e| [10⁻³ rad]"]]
         for p, by in d["signed_vs_abs"].items():
             for label, v in by.items():
@@ -419,21 +458,41 @@ class AttributionStudy(
                     ]
                 )
         sv = d["signed_vs_abs"]["complete"]
+        ctc = d["ctc_linear"]
         return [
             (
                 "p",
-                "A PD with exact feedforward, started at rest with the error e₀, obeys "
-                "M ë + K_d ė + K_p e ≈ 0; integrated over the cycle, K_p ∫e dt = K_d e₀ (the "
-                "terms [Mė] vanish at both ends), so the mean error is (K_d/K_p)·e₀/T whatever "
-                "M is; for CTC (K_cd/K_cp)·e₀/T. With e₀ = −0.2 rad and T = 0.5 s: "
-                f"{1e3 * d['identity_mean_error']['TFPD']:+.1f}·10⁻³ rad (TFPD) and "
-                f"{1e3 * d['identity_mean_error']['CTC']:+.1f}·10⁻³ rad (CTC). Unsaturated runs "
+                "Two contradictions of the paper hold whatever the unknowns (plant, cycle time "
+                "T, initial error). CTC's own error dynamics, ë + K_cd ė + K_cp e = 0 with "
+                "§V's gains (roots −58.6 and −341.4 s⁻¹), reach the 1 % band only after "
+                f"{1e3 * ctc['time_to_1pct_band']:.1f} ms and leave "
+                f"{100 * ctc['fraction_left_at_paper_time']:.0f} % of e₀ at the paper's "
+                f"{1e3 * ctc['paper_time']:.1f} ms. And the mean-error identity below puts "
+                "CTC's mean error at (K_cd/K_cp)/(K_d/K_p) = 2 times TFPD's, for any T and any "
+                "e₀, where Table III puts CTC below TFPD.",
+            ),
+            (
+                "p",
+                "The identity: TFPD with exact feedforward on the exact plant, unsaturated, "
+                "without eq (50), started at rest with the error e₀, integrated over the cycle "
+                "gives K_p ∫e dt = K_d e₀ + R. The boundary terms [M(θ)θ̇ − M(θ_d)θ̇_d] vanish "
+                "(rest at both ends) and the remainder R, ∫(½θ̇ᵀ(∂M/∂θ)θ̇ − ½θ̇_dᵀ(∂M/∂θ)θ̇_d − "
+                "G(θ) + G(θ_d)) dt, is while the error lasts ≈ −½ėᵀ(∂M/∂θ)ė plus G(θ) − "
+                "G(θ_d) with the signs of the left-hand side, at most about 1.2 % (the table's "
+                "deviations). So |ē| = (K_d/K_p)|e₀|/T, and for CTC on its exact model "
+                "(K_cd/K_cp)|e₀|/T exactly. The identity covers CTC and TFPD, not TFFPD (its "
+                "gains vary in time). It scales with T: only the CTC/TFPD ratio of 2 is "
+                "independent of T. With |e₀| = 0.2 rad (the physical convention: every elbow "
+                "raised, the signs of e₀ are those of the joints' senses) and T = 0.5 s: "
+                f"{1e3 * d['identity_mean_error']['TFPD']:.1f}·10⁻³ rad (TFPD) and "
+                f"{1e3 * d['identity_mean_error']['CTC']:.1f}·10⁻³ rad (CTC). Unsaturated runs "
                 "without eq (50) on the complete plant check it:",
             ),
             ("table", rows),
             (
                 "p",
-                "Mean errors |ē| per joint [10⁻³ rad], complete plant, paper's cycle. "
+                "Mean errors |ē| (the magnitude of the signed mean) per joint [10⁻³ rad], "
+                "complete plant, paper's cycle. "
                 f"Our TFPD mean over the joints, {ours:.2f}·10⁻³ rad, is {ours / paper:.1f}× "
                 f"the paper's {paper:.2f}·10⁻³: the gains and e₀ alone give {lin:.2f}·10⁻³ "
                 f"({lin / paper:.1f}× the paper's), saturation at ±100 N m adds "
@@ -444,8 +503,8 @@ class AttributionStudy(
                 + joints(1e3 * np.asarray(e0i["TFPD"]), ".0f")
                 + "·10⁻³ rad (TFPD) and "
                 + joints(1e3 * np.asarray(e0i["CTC"]), ".0f")
-                + "·10⁻³ rad (CTC), not 200·10⁻³; and the identity puts CTC at twice TFPD's "
-                "mean error, where Table III puts it below.",
+                + "·10⁻³ rad (CTC), not 200·10⁻³, at T = 0.5 s (an e₀ that scales with T: "
+                "this is the figure that hinges on the unknown cycle time).",
             ),
             ("table", mean_rows),
             (
@@ -458,12 +517,16 @@ class AttributionStudy(
             ),
             (
                 "p",
-                "Convergence times [ms]: the least time the saturated actuators (±100 N m) "
-                "need to move an error of 0.2 rad into the 2·10⁻³ rad band, per joint, beside "
-                "our runs and the paper's joint-2 times. The coupled bounds let every actuator "
-                "push at the limit with the worst signs (a_j = Σ_k |M⁻¹_jk|(τ_max + |G_k|) + "
-                "max |θ̈_d,j|); the reach-only bound does not even require the error to stop. "
-                "The paper's 5.6 and 8.9 ms are below every bound on joint 2.",
+                "Convergence times [ms]: estimates of the least time the saturated actuators "
+                "(±100 N m) need to move an error of 0.2 rad into the 2·10⁻³ rad band, per "
+                "joint, beside our runs and the paper's joint-2 times. Estimates, not bounds: "
+                "they leave out the Coriolis terms and eq (50), and the coupled ones sample M "
+                "along a straight joint segment only. The single-joint estimate uses the "
+                "complete model's effective inertia 1/(M⁻¹)_jj at θ(0) (the other joints free; "
+                "5–8 % below M_jj at this start); the coupled ones let every actuator push at "
+                "the limit with the worst signs (a_j = Σ_k |M⁻¹_jk|(τ_max + |G_k|) + "
+                "max |θ̈_d,j|); the reach-only one does not require the error to stop. No run of ours enters the "
+                "band before the reach estimate.",
             ),
             ("table", conv_rows),
             (
@@ -479,19 +542,19 @@ class AttributionStudy(
                 (
                     figures[1],
                     "Joint 2's error under TFPD (complete plant) with and "
-                    "without saturation, the paper's convergence times and the bounds.",
+                    "without saturation, the paper's convergence times and the least-time "
+                    "estimates.",
                 ),
             ),
             (
                 "p",
-                "The signed mean rewards overshoot: the positive excursions after the "
-                "transient cancel part of its negative area. TFFPD's fuzzy gains overshoot "
-                "more than TFPD, so its signed mean is smaller although its mean |e| is larger "
-                f"(joint 1 on the complete plant: signed {1e3 * sv['TFFPD']['mean'][0]:+.2f} "
-                f"against {1e3 * sv['TFPD']['mean'][0]:+.2f}, mean |e| "
-                f"{1e3 * sv['TFFPD']['mean_abs'][0]:.2f} against "
-                f"{1e3 * sv['TFPD']['mean_abs'][0]:.2f}·10⁻³ rad). Table III ranks by the "
-                "signed mean; mean |e| or RMS would not reward an overshoot.",
+                "Table III reports signed means; the table below gives them beside the mean "
+                "of |e|. The signed mean lets an overshoot after the transient cancel part of "
+                "the transient's area, the mean of |e| does not (joint 1 on the complete "
+                f"plant: TFFPD signed {1e3 * sv['TFFPD']['mean'][0]:+.2f}, mean |e| "
+                f"{1e3 * sv['TFFPD']['mean_abs'][0]:.2f}; TFPD signed "
+                f"{1e3 * sv['TFPD']['mean'][0]:+.2f}, mean |e| "
+                f"{1e3 * sv['TFPD']['mean_abs'][0]:.2f}·10⁻³ rad).",
             ),
             ("table", sv_rows),
         ]
