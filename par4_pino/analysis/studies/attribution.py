@@ -525,8 +525,8 @@ class AttributionStudy(
                 "complete model's effective inertia 1/(M⁻¹)_jj at θ(0) (the other joints free; "
                 "5–8 % below M_jj at this start); the coupled ones let every actuator push at "
                 "the limit with the worst signs (a_j = Σ_k |M⁻¹_jk|(τ_max + |G_k|) + "
-                "max |θ̈_d,j|); the reach-only one does not require the error to stop. No run of ours enters the "
-                "band before the reach estimate.",
+                "max |θ̈_d,j|); the reach-only one does not require the error to stop. No run "
+                "of ours enters the band before the reach estimate.",
             ),
             ("table", conv_rows),
             (
