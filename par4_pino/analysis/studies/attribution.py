@@ -459,6 +459,7 @@ class AttributionStudy(
                 )
         sv = d["signed_vs_abs"]["complete"]
         ctc = d["ctc_linear"]
+        worst_dev = max(max(abs(x) for x in c["rel_dev"]) for c in checks)
         return [
             (
                 "p",
@@ -478,10 +479,10 @@ class AttributionStudy(
                 "gives K_p ∫e dt = K_d e₀ + R. The boundary terms [M(θ)θ̇ − M(θ_d)θ̇_d] vanish "
                 "(rest at both ends) and the remainder R, ∫(½θ̇ᵀ(∂M/∂θ)θ̇ − ½θ̇_dᵀ(∂M/∂θ)θ̇_d − "
                 "G(θ) + G(θ_d)) dt, is while the error lasts ≈ −½ėᵀ(∂M/∂θ)ė plus G(θ) − "
-                "G(θ_d) with the signs of the left-hand side, at most about 1.2 % (the table's "
-                "deviations). So |ē| = (K_d/K_p)|e₀|/T, and for CTC on its exact model "
-                "(K_cd/K_cp)|e₀|/T exactly. The identity covers CTC and TFPD, not TFFPD (its "
-                "gains vary in time). It scales with T: only the CTC/TFPD ratio of 2 is "
+                "G(θ_d) with the signs of the left-hand side: small, the table's deviations "
+                f"(at most {worst_dev:.2%} here). So |ē| = (K_d/K_p)|e₀|/T, and for CTC on its "
+                "exact model (K_cd/K_cp)|e₀|/T exactly. The identity covers CTC and TFPD, not "
+                "TFFPD (its gains vary in time). It scales with T: only the CTC/TFPD ratio of 2 is "
                 "independent of T. With |e₀| = 0.2 rad (the physical convention: every elbow "
                 "raised, the signs of e₀ are those of the joints' senses) and T = 0.5 s: "
                 f"{1e3 * d['identity_mean_error']['TFPD']:.1f}·10⁻³ rad (TFPD) and "
