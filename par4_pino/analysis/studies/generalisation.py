@@ -121,6 +121,7 @@ class GeneralisationStudy(
             "widths": self.widths,
             "ba_budget": None if self.widths else list(BA_BUDGET[self.quick]),
             "protocols": {k: list(v) for k, v in PROTOCOLS.items()},
+            "initial_error_convention": "physical",
             "plant": "complete",
         }
 
@@ -161,7 +162,9 @@ class GeneralisationStudy(
             "peak_feedforward": float(np.max(np.abs(self.robot.feedforward(tr))))
         }
         for protocol, (offset, window) in PROTOCOLS.items():
-            settings = SimulationSettings(initial_offset=offset)
+            settings = SimulationSettings(
+                initial_offset=offset, initial_error_convention="physical"
+            )
 
             def loop(name, settings=settings):
                 return ClosedLoop(
@@ -283,7 +286,8 @@ class GeneralisationStudy(
         return [
             (
                 "p",
-                f"The widths of BA-TFFPD were optimised on the paper's cycle and protocol; "
+                "The widths of BA-TFFPD were optimised on the paper's cycle and protocol (the "
+                "0.2 rad initial error in the physical convention: every elbow raised); "
                 f"{n} random cycles (seed {self.seed}) test them elsewhere, on the complete "
                 "plant with eq (50). On the random cycles BA-TFFPD's objective is "
                 f"{g['TFFPD']['median']:.3f}× the default widths' and {g['TFPD']['median']:.3f}× "
@@ -296,8 +300,7 @@ class GeneralisationStudy(
                 "From a smooth start the fuzzy tuner has almost nothing to do: the errors stay "
                 "near the centre of its universe, where the gains are the base gains; BA-TFFPD's "
                 f"RMS is {sm['TFPD']['median']:.3f}× TFPD's. The paper's protocol, which "
-                "starts every joint 0.2 rad off (several turns of the end-effector), is what "
-                "the widths learn.",
+                "starts every joint 0.2 rad off, is what the widths learn.",
             ),
             (
                 "figure",
