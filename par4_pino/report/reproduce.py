@@ -312,8 +312,9 @@ def _report_blocks(robot, s, evaluation, ba, comparison, clock, figures, out) ->
             "p",
             "Signed mean tracking error per joint (Table III's quantity) and the mean of |e| "
             "per joint [10⁻³ rad] beside the paper's Table III, and further metrics; the "
-            "initial error in the physical convention unless the table says otherwise. The "
-            "paper's convergence times of joint 2 [s] are in brackets "
+            f"initial error in the {comparison.convention} convention "
+            "(docs/conventions.md). The paper's convergence times of joint 2 [s] are in "
+            "brackets "
             f"({_seconds_list(PAPER_CONVERGENCE_JOINT2)}).",
         ),
         ("md", comparison.table_markdown()),
