@@ -51,8 +51,9 @@ def _numbers(out: Path, name: str) -> dict:
 
 
 def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
-    """Interrupted after 5 of its 9 tasks and run again, the robustness study writes the same
-    JSON as an uninterrupted run, and only the missing tasks ran."""
+    """Interrupted after 5 of its 13 tasks (the BA widths, then 3 protocols × 2 controllers ×
+    (nominal + 1 chunk)) and run again, the robustness study writes the same JSON as an
+    uninterrupted run, and only the missing tasks ran."""
     whole = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "a")
     with pytest.raises(StopStudyError):
         run_study(
@@ -63,7 +64,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     saved = json.loads((tmp_path / "b" / CHECKPOINT).read_text(encoding="utf-8"))
     assert len(saved["done"]) == 5 and saved["finished"] is False
     resumed = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "b")
-    assert (whole.tasks, whole.ran, resumed.ran) == (9, 9, 4)
+    assert (whole.tasks, whole.ran, resumed.ran) == (13, 13, 8)
     assert _numbers(tmp_path / "a", "robustness") == _numbers(tmp_path / "b", "robustness")
     # finished: nothing recomputed, the same outputs
     again = run_study(make_study("robustness", robot, quick=True, **SMALL), tmp_path / "b")
@@ -73,7 +74,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     other = make_study("robustness", robot, quick=True, runs=5, controllers=SMALL["controllers"])
     with pytest.raises(StudyCheckpointError, match="runs: 4 in the checkpoint, 5 now"):
         run_study(other, tmp_path / "b")
-    assert run_study(other, tmp_path / "b", restart=True).ran == 9
+    assert run_study(other, tmp_path / "b", restart=True).ran == 13
 
 
 def test_robustness_through_worker_processes_is_the_same(robot, tmp_path):
@@ -108,7 +109,12 @@ def test_robustness_batch_is_the_single_runs(robot):
         np.testing.assert_allclose(m[k, :4], np.sqrt(np.mean(r.error**2, axis=0)), rtol=1e-12)
         np.testing.assert_allclose(m[k, 4:8], np.max(np.abs(r.error), axis=0), rtol=1e-12)
         np.testing.assert_allclose(m[k, 8:12], np.max(np.abs(r.tau), axis=0), rtol=1e-12)
-    assert m[:, 12].tolist() == [1.0, 1.0]
+        # the gap range: g = Δz0 + pφ of the poses that forward kinematics gives for θ(t)
+        p = robot.params
+        chi = robot.forward_kinematics(r.theta, guess=robot.trajectory().chi)
+        g = p.platform.height_offset + p.pitch * chi[:, 3]
+        np.testing.assert_allclose(m[k, 13:15], [g.min(), g.max()], rtol=0, atol=1e-9)
+    assert m[:, 12].tolist() == [1.0, 1.0] and m[:, 15].tolist() == [1.0, 1.0]
     # the sample: seeded, within its distributions
     V2, again = sample_variations(2, seed=3)
     np.testing.assert_array_equal(V, V2)
@@ -141,14 +147,22 @@ def test_ctc_fraction_is_its_error_dynamics():
 
 @pytest.mark.parametrize("controller", ["tfpd", "tffpd", "ctc"])
 def test_no_run_enters_the_band_before_the_bound(robot, controller):
-    """The reach-only bound is a lower bound on when any run at ±100 N m first enters the
-    2·10⁻³ rad band (the paper's setting, every joint)."""
+    """The reach-only estimate is consistent with the runs: no run at ±100 N m enters the
+    2·10⁻³ rad band before it (the paper's setting, every joint; an estimate, not a bound:
+    it leaves out the Coriolis terms). The single-joint estimate uses the complete model's
+    effective inertia 1/(M⁻¹)_jj, which is below M_jj (M positive definite: (M⁻¹)_jj ≥
+    1/M_jj): by 5–8 % at the default robot's physical start."""
     tr = robot.trajectory()
     b = min_time_bounds(robot, tr, offset=0.2, torque_limit=100.0, band=2e-3)
     r = simulate(controller, "complete", robot=robot, trajectory=tr, engine="compiled")
     first = np.array([r.t[np.argmax(np.abs(r.error[:, j]) <= 2e-3)] for j in range(4)])
     assert np.all(first >= b["reach"])
-    assert np.all(b["reach"] < b["coupled"]) and np.all(b["coupled"] <= b["decoupled"] * 1.2)
+    assert np.all(b["reach"] < b["coupled"]) and np.all(b["coupled"] <= b["single_joint"] * 1.2)
+    ratio = b["effective_inertia"] / b["mass_diagonal"]
+    assert np.all((ratio > 0.85) & (ratio < 0.97)), ratio
+    np.testing.assert_allclose(
+        b["single_joint"], 2 * np.sqrt(0.198 * b["effective_inertia"] / 100.0), rtol=1e-12
+    )
 
 
 def test_inertia_sweep_is_the_complete_model(robot, tmp_path):
