@@ -52,6 +52,12 @@ def _global_options(parser: argparse.ArgumentParser, default: object) -> None:
         help="robot parameter file (TOML; default: the shipped default_robot.toml)",
     )
     parser.add_argument(
+        "--quiet",
+        action="store_true",
+        default=default if default is argparse.SUPPRESS else False,
+        help="no progress and no commentary on stderr (errors and warnings still show)",
+    )
+    parser.add_argument(
         "--debug",
         action="store_true",
         default=default if default is argparse.SUPPRESS else False,
@@ -114,6 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     ctx = Context(args.robot)
+    ctx.quiet = args.quiet
     with warnings.catch_warnings():
         if not args.debug:
             warnings.showwarning = _warning_line

@@ -16,6 +16,12 @@ A command module registers its commands at import time::
 and is listed in :data:`par4_pino.cli.COMMAND_MODULES`. A command reports a user error by
 raising :class:`UsageError` (exit 2), a :class:`par4_pino.errors.Par4Error` or an
 ``OSError`` (exit 1); :func:`par4_pino.cli.main` turns it into one line on stderr.
+
+Exit 0 means finite numbers: a figure that does not exist (a joint that never converged, the
+controller cost of the compiled engine) is printed by :func:`fmt_num` / :func:`fmt_vec` as
+their ``missing`` text (``"n/a"``, ``"not converged"``) and written as ``null`` in JSON
+(:func:`dump_json`); everything else a command prints passes :class:`FiniteGate`, which
+refuses a ``nan`` or ``inf`` token (exit 1, one line) instead of printing it.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ import numpy as np
 
 from par4_pino._checks import check_finite
 from par4_pino._io import to_plain
+from par4_pino.errors import Par4Error
 
 if TYPE_CHECKING:  # pragma: no cover
     from par4_pino.robot import Robot
@@ -51,6 +58,21 @@ Configure = Callable[[argparse.ArgumentParser], None]
 
 class UsageError(Exception):
     """A bad command line that argparse cannot see (e.g. inconsistent values): exit 2."""
+
+
+class NonFiniteOutputError(Par4Error, ValueError):
+    """A command was about to print a non-finite number (``nan``, ``inf``): exit 1.
+
+    Attributes:
+        token: the token found; line: the line that held it (cut to 120 characters).
+    """
+
+    def __init__(self, token: str, line: str):
+        self.token, self.line = token, line[:120]
+        super().__init__(
+            f"the output would hold the non-finite number {token!r} ({self.line.strip()!r}); "
+            "nothing was printed: a figure of this run does not exist or overflowed"
+        )
 
 
 @dataclass(frozen=True)
@@ -300,8 +322,10 @@ class Context:
         stderr: IO[str] | None = None,
     ):
         self.robot_file = None if robot_file is None else Path(robot_file)
-        self.stdout = stdout if stdout is not None else (sys.stdout or ClosedOutput())
+        self.stdout = FiniteGate(stdout if stdout is not None else (sys.stdout or ClosedOutput()))
         self.stderr = stderr if stderr is not None else (sys.stderr or io.StringIO())
+        #: ``--quiet``: :meth:`note` and progress are silent.
+        self.quiet = False
 
     @cached_property
     def robot(self) -> Robot:
@@ -313,7 +337,11 @@ class Context:
         return Robot.from_file(self.robot_file)
 
     def note(self, text: str) -> None:
-        """One line of commentary on stderr (``par4: ...``), kept out of stdout's data."""
+        """One line of commentary on stderr (``par4: ...``), kept out of stdout's data
+        (refused, like stdout's, if it holds a non-finite number); nothing with --quiet."""
+        check_printable(text)
+        if self.quiet:
+            return
         self.stderr.write(f"{PROG}: {text}\n")
 
     def robot_info(self) -> dict[str, Any]:
@@ -369,6 +397,87 @@ def write_csv(
         )
 
 
-def fmt_vec(values: Iterable[float], spec: str = ".6g") -> str:
-    """``(a, b, c)`` with each value formatted by ``spec``."""
-    return "(" + ", ".join(format(float(v), spec) for v in values) + ")"
+#: A printed number that is not finite: ``nan``, ``inf``, ``-inf``, ``Infinity`` as a token of
+#: its own (not part of a word, a path or a file name such as ``nan.csv``).
+NON_FINITE_TOKEN = re.compile(r"(?<![\w./\\-])[-+]?(?:nan|inf(?:inity)?)(?![\w/\\-]|\.\w)", re.I)
+
+
+def fmt_num(value: float | None, spec: str = ".6g", missing: str | None = None) -> str:
+    """``value`` formatted by ``spec``; a value that does not exist (None, NaN, inf) as
+    ``missing`` (``"n/a"``, ``"not converged"``), right-aligned to the width of ``spec``.
+
+    Without ``missing`` a non-finite value is formatted as it is (``nan``), and
+    :class:`FiniteGate` then refuses the output: pass ``missing`` only for figures that may
+    legitimately not exist, never to hide a failed computation.
+    """
+    if value is None or not math.isfinite(float(value)):
+        if missing is not None:
+            width = re.match(r"[<>^]?(\d*)", spec.lstrip("+- ")).group(1)
+            return missing.rjust(int(width)) if width else missing
+        value = math.nan if value is None else value
+    return format(float(value), spec)
+
+
+def fmt_vec(values: Iterable[float], spec: str = ".6g", missing: str | None = None) -> str:
+    """``(a, b, c)`` with each value formatted by :func:`fmt_num` (``missing``: its text for
+    an entry that does not exist)."""
+    return "(" + ", ".join(fmt_num(v, spec, missing) for v in values) + ")"
+
+
+class FiniteGate(io.TextIOBase):
+    """The last gate of exit 0: standard output that refuses a non-finite number.
+
+    Text is held until :meth:`flush` (the CLI flushes when the command returns, and a command
+    that waits, like ``par4 view``, after what it prints first), then scanned for
+    :data:`NON_FINITE_TOKEN`; one found raises :class:`NonFiniteOutputError` and nothing of
+    the held text is written. Beyond :data:`HOLD_CHARS` held characters the text is scanned
+    and written in pieces (a long CSV on stdout, whose numbers :func:`write_csv` has checked).
+    """
+
+    HOLD_CHARS = 1 << 20
+
+    def __init__(self, stream: IO[str]):
+        self._stream = stream
+        self._held: list[str] = []
+        self._size = 0
+
+    def writable(self) -> bool:
+        return True
+
+    def isatty(self) -> bool:
+        try:
+            return bool(self._stream.isatty())
+        except (AttributeError, ValueError, OSError):
+            return False
+
+    def write(self, text: str) -> int:
+        self._held.append(text)
+        self._size += len(text)
+        if self._size > self.HOLD_CHARS:
+            self._release()
+        return len(text)
+
+    def _release(self) -> None:
+        text = "".join(self._held)
+        self._held, self._size = [], 0
+        if text:
+            check_printable(text)
+            self._stream.write(text)
+
+    def flush(self) -> None:
+        self._release()
+        self._stream.flush()
+
+    def discard(self) -> None:
+        """Drop the held text (the command failed: its partial report is not printed)."""
+        self._held, self._size = [], 0
+
+
+def check_printable(text: str) -> str:
+    """``text``, or :class:`NonFiniteOutputError` if it holds a non-finite number."""
+    found = NON_FINITE_TOKEN.search(text)
+    if found is not None:
+        start = text.rfind("\n", 0, found.start()) + 1
+        end = text.find("\n", found.end())
+        raise NonFiniteOutputError(found.group(0), text[start : None if end < 0 else end])
+    return text

@@ -19,6 +19,7 @@ from par4_pino.cli._core import (
     command,
     emit,
     finite_float,
+    fmt_num,
     fmt_vec,
     resolve_model,
     usage_errors,
@@ -28,17 +29,25 @@ from par4_pino.cli._core import (
 def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.control import CONTROLLERS
     from par4_pino.simulation import ENGINES, PLANTS, SimulationSettings
+    from par4_pino.simulation.result import FORMATS
     from par4_pino.trajectory import PickAndPlaceSpec
 
     s, spec = SimulationSettings(), PickAndPlaceSpec()
-    add_choice(p, "--controller", "controller", CONTROLLERS, "tffpd", "the control law")
-    add_choice(p, "--plant", "plant", PLANTS, "simplified", "the simulated robot")
-    add_choice(p, "--engine", "engine", ENGINES, "reference", "the loop that runs it")
+    p.add_argument(
+        "--config",
+        metavar="RUN.toml",
+        help="a run file (robot, controller, plant, gains, limits, trajectory...; see "
+        "docs/cli.md): its settings, overridden by the options given here",
+    )
+    add_choice(p, "--controller", "controller", CONTROLLERS, None, "the control law (tffpd)")
+    add_choice(p, "--plant", "plant", PLANTS, None, "the simulated robot (simplified)")
+    add_choice(p, "--engine", "engine", ENGINES, None, "the loop that runs it (reference)")
     add_model(
         p,
-        "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC)",
+        "the model of the feedforward (TFPD, TFFPD) or of the online terms (CTC) (simplified)",
         identified=True,
     )
+    p.set_defaults(model=None)
     p.add_argument("--widths", metavar="FILE", help="fuzzy widths JSON (from par4 optimize)")
     gains = ", ".join(
         f"{n} {c.kp:g} {c.units[0]}" for n, c in CONTROLLERS.items() if hasattr(c, "kp")
@@ -54,36 +63,132 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
         ("--torque-limit", "NM", s.torque_limit, "saturation of every joint [N m]"),
         ("--uncertainty", "NM", s.uncertainty, "a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off"),
     ):
-        p.add_argument(flag, type=finite_float, metavar=metavar, default=default, help=text)
-    p.add_argument("--out", metavar="FILE", help="save the result (.npz)")
+        p.add_argument(flag, type=finite_float, metavar=metavar, help=f"{text} ({default:g})")
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="save the result, in the format of FILE's suffix: "
+        + "; ".join(f"{k} {v}" for k, v in FORMATS.items())
+        + "; the resolved run file goes beside it (FILE.settings.toml)",
+    )
     add_json(p)
+
+
+#: The defaults of ``par4 simulate`` for what neither the command line nor --config sets.
+_SIMULATE_DEFAULTS = {
+    "controller": "tffpd",
+    "plant": "simplified",
+    "engine": "reference",
+    "model": "simplified",
+}
+_SPEC_FIELDS = ("start", "end", "lift", "rotation", "phi0", "duration", "dt")
+
+
+def _resolve_simulate(args: argparse.Namespace, ctx: Context) -> dict:
+    """The run's settings: the command line over --config over the library's defaults."""
+    from par4_pino.cli.runconfig import load_run_config, merge
+    from par4_pino.simulation import SimulationSettings
+    from par4_pino.trajectory import PickAndPlaceSpec
+
+    if args.config:
+        config = load_run_config(args.config, "simulate")
+        if config.get("robot") and args.robot is None:
+            ctx.robot_file = Path(config["robot"])
+        merge(args, config)
+    for k, v in _SIMULATE_DEFAULTS.items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
+    s, spec = SimulationSettings(), PickAndPlaceSpec()
+    with usage_errors():
+        settings = SimulationSettings(
+            torque_limit=s.torque_limit if args.torque_limit is None else args.torque_limit,
+            initial_offset=s.initial_offset if args.initial_error is None else args.initial_error,
+            uncertainty=s.uncertainty if args.uncertainty is None else args.uncertainty,
+        )
+        given = {k: getattr(args, k, None) for k in _SPEC_FIELDS}
+        spec = PickAndPlaceSpec(**{k: v for k, v in given.items() if v is not None})
+    return {"settings": settings, "spec": spec}
+
+
+def _run_settings(args, ctx: Context, result, spec, settings) -> dict:
+    """What the run used, by argument name and in the units of the command line."""
+    return {
+        "robot": None if ctx.robot_file is None else str(ctx.robot_file.resolve()),
+        "controller": args.controller,
+        "plant": args.plant,
+        "engine": args.engine,
+        "model": str(Path(args.model).resolve()) if args.model.endswith(".json") else args.model,
+        "widths": None if args.widths is None else str(Path(args.widths).resolve()),
+        "duration": spec.duration,
+        "initial_error": settings.initial_offset,
+        "uncertainty": settings.uncertainty,
+        "kp": result.controller.get("kp", [None])[0],
+        "kd": result.controller.get("kd", [None])[0],
+        "torque_limit": settings.torque_limit,
+        "start": list(spec.start),
+        "end": list(spec.end),
+        "lift": spec.lift,
+        "rotation": spec.rotation,
+        "phi0": spec.phi0,
+        "dt": spec.dt,
+    }
+
+
+#: Units of the settings of :func:`_run_settings` and of the metrics, for ``--json``.
+SIMULATE_UNITS = {
+    "duration": "s",
+    "initial_error": "rad",
+    "uncertainty": "N m",
+    "kp": "N m/rad",
+    "kd": "N m s/rad",
+    "torque_limit": "N m",
+    "start": "m",
+    "end": "m",
+    "lift": "m",
+    "rotation": "rad",
+    "phi0": "rad",
+    "dt": "s",
+    "mean_error": "rad",
+    "mean_abs_error": "rad",
+    "rms_error": "rad",
+    "max_abs_error_after": "rad",
+    "convergence_time": "s (null: not converged)",
+    "peak_torque": "N m",
+    "saturation_time": "s",
+    "controller_us_per_step": "us (null: not measured, compiled engine)",
+    "band": "rad",
+    "settle_time": "s",
+}
 
 
 @command("simulate", _simulate_arguments)
 def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
-    """One closed-loop run (paper §V) and its metrics."""
-    from par4_pino.optimisation.widths import load_widths
-    from par4_pino.simulation import SimulationSettings, simulate
-    from par4_pino.trajectory import PickAndPlaceSpec
+    """One closed-loop run (paper §V) and its metrics.
 
+    The settings come from the options, then from --config RUN.toml, then from the paper's
+    setting. A figure that does not exist is printed as "not converged" or "n/a" (null in
+    the JSON), never as nan.
+    """
+    from par4_pino.optimisation.widths import load_widths
+    from par4_pino.simulation import simulate
+    from par4_pino.simulation.result import check_result_format
+
+    resolved = _resolve_simulate(args, ctx)
+    settings, spec = resolved["settings"], resolved["spec"]
     options = {k: getattr(args, k) for k in ("kp", "kd") if getattr(args, k) is not None}
-    options["model"] = resolve_model(ctx, args.model)
-    with usage_errors():
-        settings = SimulationSettings(
-            torque_limit=args.torque_limit,
-            initial_offset=args.initial_error,
-            uncertainty=args.uncertainty,
-        )
-        spec = PickAndPlaceSpec(duration=args.duration)
     widths = None
     if args.widths:
         if args.controller != "tffpd":
             raise UsageError("--widths applies to --controller tffpd only")
-        widths = load_widths(args.widths)
     if args.out:
         out = Path(args.out)
+        with usage_errors():
+            check_result_format(out)  # before the run: a bad suffix loses no work
         if not out.parent.is_dir():
             raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+    if args.widths:
+        widths = load_widths(args.widths)
+    options["model"] = resolve_model(ctx, args.model)
     result = simulate(
         args.controller,
         args.plant,
@@ -97,30 +202,51 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     for name in ("theta", "dtheta", "tau"):  # no NaN run reported or saved as a result
         check_finite(f"simulated {name}", getattr(result, name), inputs={"t": result.t})
     m = result.metrics()
+    for name in ("mean_error", "mean_abs_error", "rms_error", "peak_torque", "saturation_time"):
+        check_finite(f"metric {name}", getattr(m, name))  # figures that must exist
+    run = _run_settings(args, ctx, result, spec, settings)
     if args.out:
+        from par4_pino._io import atomic_write_text
+        from par4_pino.cli.runconfig import dumps
+
         result.save(args.out)
-        ctx.note(f"saved {args.out}")
+        side = Path(f"{args.out}.settings.toml")
+        atomic_write_text(
+            side,
+            dumps(run, "simulate", header=f"the run of {args.out}: par4 simulate --config {side}"),
+        )
+        ctx.note(f"saved {args.out} and its run file {side}")
     data = {
         "controller": result.controller,
         "plant": result.plant,
+        "engine": args.engine,
+        "settings": run,
+        "samples": len(result.t),
         "metrics": m.to_dict(),
+        "units": SIMULATE_UNITS,
         "versions": result.versions,
     }
 
     rows = (
-        ("mean error [1e-3 rad]", m.mean_error * 1e3, "8.3f"),
-        ("mean |e| [1e-3 rad]", m.mean_abs_error * 1e3, "8.3f"),
-        ("RMS [1e-3 rad]", m.rms_error * 1e3, "8.3f"),
-        (f"max |e|, t>={m.settle_time:g} s [1e-3]", m.max_abs_error_after * 1e3, "8.3f"),
-        ("convergence time [s]", m.convergence_time, "8.4f"),
-        ("peak torque [N m]", m.peak_torque, "8.2f"),
-        ("time saturated [s]", m.saturation_time, "8.4f"),
+        ("mean error [1e-3 rad]", m.mean_error * 1e3, "8.3f", None),
+        ("mean |e| [1e-3 rad]", m.mean_abs_error * 1e3, "8.3f", None),
+        ("RMS [1e-3 rad]", m.rms_error * 1e3, "8.3f", None),
+        (f"max |e|, t>={m.settle_time:g} s [1e-3 rad]", m.max_abs_error_after * 1e3, "8.3f", None),
+        ("convergence time [s]", m.convergence_time, "8.4f", "not converged"),
+        ("peak torque [N m]", m.peak_torque, "8.2f", None),
+        ("time saturated [s]", m.saturation_time, "8.4f", None),
     )
+    cost = m.controller_us_per_step
 
     def text():
-        yield f"{result.name}: {len(result.t)} samples, dt = {result.settings['dt']:g} s"
-        yield from (f"{label:<29}{fmt_vec(v, spec)}" for label, v, spec in rows)
-        yield f"{'controller cost [us/step]':<29}{m.controller_us_per_step:8.2f}"
+        yield (
+            f"{result.name} ({args.engine} engine): {len(result.t)} samples, "
+            f"T = {spec.duration:g} s, dt = {result.settings['dt']:g} s, torque limit "
+            f"{settings.torque_limit:g} N m, initial error {settings.initial_offset:g} rad"
+        )
+        yield from (f"{label:<34}{fmt_vec(v, fs, missing)}" for label, v, fs, missing in rows)
+        shown = fmt_num(cost, "8.2f", "n/a (not measured by the compiled engine)")
+        yield f"{'controller cost [us/step]':<34}{shown}"
 
     return emit(ctx, args.json, data, text)
 
@@ -128,17 +254,66 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
 def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
 
-    p.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS, help="BA iterations")
-    p.add_argument("--bats", type=int, default=DEFAULT_BATS, help="population size")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument(
+        "--config",
+        metavar="RUN.toml",
+        help="a run file (robot, plant, model, limits, trajectory, budget...; see "
+        "docs/cli.md): its settings, overridden by the options given here",
+    )
+    p.add_argument("--iterations", type=int, help=f"BA iterations ({DEFAULT_ITERATIONS})")
+    p.add_argument("--bats", type=int, help=f"population size ({DEFAULT_BATS})")
+    p.add_argument("--seed", type=int, help="random seed (0)")
     add_backend(p)
     add_objective(p)
-    add_choice(p, "--plant", "plant", ("simplified", "complete"), "simplified", "where bats fly")
+    add_choice(
+        p, "--plant", "plant", ("simplified", "complete"), None, "where bats fly (simplified)"
+    )
     add_model(p, "the model of TFFPD's offline feedforward")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--overwrite", action="store_true", help="discard an existing checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", metavar="FILE", required=True, help="widths JSON to write")
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        required=True,
+        help="widths JSON to write; the resolved run file goes beside it (FILE.settings.toml)",
+    )
+    # None: not given, so that --config can set it (the defaults: _optimize_defaults)
+    p.set_defaults(backend=None, objective=None, model=None)
+
+
+def _optimize_defaults() -> dict:
+    from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
+    from par4_pino.optimisation.objective import FORMS
+
+    return {
+        "iterations": DEFAULT_ITERATIONS,
+        "bats": DEFAULT_BATS,
+        "seed": 0,
+        "backend": "batched",
+        "objective": FORMS[0],
+        "plant": "simplified",
+        "model": "simplified",
+    }
+
+
+def _resolve_optimize(args: argparse.Namespace, ctx: Context) -> tuple[dict, dict]:
+    """--config under the command line, then the defaults; (trajectory, settings) of the
+    objective: only what the run file or the options set (the paper's setting otherwise)."""
+    from par4_pino.cli.runconfig import load_run_config, merge
+
+    config = load_run_config(args.config, "optimize") if args.config else {}
+    if config.get("robot") and args.robot is None:
+        ctx.robot_file = Path(config["robot"])
+    merge(args, config)
+    for k, v in _optimize_defaults().items():
+        if getattr(args, k, None) is None:
+            setattr(args, k, v)
+    trajectory = {k: config[k] for k in _SPEC_FIELDS if k in config}
+    names = {"torque_limit": "torque_limit", "initial_error": "initial_offset"}
+    names["uncertainty"] = "uncertainty"
+    settings = {names[k]: config[k] for k in names if k in config}
+    return trajectory, settings
 
 
 @command("optimize", _optimize_arguments)
@@ -147,6 +322,7 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.optimisation.bat import check_budget
     from par4_pino.optimisation.objective import WidthsObjective
 
+    trajectory, settings = _resolve_optimize(args, ctx)
     check_backend(args)
     with usage_errors():
         check_budget(bats=args.bats, iterations=args.iterations, seed=args.seed)
@@ -156,7 +332,12 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
     if not out.parent.is_dir():
         raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
     objective = WidthsObjective(
-        args.objective, robot=ctx.robot.params, plant=args.plant, model=args.model
+        args.objective,
+        robot=ctx.robot.params,
+        plant=args.plant,
+        model=args.model,
+        trajectory=trajectory or None,
+        settings=settings or None,
     )
     checkpoint = out.with_suffix(".checkpoint.npz")
     # one run per output: a second one writing the same widths or checkpoint is refused
@@ -188,7 +369,7 @@ def _optimize(args, ctx: Context, objective, out: Path, checkpoint: Path) -> int
         "workers": args.workers,
         "objective": objective,
         "checkpoint": checkpoint,
-        "progress": not args.no_progress,
+        "progress": not (args.no_progress or args.quiet),
     }
     try:
         result = optimize_widths(resume=resume, overwrite=args.overwrite, **run)
@@ -199,8 +380,34 @@ def _optimize(args, ctx: Context, objective, out: Path, checkpoint: Path) -> int
     if finished:
         ctx.note(f"already complete: {checkpoint} holds all {args.iterations} iterations")
     save_widths(result, out, objective)
+    _write_optimize_settings(args, ctx, objective, out)
     ctx.note(
         f"wrote {out} (objective {result.f:.6g}, {result.n_evaluations} evaluations, "
         f"{result.wall_time:.1f} s)"
     )
     return 0
+
+
+def _write_optimize_settings(args, ctx: Context, objective, out: Path) -> Path:
+    """The resolved run file of ``par4 optimize`` beside its widths (OUT.settings.toml)."""
+    from par4_pino._io import atomic_write_text
+    from par4_pino.cli.runconfig import dumps
+
+    names = {"torque_limit": "torque_limit", "initial_offset": "initial_error"}
+    names["uncertainty"] = "uncertainty"
+    run = {
+        "robot": None if ctx.robot_file is None else str(ctx.robot_file.resolve()),
+        "plant": args.plant,
+        "model": args.model,
+        **{k: v for k, v in objective.trajectory.items()},
+        **{names[k]: v for k, v in objective.settings.items() if k in names},
+        "objective": args.objective,
+        "iterations": args.iterations,
+        "bats": args.bats,
+        "seed": args.seed,
+        "backend": args.backend,
+        "workers": args.workers,
+    }
+    side = Path(f"{out}.settings.toml")
+    header = f"the run of {out}: par4 optimize --config {side} --out {out}"
+    return atomic_write_text(side, dumps(run, "optimize", header=header))

@@ -12,6 +12,7 @@ import numpy as np
 
 from .._io import atomic_open
 from .._versions import versions
+from ..errors import Par4Error
 
 ARRAYS = (
     "t",
@@ -26,6 +27,75 @@ ARRAYS = (
     "kp",
     "kd",
 )
+
+
+#: Unit of each array of :data:`ARRAYS` (the CSV header and the data frame's columns).
+UNITS = {
+    "t": "s",
+    "theta": "rad",
+    "dtheta": "rad/s",
+    "theta_d": "rad",
+    "dtheta_d": "rad/s",
+    "tau": "N m",
+    "tau_command": "N m",
+    "tau_d": "N m",
+    "disturbance": "N m",
+    "kp": "N m/rad",
+    "kd": "N m s/rad",
+}
+#: The file formats of :meth:`SimulationResult.save`, by suffix.
+FORMATS = {
+    ".npz": "NumPy archive with the metadata",
+    ".csv": "one row per sample, units in the header",
+    ".parquet": "Apache Parquet (the 'dataframe' extra: pandas, pyarrow)",
+}
+
+
+class ResultFormatError(Par4Error, ValueError):
+    """A result file's format is not one of :data:`FORMATS`, or not a saved result."""
+
+
+class MissingExtraError(Par4Error, ImportError):
+    """An optional dependency is not installed; the message names the extra to install."""
+
+    def __init__(self, what: str, extra: str, module: str):
+        self.extra, self.module = extra, module
+        super().__init__(
+            f"{what} needs {module}: install the '{extra}' extra (pip install 'par4_pino[{extra}]')"
+        )
+
+
+def result_format(path: str | Path) -> str:
+    """The suffix of ``path`` if it is one of :data:`FORMATS`, else ResultFormatError."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in FORMATS:
+        raise ResultFormatError(
+            f"{path}: unknown result format {suffix or '(no suffix)'!r}; use one of "
+            + ", ".join(FORMATS)
+        )
+    return suffix
+
+
+def _pandas(what: str, parquet: bool = False):
+    try:
+        import pandas
+    except ImportError:
+        raise MissingExtraError(what, "dataframe", "pandas") from None
+    if parquet:
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise MissingExtraError(what, "dataframe", "pyarrow") from None
+    return pandas
+
+
+def check_result_format(path: str | Path) -> str:
+    """:func:`result_format`, and the optional library the format needs is installed
+    (checked before a run, so a run is not lost at the end)."""
+    suffix = result_format(path)
+    if suffix == ".parquet":
+        _pandas(f"writing {path}", parquet=True)
+    return suffix
 
 
 def plain(obj: Any) -> Any:
@@ -92,27 +162,135 @@ class SimulationResult:
 
         return compute_metrics(self, **kwargs)
 
-    def save(self, path: str | Path) -> Path:
-        """Write the result to ``path`` (.npz with the metadata as JSON), atomically."""
-        path = Path(path)
-        meta = {
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every sampled array as one column per joint, named with its unit:
+        ``"t [s]"``, ``"theta1 [rad]"`` ... ``"kd4 [N m s/rad]"`` (the CSV header)."""
+        out: dict[str, np.ndarray] = {}
+        for k in ARRAYS:
+            a = np.asarray(getattr(self, k), dtype=float)
+            if a.ndim == 1:
+                out[f"{k} [{UNITS[k]}]"] = a
+            else:
+                out.update({f"{k}{j + 1} [{UNITS[k]}]": a[:, j] for j in range(a.shape[1])})
+        return out
+
+    def to_dataframe(self) -> Any:
+        """The samples as a :class:`pandas.DataFrame`, one row per sample, the columns of
+        :meth:`columns` (units in the names); the metadata in ``DataFrame.attrs``.
+
+        Raises:
+            MissingExtraError: pandas is not installed (the ``dataframe`` extra).
+        """
+        pandas = _pandas("SimulationResult.to_dataframe()")
+        frame = pandas.DataFrame(self.columns())
+        frame.attrs.update(self._meta())
+        return frame
+
+    def _meta(self) -> dict[str, Any]:
+        return {
             k: getattr(self, k) for k in ("controller", "plant", "settings", "timing", "versions")
         }
-        with atomic_open(path, "wb", encoding=None) as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in ARRAYS})
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result to ``path`` atomically, in the format of its suffix
+        (:data:`FORMATS`): ``.npz`` (arrays and the metadata as JSON; :meth:`load` reads it
+        back exactly), ``.csv`` (the columns of :meth:`columns`, one row per sample, numbers
+        round-trip exactly; no metadata), ``.parquet`` (the data frame, metadata in the
+        schema's ``par4_pino`` key).
+
+        Raises:
+            ResultFormatError: another suffix. MissingExtraError: .parquet without pandas and
+            pyarrow. OutputError: the file cannot be written.
+        """
+        path = Path(path)
+        suffix = check_result_format(path)
+        if suffix == ".npz":
+            with atomic_open(path, "wb", encoding=None) as fh:
+                np.savez(
+                    fh,
+                    meta=np.array(json.dumps(self._meta())),
+                    **{k: getattr(self, k) for k in ARRAYS},
+                )
+        elif suffix == ".csv":
+            cols = self.columns()
+            data = np.column_stack(list(cols.values())) + 0.0  # no -0.0
+            with atomic_open(path, "w", newline="") as fh:
+                fh.write(",".join(cols) + "\n")
+                fh.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
+        else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(self.to_dataframe(), preserve_index=False)
+            table = table.replace_schema_metadata(
+                {**(table.schema.metadata or {}), b"par4_pino": json.dumps(self._meta()).encode()}
+            )
+            with atomic_open(path, "wb", encoding=None) as fh:
+                pq.write_table(table, fh)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
-        """Read a result written by :meth:`save`.
+        """Read a result written by :meth:`save` (``.npz`` or ``.csv``; a CSV holds no
+        metadata: controller and plant are then ``"unknown"``, the settings only ``dt``).
 
         Raises:
-            ValueError: if the file is not a saved simulation result.
+            ResultFormatError (a ValueError): the file is not a saved simulation result, or
+                not of a format :meth:`load` reads.
         """
+        suffix = Path(path).suffix.lower()
+        if suffix == ".csv":
+            return cls._load_csv(Path(path))
+        if suffix != ".npz":
+            raise ResultFormatError(
+                f"{path}: a simulation result is read from .npz or .csv "
+                f"('par4 simulate --out'), not {suffix or 'a file without a suffix'}"
+            )
         try:
             with np.load(Path(path), allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {k: data[k] for k in ARRAYS}
         except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
-            raise ValueError(f"{path}: not a par4_pino simulation result ({exc})") from None
+            reason = "object arrays" if "allow_pickle" in str(exc) else exc
+            raise ResultFormatError(
+                f"{path}: not a par4_pino simulation result ({reason})"
+            ) from None
         return cls(**arrays, **meta)
+
+    @classmethod
+    def _load_csv(cls, path: Path) -> SimulationResult:
+        def bad(reason: str) -> ResultFormatError:
+            return ResultFormatError(
+                f"{path}: not a simulation result CSV of 'par4 simulate --out' ({reason})"
+            )
+
+        try:
+            with open(path, encoding="utf-8") as fh:
+                header = fh.readline().strip().split(",")
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise bad(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+        index = {name: j for j, name in enumerate(header)}
+        if data.shape[1] != len(header) or len(data) < 2:
+            raise bad(f"{len(header)} header names, rows of {data.shape[1]}, {len(data)} rows")
+        if not np.isfinite(data).all():
+            raise bad("it holds NaN or inf")
+        arrays = {}
+        for k in ARRAYS:
+            one = f"{k} [{UNITS[k]}]"
+            if one in index:
+                arrays[k] = data[:, index[one]]
+                continue
+            names = [f"{k}{j} [{UNITS[k]}]" for j in range(1, 5)]
+            missing = [n for n in names if n not in index]
+            if missing:
+                raise bad(f"no column {missing[0]!r}")
+            arrays[k] = data[:, [index[n] for n in names]]
+        dt = float(np.round(arrays["t"][1] - arrays["t"][0], 12))
+        return cls(
+            **arrays,
+            controller={"name": "unknown"},
+            plant="unknown",
+            settings={"dt": dt},
+            versions={},
+        )
