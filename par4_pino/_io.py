@@ -49,6 +49,7 @@ __all__ = [
     "atomic_write_text",
     "clean_stale_temporaries",
     "output_lock",
+    "staged_output_dir",
     "parse_text_input",
     "read_text_input",
     "temp_prefix",
@@ -198,6 +199,71 @@ def output_dir(path: str | os.PathLike) -> Path:
     except OSError as exc:
         raise OutputError(out, exc.strerror or str(exc)) from None
     return out
+
+
+def _existing_ancestor(path: Path) -> Path:
+    for parent in path.parents:
+        if parent.is_dir():
+            return parent
+    return Path.cwd()  # pragma: no cover - a relative path's parents end at "."
+
+
+@contextmanager
+def staged_output_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Write an output directory so that it appears only when the command succeeds.
+
+    Yields a temporary directory, a sibling of ``path`` (named as our temporaries are, so a
+    killed writer's is cleaned up by the next one); on a clean exit its files are published:
+    renamed to ``path`` if ``path`` does not exist (its missing parents are created then), or
+    moved into the existing ``path`` one by one with ``os.replace`` (each file of the same
+    name replaced atomically, other files left alone). On an exception the temporary is
+    removed and ``path`` is as it was, or absent.
+
+    Raises:
+        OutputError: ``path`` is a file, or it or its nearest existing parent is not
+            writable (at once, before the work).
+    """
+    target = Path(path).expanduser()
+    if target.exists() and not target.is_dir():
+        raise OutputError(target, "it exists and is not a directory")
+    where = target.parent if target.parent.is_dir() else _existing_ancestor(target)
+    try:
+        if target.is_dir():  # an existing output: writable? (probe before the work)
+            with tempfile.NamedTemporaryFile(dir=target, prefix=".par4-probe."):
+                pass
+        clean_stale_temporaries(where, f".{target.name}.")
+        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target.name), suffix=".tmp", dir=where))
+        os.chmod(tmp, 0o777 & ~_UMASK)  # mkdtemp's is 0o700: the directory as mkdir makes it
+    except OSError as exc:
+        raise OutputError(target, exc.strerror or str(exc)) from None
+    try:
+        yield tmp
+        _publish(tmp, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _publish(tmp: Path, target: Path) -> None:
+    """Move the staged tree ``tmp`` to ``target`` (see :func:`staged_output_dir`)."""
+    try:
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.rename(tmp, target)
+                _fsync_dir(target.parent)
+                return
+            except OSError:
+                if not target.is_dir():  # not "created meanwhile": a real failure
+                    raise
+        for src in sorted(tmp.rglob("*")):
+            dest = target / src.relative_to(tmp)
+            if src.is_dir():
+                dest.mkdir(exist_ok=True)
+            else:
+                os.replace(src, dest)
+        _fsync_dir(target)
+    except OSError as exc:
+        raise OutputError(target, exc.strerror or str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------- locks

@@ -351,6 +351,28 @@ class Context:
 
 
 # ---------------------------------------------------------------------------------- output
+@contextmanager
+def output_directory(path: str | Path) -> Iterator[tuple[Path, Callable[[Path], Path]]]:
+    """The ``--out DIR`` of a command: held by :func:`par4_pino._io.output_lock` (when its
+    parent exists) and written through :func:`par4_pino._io.staged_output_dir`, so DIR
+    appears, or its files change, only when the command succeeds.
+
+    Yields ``(staging directory, final)``: write into the first; ``final(p)`` is where a path
+    ``p`` written there ends up (for what the command reports).
+    """
+    from par4_pino._io import output_lock, staged_output_dir
+
+    target = Path(path).expanduser()
+    lock = output_lock(target) if target.parent.is_dir() else _no_lock()
+    with lock, staged_output_dir(target) as tmp:
+        yield tmp, lambda p: target / Path(p).relative_to(tmp)
+
+
+@contextmanager
+def _no_lock() -> Iterator[None]:
+    yield None
+
+
 def dump_json(obj: Any, stream: IO[str], *, compact: bool = False) -> None:
     """Write ``obj`` as JSON (strict: no NaN) and a newline."""
     text = json.dumps(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from par4_pino._io import output_dir, output_lock
 from par4_pino.cli._core import (
     Context,
     add_backend,
@@ -12,6 +11,7 @@ from par4_pino.cli._core import (
     check_backend,
     command,
     finite_float,
+    output_directory,
     usage_errors,
 )
 from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
@@ -56,7 +56,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         "--out",
         metavar="DIR",
         default="compare-optimizers",
-        help="output directory, created if missing",
+        help="output directory, created (or its files replaced) when the run succeeds",
     )
 
 
@@ -89,12 +89,11 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
         objective = WidthsObjective(
             args.objective, args.settle_time, robot=ctx.robot.params, trajectory=trajectory
         )
-    out = output_dir(args.out)
-    with output_lock(out):  # one run per output directory
-        return _compare(args, ctx, objective, methods, seeds, population, budget, out)
+    with output_directory(args.out) as (stage, final):  # one run per output directory
+        return _compare(args, ctx, objective, methods, seeds, population, budget, stage, final)
 
 
-def _compare(args, ctx: Context, objective, methods, seeds, population, budget, out) -> int:
+def _compare(args, ctx: Context, objective, methods, seeds, population, budget, out, final) -> int:
     """``par4 compare-optimizers`` once it holds the lock of its output directory."""
     from par4_pino.analysis.optimisers import compare_optimisers, write_comparison_outputs
     from par4_pino.optimisation import make_backend
@@ -120,5 +119,5 @@ def _compare(args, ctx: Context, objective, methods, seeds, population, budget, 
         backend.close()
     paths = write_comparison_outputs(comparison, out)
     ctx.stdout.write(comparison.table_markdown())
-    ctx.note("wrote " + ", ".join(str(p) for p in paths.values()))
+    ctx.note("wrote " + ", ".join(str(final(p)) for p in paths.values()))
     return 0

@@ -19,6 +19,7 @@ from par4_pino.cli._core import (
     command,
     dump_json,
     finite_float,
+    output_directory,
     resolve_model,
     write_csv,
 )
@@ -182,15 +183,63 @@ def feedforward(args: argparse.Namespace, ctx: Context) -> int:
 
 
 # ---------------------------------------------------------------------------------- codegen
+def _library_name(text: str) -> str:
+    """argparse type of ``--name``: a name :func:`check_library_name` accepts."""
+    import argparse as _argparse
+
+    from par4_pino.codegen.export import check_library_name
+
+    try:
+        return check_library_name(text)
+    except ValueError as exc:
+        raise _argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _codegen_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("outdir", metavar="OUTDIR", help="output directory (created if missing)")
+    p.add_argument(
+        "outdir", metavar="OUTDIR", help="output directory (created when the export succeeds)"
+    )
     p.add_argument(
         "--name",
+        type=_library_name,
         default="par4_model",
-        help="library name: C file stem and symbol prefix (default par4_model)",
+        help="library name: C file stem and symbol prefix; a C identifier, not a C keyword, "
+        "main or a C library name (default par4_model)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace files of OUTDIR that an earlier export did not write (Makefile, "
+        "README.txt, build.sh, NAME.c, NAME.h)",
     )
     add_model(p, "the dynamics exported beside the kinematics")
     add_json(p)
+
+
+def _codegen_plan(outdir: Path, name: str, force: bool) -> tuple[str | None, list[str]]:
+    """(the earlier export's name, its files to remove) of OUTDIR, checked before any work:
+    files of an earlier export are replaced or removed (its sources and build products);
+    files of the same names not written by an export are refused without --force."""
+    from par4_pino.codegen.export import build_products, export_files, exported_library
+
+    if not outdir.is_dir():
+        return None, []
+    earlier = exported_library(outdir)
+    if earlier is None:
+        clash = [f for f in export_files(name) if (outdir / f).exists()]
+        if clash and not force:
+            raise UsageError(
+                f"{outdir} holds {', '.join(clash)}, not of an earlier 'par4 codegen' export: "
+                "pass --force to replace them"
+            )
+        return None, []
+    ours = set(export_files(name))
+    stale = [
+        f
+        for f in (*export_files(earlier), *build_products(earlier), *build_products(name))
+        if f not in ours and (outdir / f).is_file()
+    ]
+    return earlier, sorted(set(stale))
 
 
 @command("codegen", _codegen_arguments)
@@ -199,18 +248,29 @@ def codegen(args: argparse.Namespace, ctx: Context) -> int:
 
     Write the robot's kinematic functions and those of one dynamic model (--model: the
     paper's simplified model, or the exact closed chain) as a standalone C library (NAME.c,
-    NAME.h, build.sh, Makefile, README.txt) into OUTDIR.
+    NAME.h, build.sh, Makefile, README.txt) into OUTDIR. OUTDIR appears only when the export
+    succeeds. Into an OUTDIR of an earlier export (its README.txt tells), the earlier files
+    are replaced and those of the earlier library that the new one does not write (OLD.c,
+    OLD.h, libOLD.so, libOLD.a, and the now outdated libNAME.so, libNAME.a) are removed, each
+    named on stderr; files of those names that no export wrote are refused without --force.
+    Other files in OUTDIR are left alone.
     """
     from par4_pino.codegen import export_c_library
+    from par4_pino.codegen.export import export_files
 
+    target = Path(args.outdir).expanduser()
+    earlier, stale = _codegen_plan(target, args.name, args.force)
     functions = ctx.robot.symbolic_functions(args.model)
-    try:
-        outdir = export_c_library(functions, args.outdir, name=args.name)
-    except ValueError as exc:  # an invalid --name
-        raise UsageError(str(exc)) from None
-    # The files export_c_library documents that it writes.
-    names = (f"{args.name}.c", f"{args.name}.h", "build.sh", "Makefile", "README.txt")
-    files = [outdir / n for n in names if (outdir / n).is_file()]
+    with output_directory(target) as (stage, final):
+        export_c_library(functions, stage, name=args.name)
+        files = [final(stage / n) for n in export_files(args.name)]
+        sizes = [(stage / n).stat().st_size for n in export_files(args.name)]
+    for f in stale:
+        (target / f).unlink(missing_ok=True)
+    if earlier is not None:
+        removed = f"; removed {', '.join(stale)}" if stale else ""
+        ctx.note(f"replaced the earlier export {earlier!r} in {target}{removed}")
+    outdir = target
     if args.json:
         dump_json(
             {
@@ -219,15 +279,17 @@ def codegen(args: argparse.Namespace, ctx: Context) -> int:
                 "name": args.name,
                 "model": args.model,
                 "functions": sorted(functions),
-                "files": [{"path": str(f), "bytes": f.stat().st_size} for f in files],
+                "files": [{"path": str(f), "bytes": n} for f, n in zip(files, sizes)],
+                "replaced_export": earlier,
+                "removed": stale,
             },
             ctx.stdout,
         )
         return 0
     w = ctx.stdout.write
     w(f"wrote C library {args.name!r} ({len(functions)} functions) to {outdir}:\n")
-    for f in files:
-        w(f"  {f.name:<20} {f.stat().st_size:>10} bytes\n")
+    for f, n in zip(files, sizes):
+        w(f"  {f.name:<20} {n:>10} bytes\n")
     w(f"functions: {', '.join(f'{args.name}_{f}' for f in sorted(functions))}\n")
     w(f"build it:  sh {Path(outdir) / 'build.sh'}\n")
     return 0

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from par4_pino._io import output_dir
-from par4_pino.cli._core import Context, add_json, command, dump_json
+from par4_pino.cli._core import Context, add_json, command, dump_json, output_directory
 
 #: Default output directory of ``par4 evaluate``.
 DEFAULT_OUT = Path("results") / "evaluation"
@@ -17,7 +16,8 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         "--out",
         metavar="DIR",
         default=str(DEFAULT_OUT),
-        help=f"output directory, created if missing (default {DEFAULT_OUT})",
+        help=f"output directory, created (or its files replaced) when the command succeeds "
+        f"(default {DEFAULT_OUT})",
     )
     add_json(p)
 
@@ -35,10 +35,11 @@ def evaluate(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.analysis import LUMPED_RTOL, evaluate_models, write_evaluation_figures
 
     robot = ctx.robot  # a bad --robot file fails here, before DIR is created
-    out = output_dir(args.out)
-    ev = evaluate_models(robot, progress=ctx.note)
-    ctx.note(f"figures and tables into {out}")
-    files = ev.save(out) + write_evaluation_figures(ev, out)
+    with output_directory(args.out) as (stage, final):
+        out = final(stage)
+        ev = evaluate_models(robot, progress=ctx.note)
+        ctx.note(f"figures and tables into {out}")
+        files = [final(f) for f in ev.save(stage) + write_evaluation_figures(ev, stage)]
     if args.json:
         dump_json({**ev.to_dict(), "files": [str(f) for f in files]}, ctx.stdout)
     else:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from par4_pino.cli._core import Context, command, finite_float
+from par4_pino.cli._core import Context, command, finite_float, output_directory
 
 
 def _params(ctx: Context):
@@ -18,14 +18,16 @@ def _params(ctx: Context):
     return load_robot(ctx.robot_file)
 
 
-def _report(ctx: Context, what: str, paths: list[Path]) -> None:
+def _report(ctx: Context, what: str, paths: list[Path], sizes: list[int] | None = None) -> None:
     ctx.stdout.write(f"wrote {what}:\n")
-    for p in paths:
-        ctx.stdout.write(f"  {p}  ({p.stat().st_size} bytes)\n")
+    for p, n in zip(paths, sizes or [p.stat().st_size for p in paths]):
+        ctx.stdout.write(f"  {p}  ({n} bytes)\n")
 
 
 def _urdf_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("outdir", metavar="OUTDIR", help="output directory (created if missing)")
+    p.add_argument(
+        "outdir", metavar="OUTDIR", help="output directory (created when the command succeeds)"
+    )
 
 
 @command("urdf", _urdf_arguments)
@@ -35,12 +37,16 @@ def urdf(args: argparse.Namespace, ctx: Context) -> int:
     Write the open-chain URDF of the robot (par4_pino.urdf: solid bodies; par4_pino_lumped.urdf:
     the simplified model's mass distribution) and the sidecar par4_pino.closures.json (the eight
     point closures, the actuated joints, the helical pair) into OUTDIR, for --robot or the
-    default robot. Existing files of these names are replaced atomically.
+    default robot. OUTDIR appears only when every file is written; in an existing OUTDIR the
+    files of these names are replaced atomically, others left alone.
     """
     from par4_pino.complete.urdf import write_urdf
 
-    paths = write_urdf(_params(ctx), args.outdir)
-    _report(ctx, "the URDF files", paths)
+    params = _params(ctx)
+    with output_directory(args.outdir) as (stage, final):
+        staged = write_urdf(params, stage)
+        sizes = [p.stat().st_size for p in staged]
+    _report(ctx, "the URDF files", [final(p) for p in staged], sizes)
     return 0
 
 

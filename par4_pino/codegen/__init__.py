@@ -28,10 +28,11 @@ from par4_pino.codegen.errors import (
     CodegenError,
     CodegenWarning,
     ExportError,
+    LibraryNameError,
     ToolchainUnavailableError,
 )
 from par4_pino.codegen.evaluator import BatchEvaluator
-from par4_pino.codegen.export import export_c_library
+from par4_pino.codegen.export import check_library_name, export_c_library
 from par4_pino.codegen.library import FunctionLibrary, symbolic_library
 from par4_pino.codegen.program import Program, build_program
 
@@ -44,9 +45,11 @@ __all__ = [
     "CodegenWarning",
     "ExportError",
     "FunctionLibrary",
+    "LibraryNameError",
     "Program",
     "ToolchainUnavailableError",
     "build_program",
+    "check_library_name",
     "compile_functions",
     "default_cache_dir",
     "export_c_library",

@@ -26,12 +26,12 @@ _IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
 def check_name(name: str) -> str:
-    """Return ``name`` if it is usable as a C file stem and symbol prefix, else raise ValueError."""
+    """Return ``name`` if it is usable as a C file stem and symbol prefix, else raise
+    :class:`~par4_pino.codegen.errors.LibraryNameError` (a ValueError)."""
+    from par4_pino.codegen.errors import LibraryNameError
+
     if not isinstance(name, str) or not _IDENTIFIER.match(name):
-        raise ValueError(
-            f"library name {name!r} is not valid: use letters, digits and '_', "
-            "starting with a letter"
-        )
+        raise LibraryNameError(name, "use letters, digits and '_', starting with a letter")
     return name
 
 

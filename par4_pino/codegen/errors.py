@@ -81,3 +81,13 @@ class ExportError(Par4Error, OSError):
         self.path = Path(path)
         self.reason = reason
         super().__init__(f"cannot export C library to '{self.path}': {reason}")
+
+
+class LibraryNameError(Par4Error, ValueError):
+    """A C library name is not usable: not a C identifier, a C keyword, ``main``, a name of
+    the C standard library (a header it would shadow, a system library it would clash
+    with), or CasADi's prefix. Attributes: ``name``, ``reason``."""
+
+    def __init__(self, name: object, reason: str):
+        self.name, self.reason = name, reason
+        super().__init__(f"library name {name!r} is not valid: {reason}")
