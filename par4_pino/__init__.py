@@ -5,8 +5,8 @@ model), :func:`load_robot`, :func:`pick_and_place` (the paper's cycle) and :func
 (one closed-loop run by names).
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: it would bind ``annotations`` in the
+# package's namespace, and dir(par4_pino) would list it.
 from ._version import __version__
 from .errors import (
     ConvergenceError,

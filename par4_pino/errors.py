@@ -327,3 +327,13 @@ def _short(v, limit: int = 8) -> str:
     if isinstance(v, float | int):
         return f"{v:.6g}"
     return str(v)
+
+
+class InvalidInputError(Par4Error, ValueError):
+    """An argument of a public function is out of its domain (a non-finite pose, a negative
+    duration, an unknown name); the message names the argument and the reason."""
+
+
+class InvalidTypeError(Par4Error, TypeError):
+    """An argument of a public function has the wrong type; the message names the type
+    expected and the one given."""

@@ -546,7 +546,19 @@ class Robot:
 
         One batched call of the compiled inverse dynamics of ``model`` over the whole
         trajectory: a name of :data:`MODELS` or a model object (see :meth:`model`).
+
+        Raises:
+            InvalidTypeError (a TypeError): ``trajectory`` is not a :class:`Trajectory` (nor
+                anything with its ``chi``, ``theta``, ``dtheta``, ``ddtheta``).
         """
+        if not all(hasattr(trajectory, k) for k in ("chi", "theta", "dtheta", "ddtheta")):
+            from .errors import InvalidTypeError
+
+            shape = getattr(trajectory, "shape", None)
+            got = type(trajectory).__name__ + (f" of shape {shape}" if shape is not None else "")
+            raise InvalidTypeError(
+                f"Robot.feedforward: expected a Trajectory (from Robot.trajectory()), got {got}"
+            )
         tr = trajectory
         return self.model(model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
 

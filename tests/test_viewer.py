@@ -471,7 +471,8 @@ def test_cli_view_exports_and_serves_a_result(reference, error, tmp_path):
 @pytest.mark.parametrize(
     ("argv", "rc", "message"),
     [
-        (["--result", "missing.npz"], 2, "not a par4_pino simulation result"),
+        (["--result", "missing.npz"], 1, "not a par4_pino simulation result"),  # data: 1
+        (["--result", "run.h5"], 1, "read from .npz or .csv"),
         (["--html", "x.html", "--seconds", "2"], 2, "--seconds applies to the live viewer"),
         (["--seconds", "0"], 2, "must be positive"),
         (["--fps", "-3"], 2, "must be positive"),

@@ -192,7 +192,9 @@ def _identify_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--simulate", action="store_true", help="simulate DATA and VALID.csv")
     g.add_argument("--noise", type=finite_float, metavar="SIGMA", help="torque noise [N m] (0.02)")
     g.add_argument("--theta-noise", type=finite_float, metavar="RAD", help="angle noise (0)")
-    g.add_argument("--encoder-bits", type=int, metavar="B", help="encoder resolution (18)")
+    g.add_argument(
+        "--encoder-bits", type=int, metavar="B", help="encoder resolution (18; 0: θ not quantised)"
+    )
     g.add_argument("--seed", type=int, help="noise seed (0)")
     g.add_argument(
         "--excitation", metavar="FILE.json", help="the motion of 'par4 excite' (default: design)"
@@ -317,9 +319,10 @@ def _simulate(args, ctx: Context, out: Path):
         design = _design(ctx, args)
         spec = design.spec
     fine = replace(spec, dt=CONTROL_PERIOD, periods=opts["periods"])
+    encoder = f"{noise.encoder_bits}-bit encoder" if noise.encoder_bits else "θ not quantised"
     ctx.note(
         f"simulating {fine.duration:g} s on the complete plant (TFPD, simplified feedforward, "
-        f"torque noise {noise.tau:g} N m, {noise.encoder_bits}-bit encoder)"
+        f"torque noise {noise.tau:g} N m, {encoder})"
     )
     meas = simulate_measurements(
         truth,

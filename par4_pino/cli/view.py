@@ -16,7 +16,8 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--result",
         metavar="FILE",
-        help="a saved simulation result (.npz, 'par4 simulate --out'): animate the measured "
+        help="a saved simulation result (.npz or .csv, 'par4 simulate --out'): animate the "
+        "measured "
         "motion and show its tracking error (default: the reference pick-and-place cycle)",
     )
     p.add_argument(
@@ -86,12 +87,7 @@ def view(args: argparse.Namespace, ctx: Context) -> int:
     _check(args)
     result = None
     if args.result is not None:
-        from par4_pino.simulation import SimulationResult
-
-        try:
-            result = SimulationResult.load(args.result)
-        except ValueError as exc:
-            raise UsageError(f"argument --result: {exc}") from None
+        result = load_result(args.result)  # not a result: exit 1, naming what is read
     from par4_pino.viewer import RobotViewer, animate_reference, animate_result
 
     live = args.html is None
@@ -137,3 +133,46 @@ def _wait(viewer, seconds: float | None) -> None:
         time.sleep(min(left, 0.25))
         if not viewer.server_running:
             raise ViewerError("the meshcat server stopped unexpectedly")
+
+
+# ---------------------------------------------------------------------------------- plot
+def _plot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "result", metavar="RESULT", help="a saved run of 'par4 simulate --out' (.npz or .csv)"
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        required=True,
+        help="output directory of the figures (created, or its figures replaced, on success)",
+    )
+
+
+def load_result(path: str):
+    """A saved :class:`~par4_pino.simulation.SimulationResult`; a file that is not one is a
+    data error (exit 1) naming what is accepted."""
+    from par4_pino.simulation import SimulationResult
+
+    return SimulationResult.load(path)
+
+
+@command("plot", _plot_arguments)
+def plot(args: argparse.Namespace, ctx: Context) -> int:
+    """Draw the figures of a saved run: joint errors, torques, end-effector path.
+
+    Read RESULT (.npz or .csv of 'par4 simulate --out') and write joint_errors.png (e = theta
+    - theta_d per joint), torques.png (tau applied and the feedforward tau_d) and
+    end_effector_path.png (the path and phi(t) by forward kinematics of theta and theta_d,
+    against the reference) into DIR. The robot is --robot (default: the shipped one).
+    """
+    from par4_pino.analysis.run_figures import write_run_figures
+    from par4_pino.cli._core import output_directory
+
+    result = load_result(args.result)
+    robot = ctx.robot
+    with output_directory(args.out) as (stage, final):
+        files = [final(p) for p in write_run_figures(result, robot, stage)]
+    for f in files:
+        ctx.stdout.write(f"{f}\n")
+    ctx.note(f"wrote {len(files)} figures of {result.name} from {args.result} to {args.out}")
+    return 0

@@ -150,6 +150,10 @@ def compile_functions(
         return _fallback(funcs, name, str(exc))
 
 
+#: A library build lasting longer than this [s] shows its progress on stderr.
+SHOW_PROGRESS_AFTER = 5.0
+
+
 def _blocks(funcs: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:
     blocks = {}
     for fname, fn in funcs.items():
@@ -261,7 +265,14 @@ def _build(
     t1 = time.perf_counter()
     out = scratch / f"lib{name}.so"
     cmd = [*tool.argv, *flags, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"]
-    run = run_compiler(cmd, cwd=scratch, timeout=COMPILE_TIMEOUT, what=f"library {name!r}")
+    run = run_compiler(
+        cmd,
+        cwd=scratch,
+        timeout=COMPILE_TIMEOUT,
+        what=f"library {name!r}",
+        show=f"par4_pino: compiling {name} (once per model and robot; cached after)",
+        show_after=SHOW_PROGRESS_AFTER,
+    )
     if run.returncode != 0:
         raise run.error(f"compiling library {name!r} failed")
     if not out.is_file() or out.stat().st_size == 0:

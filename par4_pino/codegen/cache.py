@@ -239,7 +239,8 @@ def cached_build(
         build: given a private scratch directory next to the artefact, builds the artefact in
             it and returns (its path, the sidecar dict, which must hold the key).
         what: how to name the artefact in log messages (e.g. ``"library 'par4_model'"``).
-        waiting: context manager factory shown while another process holds the lock.
+        waiting: context manager factory shown while another process holds the lock
+            (default: a line on stderr saying so, then how long this one has waited).
         origin: ``origin(artefact, how)`` labels the result with how it was obtained
             (:data:`LOADED`, :data:`REUSED` or :data:`BUILT`); default: unlabelled.
 
@@ -252,6 +253,15 @@ def cached_build(
     if got is not None:
         logger.debug("cache hit for %s: %s", what, art.path)
         return label(got, LOADED)
+    if waiting is None:
+
+        def waiting() -> AbstractContextManager:
+            from par4_pino.codegen.toolchain import progress
+
+            return progress(
+                f"par4_pino: waiting for another process building {what} (lock {art.lock})"
+            )
+
     with locked(art.lock, waiting):
         got, why = load()
         if got is not None:

@@ -281,8 +281,10 @@ class BatchEvaluator:
         )
 
     def _not_finite(self, port: _Port, a: np.ndarray) -> ValueError:
+        from par4_pino.errors import InvalidInputError
+
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
-        return ValueError(
+        return InvalidInputError(
             f"{self.name}(): argument {port.name!r} is not finite "
             f"(first non-finite entry at index {bad}: {a[bad]})"
         )

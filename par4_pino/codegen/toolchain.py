@@ -145,13 +145,15 @@ class CompilerRun:
 
 
 @contextmanager
-def progress(label: str, enabled: bool = True) -> Iterator[None]:
+def progress(label: str, enabled: bool = True, *, delay: float = 0.0) -> Iterator[None]:
     """Show ``label`` and the elapsed time on stderr while the block runs.
 
     On a terminal: one status line rewritten twice a second with a spinner and the elapsed
     time. Otherwise: one line at the start and one every :data:`PROGRESS_LINE_INTERVAL`
     seconds (no carriage returns), so that CI logs stay readable. Both end with a line giving
-    the total time. (No tqdm: this package depends on casadi, numpy and the standard library.)
+    the total time. With ``delay`` [s], nothing is shown unless the block lasts longer (a
+    build that turns out quick says nothing). (No tqdm: this package depends on casadi,
+    numpy and the standard library.)
     """
     if not enabled:
         yield
@@ -159,6 +161,7 @@ def progress(label: str, enabled: bool = True) -> Iterator[None]:
     stream = sys.stderr
     tty = bool(getattr(stream, "isatty", lambda: False)())
     stop = threading.Event()
+    shown = threading.Event()
     t0 = time.monotonic()
 
     def elapsed() -> str:
@@ -166,6 +169,9 @@ def progress(label: str, enabled: bool = True) -> Iterator[None]:
         return f"{s // 60}:{s % 60:02d}"
 
     def tick() -> None:
+        if delay > 0 and stop.wait(delay):
+            return
+        shown.set()
         if tty:
             for k in itertools.count():
                 stream.write(f"\r{label} {_SPINNER[k % 4]} {elapsed()}")
@@ -187,8 +193,9 @@ def progress(label: str, enabled: bool = True) -> Iterator[None]:
     finally:
         stop.set()
         thread.join()
-        stream.write(f"{label}: done in {elapsed()}\n")
-        stream.flush()
+        if shown.is_set():
+            stream.write(f"{label}: done in {elapsed()}\n")
+            stream.flush()
 
 
 def run_compiler(
@@ -198,6 +205,7 @@ def run_compiler(
     timeout: float,
     what: str,
     show: str | None = None,
+    show_after: float = 0.0,
 ) -> CompilerRun:
     """Run a compiler (or any build step's) command, measured, and return what it did.
 
@@ -207,6 +215,7 @@ def run_compiler(
         timeout: longest run [s]; the process group is then killed.
         what: what is compiled, for error messages (e.g. ``"library 'par4_model'"``).
         show: a progress label to show on stderr while it runs, or None for none.
+        show_after: show it only once the command has run this long [s].
 
     Raises:
         ToolchainUnavailableError: the executable cannot be started.
@@ -229,7 +238,7 @@ def run_compiler(
         except (FileNotFoundError, PermissionError) as exc:
             raise ToolchainUnavailableError(f"compiler {cmd[0]!r} cannot be run: {exc}") from exc
         try:
-            with progress(show or "", enabled=show is not None):
+            with progress(show or "", enabled=show is not None, delay=show_after):
                 status, usage = _wait(proc, t0 + timeout)
         except BaseException:  # e.g. KeyboardInterrupt: do not leave a compiler running
             _kill(proc)

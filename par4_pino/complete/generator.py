@@ -317,7 +317,12 @@ def tree_functions(
             out.mkdir()
             cmd = [str(program.path), str(model_bin), str(out), *frames]
             run = run_compiler(
-                cmd, cwd=scratch, timeout=RUN_TIMEOUT, what=f"the tree functions of {model.name!r}"
+                cmd,
+                cwd=scratch,
+                timeout=RUN_TIMEOUT,
+                what=f"the tree functions of {model.name!r}",
+                show=f"par4_pino: generating the complete model of {model.name!r} (once per robot)",
+                show_after=5.0,
             )
             if run.returncode != 0:
                 raise run.error(f"the generator failed on model {model.name!r}")

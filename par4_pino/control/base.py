@@ -15,7 +15,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from .._ops import backend
-from ..errors import ParameterError
+from ..errors import InvalidInputError, ParameterError
 
 __all__ = [
     "CONTROLLERS",
@@ -157,7 +157,9 @@ def make_controller(name: str, *, widths: Any = None, **options: Any) -> Control
     key = str(name).lower()
     cls = CONTROLLERS.get(key)
     if cls is None:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+        raise InvalidInputError(
+            f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}"
+        )
     factory = getattr(cls, "from_options", cls)
     if widths is not None:
         if not getattr(cls, "has_widths", False):

@@ -98,6 +98,19 @@ def check_result_format(path: str | Path) -> str:
     return suffix
 
 
+def _csv_identity(path: Path) -> tuple[str, str]:
+    """(controller, plant) of a result CSV from the run file ``par4 simulate`` writes beside
+    it (``PATH.settings.toml``), else ``("unknown", "unknown")``."""
+    import tomllib
+
+    try:
+        run = tomllib.loads(Path(f"{path}.settings.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "unknown", "unknown"
+    names = [run.get(k) for k in ("controller", "plant")]
+    return tuple(n if isinstance(n, str) else "unknown" for n in names)  # type: ignore[return-value]
+
+
 def plain(obj: Any) -> Any:
     """``obj`` as JSON would give it back (tuples as lists), so results compare after a load."""
     return json.loads(json.dumps(obj))
@@ -232,7 +245,8 @@ class SimulationResult:
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
         """Read a result written by :meth:`save` (``.npz`` or ``.csv``; a CSV holds no
-        metadata: controller and plant are then ``"unknown"``, the settings only ``dt``).
+        metadata: controller and plant come from the run file ``PATH.settings.toml`` that
+        ``par4 simulate --out`` writes beside it, else ``"unknown"``; the settings hold ``dt``).
 
         Raises:
             ResultFormatError (a ValueError): the file is not a saved simulation result, or
@@ -287,10 +301,11 @@ class SimulationResult:
                 raise bad(f"no column {missing[0]!r}")
             arrays[k] = data[:, [index[n] for n in names]]
         dt = float(np.round(arrays["t"][1] - arrays["t"][0], 12))
+        controller, plant = _csv_identity(path)
         return cls(
             **arrays,
-            controller={"name": "unknown"},
-            plant="unknown",
+            controller={"name": controller},
+            plant=plant,
             settings={"dt": dt},
             versions={},
         )

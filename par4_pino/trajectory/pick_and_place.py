@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .._checks import check_finite
+from ..errors import InvalidInputError
 
 #: Most samples a cycle may have: every trajectory, feedforward and simulation is bounded by
 #: it (1e6 samples is 100 s at the default 1e-4 s, and ~1 GB of arrays for a simulation).
@@ -67,30 +68,32 @@ class PickAndPlaceSpec:
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise ValueError(
+                raise InvalidInputError(
                     f"trajectory {name} must be 3 finite numbers (x, y, z) [m], got {v!r}"
                 )
             object.__setattr__(self, name, tuple(float(x) for x in v))
         for name in ("lift", "rotation", "phi0", "duration", "dt"):
             v = float(getattr(self, name))
             if not math.isfinite(v):
-                raise ValueError(f"trajectory {name} must be finite, got {v!r}")
+                raise InvalidInputError(f"trajectory {name} must be finite, got {v!r}")
             object.__setattr__(self, name, v)
         if self.duration <= 0:
-            raise ValueError(f"trajectory duration must be positive [s], got {self.duration!r}")
+            raise InvalidInputError(
+                f"trajectory duration must be positive [s], got {self.duration!r}"
+            )
         if self.dt <= 0 or self.dt > self.duration:
-            raise ValueError(
+            raise InvalidInputError(
                 f"trajectory dt must be in (0, duration = {self.duration}] [s], got {self.dt!r}"
             )
         steps = self.duration / self.dt
         if not steps + 1 < MAX_SAMPLES + 0.5:  # round(steps) + 1 > MAX_SAMPLES, inf too
-            raise ValueError(
+            raise InvalidInputError(
                 f"trajectory duration = {self.duration!r} s at dt = {self.dt!r} s would have "
                 f"{steps + 1:.6g} samples, more than the limit of {MAX_SAMPLES} (MAX_SAMPLES): "
                 "use a larger dt or a shorter duration"
             )
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
-            raise ValueError(
+            raise InvalidInputError(
                 f"trajectory dt = {self.dt!r} s must divide duration = {self.duration!r} s "
                 "(the samples include both ends)"
             )
