@@ -194,9 +194,17 @@ def add_choice(p: argparse.ArgumentParser, flag: str, what: str, names, default:
 
 @contextmanager
 def usage_errors() -> Iterator[None]:
-    """Report the library's rejection of a command-line value as a usage error (exit 2)."""
+    """Report the library's rejection of a command-line value as a usage error (exit 2);
+    an error in a file (a ParameterError naming its source: the robot or run file) stays a
+    data error (exit 1)."""
+    from par4_pino.errors import ParameterError
+
     try:
         yield
+    except ParameterError as exc:
+        if exc.source is not None:
+            raise
+        raise UsageError(str(exc)) from None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

@@ -80,6 +80,7 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
     check_backend(args)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     seeds = tuple(range(args.seeds)) if args.seeds >= 1 else ()
+    robot = ctx.robot  # a bad --robot file is a data error (exit 1), not a usage error
     with usage_errors():
         methods, seeds, population, budget = check_comparison(
             methods, seeds, args.population, args.budget
@@ -87,7 +88,7 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
         default = args.duration == PickAndPlaceSpec().duration  # the paper's cycle as it is
         trajectory = None if default else {"duration": args.duration}
         objective = WidthsObjective(
-            args.objective, args.settle_time, robot=ctx.robot.params, trajectory=trajectory
+            args.objective, args.settle_time, robot=robot.params, trajectory=trajectory
         )
     with output_directory(args.out) as (stage, final):  # one run per output directory
         return _compare(args, ctx, objective, methods, seeds, population, budget, stage, final)
