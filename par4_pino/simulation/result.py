@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -281,7 +282,9 @@ class SimulationResult:
         try:
             with open(path, encoding="utf-8") as fh:
                 header = fh.readline().strip().split(",")
-                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+                with warnings.catch_warnings():  # an empty file: said below, not warned
+                    warnings.simplefilter("ignore", UserWarning)
+                    data = np.loadtxt(fh, delimiter=",", ndmin=2)
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             raise bad(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
         index = {name: j for j, name in enumerate(header)}
@@ -292,7 +295,9 @@ class SimulationResult:
         arrays = {}
         for k in ARRAYS:
             one = f"{k} [{UNITS[k]}]"
-            if one in index:
+            if k == "t":  # the one column of its own; every other array is per joint
+                if one not in index:
+                    raise bad(f"no column {one!r}")
                 arrays[k] = data[:, index[one]]
                 continue
             names = [f"{k}{j} [{UNITS[k]}]" for j in range(1, 5)]
