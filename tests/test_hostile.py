@@ -506,3 +506,138 @@ def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_pat
 def test_the_table_is_large():
     assert len(CLI_CASES) + len(API_CASES) >= 60
     assert len({c[0] for c in CLI_CASES}) == len(CLI_CASES)  # no duplicated row
+
+
+# ================================================================================ issue 19: ux
+# Rows of issue 19's table on the CLI's side (exit 0 only with finite numbers, one error
+# contract, result formats, codegen names, run files, view/plot inputs) and the API errors
+# converted at their source. The rows that run a plant (simulate --engine compiled prints
+# "n/a", --json carries the settings, --out res.csv is a CSV, codegen into an earlier
+# export) are in tests/test_ux.py, marked slow.
+FILES.update(
+    {
+        "ux_run_unknown.toml": b"speed = 3\n",
+        "ux_run_type.toml": b'[gains]\nkp = "high"\n',
+        "ux_run_range.toml": b"[limits]\ntorque = -1.0\n",
+        "ux_run_other.toml": b"iterations = 3\n",
+        "ux_run_utf16.toml": "duration = 0.5\n".encode("utf-16"),
+        "ux_not_result.csv": b"a,b\n1,2\n3,4\n",
+        "ux_nan_result.csv": b"t [s],theta1 [rad]\nnan,1\n0.1,2\n",
+        "ux_result.h5": b"\x89HDF\r\n\x1a\n",
+        "ux_pickle.npz": b"PK\x03\x04 not really",
+    }
+)
+
+UX_CLI_CASES: list[tuple[str, int, str]] = [
+    ("simulate --out res.h5", 2, "unknown result format '.h5'; use one of .npz, .csv"),
+    ("simulate --out res", 2, "unknown result format '(no suffix)'"),
+    ("simulate --out res.npz.bak", 2, "unknown result format '.bak'"),
+    ("simulate --config {ux_run_unknown_toml}", 1, "run file key 'speed'"),
+    ("simulate --config {ux_run_type_toml}", 1, "run file key 'gains.kp'"),
+    ("simulate --config {ux_run_range_toml}", 1, "torque_limit must be positive"),
+    ("simulate --config {ux_run_other_toml}", 1, "does not apply to 'par4 simulate'"),
+    ("simulate --config {ux_run_utf16_toml}", 1, "is UTF-16 text"),
+    ("simulate --config {missing}", 1, "cannot read"),
+    ("optimize --config {ux_run_unknown_toml} --out w.json", 1, "run file key 'speed'"),
+    ("codegen out --name main", 2, "main.c is the user's own program"),
+    ("codegen out --name int", 2, "it is a C keyword"),
+    ("codegen out --name math", 2, "<math.h>"),
+    ("codegen out --name m", 2, "system library"),
+    ("view --result {ux_not_result_csv} --html v.html", 1, "not a simulation result CSV"),
+    ("view --result {ux_nan_result_csv} --html v.html", 1, "not a simulation result CSV"),
+    ("view --result {ux_result_h5} --html v.html", 1, "read from .npz or .csv"),
+    ("view --result {ux_pickle_npz} --html v.html", 1, "not a par4_pino simulation result"),
+    ("plot {ux_not_result_csv} --out figs", 1, "no column 't [s]'"),
+    ("plot {missing} --out figs", 1, "read from .npz or .csv"),
+    ("plot {adir}/x.npz --out figs", 1, "not a par4_pino simulation result"),
+    ("--robot {neg_mass_toml} compare-optimizers --out d", 1, "must be positive"),
+    ("urdf {afile}", 1, "not a directory"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "status", "fragment"), UX_CLI_CASES, ids=[c[0][:60] for c in UX_CLI_CASES]
+)
+def test_hostile_cli_input_ux(
+    argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys
+):
+    test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)
+
+
+UX_API_CASES = [
+    (
+        "feedforward of an array",
+        lambda inp, r, tmp: r.feedforward(np.zeros((10, 4))),
+        TypeError,
+        "expected a Trajectory (from Robot.trajectory()), got ndarray of shape (10, 4)",
+    ),
+    (
+        "ik of nan",
+        lambda inp, r, tmp: r.inverse_kinematics(np.array([np.nan, 0.0, -0.45, 0.0])),
+        ValueError,
+        "argument 'chi' is not finite",
+    ),
+    (
+        "trajectory of a negative duration",
+        lambda inp, r, tmp: r.trajectory(duration=-1),
+        ValueError,
+        "duration must be positive",
+    ),
+    (
+        "simulate an unknown controller",
+        lambda inp, r, tmp: __import__("par4_pino").simulate("foo"),
+        ValueError,
+        "unknown controller 'foo'",
+    ),
+    (
+        "save a result as .h5",
+        lambda inp, r, tmp: _ux_result().save(tmp / "r.h5"),
+        ValueError,
+        "unknown result format '.h5'",
+    ),
+    (
+        "load a CSV that is not a result",
+        lambda inp, r, tmp: _load_result(inp["ux_not_result_csv"]),
+        ValueError,
+        "not a simulation result CSV",
+    ),
+    (
+        "export a library named main",
+        lambda inp, r, tmp: _export(r, tmp / "out", "main"),
+        ValueError,
+        "main.c is the user's own program",
+    ),
+]
+
+
+def _ux_result():
+    from par4_pino.simulation import SimulationResult
+
+    z = np.zeros((3, 4))
+    return SimulationResult(
+        np.arange(3.0), z, z, z, z, z, z, z, z, z, z, {"name": "x"}, "simplified", {}
+    )
+
+
+def _load_result(path):
+    from par4_pino.simulation import SimulationResult
+
+    return SimulationResult.load(path)
+
+
+def _export(robot, out, name):
+    from par4_pino.codegen import export_c_library
+
+    return export_c_library(robot.symbolic_functions("simplified"), out, name=name)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "fragment"), [c[1:] for c in UX_API_CASES], ids=[c[0] for c in UX_API_CASES]
+)
+def test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path):
+    test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_path)
+    with pytest.raises(Par4Error):  # every one of them a Par4Error too (issue 19, item 2)
+        call({**inputs, "silent": silent}, robot, tmp_path / "again")
+
+
+# ============================================================================ end of ux's block
