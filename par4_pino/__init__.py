@@ -5,10 +5,8 @@ model), :func:`load_robot`, :func:`pick_and_place` (the paper's cycle) and :func
 (one closed-loop run by names).
 """
 
-from __future__ import annotations
-
-from typing import TYPE_CHECKING, Any
-
+# No ``from __future__ import annotations`` and no typing imports here: they would bind
+# ``annotations`` (or ``Any``) in the package's namespace, and dir(par4_pino) would list it.
 from ._version import __version__
 from .errors import (
     ConvergenceError,
@@ -21,16 +19,18 @@ from .params import load_robot
 from .robot import Robot
 from .trajectory import PickAndPlaceSpec, Trajectory
 
-if TYPE_CHECKING:  # pragma: no cover - loaded on first use (``par4 info`` needs no loop)
-    from .simulation import simulate
 
-
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
+    """``simulate``, loaded on first use (``par4 info`` needs no closed loop)."""
     if name == "simulate":
         from .simulation import simulate
 
         return simulate
     raise AttributeError(f"module 'par4_pino' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), "simulate"})
 
 
 def pick_and_place(robot: Robot | None = None, **spec) -> Trajectory:

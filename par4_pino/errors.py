@@ -383,7 +383,17 @@ def _short(v, limit: int = 8) -> str:
     return str(v)
 
 
-class UnknownNameError(Par4Error, ValueError):
+class InvalidInputError(Par4Error, ValueError):
+    """An argument of a public function is out of its domain (a non-finite pose, a negative
+    duration, an unknown name); the message names the argument and the reason."""
+
+
+class InvalidTypeError(Par4Error, TypeError):
+    """An argument of a public function has the wrong type; the message names the type
+    expected and the one given."""
+
+
+class UnknownNameError(InvalidInputError):
     """A name that no registry entry carries (a model, plant, controller, engine, backend,
     study): the message lists the valid ones.
 
