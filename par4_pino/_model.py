@@ -16,7 +16,14 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["MODEL_METHODS", "Model", "ModelBase", "chi_keyword", "require_chi"]
+__all__ = [
+    "MODEL_METHODS",
+    "FunctionModel",
+    "Model",
+    "ModelBase",
+    "chi_keyword",
+    "require_chi",
+]
 
 #: The protocol's methods, with how many state arrays each takes before ``chi``.
 MODEL_METHODS = {
@@ -129,3 +136,44 @@ class ModelBase:
 
     def gravity(self, theta, *, chi=None):  # pragma: no cover - abstract
         raise NotImplementedError
+
+
+@chi_keyword
+class FunctionModel:
+    """The protocol over named functions of ports (chi, theta, ...), named like
+    ``SimplifiedModel.functions()`` (``model_terms`` for :meth:`terms`): a subclass defines
+    ``_function(name, chi, theta, *rest)``, and ``_pose(theta, chi)`` if it can solve χ
+    (default: ``chi`` is required)."""
+
+    def _pose(self, theta, chi):
+        return require_chi(self, chi)
+
+    def _function(self, name: str, chi, theta, *rest):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _call(self, name: str, theta, chi, *rest):
+        return self._function(name, self._pose(theta, chi), theta, *rest)
+
+    def mass_matrix(self, theta, *, chi=None):
+        """M(θ) [kg m²], (n, n)."""
+        return self._call("mass_matrix", theta, chi)
+
+    def coriolis_dtheta(self, theta, dtheta, *, chi=None):
+        """C(θ, θ̇)θ̇ [N m], (n,)."""
+        return self._call("coriolis_dtheta", theta, chi, dtheta)
+
+    def gravity(self, theta, *, chi=None):
+        """G(θ) [N m], (n,)."""
+        return self._call("gravity", theta, chi)
+
+    def terms(self, theta, dtheta, *, chi=None):
+        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
+        return self._call("model_terms", theta, chi, dtheta)
+
+    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None):
+        """τ = M θ̈ + C θ̇ + G [N m], (n,) (eq 22)."""
+        return self._call("inverse_dynamics", theta, chi, dtheta, ddtheta)
+
+    def forward_dynamics(self, theta, dtheta, tau, *, chi=None):
+        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,)."""
+        return self._call("forward_dynamics", theta, chi, dtheta, tau)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_finite
-from ._model import MODEL_METHODS, Model, chi_keyword, require_chi
+from ._model import MODEL_METHODS, FunctionModel, Model
 from ._registry import Registry
 from .codegen import CodegenWarning, FunctionLibrary
 
@@ -44,8 +44,7 @@ def gated(library: FunctionLibrary, name: str, *args):
     return check_finite(name, ev(*args), inputs=dict(zip(ev.input_shapes, args)))
 
 
-@chi_keyword
-class CompiledModel:
+class CompiledModel(FunctionModel):
     """A compiled dynamic model on numpy arrays: the :class:`~par4_pino._model.Model`
     protocol over a library of functions named like ``SimplifiedModel.functions()``
     (whose ports are (chi, theta, ...)).
@@ -72,34 +71,13 @@ class CompiledModel:
     def __repr__(self) -> str:
         return f"CompiledModel({self.name!r}, compiled={self.library.compiled})"
 
-    def _call(self, fn: str, theta, chi, *rest):
-        if chi is None:
-            chi = require_chi(self, None) if self._fk is None else self._fk(theta)
-        return gated(self.library, fn, chi, theta, *rest)
+    def _pose(self, theta, chi):
+        if chi is None and self._fk is not None:
+            return self._fk(theta)
+        return super()._pose(theta, chi)
 
-    def mass_matrix(self, theta, *, chi=None) -> np.ndarray:
-        """M [kg m²], (n, n) or (N, n, n)."""
-        return self._call("mass_matrix", theta, chi)
-
-    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> np.ndarray:
-        """C θ̇ [N m], (n,) or (N, n)."""
-        return self._call("coriolis_dtheta", theta, chi, dtheta)
-
-    def gravity(self, theta, *, chi=None) -> np.ndarray:
-        """G [N m], (n,) or (N, n)."""
-        return self._call("gravity", theta, chi)
-
-    def terms(self, theta, dtheta, *, chi=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
-        return self._call("model_terms", theta, chi, dtheta)
-
-    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
-        """τ = M θ̈ + C θ̇ + G [N m], (n,) or (N, n)."""
-        return self._call("inverse_dynamics", theta, chi, dtheta, ddtheta)
-
-    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> np.ndarray:
-        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
-        return self._call("forward_dynamics", theta, chi, dtheta, tau)
+    def _function(self, name: str, chi, theta, *rest):
+        return gated(self.library, name, chi, theta, *rest)
 
 
 def is_model(obj: Any) -> bool:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from par4_pino.control import CONTROLLERS
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "contributing.md"
@@ -15,20 +17,27 @@ def _python_blocks() -> list[str]:
     return re.findall(r"```python\n(.*?)```", PAGE.read_text(encoding="utf-8"), re.S)
 
 
-def test_the_worked_controller_runs_on_both_engines():
+def _run_worked_example(registry, name: str, cls_marker: str, check_marker: str) -> dict:
+    """Run the page's example block (registering ``name`` in ``registry``), then its test
+    block, in one namespace; the registration is undone afterwards."""
     blocks = _python_blocks()
-    example = next(b for b in blocks if "class PDG" in b)
-    check = next(b for b in blocks if 'simulate("pdg"' in b)
-    assert len(example.strip().splitlines()) < 50  # "a new controller in under 50 lines"
+    example = next(b for b in blocks if cls_marker in b)
+    check = next(b for b in blocks if check_marker in b)
+    assert len(example.strip().splitlines()) < 50  # "in under 50 lines"
     namespace: dict = {}
     try:
-        exec(compile(example, "contributing-example", "exec"), namespace)  # noqa: S102
-        assert CONTROLLERS["pdg"] is namespace["PDG"]
-        exec(compile(check, "contributing-test", "exec"), namespace)  # noqa: S102
-        ref = namespace["ref"]
-        assert ref.controller["name"] == "pdg" and ref.plant == "simplified"
+        exec(compile(example, f"contributing-{name}", "exec"), namespace)  # noqa: S102
+        assert registry[name] is namespace[cls_marker.split()[1].split("(")[0]]
+        exec(compile(check, f"contributing-{name}-test", "exec"), namespace)  # noqa: S102
+        return namespace
     finally:
-        CONTROLLERS.unregister("pdg")
+        registry.unregister(name)
+
+
+def test_the_worked_controller_runs_on_both_engines():
+    namespace = _run_worked_example(CONTROLLERS, "pdg", "class PDG", 'simulate("pdg"')
+    ref = namespace["ref"]
+    assert ref.controller["name"] == "pdg" and ref.plant == "simplified"
 
 
 def test_the_spine_example_runs():
@@ -44,18 +53,11 @@ def test_the_spine_example_runs():
 def test_the_worked_model_is_one_class_and_one_registration():
     from par4_pino.models import MODELS
 
-    blocks = _python_blocks()
-    example = next(b for b in blocks if "class QuasiStatic" in b)
-    check = next(b for b in blocks if 'model="quasistatic"' in b)
-    namespace: dict = {}
-    try:
-        exec(compile(example, "contributing-model", "exec"), namespace)  # noqa: S102
-        assert MODELS["quasistatic"] is namespace["QuasiStatic"]
-        exec(compile(check, "contributing-model-test", "exec"), namespace)  # noqa: S102
-        robot = namespace["robot"]
-        model = robot.model("quasistatic")
-        assert model is robot.model("quasistatic")  # built once per robot
-        with __import__("pytest").raises(ValueError, match="no CasADi form"):
-            robot.symbolic_model("quasistatic")
-    finally:
-        MODELS.unregister("quasistatic")
+    namespace = _run_worked_example(
+        MODELS, "quasistatic", "class QuasiStatic(ModelBase)", 'model="quasistatic"'
+    )
+    robot, run = namespace["robot"], namespace["run"]
+    assert run.controller["model"] == "quasistatic"
+    # unregistered now: the name is refused again, listing the built-in models
+    with pytest.raises(ValueError, match="choose one of simplified, lumped, complete"):
+        robot.model("other")

@@ -275,20 +275,28 @@ def _load_alias(directory: Path, name: str, alias: str) -> FunctionLibrary | Non
     if meta is None:
         return None
     try:
-        loaded = {n: casadi.external(n, str(art.path)) for n in names}
-        block_map = {n: casadi.external(b, str(art.path)) for n, b in blocks.items()}
+        lib = _external(art, name, key, names, blocks)
     except RuntimeError:
         return None
     logger.debug("loaded %r by its source key (%s)", name, alias[:12])
+    return replace(lib, origin="loaded from cache")
+
+
+def _external(
+    art: Artefact, name: str, key: str, names: Sequence[str], blocks: Mapping[str, str]
+) -> FunctionLibrary:
+    """The functions ``names`` (and block kernels: function -> its kernel's name) of a
+    compiled artefact, loaded with :func:`casadi.external` (RuntimeError if one is not
+    there)."""
+    path = str(art.path)
     return FunctionLibrary(
         name=name,
-        functions=loaded,
+        functions={n: casadi.external(n, path) for n in names},
         compiled=True,
         path=art.path,
         key=key,
-        blocks=block_map,
+        blocks={n: casadi.external(b, path) for n, b in blocks.items()},
         block_size=BLOCK_SIZE,
-        origin="loaded from cache",
     )
 
 
@@ -367,25 +375,15 @@ def _load(
             f"checksum mismatch ({len(data)} bytes on disk, {meta.get('so_size')} recorded): "
             "truncated or corrupt"
         )
+    kernels = {n: n + _BLOCK_SUFFIX for n in funcs if n + _BLOCK_SUFFIX in blocks}
     try:
-        loaded = {n: casadi.external(n, str(art.path)) for n in funcs}
-        loaded_blocks = {n: casadi.external(n, str(art.path)) for n in blocks}
+        lib = _external(art, name, key, list(funcs), kernels)
     except RuntimeError as exc:
         return None, f"casadi.external failed: {exc}"
     for n in funcs:
-        problem = _interface_difference(funcs[n], loaded[n])
+        problem = _interface_difference(funcs[n], lib.functions[n])
         if problem:
             return None, f"function {n!r} in the artefact differs: {problem}"
-    block_map = {n: loaded_blocks[n + _BLOCK_SUFFIX] for n in funcs if n + _BLOCK_SUFFIX in blocks}
-    lib = FunctionLibrary(
-        name=name,
-        functions=loaded,
-        compiled=True,
-        path=art.path,
-        key=key,
-        blocks=block_map,
-        block_size=BLOCK_SIZE,
-    )
     return lib, ""
 
 

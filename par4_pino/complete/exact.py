@@ -39,7 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .._model import chi_keyword, require_chi
+from .._model import FunctionModel, chi_keyword, require_chi
 from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
 from .model import CompleteModel, universal_joint_angles
@@ -53,8 +53,10 @@ VELOCITY_MAPS = ("assembly", "closures")
 
 
 @chi_keyword
-class ExactModel:
-    """Symbolic exact dynamics of the closed chain, as expressions of a known (χ, θ) pair.
+class ExactModel(FunctionModel):
+    """Symbolic exact dynamics of the closed chain, as expressions of θ and its rates at a
+    given pose (``chi=``): M_red = SᵀMS, C θ̇ = Sᵀ(rnea(q, v, s) − g(q)), G_red = Sᵀ g(q),
+    τ = Sᵀ rnea(q, S θ̇, S θ̈ + s) and θ̈ = M_red⁻¹(τ − h_red) (the protocol's methods).
 
     Args:
         params: the robot.
@@ -223,36 +225,12 @@ class ExactModel:
         )
         return out
 
-    def _call(self, name: str, chi, *state):
-        return self._terms[name](require_chi(self, chi), *state)
-
-    def mass_matrix(self, theta, *, chi=None) -> ca.SX:
-        """M_red = SᵀMS, 4×4 [kg m²]."""
-        return self._call("mass_matrix", chi, theta)
-
-    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> ca.SX:
-        """Velocity-product torques h_red − G_red = Sᵀ(rnea(q, v, s) − g(q)), 4×1 [N m]."""
-        return self._call("coriolis_dtheta", chi, theta, dtheta)
-
-    def gravity(self, theta, *, chi=None) -> ca.SX:
-        """G_red = Sᵀ g(q), 4×1 [N m]."""
-        return self._call("gravity", chi, theta)
+    def _function(self, name: str, chi, theta, *rest):
+        return self._terms[name](chi, theta, *rest)
 
     def potential(self, theta, *, chi=None) -> ca.SX:
         """Potential energy V(q) [J] of the tree (zero at z = 0, gravity along −z)."""
-        return self._call("potential", chi, theta)
-
-    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> ca.SX:
-        """τ = Sᵀ rnea(q, S θ̇, S θ̈ + s), 4×1 [N m]."""
-        return self._call("inverse_dynamics", chi, theta, dtheta, ddtheta)
-
-    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> ca.SX:
-        """θ̈ = M_red⁻¹(τ − h_red), 4×1 [rad/s²]."""
-        return self._call("forward_dynamics", chi, theta, dtheta, tau)
-
-    def terms(self, theta, dtheta, *, chi=None) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """(M, C θ̇, G), the online terms of computed-torque control (eq 49)."""
-        return self._call("model_terms", chi, theta, dtheta)
+        return self._call("potential", theta, chi)
 
     def plant_step(self, chi, theta, dtheta, tau, dt) -> tuple:
         """One RK4 step of the exact closed chain under a torque held over ``dt``

@@ -491,12 +491,20 @@ class ClosedLoop:
         agreement, 1e-9 rad): ``"compiled"`` if its compiled loop is ready without compiling
         (built in this process or cached on disk), else ``"reference"`` (compiling a new
         loop takes 1-25 s, more than one reference run)."""
+        from ..codegen import ToolchainUnavailableError
+        from ..models import MODELS
+
         ctrl = self.controller
         if self.plant_kind.symbolic_step is None:
             return "reference"
-        if ctrl.needs_model and not isinstance(ctrl.model, str):  # a numeric model object
+        if ctrl.needs_model and not (  # online terms need the model's CasADi form
+            isinstance(ctrl.model, str) and hasattr(MODELS[ctrl.model], "symbolic")
+        ):
             return "reference"
-        return "compiled" if ENGINES["compiled"].is_warm(self) else "reference"
+        try:
+            return "compiled" if ENGINES["compiled"].is_warm(self) else "reference"
+        except ToolchainUnavailableError:  # no generator here: the exact model is numeric
+            return "reference"
 
     def run(
         self, engine: str = "auto", parameters: Any = None, variation: Any = None
