@@ -9,8 +9,10 @@ trajectory, identification from motion data, and the identified model.
 * :func:`design_excitation` → :class:`ExcitationDesign`: a periodic Fourier joint motion
   minimising cond(Y_base) within reach, singularity, torque and speed limits;
 * :func:`read_motion`, :class:`MotionData`, :func:`estimate_states`: the data and its states;
-* :func:`identify` → :class:`Identification`: weighted least squares, σ, physical
-  consistency; :class:`IdentifiedModel`: the ``Model`` protocol of the result;
+* :func:`identify` → :class:`Identification`: weighted least squares of the base
+  parameters and the joint friction (:class:`FrictionModel`), σ, physical consistency, the
+  fit's quality (:class:`FitQuality`); :class:`IdentifiedModel`: the ``Model`` protocol of
+  the result, and its predictions with their uncertainty (:class:`Prediction`);
 * :func:`simulate_measurements`: data recorded on the complete plant, with sensor noise.
 
 This layer sits with ``analysis``: it uses the complete model and the simulation.
@@ -33,6 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         estimate_states,
         read_motion,
     )
+    from .errors import PoorFitError, UnexcitedDataError  # noqa: F401
     from .excitation import (  # noqa: F401
         ExcitationDesign,
         ExcitationError,
@@ -44,13 +47,17 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         excitation_trajectory,
     )
     from .fit import (  # noqa: F401
+        FitQuality,
         Identification,
         IdentifiedModel,
+        Prediction,
+        coverage,
         identify,
         identify_states,
         load_identified_model,
         validate,
     )
+    from .friction import FrictionModel  # noqa: F401
     from .parameters import InertialParameters  # noqa: F401
     from .regressor import ParametricDynamics, dynamics_of  # noqa: F401
     from .simulate import MeasurementNoise, SimulatedMeasurement, simulate_measurements  # noqa: F401
@@ -60,8 +67,10 @@ _MODULES = (
     "base",
     "consistency",
     "data",
+    "errors",
     "excitation",
     "fit",
+    "friction",
     "parameters",
     "regressor",
     "simulate",

@@ -33,16 +33,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import Par4Error
 from ..kinematics import mode_codes
 from ._deps import scipy_module
+from .errors import IdentifiabilityError
 from .parameters import InertialParameters
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
     from .regressor import ParametricDynamics
 
-__all__ = ["BaseParameters", "base_parameters", "random_states"]
+__all__ = ["BaseParameters", "IdentifiabilityError", "base_parameters", "random_states"]
 
 #: Relative size |R_kk| / |R_00| below which a pivoted column counts as dependent.
 RANK_TOLERANCE = 1e-8
@@ -53,18 +53,6 @@ DEFAULT_SAMPLES = 200
 
 #: The box of poses the random states come from (it spans the paper's cycle) [m, m, m, rad].
 STATE_BOX = (np.array([-0.16, -0.10, -0.50, -np.pi]), np.array([0.16, 0.10, -0.40, np.pi]))
-
-
-class IdentifiabilityError(Par4Error, ValueError):
-    """The sampled regressor does not separate its base parameters (no clear rank gap).
-
-    Attributes:
-        gap: the ratios |R_kk| / |R_00| around the rank found.
-    """
-
-    def __init__(self, reason: str, gap: tuple[float, float]):
-        self.gap = gap
-        super().__init__(f"base parameters: {reason} (|R_kk|/|R_00| = {gap[0]:.3g}, {gap[1]:.3g})")
 
 
 def random_states(

@@ -3,8 +3,10 @@ r"""Measured motion: the CSV format, its checks, and the states estimated from i
 Format. A CSV file with the header ``t,theta1,theta2,theta3,theta4,tau1,tau2,tau3,tau4`` (a
 unit in brackets after a name, ``t [s]``, is accepted), then one row per sample: time [s],
 the actuated angles θ [rad] and the actuator torques τ [N m], uniformly sampled (every step
-within :data:`UNIFORM_TOLERANCE` of the median step). Velocities and accelerations are not
-given: :func:`estimate_states` computes them.
+within :data:`UNIFORM_TOLERANCE` of the median step). A unit other than these (``[deg]``,
+``[ms]``) is refused, as are torques and angles beyond any drive's (:data:`TORQUE_LIMIT`,
+:data:`ANGLE_LIMIT`), and the motion ``par4 excite`` writes (no torques) is named as such.
+Velocities and accelerations are not given: :func:`estimate_states` computes them.
 
 Estimation. θ is low-pass filtered with a Butterworth filter of order 4 run forwards and
 backwards (``scipy.signal.sosfiltfilt``: zero phase, so the filtered angles are not delayed
@@ -31,14 +33,16 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_open, read_text_input
-from ..errors import Par4Error
 from ._deps import scipy_module
+from .errors import DataError
 
 __all__ = [
     "DATA_HEADER",
     "DEFAULT_CUTOFF",
     "DataError",
     "MotionData",
+    "check_cutoff",
+    "check_magnitudes",
     "StateEstimate",
     "estimate_states",
     "read_motion",
@@ -56,25 +60,16 @@ DEFAULT_CUTOFF = 20.0
 FILTER_ORDER = 4
 #: Cut-off periods dropped at both ends (the filter's start-up transient).
 TRIM_PERIODS = 2.0
+#: Torques [N m] and angles [rad] beyond these are no drive's: refused (they overflow the
+#: least squares' normal equations long before float64 does).
+TORQUE_LIMIT = 1e6
+ANGLE_LIMIT = 1e3
+#: The units a column may name in brackets (``t [s]``); any other is refused.
+UNITS = {"t": ("s",), "theta": ("rad",), "tau": ("N m", "Nm", "N.m", "N*m", "N·m")}
+#: Columns of the motion ``par4 excite`` writes (no torques).
+EXCITATION_COLUMNS = ("t", *(f"{p}theta{i}" for p in ("", "d", "dd") for i in range(1, 5)))
 
-_UNIT = re.compile(r"\s*\[[^\]]*\]\s*$")
-
-
-class DataError(Par4Error, ValueError):
-    """A motion data file (or array) is unusable.
-
-    Attributes:
-        source: the file (or ``"<data>"``).
-        reason: what is wrong.
-        line: the 1-based line of the file, if one is to blame.
-    """
-
-    def __init__(self, source: str | None, reason: str, line: int | None = None):
-        self.source = source or "<data>"
-        self.reason = reason
-        self.line = line
-        where = f", line {line}" if line is not None else ""
-        super().__init__(f"motion data {self.source}{where}: {reason}")
+_UNIT = re.compile(r"\s*\[([^\]]*)\]\s*$")
 
 
 @dataclass(frozen=True)
@@ -112,6 +107,7 @@ class MotionData:
                 raise DataError(src, f"{name} is not finite at sample {k}")
         if t.size < MIN_SAMPLES:
             raise DataError(src, f"too few samples: {t.size}, need at least {MIN_SAMPLES}")
+        check_magnitudes(src, t, th, tau)
         _check_uniform(t, src)
         for name, a in (("t", t), ("theta", th), ("tau", tau)):
             object.__setattr__(self, name, a)
@@ -144,6 +140,43 @@ class MotionData:
         return Path(path)
 
 
+def check_magnitudes(source: str | None, t: np.ndarray, theta: np.ndarray, tau: np.ndarray) -> None:
+    """Refuse torques and angles beyond :data:`TORQUE_LIMIT` and :data:`ANGLE_LIMIT`.
+
+    Raises:
+        DataError: naming the column, the sample and the value.
+    """
+    for what, a, limit, unit in (
+        ("tau", tau, TORQUE_LIMIT, "N m"),
+        ("theta", theta, ANGLE_LIMIT, "rad"),
+    ):
+        big = np.abs(a) > limit
+        if big.any():
+            k, j = (int(i) for i in np.argwhere(big)[0])
+            raise DataError(
+                source,
+                f"{what}{j + 1} = {a[k, j]:.4g} {unit} at t = {t[k]:.6g} s is beyond {limit:g} "
+                f"{unit}, no drive's (are the units {unit}?)",
+            )
+
+
+def check_cutoff(source: str | None, cutoff: float, dt: float) -> None:
+    """Refuse a filter cut-off that is not positive and below 0.9 × the Nyquist frequency.
+
+    Raises:
+        DataError: naming the cut-off and the sample time (with a hint when the sample time
+            reads like milliseconds).
+    """
+    nyquist = 0.5 / dt
+    if not (math.isfinite(cutoff) and 0 < cutoff < 0.9 * nyquist):
+        hint = " (is t in seconds? the step reads like milliseconds)" if dt >= 0.5 else ""
+        raise DataError(
+            source,
+            f"filter cut-off {cutoff!r} Hz must be positive and below 0.9 x the Nyquist "
+            f"frequency {nyquist:.4g} Hz of the sample time {dt:.4g} s{hint}",
+        )
+
+
 def _check_uniform(t: np.ndarray, src: str | None) -> None:
     step = np.diff(t)
     dt = float(np.median(step))
@@ -173,11 +206,32 @@ def read_motion(path: str | Path) -> MotionData:
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         raise DataError(src, f"empty: expected the header {','.join(DATA_HEADER)}", line=1)
-    names = tuple(_UNIT.sub("", c).strip().lower() for c in lines[0].split(","))
+    cells = lines[0].split(",")
+    names = tuple(_UNIT.sub("", c).strip().lower() for c in cells)
+    if names == EXCITATION_COLUMNS:
+        sidecar = Path(src).with_suffix(".json")
+        raise DataError(
+            src,
+            "holds a motion without torques (t, theta, dtheta, ddtheta, as 'par4 excite' "
+            "writes it): identification needs the torques tau1..tau4 [N m] measured along "
+            "the motion; record them on the robot, or simulate them with 'par4 identify "
+            f"--simulate --excitation {sidecar}'",
+            line=1,
+        )
     if names != DATA_HEADER:
         raise DataError(
             src, f"header is {lines[0].strip()!r}, expected {','.join(DATA_HEADER)!r}", line=1
         )
+    for cell, name in zip(cells, names):
+        m = _UNIT.search(cell)
+        kind = name.rstrip("0123456789")
+        if m is not None and m.group(1).strip() not in UNITS[kind]:
+            raise DataError(
+                src,
+                f"column {name} is in [{m.group(1).strip()}], expected "
+                f"[{UNITS[kind][0]}] (convert the data to SI units)",
+                line=1,
+            )
     rows = []
     for i, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -271,13 +325,7 @@ def estimate_states(
     """
     signal = scipy_module("signal", "the state estimation (zero-phase filtering)")
     dt = data.dt
-    nyquist = 0.5 / dt
-    if not (math.isfinite(cutoff) and 0 < cutoff < 0.9 * nyquist):
-        raise DataError(
-            data.source,
-            f"filter cut-off {cutoff!r} Hz must be positive and below 0.9 x the Nyquist "
-            f"frequency {nyquist:.4g} Hz of the sample time {dt:.4g} s",
-        )
+    check_cutoff(data.source, cutoff, dt)
     trim = max(1, int(math.ceil(TRIM_PERIODS / (cutoff * dt))))
     if len(data) - 2 * trim < MIN_SAMPLES:
         raise DataError(

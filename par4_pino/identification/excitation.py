@@ -36,9 +36,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ForwardKinematicsError, Par4Error, SingularityError
+from ..errors import ForwardKinematicsError, SingularityError
 from ..trajectory import MAX_SAMPLES, Trajectory
 from ._deps import scipy_module, single_blas_thread
+from .errors import ExcitationError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
@@ -63,18 +64,6 @@ __all__ = [
 DEFAULT_CENTRE = (0.0, 0.0, -0.45, 2.0 * math.pi)
 #: log10 cond reported for a motion the kinematics or the model refuse.
 _FAILED = 1e3
-
-
-class ExcitationError(Par4Error, ValueError):
-    """An exciting trajectory breaks a limit (reach, singularity, torque or speed).
-
-    Attributes:
-        violations: one line per limit broken (what, where, by how much).
-    """
-
-    def __init__(self, violations: tuple[str, ...]):
-        self.violations = tuple(violations)
-        super().__init__("exciting trajectory: " + "; ".join(self.violations))
 
 
 @dataclass(frozen=True)

@@ -33,20 +33,31 @@ import numpy as np
 
 from .._io import atomic_write_text, parse_text_input
 from .._version import __version__
-from ..errors import ParameterError
+from ..errors import ForwardKinematicsError, ParameterError
 from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
+from .consistency import CONFIDENCE as CONSISTENCY_CONFIDENCE
 from .consistency import PhysicalConsistency, physical_consistency
-from .data import DEFAULT_CUTOFF, DataError, MotionData, StateEstimate, estimate_states
+from .data import DEFAULT_CUTOFF, MotionData, StateEstimate, check_magnitudes, estimate_states
+from .errors import DataError, PoorFitError, UnexcitedDataError
+from .friction import FrictionModel
 from .regressor import ParametricDynamics, dynamics_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
 __all__ = [
+    "COND_POOR",
+    "COND_REFUSE",
     "FORMAT",
+    "FitQuality",
     "Identification",
     "IdentifiedModel",
+    "Prediction",
+    "RESIDUAL_FACTOR",
+    "coverage",
+    "state_ranges",
+    "torque_noise",
     "identify",
     "identify_states",
     "load_identified_model",
@@ -58,19 +69,61 @@ FORMAT = "par4_pino.identification/1"
 #: Relative mismatch of the check torques above which a saved identification is refused
 #: for a robot (another geometry, gravity or regressor).
 CHECK_RTOL = 1e-9
+#: A fit whose residual RMS exceeds this factor times the torque noise estimated from the
+#: data (:func:`torque_noise`) on some joint does not explain its data. A fit of the right
+#: model sits at 1.0-1.3 (the state estimation adds a little); a missing friction law at
+#: 10-40.
+RESIDUAL_FACTOR = 3.0
+#: Below this residual RMS [N m] a fit explains its data whatever the noise estimate says
+#: (noise-free simulated data, where the estimate is ~0).
+RESIDUAL_FLOOR = 1e-3
+#: Above this condition number of the data's regressor with unit columns the fit is
+#: ill-conditioned (poor, kept only on request); the designed excitation gives 10²-10³.
+COND_POOR = 1e4
+#: Above this one (or singular) the data are refused: they do not excite the parameters.
+COND_REFUSE = 1e8
+#: The robot is at rest when no joint moves by more than REST_MOTION [rad] or faster than
+#: REST_SPEED [rad/s].
+REST_MOTION = 1e-3
+REST_SPEED = 1e-3
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Torques predicted by an identified model, with their uncertainty.
+
+    Attributes:
+        tau: the predicted torques [N m], (n,) or (N, n).
+        std: their standard deviations from the parameter covariance [N m], same shape
+            (√(y Σ yᵀ) per joint, y the joint's row of the regressor, Σ the estimate's
+            covariance); None where the model carries no covariance.
+    """
+
+    tau: np.ndarray
+    std: np.ndarray | None = None
 
 
 class IdentifiedModel:
-    """The identified closed chain: the :class:`~par4_pino.control.Model` protocol of β̂.
+    """The identified closed chain: the :class:`~par4_pino.control.Model` protocol of β̂,
+    with the identified joint friction.
 
     Every method takes one sample or a batch (time first) of a known (χ, θ) pair, like
-    ``Robot.model(name)``.
+    ``Robot.model(name)``. The friction (:mod:`~par4_pino.identification.friction`) is part
+    of the velocity-dependent term: ``coriolis_dtheta`` returns Cθ̇ + τ_f(θ̇), so the inverse
+    dynamics Mθ̈ + Cθ̇ + G + τ_f is what the actuator must supply (the feedforward compensates
+    the friction) and the forward dynamics is M⁻¹(τ − Cθ̇ − τ_f − G).
 
     Args:
         dynamics: the robot's :class:`ParametricDynamics`.
         base: the base parameters.
         beta: their values (r,).
         name: the model's name (in results and messages).
+        friction: the friction law (None: rigid body only).
+        friction_values: its coefficients (F_c [N m] ×n, F_v [N m s/rad] ×n).
+        covariance: the covariance of (β, F_c, F_v), (r + 2n, r + 2n), for
+            :meth:`predict` with ``with_std`` (None: not known).
+        ranges: the ranges of the data identified (:func:`state_ranges`), to tell where a
+            prediction extrapolates (None: not known).
 
     Attributes:
         pi: the equivalent parameter vector (p,) evaluated (β̂ on the independent parameters).
@@ -83,6 +136,10 @@ class IdentifiedModel:
         beta: np.ndarray,
         *,
         name: str = "identified",
+        friction: FrictionModel | None = None,
+        friction_values: np.ndarray | None = None,
+        covariance: np.ndarray | None = None,
+        ranges: dict[str, Any] | None = None,
     ):
         beta = np.asarray(beta, dtype=float)
         if beta.shape != (base.rank,) or not np.isfinite(beta).all():
@@ -92,45 +149,194 @@ class IdentifiedModel:
         self.beta = beta
         self.name = name
         self.pi = base.embed(beta)
+        self.friction = friction
+        size = friction.size if friction is not None else 0
+        fv = np.zeros(size) if friction_values is None else np.asarray(friction_values, float)
+        if fv.shape != (size,) or not np.isfinite(fv).all():
+            raise ValueError(f"friction_values must be {size} finite numbers, got {fv.shape}")
+        self.friction_values = fv
+        q = base.rank + size
+        if covariance is not None:
+            covariance = np.asarray(covariance, dtype=float)
+            if covariance.shape != (q, q) or not np.isfinite(covariance).all():
+                raise ValueError(
+                    f"covariance must be a finite ({q}, {q}) matrix, got {covariance.shape}"
+                )
+        self.covariance = covariance
+        self.ranges = ranges
 
     def __repr__(self) -> str:
-        return f"IdentifiedModel({self.name!r}, {self.base.rank} base parameters)"
+        fr = f" + {self.friction.size} friction" if self.friction is not None else ""
+        return f"IdentifiedModel({self.name!r}, {self.base.rank} base parameters{fr})"
+
+    def _friction(self, dtheta) -> Any:
+        if self.friction is None:
+            return 0.0
+        return self.friction.torque(dtheta, self.friction_values)
 
     def mass_matrix(self, chi, theta) -> np.ndarray:
         """M [kg m²], (n, n) or (N, n, n)."""
         return self.dynamics.mass_matrix(chi, theta, self.pi)
 
     def coriolis_dtheta(self, chi, theta, dtheta) -> np.ndarray:
-        """C θ̇ [N m], (n,) or (N, n)."""
-        return self.dynamics.coriolis_dtheta(chi, theta, dtheta, self.pi)
+        """C θ̇ + τ_f(θ̇) [N m], (n,) or (N, n): every velocity-dependent torque."""
+        return self.dynamics.coriolis_dtheta(chi, theta, dtheta, self.pi) + self._friction(dtheta)
 
     def gravity(self, chi, theta) -> np.ndarray:
         """G [N m], (n,) or (N, n)."""
         return self.dynamics.gravity(chi, theta, self.pi)
 
     def terms(self, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(M, C θ̇, G) in one call (computed-torque control, eq 49)."""
-        return self.dynamics.terms(chi, theta, dtheta, self.pi)
+        """(M, C θ̇ + τ_f, G) in one call (computed-torque control, eq 49)."""
+        M, c, g = self.dynamics.terms(chi, theta, dtheta, self.pi)
+        return M, c + self._friction(dtheta), g
 
     def inverse_dynamics(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
-        """τ = Y₁ β̂ [N m], (n,) or (N, n)."""
-        return self.dynamics.inverse_dynamics(chi, theta, dtheta, ddtheta, self.pi)
+        """τ = Y₁ β̂ + τ_f(θ̇) [N m], (n,) or (N, n)."""
+        tau = self.dynamics.inverse_dynamics(chi, theta, dtheta, ddtheta, self.pi)
+        return tau + self._friction(dtheta)
 
     def forward_dynamics(self, chi, theta, dtheta, tau) -> np.ndarray:
-        """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²], (n,) or (N, n)."""
+        """θ̈ = M⁻¹(τ − C θ̇ − τ_f − G) [rad/s²], (n,) or (N, n)."""
+        tau = np.asarray(tau, dtype=float) - self._friction(dtheta)
         return self.dynamics.forward_dynamics(chi, theta, dtheta, tau, self.pi)
+
+    def regressor(self, chi, theta, dtheta, ddtheta) -> np.ndarray:
+        """The regressor of (β, F_c, F_v): τ = Y (β, F_c, F_v), (n, q) or (N, n, q)."""
+        Y = self.base.select(self.dynamics.regressor(chi, theta, dtheta, ddtheta))
+        if self.friction is None:
+            return Y
+        return np.concatenate([Y, self.friction.regressor(dtheta)], axis=-1)
+
+    def predict(self, chi, theta, dtheta, ddtheta, *, with_std: bool = False) -> Prediction:
+        """The torques along states, with their standard deviations if ``with_std``.
+
+        Raises:
+            ValueError: ``with_std`` for a model without a covariance.
+        """
+        tau = self.inverse_dynamics(chi, theta, dtheta, ddtheta)
+        if not with_std:
+            return Prediction(tau)
+        if self.covariance is None:
+            raise ValueError(f"{self.name}: no covariance to give the prediction's uncertainty")
+        Y = self.regressor(chi, theta, dtheta, ddtheta)
+        var = np.einsum("...jq,qp,...jp->...j", Y, self.covariance, Y)
+        return Prediction(tau, np.sqrt(np.clip(var, 0.0, None)))
+
+
+def state_ranges(chi, theta, dtheta) -> dict[str, Any]:
+    """What states a data set covers: per joint the range of θ and the peak |θ̇|, and the
+    range of the end-effector rotation φ [rad, rad/s, rad]."""
+    theta, dtheta, chi = (np.asarray(a, dtype=float) for a in (theta, dtheta, chi))
+    return {
+        "theta_min": theta.min(axis=0).tolist(),
+        "theta_max": theta.max(axis=0).tolist(),
+        "speed_max": np.abs(dtheta).max(axis=0).tolist(),
+        "phi_min": float(chi[:, 3].min()),
+        "phi_max": float(chi[:, 3].max()),
+    }
+
+
+def coverage(ranges: dict[str, Any], chi, theta, dtheta) -> dict[str, Any]:
+    """Where states leave the ranges of the data identified (``ranges``, :func:`state_ranges`):
+    the fraction of samples inside every range, and per quantity how far outside the worst
+    sample lies [rad, rad/s, rad] (0: covered)."""
+    theta, dtheta, chi = (np.asarray(a, dtype=float) for a in (theta, dtheta, chi))
+    lo, hi = np.asarray(ranges["theta_min"]), np.asarray(ranges["theta_max"])
+    vmax = np.asarray(ranges["speed_max"])
+    phi = chi[:, 3]
+    out_theta = np.maximum(lo - theta, theta - hi).clip(0.0)
+    out_speed = (np.abs(dtheta) - vmax).clip(0.0)
+    out_phi = np.maximum(ranges["phi_min"] - phi, phi - ranges["phi_max"]).clip(0.0)
+    inside = (out_theta.max(axis=1) == 0) & (out_speed.max(axis=1) == 0) & (out_phi == 0)
+    return {
+        "fraction_inside": float(np.mean(inside)),
+        "theta_beyond": out_theta.max(axis=0).tolist(),
+        "speed_beyond": out_speed.max(axis=0).tolist(),
+        "phi_beyond": float(out_phi.max()),
+    }
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    """Whether a fit explains its data, criterion by criterion.
+
+    Attributes:
+        residual_rms: per-joint RMS of the fit's residual [N m], (n,).
+        noise_level: per-joint torque noise estimated from the data alone [N m], (n,)
+            (:func:`torque_noise`: second differences of the measured torque).
+        residual_ratio: residual_rms / max(noise_level, :data:`RESIDUAL_FLOOR`), (n,).
+        cond_scaled: cond of the data's regressor with unit columns.
+        consistent: the physical-consistency χ² test (None: not run).
+        chi2, chi2_limit: its figures (None: not run).
+        reasons: one line per criterion failed (empty: a good fit).
+    """
+
+    residual_rms: np.ndarray
+    noise_level: np.ndarray
+    residual_ratio: np.ndarray
+    cond_scaled: float
+    consistent: bool | None
+    chi2: float | None
+    chi2_limit: float | None
+    reasons: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """No criterion failed."""
+        return not self.reasons
+
+    def require(self, hint: str = "") -> FitQuality:
+        """Itself if the fit is good; else raise :class:`PoorFitError` with the reasons."""
+        if self.reasons:
+            raise PoorFitError(self.reasons, hint)
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, for JSON."""
+        return {
+            "ok": self.ok,
+            "reasons": list(self.reasons),
+            "residual_rms": self.residual_rms.tolist(),
+            "noise_level": self.noise_level.tolist(),
+            "residual_ratio": self.residual_ratio.tolist(),
+            "residual_factor_limit": RESIDUAL_FACTOR,
+            "residual_floor": RESIDUAL_FLOOR,
+            "condition_number_scaled": self.cond_scaled,
+            "condition_limit": COND_POOR,
+            "physically_consistent": self.consistent,
+            "chi2": self.chi2,
+            "chi2_limit": self.chi2_limit,
+            "units": "N m",
+        }
+
+
+def torque_noise(tau: np.ndarray) -> np.ndarray:
+    """The white noise of sampled torques, per joint, from the data alone [N m]:
+    σ² = mean((τ_{k+1} − 2τ_k + τ_{k−1})²) / 6.
+
+    The second difference removes a signal that is smooth at the sample rate (a motion of a
+    few hertz sampled at 1 kHz: its own second difference is ~(2πfΔt)² ≈ 10⁻⁴ of it) and
+    multiplies white noise's variance by 1 + 4 + 1 = 6. What the torque holds above the
+    motion's bandwidth and below the sample rate counts as noise too (as it does for the fit,
+    whose states are filtered).
+    """
+    tau = np.asarray(tau, dtype=float)
+    d2 = tau[2:] - 2.0 * tau[1:-1] + tau[:-2]
+    return np.sqrt(np.mean(d2**2, axis=0) / 6.0)
 
 
 @dataclass(frozen=True)
 class Identification:
-    """The result of an identification: base parameters, their σ, the fit's figures.
+    """The result of an identification: base parameters, friction, their σ, the fit's figures.
 
     Attributes:
         base: the base parameters (structure and names).
-        beta: the estimate (r,); sigma: its standard deviations (r,).
+        beta: the rigid-body estimate (r,); sigma: its standard deviations (r,).
         nominal: the base parameters of the robot's own parameter file (r,).
-        cond: cond(W) of the data's base regressor; cond_scaled: with unit columns.
-        residual_rms: per-joint RMS of τ − Y₁β̂ on the data [N m], (n,).
+        cond: cond(W) of the data's regressor (rigid body and friction columns);
+            cond_scaled: with unit columns.
+        residual_rms: per-joint RMS of τ − Y β̂ on the data [N m], (n,).
         noise_sigma: per-joint residual σ_j of the first pass (the weights are 1/σ_j).
         samples: samples fitted (after trimming).
         physical: the physical-consistency check.
@@ -140,6 +346,12 @@ class Identification:
         check: states and torques that tie the result to the robot's regressor.
         validation: per-joint torque RMS on validation data (see :func:`validate`), or None.
         seconds: wall time of the fit.
+        covariance: the covariance of (β, F_c, F_v), (r + 2n)² (r² without friction).
+        friction: the friction law fitted (None: rigid body only).
+        friction_values: F_c [N m] ×n then F_v [N m s/rad] ×n, (2n,); friction_sigma: their
+            standard deviations.
+        quality: whether the fit explains its data (:class:`FitQuality`).
+        ranges: the states the data cover (:func:`state_ranges`).
     """
 
     base: BaseParameters
@@ -160,10 +372,38 @@ class Identification:
     validation: dict[str, Any] | None = None
     seconds: float = 0.0
     covariance: np.ndarray | None = field(default=None, repr=False)
+    friction: FrictionModel | None = None
+    friction_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    friction_sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    quality: FitQuality | None = None
+    ranges: dict[str, Any] | None = field(default=None, repr=False)
 
     def model(self, dynamics: ParametricDynamics) -> IdentifiedModel:
-        """The identified model on ``dynamics`` (the robot's regressor)."""
-        return IdentifiedModel(dynamics, self.base, self.beta)
+        """The identified model on ``dynamics`` (the robot's regressor), friction included."""
+        return IdentifiedModel(
+            dynamics,
+            self.base,
+            self.beta,
+            friction=self.friction,
+            friction_values=self.friction_values,
+            covariance=self.covariance,
+            ranges=self.ranges,
+        )
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """F_c per joint [N m] (empty without friction)."""
+        return self.friction_values[: self.friction_values.size // 2]
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """F_v per joint [N m s/rad] (empty without friction)."""
+        return self.friction_values[self.friction_values.size // 2 :]
+
+    @property
+    def n_parameters(self) -> int:
+        """Parameters estimated: r base parameters plus 2n friction coefficients."""
+        return self.base.rank + self.friction_values.size
 
     @property
     def relative_sigma(self) -> np.ndarray:
@@ -192,24 +432,48 @@ class Identification:
                 self.base.names, self.base.symbols, self.beta, self.sigma, self.nominal
             )
         ]
+        fr = self.friction
+        friction = None
+        if fr is not None:
+            friction = {
+                **fr.to_dict(),
+                "parameters": [
+                    {"name": name, "value": float(v), "sigma": float(s), "unit": unit}
+                    for name, v, s, unit in zip(
+                        fr.names, self.friction_values, self.friction_sigma, fr.units
+                    )
+                ],
+                "coulomb": self.coulomb.tolist(),
+                "coulomb_sigma": self.friction_sigma[: fr.n_joints].tolist(),
+                "viscous": self.viscous.tolist(),
+                "viscous_sigma": self.friction_sigma[fr.n_joints :].tolist(),
+                "units": {"coulomb": "N m", "viscous": "N m s/rad"},
+            }
         return {
             "format": FORMAT,
             "par4_pino_version": __version__,
             "robot": self.robot,
             "n_base_parameters": self.base.rank,
+            "n_parameters": self.n_parameters,
             "base_parameters": rows,
             "beta": self.beta.tolist(),
             "sigma": self.sigma.tolist(),
+            "units": "kg, kg m, kg m^2 by kind (each base parameter sums one kind's terms "
+            "times lengths: see structure.names)",
+            "friction": friction,
+            "covariance": None if self.covariance is None else self.covariance.tolist(),
             "condition_number": self.cond,
             "condition_number_scaled": self.cond_scaled,
             "residual_rms": self.residual_rms.tolist(),
             "residual_units": "N m",
             "noise_sigma": self.noise_sigma.tolist(),
+            "quality": None if self.quality is None else self.quality.to_dict(),
             "samples": self.samples,
             "constrained": self.constrained,
             "physical_consistency": None if self.physical is None else self.physical.to_dict(),
             "estimation": self.estimation,
             "data": self.data,
+            "ranges": self.ranges,
             "structure": self.base.to_dict(),
             "check": self.check,
             "seconds": self.seconds,
@@ -240,7 +504,23 @@ class Identification:
             beta = np.asarray(data["beta"], dtype=float)
             sigma = np.asarray(data["sigma"], dtype=float)
             check = data["check"]
-            model = IdentifiedModel(dynamics, base, beta, name=f"identified ({src})")
+            fdoc = data.get("friction")
+            friction = FrictionModel.from_dict(fdoc) if fdoc else None
+            fvalues = np.asarray((fdoc["coulomb"] + fdoc["viscous"]) if fdoc else [], dtype=float)
+            fsigma = np.asarray(
+                (fdoc["coulomb_sigma"] + fdoc["viscous_sigma"]) if fdoc else [], dtype=float
+            )
+            cov = data.get("covariance")
+            cov = None if cov is None else np.asarray(cov, dtype=float)
+            model = IdentifiedModel(
+                dynamics,
+                base,
+                beta,
+                name=f"identified ({src})",
+                friction=friction,
+                friction_values=fvalues,
+                covariance=cov,
+            )
             _check_torques(model, check)
         except (KeyError, TypeError, ValueError) as exc:
             reason = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
@@ -262,6 +542,11 @@ class Identification:
             robot=dict(data.get("robot", {})),
             check=check,
             validation=data.get("validation"),
+            covariance=cov,
+            friction=friction,
+            friction_values=fvalues,
+            friction_sigma=fsigma,
+            ranges=data.get("ranges"),
         )
 
 
@@ -296,18 +581,56 @@ def _check_torques(model: IdentifiedModel, check: dict[str, Any]) -> None:
         )
 
 
+def _excitation_check(states: StateEstimate, Y: np.ndarray, names: tuple[str, ...]) -> None:
+    """Refuse data that do not excite the parameters (before fitting them)."""
+    motion = float(np.max(np.ptp(states.theta, axis=0)))
+    speed = float(np.max(np.abs(states.dtheta)))
+    if motion < REST_MOTION or speed < REST_SPEED:
+        raise UnexcitedDataError(
+            states.source,
+            f"the robot is at rest (joints move by at most {motion:.3g} rad, {speed:.3g} "
+            f"rad/s): the data excite no inertial parameter; record them along an exciting "
+            "trajectory (par4 excite)",
+            np.inf,
+        )
+    W = Y.reshape(-1, Y.shape[-1])
+    norms = np.linalg.norm(W, axis=0)
+    dead = [names[k] for k in np.flatnonzero(norms == 0)]
+    if dead:
+        raise UnexcitedDataError(
+            states.source,
+            f"the data do not excite {len(dead)} parameters at all ({', '.join(dead[:4])}"
+            f"{', ...' if len(dead) > 4 else ''}): their regressor columns are zero",
+            np.inf,
+            tuple(dead),
+        )
+    _, sv, vt = np.linalg.svd(W / norms, full_matrices=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    if not cond <= COND_REFUSE:
+        weak = tuple(names[k] for k in np.argsort(-np.abs(vt[-1]))[:3])
+        raise UnexcitedDataError(
+            states.source,
+            f"the data do not excite the parameters: cond of the regressor with unit columns "
+            f"is {cond:.3g}, above {COND_REFUSE:g} (worst determined: {', '.join(weak)}); "
+            "record them along an exciting trajectory (par4 excite)",
+            cond,
+            weak,
+        )
+
+
 def identify_states(
     states: StateEstimate,
     robot: Robot,
     *,
     dynamics: ParametricDynamics | None = None,
     base: BaseParameters | None = None,
+    friction: FrictionModel | bool | None = True,
     weighted: bool = True,
     constrained: bool = False,
     physical: bool = True,
     chi: np.ndarray | None = None,
 ) -> Identification:
-    """Identify the base parameters from states and torques (see the module docstring).
+    """Identify the base parameters (and the joint friction) from states and torques.
 
     Args:
         states: θ, θ̇, θ̈ and τ (a :class:`~par4_pino.identification.data.StateEstimate`:
@@ -315,65 +638,102 @@ def identify_states(
         robot: the robot (its kinematics and geometry).
         dynamics: its regressor (built if None).
         base: its base parameters (found if None).
+        friction: the friction law fitted with them (True: :class:`FrictionModel` of
+            tanh(θ̇/0.01 rad/s); False or None: the rigid body only).
         weighted: the second, weighted pass (else ordinary least squares).
-        constrained: report the nearest physically consistent β instead of β̂.
+        constrained: report the nearest physically consistent β instead of β̂ (the friction
+            is then its least-squares value given that β).
         physical: run the physical-consistency check (needed by ``constrained``).
         chi: the poses of the states if known (else forward kinematics).
 
+    Returns:
+        The :class:`Identification`; its ``quality`` says whether the fit explains the data
+        (``quality.require()`` raises :class:`PoorFitError` if not).
+
     Raises:
-        DataError: fewer equations than four per base parameter.
-        ForwardKinematicsError: a sample's θ has no pose.
+        DataError: fewer equations than four per parameter; torques or angles beyond any
+            drive's (:data:`~par4_pino.identification.data.TORQUE_LIMIT`, ``ANGLE_LIMIT``);
+            angles with no pose.
+        UnexcitedDataError: the robot is at rest, or the data's regressor is singular or
+            its condition number (unit columns) is above :data:`COND_REFUSE`.
     """
     start = time.perf_counter()
     dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     base = base if base is not None else base_parameters(dynamics)
     n, r, m = states.theta.shape[1], base.rank, len(states)
-    if n * m < 4 * r:
+    fr = FrictionModel(n) if friction is True else (friction or None)
+    q = r + (fr.size if fr is not None else 0)
+    if n * m < 4 * q:
         raise DataError(
             states.source,
-            f"too few samples: {m} samples give {n * m} equations for {r} base parameters "
-            f"(need at least {-(-4 * r // n)} samples)",
+            f"too few samples: {m} samples give {n * m} equations for {q} parameters "
+            f"(need at least {-(-4 * q // n)} samples)",
         )
+    check_magnitudes(states.source, states.t, states.theta, states.tau)
     if chi is None:
-        chi = robot.forward_kinematics(states.theta)
+        try:
+            chi = robot.forward_kinematics(states.theta)
+        except ForwardKinematicsError as exc:
+            raise DataError(
+                states.source,
+                f"the joint angles are not poses of robot {robot.params.name!r} ({exc}); "
+                "are they in radians?",
+            ) from None
     Y = base.select(dynamics.regressor(chi, states.theta, states.dtheta, states.ddtheta))
+    names = base.symbols
+    if fr is not None:
+        Y = np.concatenate([Y, fr.regressor(states.dtheta)], axis=-1)
+        names = names + fr.names
+    _excitation_check(states, Y, names)
     tau = states.tau
-    beta, _ = _lstsq(Y, tau, np.ones(n))
-    res = tau - np.einsum("kjr,r->kj", Y, beta)
-    noise = np.sqrt(np.sum(res**2, axis=0) / max(m - r / n, 1.0))
+    est, _ = _lstsq(Y, tau, np.ones(n))
+    res = tau - np.einsum("kjr,r->kj", Y, est)
+    noise = np.sqrt(np.sum(res**2, axis=0) / max(m - q / n, 1.0))
     w = 1.0 / np.where(noise > 0, noise, 1.0) if weighted else np.ones(n)
     if weighted and not np.all(noise > 0):  # an exact fit: nothing to weigh
         w = np.ones(n)
-    beta, info = _lstsq(Y, tau, w)
-    res = tau - np.einsum("kjr,r->kj", Y, beta)
-    dof = max(n * m - r, 1)
+    est, info = _lstsq(Y, tau, w)
+    res = tau - np.einsum("kjr,r->kj", Y, est)
+    dof = max(n * m - q, 1)
     s2 = float(np.sum((res * w) ** 2)) / dof
-    information = info / s2 if s2 > 0 else info * np.inf
-    cov = np.linalg.pinv(information) if s2 > 0 else np.zeros((r, r))
-    sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    W = Y.reshape(-1, r)
+    cov = _covariance(info, s2, states.source)
+    information = np.linalg.inv(cov[:r, :r]) if s2 > 0 else info[:r, :r] * np.inf
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    beta, sigma = est[:r], sd[:r]
+    fvals, fsig = est[r:], sd[r:]
+    W = Y.reshape(-1, q)
     sv = np.linalg.svd(W, compute_uv=False)
     norms = np.linalg.norm(W, axis=0)
     svs = np.linalg.svd(W / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    cond_scaled = float(svs[0] / svs[-1]) if svs[-1] > 0 else np.inf
     phys = None
     if physical and s2 > 0:
         phys = physical_consistency(base, beta, sigma, information)
     elif constrained:
         raise ValueError("constrained=True needs the physical check on noisy data (s2 > 0)")
     if constrained and phys is not None:
+        # β fixed at the consistent estimate, the friction at its conditional least squares
+        d = phys.beta - beta
+        if fr is not None:
+            A = info
+            fvals = fvals - np.linalg.solve(A[r:, r:], A[r:, :r] @ d)
         beta = phys.beta
-        res = tau - np.einsum("kjr,r->kj", Y, beta)
+        est = np.concatenate([beta, fvals])
+        res = tau - np.einsum("kjr,r->kj", Y, est)
+    residual_rms = np.sqrt(np.mean(res**2, axis=0))
+    quality = _quality(residual_rms, torque_noise(tau), cond_scaled, phys)
     check_states = _check_states(robot)
-    check_tau = IdentifiedModel(dynamics, base, beta).inverse_dynamics(*check_states)
-    names = ("chi", "theta", "dtheta", "ddtheta")
+    model = IdentifiedModel(dynamics, base, beta, friction=fr, friction_values=fvals)
+    check_tau = model.inverse_dynamics(*check_states)
+    knames = ("chi", "theta", "dtheta", "ddtheta")
     return Identification(
         base=base,
         beta=beta,
         sigma=sigma,
         nominal=base.beta(dynamics.parameters.values),
         cond=float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf,
-        cond_scaled=float(svs[0] / svs[-1]) if svs[-1] > 0 else np.inf,
-        residual_rms=np.sqrt(np.mean(res**2, axis=0)),
+        cond_scaled=cond_scaled,
+        residual_rms=residual_rms,
         noise_sigma=noise,
         samples=m,
         physical=phys,
@@ -381,9 +741,79 @@ def identify_states(
         estimation=states.settings(),
         data={"source": states.source, "samples": m, "sample_time_s": states.dt},
         robot={"name": robot.params.name, "fingerprint": robot.params.fingerprint()},
-        check={**{k: v.tolist() for k, v in zip(names, check_states)}, "tau": check_tau.tolist()},
+        check={**{k: v.tolist() for k, v in zip(knames, check_states)}, "tau": check_tau.tolist()},
         seconds=time.perf_counter() - start,
         covariance=cov,
+        friction=fr,
+        friction_values=fvals,
+        friction_sigma=fsig,
+        quality=quality,
+        ranges=state_ranges(chi, states.theta, states.dtheta),
+    )
+
+
+def _covariance(info: np.ndarray, s2: float, source: str | None) -> np.ndarray:
+    """C = s² (W̃ᵀW̃)⁻¹, or a DataError saying why the normal matrix cannot be inverted."""
+    q = info.shape[0]
+    if not s2 > 0:
+        return np.zeros((q, q))
+    if not np.isfinite(info).all() or not np.isfinite(s2):
+        raise DataError(
+            source, "the normal equations overflow float64: torques or angles too large"
+        )
+    d = np.sqrt(np.diag(info))
+    if not np.all(d > 0):
+        raise UnexcitedDataError(source, "a parameter's regressor column is zero", np.inf)
+    scaled = info / np.outer(d, d)
+    w = np.linalg.eigvalsh(scaled)
+    if not w[0] > COND_REFUSE**-2 * w[-1]:
+        raise UnexcitedDataError(
+            source,
+            f"the normal matrix is singular (smallest to largest eigenvalue {w[0] / w[-1]:.3g} "
+            "with unit columns): the data leave a combination of parameters undetermined",
+            float(np.sqrt(w[-1] / max(w[0], 1e-300))),
+        )
+    inv = np.linalg.inv(scaled) / np.outer(d, d)
+    return s2 * 0.5 * (inv + inv.T)
+
+
+def _quality(
+    residual_rms: np.ndarray,
+    noise_level: np.ndarray,
+    cond_scaled: float,
+    phys: PhysicalConsistency | None,
+) -> FitQuality:
+    ratio = residual_rms / np.maximum(noise_level, RESIDUAL_FLOOR)
+    reasons = []
+    bad = np.flatnonzero(ratio > RESIDUAL_FACTOR)
+    if bad.size:
+        joints = ", ".join(
+            f"joint {j + 1}: {residual_rms[j]:.3g} N m, {ratio[j]:.3g}x" for j in bad
+        )
+        reasons.append(
+            f"residual far above the torque noise ({joints}; limit {RESIDUAL_FACTOR:g}x the "
+            "noise estimated from the data)"
+        )
+    if phys is not None and not phys.consistent:
+        reasons.append(
+            f"not physically consistent: chi2 {phys.chi2:.4g} > {phys.chi2_limit:.4g} (the "
+            f"{100 * CONSISTENCY_CONFIDENCE:g} % quantile): no physical body fits within the "
+            "estimate's confidence region"
+        )
+    if not cond_scaled <= COND_POOR:
+        reasons.append(
+            f"ill-conditioned: cond of the regressor with unit columns {cond_scaled:.3g} > "
+            f"{COND_POOR:g} (the data excite some parameters weakly)"
+        )
+    return FitQuality(
+        residual_rms=residual_rms,
+        noise_level=noise_level,
+        residual_ratio=ratio,
+        cond_scaled=cond_scaled,
+        consistent=None if phys is None else bool(phys.consistent),
+        chi2=None if phys is None else float(phys.chi2),
+        chi2_limit=None if phys is None else float(phys.chi2_limit),
+        reasons=tuple(reasons),
     )
 
 
@@ -391,14 +821,15 @@ def _lstsq(Y: np.ndarray, tau: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     """β minimising Σ_k Σ_j w_j² (τ_kj − Y_kj β)², and the normal matrix W̃ᵀW̃."""
     Wt = (Y * w[None, :, None]).reshape(-1, Y.shape[-1])
     yt = (tau * w[None, :]).ravel()
-    beta = np.linalg.lstsq(Wt, yt, rcond=None)[0]
-    return beta, Wt.T @ Wt
+    with np.errstate(over="ignore", invalid="ignore"):
+        beta = np.linalg.lstsq(Wt, yt, rcond=None)[0]
+        return beta, Wt.T @ Wt
 
 
 def identify(
     data: MotionData, robot: Robot, *, cutoff: float = DEFAULT_CUTOFF, **options: Any
 ) -> Identification:
-    """Identify the robot's base parameters from measured motion and torque.
+    """Identify the robot's base parameters and joint friction from measured motion and torque.
 
     The states are estimated by :func:`~par4_pino.identification.data.estimate_states`
     (zero-phase Butterworth at ``cutoff``, central differences), then fitted by
@@ -410,7 +841,7 @@ def identify(
             reported beside the estimates).
         cutoff: the filter's cut-off [Hz].
         **options: the options of :func:`identify_states` (``dynamics``, ``base``,
-            ``weighted``, ``constrained``).
+            ``friction``, ``weighted``, ``constrained``).
     """
     from dataclasses import replace
 
@@ -432,21 +863,31 @@ def validate(
     """Per-joint torque RMS errors of a model and of a reference model on measured data.
 
     The states of ``data`` are estimated as for the identification; both models predict
-    the torques there.
+    the torques there. An :class:`IdentifiedModel` with a covariance also gives the RMS of
+    its predictions' standard deviations, and with the ranges of its data how much of the
+    validation lies outside them (:func:`coverage`: there the model extrapolates).
 
     Returns:
-        ``{"source", "samples", "rms_identified", "rms_simplified", "ratio"}`` (per joint,
-        [N m]; ratio = rms of the reference / rms of the model); ``rms_simplified`` is the
-        reference model's (the paper's simplified model by default).
+        ``{"source", "samples", "rms_identified", "rms_simplified", "ratio", "units"}`` (per
+        joint, [N m]; ratio = rms of the reference / rms of the model; ``rms_simplified`` is
+        the reference model's, the paper's simplified model by default), and
+        ``"prediction_std_rms"``, ``"coverage"`` where the model knows them.
     """
     states = estimate_states(data, cutoff=cutoff)
     chi = robot.forward_kinematics(states.theta)
     args = (chi, states.theta, states.dtheta, states.ddtheta)
-    e_model = states.tau - robot.model(model).inverse_dynamics(*args)
+    model = robot.model(model)
+    std = None
+    if isinstance(model, IdentifiedModel) and model.covariance is not None:
+        pred = model.predict(*args, with_std=True)
+        predicted, std = pred.tau, pred.std
+    else:
+        predicted = model.inverse_dynamics(*args)
+    e_model = states.tau - predicted
     e_ref = states.tau - robot.model(reference).inverse_dynamics(*args)
     rms_m = np.sqrt(np.mean(e_model**2, axis=0))
     rms_r = np.sqrt(np.mean(e_ref**2, axis=0))
-    return {
+    out = {
         "source": data.source,
         "samples": len(states),
         "rms_identified": rms_m.tolist(),
@@ -454,6 +895,11 @@ def validate(
         "ratio": (rms_r / rms_m).tolist(),
         "units": "N m",
     }
+    if std is not None:
+        out["prediction_std_rms"] = np.sqrt(np.mean(std**2, axis=0)).tolist()
+    if isinstance(model, IdentifiedModel) and model.ranges is not None:
+        out["coverage"] = coverage(model.ranges, *args[:3])
+    return out
 
 
 def load_identified_model(
@@ -467,4 +913,6 @@ def load_identified_model(
     """
     dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     ident = Identification.load(path, dynamics)
-    return IdentifiedModel(dynamics, ident.base, ident.beta, name=f"identified ({path})")
+    model = ident.model(dynamics)
+    model.name = f"identified ({path})"
+    return model

@@ -89,6 +89,13 @@ class SimulatedMeasurement:
     tracking_error: float
 
 
+def run_variation(variation: Any) -> dict[str, Any]:
+    """A variation's settings (a :class:`PlantVariation` or a dict of its fields)."""
+    from ..simulation.variations import check_variation
+
+    return check_variation(variation).settings()
+
+
 def simulate_measurements(
     robot: Robot,
     trajectory: Trajectory,
@@ -100,6 +107,7 @@ def simulate_measurements(
     loop: str = "closed",
     feedforward: Any = "simplified",
     source: str = "simulated",
+    variation: Any = None,
 ) -> SimulatedMeasurement:
     """Record motion data on a plant (see the module docstring).
 
@@ -115,12 +123,18 @@ def simulate_measurements(
         loop: ``"closed"`` or ``"open"``.
         feedforward: the closed loop's feedforward model (a name or a model object).
         source: the data's label.
+        variation: how the closed loop's plant departs from the robot
+            (:class:`~par4_pino.simulation.PlantVariation`: payload, joint friction, rotor
+            inertia...; closed loop only).
 
     Raises:
-        ValueError: a bad loop, or a sample time that is not a multiple of the trajectory's.
+        ValueError: a bad loop, a variation in open loop, or a sample time that is not a
+            multiple of the trajectory's.
     """
     if loop not in LOOPS:
         raise ValueError(f"unknown loop {loop!r}; choose one of {', '.join(LOOPS)}")
+    if variation is not None and loop != "closed":
+        raise ValueError("a plant variation needs the closed loop (loop='closed')")
     noise = noise if noise is not None else MeasurementNoise()
     dt = float(trajectory.t[1] - trajectory.t[0])
     step = round(sample_time / dt)
@@ -132,7 +146,13 @@ def simulate_measurements(
     if loop == "closed":
         settings = SimulationSettings(initial_offset=0.0, uncertainty=0.0)
         run = ClosedLoop(
-            "tfpd", plant, robot=robot, trajectory=tr, settings=settings, model=feedforward
+            "tfpd",
+            plant,
+            robot=robot,
+            trajectory=tr,
+            settings=settings,
+            model=feedforward,
+            variation=variation,
         ).run("reference")
         theta, dtheta = run.theta, run.dtheta
         # The torque acting at t_k: the zero-order hold switches there, from τ_{k−1} to τ_k;
@@ -154,6 +174,7 @@ def simulate_measurements(
         "controller": "tfpd" if loop == "closed" else None,
         "feedforward": str(getattr(feedforward, "name", feedforward)) if loop == "closed" else None,
         "noise": asdict(noise),
+        "variation": None if variation is None else run_variation(variation),
         "seed": int(seed),
         "sample_time_s": float(sample_time),
         "control_period_s": dt,
