@@ -319,9 +319,10 @@ def _check_data(data, robot, cutoff: float) -> None:
     against the robot's reach (every 50th sample)."""
     from par4_pino.errors import ForwardKinematicsError
     from par4_pino.identification import DataError
-    from par4_pino.identification.data import check_cutoff
+    from par4_pino.identification.data import check_arm_angles, check_cutoff
 
     check_cutoff(data.source, cutoff, data.dt)
+    check_arm_angles(data.source, data.t, data.theta)
     try:
         robot.forward_kinematics(data.theta[::50])
     except ForwardKinematicsError as exc:

@@ -41,6 +41,7 @@ __all__ = [
     "DEFAULT_CUTOFF",
     "DataError",
     "MotionData",
+    "check_arm_angles",
     "check_cutoff",
     "check_magnitudes",
     "StateEstimate",
@@ -158,6 +159,27 @@ def check_magnitudes(source: str | None, t: np.ndarray, theta: np.ndarray, tau: 
                 f"{what}{j + 1} = {a[k, j]:.4g} {unit} at t = {t[k]:.6g} s is beyond {limit:g} "
                 f"{unit}, no drive's (are the units {unit}?)",
             )
+
+
+#: The largest |θ| [rad] of an arm of this robot family: less than a turn (the limbs would
+#: collide first). Larger angles are refused by the identification, as degrees.
+ARM_ANGLE_LIMIT = 2.0 * math.pi
+
+
+def check_arm_angles(source: str | None, t: np.ndarray, theta: np.ndarray) -> None:
+    """Refuse arm angles beyond :data:`ARM_ANGLE_LIMIT` (a turn): data in degrees, say.
+
+    Raises:
+        DataError: naming the joint, the sample and the value.
+    """
+    big = np.abs(theta) > ARM_ANGLE_LIMIT
+    if big.any():
+        k, j = (int(i) for i in np.argwhere(big)[0])
+        raise DataError(
+            source,
+            f"theta{j + 1} = {theta[k, j]:.4g} rad at t = {t[k]:.6g} s is beyond a turn, which "
+            "no arm reaches: are the angles in degrees? (radians expected)",
+        )
 
 
 def check_cutoff(source: str | None, cutoff: float, dt: float) -> None:

@@ -38,7 +38,14 @@ from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
 from .consistency import CONFIDENCE as CONSISTENCY_CONFIDENCE
 from .consistency import PhysicalConsistency, physical_consistency
-from .data import DEFAULT_CUTOFF, MotionData, StateEstimate, check_magnitudes, estimate_states
+from .data import (
+    DEFAULT_CUTOFF,
+    MotionData,
+    StateEstimate,
+    check_arm_angles,
+    check_magnitudes,
+    estimate_states,
+)
 from .errors import DataError, PoorFitError, UnexcitedDataError
 from .friction import FrictionModel
 from .regressor import ParametricDynamics, dynamics_of
@@ -651,7 +658,8 @@ def identify_states(
         (``quality.require()`` raises :class:`PoorFitError` if not).
 
     Raises:
-        DataError: fewer equations than four per parameter; torques or angles beyond any
+        DataError: fewer equations than four per parameter; arm angles beyond a turn
+            (degrees); torques or angles beyond any
             drive's (:data:`~par4_pino.identification.data.TORQUE_LIMIT`, ``ANGLE_LIMIT``);
             angles with no pose.
         UnexcitedDataError: the robot is at rest, or the data's regressor is singular or
@@ -670,6 +678,7 @@ def identify_states(
             f"(need at least {-(-4 * q // n)} samples)",
         )
     check_magnitudes(states.source, states.t, states.theta, states.tau)
+    check_arm_angles(states.source, states.t, states.theta)
     if chi is None:
         try:
             chi = robot.forward_kinematics(states.theta)
