@@ -143,6 +143,7 @@ def test_mujoco_data_identified_with_friction(robot, dynamics, base, mujoco_iden
     ident = mujoco_ident
     assert ident.n_parameters == 57 and ident.friction is not None
     assert ident.quality.ok, ident.quality.reasons  # residual/noise measured 1.3-2.3
+    assert np.all(ident.quality.residual_ratio <= 3.0)
     z_rigid = _z(ident.beta, base.beta(dynamics.parameters.values), ident.sigma)
     assert np.sqrt(np.mean(z_rigid**2)) <= 3.0, np.sqrt(np.mean(z_rigid**2))
     truth = np.r_[np.full(4, FC), np.full(4, FV)]
@@ -163,7 +164,7 @@ def test_mujoco_validation_cycle_at_least_5x_better_than_nominal(
     model = mujoco_ident.model(dynamics)
     v = validate(model, mujoco_data[1].data, robot)
     ratio = np.asarray(v["ratio"])
-    assert np.all(ratio >= 5.0), ratio
+    assert np.all(ratio >= 5.0), ratio  # measured 17-26x
     assert np.all(np.asarray(v["rms_identified"]) <= 2.5 * NOISE.tau), v["rms_identified"]
     assert v["coverage"]["fraction_inside"] == 1.0, v["coverage"]
     std = np.asarray(v["prediction_std_rms"])
@@ -184,11 +185,11 @@ def test_mujoco_data_without_friction_is_a_poor_fit(robot, dynamics, base, mujoc
     """The rigid-body fit of the same data: residual far above the noise, refused."""
     ident = identify(mujoco_data[0].data, robot, dynamics=dynamics, base=base, friction=False)
     assert not ident.quality.ok
-    assert np.all(ident.quality.residual_ratio > 10.0)  # measured 20-28x
+    assert np.all(ident.quality.residual_ratio > 10.0)  # measured 17-22x
     with pytest.raises(PoorFitError, match="residual far above the torque noise"):
         ident.quality.require()
     v = validate(ident.model(dynamics), mujoco_data[1].data, robot)
-    assert np.min(v["ratio"]) < 2.0  # what the issue saw: 0.85-1.42x, no better than nominal
+    assert np.min(v["ratio"]) < 2.0  # measured 0.90-1.38x: the issue's 0.87-1.36x
 
 
 @pytest.mark.slow
@@ -209,7 +210,7 @@ def test_cli_refuses_a_poor_fit_unless_asked(capsys, tmp_path, mujoco_data):
     rc = main(["identify", str(data), "--out", str(out)])  # with friction: replaces it
     text, err = capsys.readouterr()
     assert rc == 0, err
-    assert "joint 1: Coulomb +0.4" in text and "N m s/rad" in text
+    assert "joint 1: Coulomb +0.50" in text and "N m s/rad" in text
     doc = json.loads((out / "identification.json").read_text())
     assert doc["quality"]["ok"] is True and doc["n_parameters"] == 57
     assert len(doc["friction"]["coulomb"]) == 4 and doc["friction"]["units"]["coulomb"] == "N m"

@@ -387,7 +387,7 @@ def identify_command(args: argparse.Namespace, ctx: Context) -> int:
     least squares (per-joint weights from a first pass), with standard deviations, the
     regressor's condition number and a physical-consistency check. A fit that does not
     explain its data fails (exit 1, nothing written) unless --accept-poor-fit: a residual
-    above 3x the torque noise estimated from the data, a physically inconsistent estimate
+    above 5x the torque noise estimated from the data, a physically inconsistent estimate
     (chi-square test), or a condition number above 1e4 (unit columns); data that excite no
     parameters (the robot at rest, a singular regressor) are refused. Writes
     DIR/identification.json: the base parameters (named by the physical bodies) and the

@@ -77,10 +77,13 @@ FORMAT = "par4_pino.identification/1"
 #: for a robot (another geometry, gravity or regressor).
 CHECK_RTOL = 1e-9
 #: A fit whose residual RMS exceeds this factor times the torque noise estimated from the
-#: data (:func:`torque_noise`) on some joint does not explain its data. A fit of the right
-#: model sits at 1.0-1.3 (the state estimation adds a little); a missing friction law at
-#: 10-40.
-RESIDUAL_FACTOR = 3.0
+#: data (:func:`torque_noise`) on some joint does not explain its data. Measured on data not
+#: from our model (MuJoCo, 18-bit encoder, 0.02 N m torque noise; tests/
+#: test_identification_friction.py): with the friction fitted 1.3-2.3 (0.5 N m Coulomb) and
+#: 1.6-3.1 (1.5 N m: MuJoCo's dry friction sticks at reversals, which no function of θ̇
+#: fits); without it 17-37; with MuJoCo's default soft friction constraint, whose force is
+#: not a function of θ̇, 6.7-7.0. The factor 5 lies between.
+RESIDUAL_FACTOR = 5.0
 #: Below this residual RMS [N m] a fit explains its data whatever the noise estimate says
 #: (noise-free simulated data, where the estimate is ~0).
 RESIDUAL_FLOOR = 1e-3
