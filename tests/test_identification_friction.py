@@ -108,16 +108,18 @@ def test_identified_model_includes_friction_consistently(robot, dynamics, base):
     model = IdentifiedModel(dynamics, base, beta, friction=fr, friction_values=k)
     rigid = IdentifiedModel(dynamics, base, beta)
     cycle = robot.trajectory()
-    args = (cycle.chi[::200], cycle.theta[::200], cycle.dtheta[::200], cycle.ddtheta[::200])
-    tau = model.inverse_dynamics(*args)
-    assert np.allclose(tau - rigid.inverse_dynamics(*args), fr.torque(args[2], k), atol=1e-12)
-    M, c, g = model.terms(*args[:3])
-    assert np.allclose(np.einsum("kij,kj->ki", M, args[3]) + c + g, tau, atol=1e-10)
-    assert np.allclose(model.forward_dynamics(*args[:3], tau), args[3], rtol=0, atol=1e-8)
+    chi = cycle.chi[::200]
+    args = (cycle.theta[::200], cycle.dtheta[::200], cycle.ddtheta[::200])
+    tau = model.inverse_dynamics(*args, chi=chi)
+    friction = fr.torque(args[1], k)
+    assert np.allclose(tau - rigid.inverse_dynamics(*args, chi=chi), friction, atol=1e-12)
+    M, c, g = model.terms(*args[:2], chi=chi)
+    assert np.allclose(np.einsum("kij,kj->ki", M, args[2]) + c + g, tau, atol=1e-10)
+    assert np.allclose(model.forward_dynamics(*args[:2], tau, chi=chi), args[2], rtol=0, atol=1e-8)
     ff = robot.feedforward(cycle, model=model)
     assert np.allclose(ff[::200], tau, atol=1e-12)
     with pytest.raises(ValueError, match="no covariance"):
-        model.predict(*args, with_std=True)
+        model.predict(*args, chi=chi, with_std=True)
 
 
 # ---------------------------------------------------------------------------------- MuJoCo
@@ -173,11 +175,10 @@ def test_mujoco_validation_cycle_at_least_5x_better_than_nominal(
     # stays within a few of its σ where the σ is not swamped by the unmodelled reversals
     clean = estimate_states(mujoco_data[1].clean)
     chi = robot.forward_kinematics(clean.theta)
-    pred = model.predict(chi, clean.theta, clean.dtheta, clean.ddtheta, with_std=True)
+    state = (clean.theta, clean.dtheta, clean.ddtheta)
+    pred = model.predict(*state, chi=chi, with_std=True)
     assert pred.std.shape == pred.tau.shape and np.all(np.isfinite(pred.std))
-    assert np.array_equal(
-        pred.tau, model.inverse_dynamics(chi, clean.theta, clean.dtheta, clean.ddtheta)
-    )
+    assert np.array_equal(pred.tau, model.inverse_dynamics(*state, chi=chi))
 
 
 @pytest.mark.slow
@@ -288,7 +289,7 @@ def test_friction_and_covariance_round_trip(tmp_path, robot, dynamics, mujoco_id
     assert model.friction == mujoco_ident.friction
     assert np.allclose(model.covariance, mujoco_ident.covariance, rtol=1e-15, atol=0)
     cycle = robot.trajectory()
-    args = (cycle.chi[::100], cycle.theta[::100], cycle.dtheta[::100], cycle.ddtheta[::100])
-    a = model.predict(*args, with_std=True)
-    b = mujoco_ident.model(dynamics).predict(*args, with_std=True)
+    chi, args = cycle.chi[::100], (cycle.theta[::100], cycle.dtheta[::100], cycle.ddtheta[::100])
+    a = model.predict(*args, chi=chi, with_std=True)
+    b = mujoco_ident.model(dynamics).predict(*args, chi=chi, with_std=True)
     assert np.allclose(a.tau, b.tau, atol=1e-12) and np.allclose(a.std, b.std, rtol=1e-9)
