@@ -72,3 +72,14 @@ def test_help_documents_the_option(capsys):
     assert main(["--help"]) == 0
     text = capsys.readouterr().out
     assert "--payload KG" in text and "[kg]" in text
+
+
+def test_a_bad_actuator_section_is_one_line_naming_the_field(tmp_path, capsys):
+    text = DEFAULT_ROBOT_FILE.read_text(encoding="utf-8")
+    f = tmp_path / "bad.toml"
+    f.write_text(text.replace("peak_torque = 100.0", "peak_torque = [100, 100, -5, 100]"))
+    out = tmp_path / "m.xml"
+    assert main(["--robot", str(f), "mjcf", str(out)]) == 1  # a data error, as any bad file
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "actuators.peak_torque" in err and "(joint 3)" in err
+    assert not out.exists()
