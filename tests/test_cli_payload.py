@@ -22,6 +22,7 @@ def _payload_mass(path) -> float | None:
     return None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["before", "after"])
 def test_payload_reaches_the_written_model(tmp_path, capsys, where):
     out = tmp_path / "m.xml"
