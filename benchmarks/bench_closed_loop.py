@@ -37,6 +37,7 @@ import numpy as np
 from _common import environment, wall_and_cpu  # noqa: E402
 from _numpy_model import NumpyFuzzy, NumpyModel  # noqa: E402
 
+from par4_pino.kinematics import initial_offsets
 from par4_pino.robot import Robot
 from par4_pino.simulation import ClosedLoop, SimulationSettings, simulate
 
@@ -82,7 +83,10 @@ class NumpyClosedLoop:
     def run_theta(self, traj, tau_d) -> np.ndarray:
         """θ(t) of one TFFPD run, (N, 4) [rad]."""
         s, dt, n = self.settings, float(traj.spec.dt), len(traj)
-        theta = traj.theta[0] - s.initial_offset
+        offsets = initial_offsets(
+            self.robot.params, traj.theta[0], s.initial_offset, s.initial_error_convention
+        )
+        theta = traj.theta[0] - offsets
         dtheta = np.zeros(4)
         chi = self.robot.forward_kinematics(theta, guess=traj.chi[0])
         out = np.empty((n, 4))
