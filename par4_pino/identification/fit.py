@@ -883,6 +883,7 @@ def validate(
         ``{"source", "samples", "rms_identified", "rms_simplified", "ratio", "units"}`` (per
         joint, [N m]; ratio = rms of the reference / rms of the model; ``rms_simplified`` is
         the reference model's, the paper's simplified model by default), and
+        ``"noise_level"`` (the validation torques' own noise, :func:`torque_noise`), and
         ``"prediction_std_rms"``, ``"coverage"`` where the model knows them.
     """
     states = estimate_states(data, cutoff=cutoff)
@@ -905,6 +906,7 @@ def validate(
         "rms_identified": rms_m.tolist(),
         "rms_simplified": rms_r.tolist(),
         "ratio": (rms_r / rms_m).tolist(),
+        "noise_level": torque_noise(states.tau).tolist(),
         "units": "N m",
     }
     if std is not None:
