@@ -13,7 +13,9 @@ trajectory, identification from motion data, and the identified model.
   parameters and the joint friction (:class:`FrictionModel`), σ, physical consistency, the
   fit's quality (:class:`FitQuality`); :class:`IdentifiedModel`: the ``Model`` protocol of
   the result, and its predictions with their uncertainty (:class:`Prediction`);
-* :func:`simulate_measurements`: data recorded on the complete plant, with sensor noise.
+* :func:`simulate_measurements`: data recorded on the complete plant (optionally varied:
+  payload, joint friction), with sensor noise; :func:`mujoco_measurements`: data recorded
+  on MuJoCo's own engine, with its joint friction (a model that is not ours).
 
 This layer sits with ``analysis``: it uses the complete model and the simulation.
 """
@@ -58,6 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         validate,
     )
     from .friction import FrictionModel  # noqa: F401
+    from .mujoco import mujoco_measurements  # noqa: F401
     from .parameters import InertialParameters  # noqa: F401
     from .regressor import ParametricDynamics, dynamics_of  # noqa: F401
     from .simulate import MeasurementNoise, SimulatedMeasurement, simulate_measurements  # noqa: F401
@@ -71,6 +74,7 @@ _MODULES = (
     "excitation",
     "fit",
     "friction",
+    "mujoco",
     "parameters",
     "regressor",
     "simulate",
