@@ -1,5 +1,5 @@
 """The dynamic models of a robot by name: the registry :data:`MODELS`, :func:`resolve_model`,
-and :class:`CompiledModel`, the :class:`~par4_pino._model.Model` protocol over compiled
+and :class:`CompiledModel`, the :class:`~par4_pino.control.Model` protocol over compiled
 functions.
 
 A model is registered as a factory ``robot -> Model`` (a class taking the robot will do);
@@ -45,7 +45,7 @@ def gated(library: FunctionLibrary, name: str, *args):
 
 
 class CompiledModel(FunctionModel):
-    """A compiled dynamic model on numpy arrays: the :class:`~par4_pino._model.Model`
+    """A compiled dynamic model on numpy arrays: the :class:`~par4_pino.control.Model`
     protocol over a library of functions named like ``SimplifiedModel.functions()``
     (whose ports are (chi, theta, ...)).
 

@@ -208,7 +208,7 @@ class Robot:
         Where the exact model's generator cannot be built, ``"lumped"`` and ``"complete"``
         fall back to the numeric Pinocchio model (same numbers, ~200× slower) after one
         :class:`~par4_pino.codegen.CodegenWarning` line. A model object (the
-        :class:`~par4_pino._model.Model` protocol, such as an
+        :class:`~par4_pino.control.Model` protocol, such as an
         :class:`~par4_pino.identification.IdentifiedModel`) is returned as it is.
 
         Raises:
@@ -217,7 +217,7 @@ class Robot:
         return resolve_model(name, self)
 
     def source_key(self, *parts: str) -> str:
-        """The source key (:func:`par4_pino._source.source_key`) of code generated for this
+        """The source key (``par4_pino._source.source_key``) of code generated for this
         robot from ``parts``: they, every parameter, the package's sources and versions."""
         return source_key(*parts, json.dumps(self.params.to_dict(), sort_keys=True))
 
@@ -229,7 +229,7 @@ class Robot:
         ``compiled=False`` (the models and the identification's regressor take this path).
 
         ``functions``: a mapping name -> Function, or, with a ``source_key``
-        (:func:`par4_pino._source.source_key`), a callable building it only when the cache
+        (``par4_pino._source.source_key``), a callable building it only when the cache
         does not know that source (see :func:`~par4_pino.codegen.compile_functions`)."""
         if not self._compiled:
             fns = functions() if callable(functions) else functions

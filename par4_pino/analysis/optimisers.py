@@ -53,7 +53,7 @@ from ..optimisation import (
     random_search,
 )
 from ..optimisation.backends import OptimisationInputError, objective_identity
-from ..optimisation.bat import check_box, fitness_from_values, resolved_backend, versions
+from ..optimisation.run import check_box, fitness_from_values, resolved_backend, versions
 from .figures import png_figure
 
 __all__ = [

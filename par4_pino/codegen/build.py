@@ -111,7 +111,7 @@ def compile_functions(
     processes, are serialised by a lock file; the waiting builder reuses the first one's
     artefact.
 
-    With a ``source_key`` (:func:`par4_pino._source.source_key`: what the functions are made
+    With a ``source_key`` (``par4_pino._source.source_key``: what the functions are made
     from), ``functions`` may be a callable that builds them: a cache entry
     ``<name>-<alias>.alias.json`` records which content key that source gave, so a warm call
     loads the library without building a single expression. A source key must change with

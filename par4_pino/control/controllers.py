@@ -20,7 +20,8 @@ import numpy as np
 from .._ops import backend, is_symbolic
 from ..params import N_LIMBS
 from .base import ControlOutput, Dynamics, Reference, gain_vector, register_controller
-from .fuzzy import DEFAULT_WIDTHS, FuzzyTuner, _np_check_widths
+from .fuzzy_inference import DEFAULT_WIDTHS, _np_check_widths
+from .fuzzy_tuner import FuzzyTuner
 
 #: Options of :class:`FuzzyTuner` that :meth:`TFFPD.from_options` accepts by keyword.
 TUNER_OPTIONS = ("input_scale", "kp_range", "kd_range", "output_scale", "joint_controller")

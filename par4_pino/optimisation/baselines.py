@@ -28,7 +28,7 @@ import numpy as np
 
 from .._versions import versions
 from .backends import Backend, Objective, OptimisationInputError, objective_identity, require
-from .bat import (
+from .run import (
     OptimisationResult,
     Progress,
     check_box,

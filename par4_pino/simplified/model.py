@@ -33,7 +33,7 @@ from ..params import RobotParameters
 
 @chi_keyword
 class SimplifiedModel:
-    """Symbolic simplified dynamics of one robot: the :class:`~par4_pino._model.Model`
+    """Symbolic simplified dynamics of one robot: the :class:`~par4_pino.control.Model`
     protocol on CasADi expressions, the pose given (``chi=``, χ = FK(θ)).
 
     Args:
@@ -186,46 +186,21 @@ class SimplifiedModel:
         """
         x, t, dt, ddt, tau = self.chi, self.theta, self.dtheta, self.ddtheta, self.tau
         h = ca.SX.sym("h")
-        ct, ctd = ["chi", "theta"], ["chi", "theta", "dtheta"]
-        fns = [
-            make_function("mass_matrix", [x, t], [self.mass_matrix(t, chi=x)], ct, ["M"]),
-            make_function("coriolis", [x, t, dt], [self.coriolis(t, dt, chi=x)], ctd, ["C"]),
-            make_function(
-                "coriolis_dtheta",
-                [x, t, dt],
-                [self.coriolis_dtheta(t, dt, chi=x)],
-                ctd,
-                ["C_dtheta"],
-            ),
-            make_function("gravity", [x, t], [self.gravity(t, chi=x)], ct, ["G"]),
-            make_function("potential", [x, t], [self.potential(t, chi=x)], ct, ["V"]),
-            make_function(
-                "inverse_dynamics",
-                [x, t, dt, ddt],
-                [self.inverse_dynamics(t, dt, ddt, chi=x)],
-                [*ctd, "ddtheta"],
-                ["tau"],
-            ),
-            make_function(
-                "forward_dynamics",
-                [x, t, dt, tau],
-                [self.forward_dynamics(t, dt, tau, chi=x)],
-                [*ctd, "tau"],
-                ["ddtheta"],
-            ),
-            make_function(
-                "plant_step",
-                [x, t, dt, tau, h],
-                list(self.plant_step(x, t, dt, tau, h)),
-                [*ctd, "tau", "h"],
-                ["theta_next", "dtheta_next", "chi_next", "err"],
-            ),
-            make_function(
-                "model_terms",
-                [x, t, dt],
-                list(self.terms(t, dt, chi=x)),
-                ctd,
-                ["M", "C_dtheta", "G"],
-            ),
-        ]
+        ct, ctd, xt, xd = ["chi", "theta"], ["chi", "theta", "dtheta"], [x, t], [x, t, dt]
+        tau_id = self.inverse_dynamics(t, dt, ddt, chi=x)
+        acc = self.forward_dynamics(t, dt, tau, chi=x)
+        step = list(self.plant_step(x, t, dt, tau, h))
+        step_out = ["theta_next", "dtheta_next", "chi_next", "err"]
+        rows = (  # name, inputs, outputs, input names, output names
+            ("mass_matrix", xt, [self.mass_matrix(t, chi=x)], ct, ["M"]),
+            ("coriolis", xd, [self.coriolis(t, dt, chi=x)], ctd, ["C"]),
+            ("coriolis_dtheta", xd, [self.coriolis_dtheta(t, dt, chi=x)], ctd, ["C_dtheta"]),
+            ("gravity", xt, [self.gravity(t, chi=x)], ct, ["G"]),
+            ("potential", xt, [self.potential(t, chi=x)], ct, ["V"]),
+            ("inverse_dynamics", [*xd, ddt], [tau_id], [*ctd, "ddtheta"], ["tau"]),
+            ("forward_dynamics", [*xd, tau], [acc], [*ctd, "tau"], ["ddtheta"]),
+            ("plant_step", [*xd, tau, h], step, [*ctd, "tau", "h"], step_out),
+            ("model_terms", xd, list(self.terms(t, dt, chi=x)), ctd, ["M", "C_dtheta", "G"]),
+        )
+        fns = [make_function(*row) for row in rows]
         return {f.name(): f for f in fns}

@@ -18,18 +18,10 @@ class TextTexture(mg.Texture):
 
     def __init__(self, text: str, font_size: int = 64, font_face: str = "sans-serif"):
         super().__init__()
-        self.text = str(text)
-        self.font_size = int(font_size)
-        self.font_face = font_face
+        self.fields = {"text": str(text), "font_size": int(font_size), "font_face": font_face}
 
     def lower(self, object_data):
-        return {
-            "uuid": self.uuid,
-            "type": "_text",
-            "text": self.text,
-            "font_size": self.font_size,
-            "font_face": self.font_face,
-        }
+        return {"uuid": self.uuid, "type": "_text", **self.fields}
 
 
 class Plane(mg.Geometry):
@@ -37,18 +29,11 @@ class Plane(mg.Geometry):
 
     def __init__(self, width: float, height: float):
         super().__init__()
-        self.width = float(width)
-        self.height = float(height)
+        self.fields = {"width": float(width), "height": float(height)}
 
     def lower(self, object_data):
-        return {
-            "uuid": self.uuid,
-            "type": "PlaneGeometry",
-            "width": self.width,
-            "height": self.height,
-            "widthSegments": 1,
-            "heightSegments": 1,
-        }
+        segments = {"widthSegments": 1, "heightSegments": 1}
+        return {"uuid": self.uuid, "type": "PlaneGeometry", **self.fields, **segments}
 
 
 def text_label(text: str, size: float, font_size: int = 64) -> mg.Mesh:
