@@ -32,14 +32,15 @@ def test_the_package_digest_changes_with_any_source(tmp_path):
     shutil.copytree(
         source.PACKAGE_ROOT, copy, ignore=shutil.ignore_patterns("__pycache__", "*.so", "*.pyc")
     )
-    assert source.package_digest(copy) == source.package_digest()  # paths are relative
+    original = source.package_digest(copy)
+    assert original == source.package_digest(source.PACKAGE_ROOT)  # paths are relative
     target = copy / "kinematics" / "symbolic.py"
     text = target.read_text(encoding="utf-8")
     target.write_text(text.replace("def ", "def  ", 1), encoding="utf-8")  # one byte more
     edited = source.package_digest(copy)
-    assert edited != source.package_digest()
+    assert edited != original
     (copy / "complete" / "pinocchio_casadi.cpp").write_text("// edited\n", encoding="utf-8")
-    assert source.package_digest(copy) not in (edited, source.package_digest())
+    assert source.package_digest(copy) not in (edited, original)
 
 
 def test_a_source_key_follows_the_package_digest(monkeypatch, robot):

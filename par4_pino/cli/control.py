@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from par4_pino._checks import check_finite
@@ -127,7 +128,9 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     def text():
         yield f"{result.name}: {len(result.t)} samples, dt = {result.settings['dt']:g} s"
         yield from (f"{label:<29}{fmt_vec(v, spec)}" for label, v, spec in rows)
-        yield f"{'controller cost [us/step]':<29}{m.controller_us_per_step:8.2f}"
+        cost = m.controller_us_per_step  # timed by the reference engine only
+        shown = f"{cost:8.2f}" if math.isfinite(cost) else "     n/a (the compiled engine ran)"
+        yield f"{'controller cost [us/step]':<29}{shown}"
 
     return emit(ctx, args.json, data, text)
 
