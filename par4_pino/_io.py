@@ -226,6 +226,11 @@ def staged_output_dir(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path).expanduser()
     if target.exists() and not target.is_dir():
         raise OutputError(target, "it exists and is not a directory")
+    for parent in target.parents:  # a missing parent is made at the end: can it be?
+        if parent.is_dir():
+            break
+        if parent.exists() or parent.is_symlink():
+            raise OutputError(target, f"{parent} is not a directory")
     where = target.parent if target.parent.is_dir() else _existing_ancestor(target)
     try:
         if target.is_dir():  # an existing output: writable? (probe before the work)

@@ -365,6 +365,10 @@ def test_staged_output_dir_refuses_a_file(tmp_path):
     with pytest.raises(OutputError, match="not a directory"):
         with staged_output_dir(tmp_path / "f"):
             pass
+    with pytest.raises(OutputError, match=r"f is not a directory"):  # at once, before the work
+        with staged_output_dir(tmp_path / "f" / "sub" / "out"):
+            raise AssertionError("not reached")
+    assert [p.name for p in tmp_path.iterdir()] == ["f"]
 
 
 def test_urdf_into_a_new_directory(tmp_path, capsys):
