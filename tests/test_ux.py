@@ -589,3 +589,20 @@ def test_quiet_silences_commentary(tmp_path, capsys):
         capsys, "trajectory", "--duration", "0.1", "--dt", "0.01", "--out", tmp_path / "t.csv"
     )
     assert rc == 0 and "wrote 11 samples" in err
+
+
+def test_table3_csv_has_units_and_no_nan(result):
+    import csv
+
+    from par4_pino.analysis.comparison import TABLE_UNITS, ControllerComparison
+
+    comparison = ControllerComparison({("TFPD", "simplified"): result})
+    text = comparison.table_csv()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert set(TABLE_UNITS) | {"controller", "plant"} == set(comparison.rows()[0])
+    assert "mean_e1 [1e-3 rad]" in rows[0] and "peak_torque [N m]" in rows[0]
+    m = result.metrics()
+    assert float(rows[0]["mean_e2 [1e-3 rad]"]) == 1e3 * m.mean_error[1]
+    assert not np.isfinite(m.convergence_time).all()  # this short run never converges...
+    assert rows[0]["conv_time_max [s]"] == ""  # ...said as an empty cell
+    assert "nan" not in text.lower()

@@ -60,6 +60,20 @@ CONTROLLER_SET = {
 DEFAULT_PLANTS = ("simplified", "complete")
 
 
+#: Unit of each column of :meth:`ControllerComparison.rows` (the CSV header's brackets).
+TABLE_UNITS: dict[str, str] = {
+    **{f"{p}_e{j}": "1e-3 rad" for p in ("mean", "paper") for j in range(1, 5)},
+    "mean_abs_e": "1e-3 rad",
+    "rms_e": "1e-3 rad",
+    "max_abs_e_after": "1e-3 rad",
+    "conv_time_j2": "s",
+    "conv_time_max": "s",
+    "peak_torque": "N m",
+    "saturation_time_max": "s",
+    "controller_us_per_step": "us",
+}
+
+
 @dataclass(frozen=True)
 class ControllerComparison:
     """Runs and metrics of every controller on every plant.
@@ -126,12 +140,21 @@ class ControllerComparison:
         return "\n".join(lines) + "\n"
 
     def table_csv(self) -> str:
-        """The rows as CSV."""
+        """The rows as CSV, each column's unit in its header (``mean_e1 [1e-3 rad]``); a
+        figure that does not exist (a never-converged time, an unmeasured cost) is an empty
+        cell, never ``nan``."""
         rows = self.rows()
+        names = {k: f"{k} [{TABLE_UNITS[k]}]" if TABLE_UNITS.get(k) else k for k in rows[0]}
         buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w = csv.DictWriter(buf, fieldnames=list(names.values()))
         w.writeheader()
-        w.writerows(rows)
+        for r in rows:
+            w.writerow(
+                {
+                    names[k]: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                    for k, v in r.items()
+                }
+            )
         return buf.getvalue()
 
     def to_dict(self) -> dict[str, Any]:
