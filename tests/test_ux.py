@@ -606,3 +606,26 @@ def test_table3_csv_has_units_and_no_nan(result):
     assert not np.isfinite(m.convergence_time).all()  # this short run never converges...
     assert rows[0]["conv_time_max [s]"] == ""  # ...said as an empty cell
     assert "nan" not in text.lower()
+
+
+@pytest.fixture
+def nan_note_command():
+    """A throw-away command whose commentary holds a NaN."""
+
+    @command("ux-test-nan-note")
+    def _nan(args, ctx):
+        """Say a NaN."""
+        ctx.note(f"best objective {float('nan')}")
+        ctx.stdout.write("done\n")
+        return 0
+
+    yield
+    del REGISTRY["ux-test-nan-note"]
+
+
+def test_a_note_with_nan_fails_the_command(nan_note_command, capsys):
+    rc, out, err = run(capsys, "ux-test-nan-note")
+    assert rc == 1 and out == ""  # stdout's report is not printed
+    lines = err.splitlines()
+    assert lines[0] == "par4: best objective nan"  # said, as it is...
+    assert lines[1].startswith("par4: error: the output would hold the non-finite number")

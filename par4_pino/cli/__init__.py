@@ -126,6 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _warning_line
         try:
             status = args._run(args, ctx)
+            if not status:
+                ctx.check_notes()  # exit 0 only if every number said is finite
             ctx.stdout.flush()
         except UsageError as exc:
             if args.debug:

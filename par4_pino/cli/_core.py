@@ -345,12 +345,22 @@ class Context:
         return Robot.from_file(self.robot_file)
 
     def note(self, text: str) -> None:
-        """One line of commentary on stderr (``par4: ...``), kept out of stdout's data
-        (refused, like stdout's, if it holds a non-finite number); nothing with --quiet."""
-        check_printable(text)
+        """One line of commentary on stderr (``par4: ...``), kept out of stdout's data;
+        nothing with --quiet. A note holding a non-finite number is written, and the
+        command then fails (:meth:`check_notes`) instead of exiting 0."""
+        try:
+            check_printable(text)
+        except NonFiniteOutputError as exc:
+            self._bad_note = getattr(self, "_bad_note", None) or exc
         if self.quiet:
             return
         self.stderr.write(f"{PROG}: {text}\n")
+
+    def check_notes(self) -> None:
+        """Raise the NonFiniteOutputError of the first note that held a non-finite number."""
+        bad = getattr(self, "_bad_note", None)
+        if bad is not None:
+            raise bad
 
     def robot_info(self) -> dict[str, Any]:
         """The robot's identity, for results: name, source file, fingerprint."""

@@ -40,7 +40,15 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
         "docs/cli.md): its settings, overridden by the options given here",
     )
     add_choice(p, "--controller", "controller", CONTROLLERS, None, "the control law (tffpd)")
-    add_choice(p, "--plant", "plant", PLANTS, None, "the simulated robot (simplified)")
+    add_choice(
+        p,
+        "--plant",
+        "plant",
+        PLANTS,
+        None,
+        "the simulated robot (simplified); the first run of complete compiles it, once, for "
+        "a few minutes",
+    )
     add_choice(p, "--engine", "engine", ENGINES, None, "the loop that runs it (reference)")
     add_model(
         p,
@@ -266,7 +274,13 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     add_backend(p)
     add_objective(p)
     add_choice(
-        p, "--plant", "plant", ("simplified", "complete"), None, "where bats fly (simplified)"
+        p,
+        "--plant",
+        "plant",
+        ("simplified", "complete"),
+        None,
+        "where bats fly (simplified); the first run of complete compiles it, once, for a few "
+        "minutes",
     )
     add_model(p, "the model of TFFPD's offline feedforward")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")

@@ -15,7 +15,16 @@ from typing import Any
 import numpy as np
 
 from par4_pino._version import __version__
-from par4_pino.cli._core import Context, add_json, command, dump_json, emit, finite_float, fmt_vec
+from par4_pino.cli._core import (
+    Context,
+    add_json,
+    command,
+    dump_json,
+    emit,
+    finite_float,
+    fmt_num,
+    fmt_vec,
+)
 from par4_pino.params import HOME_POSE
 
 #: The check value of ``par4 info``: IK at the home pose χ = (x, y, z, φ) [m, m, m, rad].
@@ -232,9 +241,10 @@ def ik(args: argparse.Namespace, ctx: Context) -> int:
             yield f"  limb {k + 1}  {points}"
         s = r["singularity"]
         flag = "  NEAR SINGULAR" if s["singular"] else ""
+        cond = {k: fmt_num(s[k], ".4g", "unbounded (singular)") for k in ("cond_chi", "cond_theta")}
         yield (
-            f"singularity: cond(J_chi) = {s['cond_chi']:.4g}, "
-            f"cond(J_theta) = {s['cond_theta']:.4g} (limit {s['limit']:.3g}){flag}"
+            f"singularity: cond(J_chi) = {cond['cond_chi']}, "
+            f"cond(J_theta) = {cond['cond_theta']} (limit {s['limit']:.3g}){flag}"
         )
         yield f"  w = {fmt_vec(s['w'], '.4f')}"
 
