@@ -48,6 +48,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "clean_stale_temporaries",
+    "format_figure",
     "output_lock",
     "staged_output_dir",
     "parse_text_input",
@@ -380,6 +381,24 @@ def clean_stale_temporaries(directory: str | os.PathLike, prefix: str) -> list[P
         except OSError:
             pass
     return removed
+
+
+def format_figure(value: float | None, spec: str = ".6g", missing: str | None = None) -> str:
+    """``value`` formatted by ``spec``; a figure that does not exist (None, NaN, inf) as the
+    text ``missing`` (``"n/a"``, ``"not converged"``), right-aligned to the width of
+    ``spec``. The one rule of every report of the package: JSON writes such a figure as
+    null (:func:`to_plain`), text as ``missing``.
+
+    Without ``missing`` a non-finite value is formatted as it is (``nan``): pass ``missing``
+    only for figures that may legitimately not exist, never to hide a failed computation
+    (the CLI's last gate refuses a printed ``nan``).
+    """
+    if value is None or not math.isfinite(float(value)):
+        if missing is not None:
+            width = re.match(r"[<>^]?(\d*)", spec.lstrip("+- ")).group(1)
+            return missing.rjust(int(width)) if width else missing
+        value = math.nan if value is None else value
+    return format(float(value), spec)
 
 
 def to_plain(obj: Any) -> Any:

@@ -606,6 +606,9 @@ def test_table3_csv_has_units_and_no_nan(result):
     assert not np.isfinite(m.convergence_time).all()  # this short run never converges...
     assert rows[0]["conv_time_max [s]"] == ""  # ...said as an empty cell
     assert "nan" not in text.lower()
+    if not np.isfinite(m.convergence_time[1]):
+        assert "not converged" in comparison.table_markdown()
+    assert "nan" not in comparison.table_markdown().lower()
 
 
 @pytest.fixture

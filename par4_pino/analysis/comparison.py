@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._io import format_figure
 from ..control import uncertainty
 from ..simulation import SimulationResult, SimulationSettings, simulate
 from .figures import joint_color, png_figure
@@ -132,10 +133,11 @@ class ControllerComparison:
                 f"| {r['controller']} | {r['plant']} | "
                 + " | ".join(f"{r[f'mean_e{j}']:+.3f}" for j in range(1, 5))
                 + f" | {paper} | {r['mean_abs_e']:.3f} | {r['rms_e']:.3f} | "
-                f"{r['max_abs_e_after']:.3f} | {r['conv_time_j2']:.4f}"
+                f"{r['max_abs_e_after']:.3f} | "
+                f"{format_figure(r['conv_time_j2'], '.4f', 'not converged')}"
                 + (f" ({pc})" if pc else "")
                 + f" | {r['peak_torque']:.1f} | {r['saturation_time_max']:.4f} | "
-                f"{r['controller_us_per_step']:.1f} |"
+                f"{format_figure(r['controller_us_per_step'], '.1f', 'n/a')} |"
             )
         return "\n".join(lines) + "\n"
 

@@ -44,7 +44,7 @@ from typing import IO, TYPE_CHECKING, Any, NoReturn
 import numpy as np
 
 from par4_pino._checks import check_finite
-from par4_pino._io import to_plain
+from par4_pino._io import format_figure, to_plain
 from par4_pino.errors import Par4Error
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -443,19 +443,9 @@ NON_FINITE_TOKEN = re.compile(r"(?<![\w./\\-])[-+]?(?:nan|inf(?:inity)?)(?![\w/\
 
 
 def fmt_num(value: float | None, spec: str = ".6g", missing: str | None = None) -> str:
-    """``value`` formatted by ``spec``; a value that does not exist (None, NaN, inf) as
-    ``missing`` (``"n/a"``, ``"not converged"``), right-aligned to the width of ``spec``.
-
-    Without ``missing`` a non-finite value is formatted as it is (``nan``), and
-    :class:`FiniteGate` then refuses the output: pass ``missing`` only for figures that may
-    legitimately not exist, never to hide a failed computation.
-    """
-    if value is None or not math.isfinite(float(value)):
-        if missing is not None:
-            width = re.match(r"[<>^]?(\d*)", spec.lstrip("+- ")).group(1)
-            return missing.rjust(int(width)) if width else missing
-        value = math.nan if value is None else value
-    return format(float(value), spec)
+    """:func:`par4_pino._io.format_figure`: ``value`` by ``spec``, or ``missing`` for a
+    figure that does not exist (never pass ``missing`` to hide a failed computation)."""
+    return format_figure(value, spec, missing)
 
 
 def fmt_vec(values: Iterable[float], spec: str = ".6g", missing: str | None = None) -> str:
