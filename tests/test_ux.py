@@ -301,7 +301,7 @@ def test_simulate_config_flags_override_and_settings_beside_the_result(tmp_path,
     assert s["kp"] == 21000.0 and s["kd"] == 150.0  # the flag over the file
     assert (s["controller"], s["duration"], s["torque_limit"], s["dt"]) == ("tfpd", 0.1, 90.0, 1e-3)
     assert s["initial_error"] == 0.01 and s["engine"] == "compiled" and s["plant"] == "simplified"
-    assert data["units"]["torque_limit"] == "N m" and data["units"]["kp"] == "N m/rad"
+    assert data["units"]["torque_limit"] == "N m" and data["units"]["kp"] == "N m/rad"  # TFPD
     assert data["samples"] == 101
     assert data["metrics"]["controller_us_per_step"] is None  # not measured: null, not NaN
     assert data["controller"]["kp"] == [21000.0] * 4

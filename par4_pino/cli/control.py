@@ -169,6 +169,14 @@ SIMULATE_UNITS = {
 }
 
 
+def _gain_units(controller: str) -> dict:
+    """The units of the controller's kp and kd (CTC's are 1/s^2 and 1/s: it scales by M)."""
+    from par4_pino.control import CONTROLLERS
+
+    units = getattr(CONTROLLERS[controller], "units", None)
+    return {} if units is None else {"kp": units[0], "kd": units[1]}
+
+
 @command("simulate", _simulate_arguments)
 def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     """One closed-loop run (paper §V) and its metrics.
@@ -231,7 +239,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         "settings": run,
         "samples": len(result.t),
         "metrics": m.to_dict(),
-        "units": SIMULATE_UNITS,
+        "units": {**SIMULATE_UNITS, **_gain_units(args.controller)},
         "versions": result.versions,
     }
 

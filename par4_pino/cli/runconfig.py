@@ -13,8 +13,8 @@ A run file holds the settings of one run, in the units of the command line::
     uncertainty = 2.0           # a of eq (50) [N m]
 
     [gains]                     # simulate only
-    kp = 20000.0                # [N m/rad]
-    kd = 200.0                  # [N m s/rad]
+    kp = 20000.0                # [N m/rad] (CTC: [1/s^2])
+    kd = 200.0                  # [N m s/rad] (CTC: [1/s])
 
     [limits]
     torque = 100.0              # saturation of every joint [N m]
