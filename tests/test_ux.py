@@ -632,3 +632,26 @@ def test_a_note_with_nan_fails_the_command(nan_note_command, capsys):
     lines = err.splitlines()
     assert lines[0] == "par4: best objective nan"  # said, as it is...
     assert lines[1].startswith("par4: error: the output would hold the non-finite number")
+
+
+@pytest.mark.slow
+def test_optimize_config_reaches_the_objective(tmp_path, capsys):
+    from par4_pino.cli.runconfig import load_run_config
+
+    (tmp_path / "run.toml").write_text(
+        "iterations = 1\nbats = 2\nduration = 0.2\ninitial_error = 0.01\n[limits]\ntorque = 90.0\n"
+    )
+    out = tmp_path / "w.json"
+    rc, _, err = run(
+        capsys, "--quiet", "optimize", "--config", tmp_path / "run.toml", "--bats", "3",
+        "--out", out,
+    )  # fmt: skip
+    assert rc == 0, err
+    doc = json.loads(out.read_text())
+    definition = doc["objective_definition"]
+    assert definition["trajectory"] == {"duration": 0.2}
+    assert definition["settings"] == {"torque_limit": 90.0, "initial_offset": 0.01}
+    assert doc["n_evaluations"] == 6  # 3 bats (the flag over the file's 2) x (1 + 1)
+    resolved = load_run_config(Path(f"{out}.settings.toml"), "optimize")
+    assert resolved["bats"] == 3 and resolved["torque_limit"] == 90.0
+    assert resolved["duration"] == 0.2 and resolved["objective"] == "max_after"

@@ -304,6 +304,14 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(backend=None, objective=None, model=None)
 
 
+#: Run-file key -> field of :class:`~par4_pino.simulation.SimulationSettings`.
+_SETTING_FIELDS = {
+    "torque_limit": "torque_limit",
+    "initial_error": "initial_offset",
+    "uncertainty": "uncertainty",
+}
+
+
 def _optimize_defaults() -> dict:
     from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
     from par4_pino.optimisation.objective import FORMS
@@ -332,9 +340,7 @@ def _resolve_optimize(args: argparse.Namespace, ctx: Context) -> tuple[dict, dic
         if getattr(args, k, None) is None:
             setattr(args, k, v)
     trajectory = {k: config[k] for k in _SPEC_FIELDS if k in config}
-    names = {"torque_limit": "torque_limit", "initial_error": "initial_offset"}
-    names["uncertainty"] = "uncertainty"
-    settings = {names[k]: config[k] for k in names if k in config}
+    settings = {field: config[k] for k, field in _SETTING_FIELDS.items() if k in config}
     return trajectory, settings
 
 
@@ -415,8 +421,7 @@ def _write_optimize_settings(args, ctx: Context, objective, out: Path) -> Path:
     from par4_pino._io import atomic_write_text
     from par4_pino.cli.runconfig import dumps
 
-    names = {"torque_limit": "torque_limit", "initial_offset": "initial_error"}
-    names["uncertainty"] = "uncertainty"
+    names = {field: k for k, field in _SETTING_FIELDS.items()}
     run = {
         "robot": None if ctx.robot_file is None else str(ctx.robot_file.resolve()),
         "plant": args.plant,
