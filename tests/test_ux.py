@@ -301,7 +301,7 @@ def test_simulate_config_flags_override_and_settings_beside_the_result(tmp_path,
     assert s["kp"] == 21000.0 and s["kd"] == 150.0  # the flag over the file
     assert (s["controller"], s["duration"], s["torque_limit"], s["dt"]) == ("tfpd", 0.1, 90.0, 1e-3)
     assert s["initial_error"] == 0.01 and s["engine"] == "compiled" and s["plant"] == "simplified"
-    assert data["units"]["torque_limit"] == "N m" and data["units"]["kp"] == "N m/rad"
+    assert data["units"]["torque_limit"] == "N m" and data["units"]["kp"] == "N m/rad"  # TFPD
     assert data["samples"] == 101
     assert data["metrics"]["controller_us_per_step"] is None  # not measured: null, not NaN
     assert data["controller"]["kp"] == [21000.0] * 4
@@ -365,6 +365,10 @@ def test_staged_output_dir_refuses_a_file(tmp_path):
     with pytest.raises(OutputError, match="not a directory"):
         with staged_output_dir(tmp_path / "f"):
             pass
+    with pytest.raises(OutputError, match=r"f is not a directory"):  # at once, before the work
+        with staged_output_dir(tmp_path / "f" / "sub" / "out"):
+            raise AssertionError("not reached")
+    assert [p.name for p in tmp_path.iterdir()] == ["f"]
 
 
 def test_urdf_into_a_new_directory(tmp_path, capsys):
@@ -585,3 +589,69 @@ def test_quiet_silences_commentary(tmp_path, capsys):
         capsys, "trajectory", "--duration", "0.1", "--dt", "0.01", "--out", tmp_path / "t.csv"
     )
     assert rc == 0 and "wrote 11 samples" in err
+
+
+def test_table3_csv_has_units_and_no_nan(result):
+    import csv
+
+    from par4_pino.analysis.comparison import TABLE_UNITS, ControllerComparison
+
+    comparison = ControllerComparison({("TFPD", "simplified"): result})
+    text = comparison.table_csv()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert set(TABLE_UNITS) | {"controller", "plant"} == set(comparison.rows()[0])
+    assert "mean_e1 [1e-3 rad]" in rows[0] and "peak_torque [N m]" in rows[0]
+    m = result.metrics()
+    assert float(rows[0]["mean_e2 [1e-3 rad]"]) == 1e3 * m.mean_error[1]
+    assert not np.isfinite(m.convergence_time).all()  # this short run never converges...
+    assert rows[0]["conv_time_max [s]"] == ""  # ...said as an empty cell
+    assert "nan" not in text.lower()
+    if not np.isfinite(m.convergence_time[1]):
+        assert "not converged" in comparison.table_markdown()
+    assert "nan" not in comparison.table_markdown().lower()
+
+
+@pytest.fixture
+def nan_note_command():
+    """A throw-away command whose commentary holds a NaN."""
+
+    @command("ux-test-nan-note")
+    def _nan(args, ctx):
+        """Say a NaN."""
+        ctx.note(f"best objective {float('nan')}")
+        ctx.stdout.write("done\n")
+        return 0
+
+    yield
+    del REGISTRY["ux-test-nan-note"]
+
+
+def test_a_note_with_nan_fails_the_command(nan_note_command, capsys):
+    rc, out, err = run(capsys, "ux-test-nan-note")
+    assert rc == 1 and out == ""  # stdout's report is not printed
+    lines = err.splitlines()
+    assert lines[0] == "par4: best objective nan"  # said, as it is...
+    assert lines[1].startswith("par4: error: the output would hold the non-finite number")
+
+
+@pytest.mark.slow
+def test_optimize_config_reaches_the_objective(tmp_path, capsys):
+    from par4_pino.cli.runconfig import load_run_config
+
+    (tmp_path / "run.toml").write_text(
+        "iterations = 1\nbats = 2\nduration = 0.2\ninitial_error = 0.01\n[limits]\ntorque = 90.0\n"
+    )
+    out = tmp_path / "w.json"
+    rc, _, err = run(
+        capsys, "--quiet", "optimize", "--config", tmp_path / "run.toml", "--bats", "3",
+        "--out", out,
+    )  # fmt: skip
+    assert rc == 0, err
+    doc = json.loads(out.read_text())
+    definition = doc["objective_definition"]
+    assert definition["trajectory"] == {"duration": 0.2}
+    assert definition["settings"] == {"torque_limit": 90.0, "initial_offset": 0.01}
+    assert doc["n_evaluations"] == 6  # 3 bats (the flag over the file's 2) x (1 + 1)
+    resolved = load_run_config(Path(f"{out}.settings.toml"), "optimize")
+    assert resolved["bats"] == 3 and resolved["torque_limit"] == 90.0
+    assert resolved["duration"] == 0.2 and resolved["objective"] == "max_after"

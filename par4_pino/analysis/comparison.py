@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._io import format_figure
 from ..control import uncertainty
 from ..simulation import SimulationResult, SimulationSettings, simulate
 from .figures import joint_color, png_figure
@@ -58,6 +59,20 @@ CONTROLLER_SET = {
 #: The plants of the comparison (the numeric ``pinocchio`` plant is the same physics as the
 #: compiled ``complete`` one, to 1e-6 rad, and ten times slower).
 DEFAULT_PLANTS = ("simplified", "complete")
+
+
+#: Unit of each column of :meth:`ControllerComparison.rows` (the CSV header's brackets).
+TABLE_UNITS: dict[str, str] = {
+    **{f"{p}_e{j}": "1e-3 rad" for p in ("mean", "paper") for j in range(1, 5)},
+    "mean_abs_e": "1e-3 rad",
+    "rms_e": "1e-3 rad",
+    "max_abs_e_after": "1e-3 rad",
+    "conv_time_j2": "s",
+    "conv_time_max": "s",
+    "peak_torque": "N m",
+    "saturation_time_max": "s",
+    "controller_us_per_step": "us",
+}
 
 
 @dataclass(frozen=True)
@@ -132,20 +147,30 @@ class ControllerComparison:
                 + " | "
                 + " | ".join(f"{r[f'mean_abs_e{j}']:.3f}" for j in range(1, 5))
                 + f" | {paper} | {r['mean_abs_e']:.3f} | {r['rms_e']:.3f} | "
-                f"{r['max_abs_e_after']:.3f} | {r['conv_time_j2']:.4f}"
+                f"{r['max_abs_e_after']:.3f} | "
+                f"{format_figure(r['conv_time_j2'], '.4f', 'not converged')}"
                 + (f" ({pc})" if pc else "")
                 + f" | {r['peak_torque']:.1f} | {r['saturation_time_max']:.4f} | "
-                f"{r['controller_us_per_step']:.1f} |"
+                f"{format_figure(r['controller_us_per_step'], '.1f', 'n/a')} |"
             )
         return "\n".join(lines) + "\n"
 
     def table_csv(self) -> str:
-        """The rows as CSV."""
+        """The rows as CSV, each column's unit in its header (``mean_e1 [1e-3 rad]``); a
+        figure that does not exist (a never-converged time, an unmeasured cost) is an empty
+        cell, never ``nan``."""
         rows = self.rows()
+        names = {k: f"{k} [{TABLE_UNITS[k]}]" if TABLE_UNITS.get(k) else k for k in rows[0]}
         buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w = csv.DictWriter(buf, fieldnames=list(names.values()))
         w.writeheader()
-        w.writerows(rows)
+        for r in rows:
+            w.writerow(
+                {
+                    names[k]: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                    for k, v in r.items()
+                }
+            )
         return buf.getvalue()
 
     def to_dict(self) -> dict[str, Any]:

@@ -41,7 +41,15 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
         "docs/cli.md): its settings, overridden by the options given here",
     )
     add_choice(p, "--controller", "controller", CONTROLLERS, None, "the control law (tffpd)")
-    add_choice(p, "--plant", "plant", PLANTS, None, "the simulated robot (simplified)")
+    add_choice(
+        p,
+        "--plant",
+        "plant",
+        PLANTS,
+        None,
+        "the simulated robot (simplified); the first run of complete compiles it, once, for "
+        "a few minutes",
+    )
     add_choice(
         p,
         "--engine",
@@ -183,6 +191,14 @@ SIMULATE_UNITS = {
 }
 
 
+def _gain_units(controller: str) -> dict:
+    """The units of the controller's kp and kd (CTC's are 1/s^2 and 1/s: it scales by M)."""
+    from par4_pino.control import CONTROLLERS
+
+    units = getattr(CONTROLLERS[controller], "units", None)
+    return {} if units is None else {"kp": units[0], "kd": units[1]}
+
+
 @command("simulate", _simulate_arguments)
 def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     """One closed-loop run (paper §V) and its metrics.
@@ -245,7 +261,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         "settings": run,
         "samples": len(result.t),
         "metrics": m.to_dict(),
-        "units": SIMULATE_UNITS,
+        "units": {**SIMULATE_UNITS, **_gain_units(args.controller)},
         "versions": result.versions,
     }
 
@@ -288,7 +304,13 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     add_backend(p)
     add_objective(p)
     add_choice(
-        p, "--plant", "plant", ("simplified", "complete"), None, "where bats fly (simplified)"
+        p,
+        "--plant",
+        "plant",
+        ("simplified", "complete"),
+        None,
+        "where bats fly (simplified); the first run of complete compiles it, once, for a few "
+        "minutes",
     )
     add_model(p, "the model of TFFPD's offline feedforward")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
@@ -302,6 +324,14 @@ def _optimize_arguments(p: argparse.ArgumentParser) -> None:
     )
     # None: not given, so that --config can set it (the defaults: _optimize_defaults)
     p.set_defaults(backend=None, objective=None, model=None)
+
+
+#: Run-file key -> field of :class:`~par4_pino.simulation.SimulationSettings`.
+_SETTING_FIELDS = {
+    "torque_limit": "torque_limit",
+    "initial_error": "initial_offset",
+    "uncertainty": "uncertainty",
+}
 
 
 def _optimize_defaults() -> dict:
@@ -332,9 +362,7 @@ def _resolve_optimize(args: argparse.Namespace, ctx: Context) -> tuple[dict, dic
         if getattr(args, k, None) is None:
             setattr(args, k, v)
     trajectory = {k: config[k] for k in _SPEC_FIELDS if k in config}
-    names = {"torque_limit": "torque_limit", "initial_error": "initial_offset"}
-    names["uncertainty"] = "uncertainty"
-    settings = {names[k]: config[k] for k in names if k in config}
+    settings = {field: config[k] for k, field in _SETTING_FIELDS.items() if k in config}
     return trajectory, settings
 
 
@@ -415,8 +443,7 @@ def _write_optimize_settings(args, ctx: Context, objective, out: Path) -> Path:
     from par4_pino._io import atomic_write_text
     from par4_pino.cli.runconfig import dumps
 
-    names = {"torque_limit": "torque_limit", "initial_offset": "initial_error"}
-    names["uncertainty"] = "uncertainty"
+    names = {field: k for k, field in _SETTING_FIELDS.items()}
     run = {
         "robot": None if ctx.robot_file is None else str(ctx.robot_file.resolve()),
         "plant": args.plant,
