@@ -1,10 +1,10 @@
 """The architecture, checked: layers import downward only, and no module imports itself back.
 
 The layers follow the data flow (``docs/contributing.md``): parameters → kinematics →
-simplified model → codegen → trajectory → complete model → the Robot → control → simulation
-→ optimisation → analysis and viewer → report → CLI, over a base of leaf modules. Every import
-counts, including those inside functions and under ``TYPE_CHECKING``: a lazy import that runs
-upward is still a dependency that runs upward.
+simplified model → codegen → trajectory → complete model → planning → the Robot → control →
+simulation → optimisation → analysis and viewer → report → CLI, over a base of leaf modules.
+Every import counts, including those inside functions and under ``TYPE_CHECKING``: a lazy
+import that runs upward is still a dependency that runs upward.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ LAYERS = (
     ("codegen",),
     ("trajectory",),
     ("complete",),
+    ("planning",),
     ("robot",),
     ("control",),
     ("simulation",),

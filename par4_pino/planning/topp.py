@@ -1,0 +1,413 @@
+r"""Time-optimal parameterisation of a fixed path (TOPP) under joint torque, speed and the
+torque-speed envelope, two independent ways.
+
+On a grid s_0 < … < s_N of each leg, with x = ṡ² and u = s̈ (constant on an interval, so
+x_{k+1} = x_k + 2Δs_k u_k), the joint torques are linear in (u, x) (eq 22, or the exact
+closed chain):
+
+.. math::
+    τ(s) = a(s)\,u + b(s)\,x + c(s),\quad a = M θ_s,\ b = M θ_{ss} + C(θ, θ_s)\,θ_s,\ c = G,
+
+computed for the whole grid in one batched call of the model's ``terms`` (M, C θ_s and G
+at velocity θ_s, since C θ̇ is quadratic in θ̇). The speed limit is x ≤ min_i
+(ω_i/|θ_s,i|)². The envelope |τ_i| + κ_i |θ_s,i| √x ≤ κ_i ω_max,i is concave in x.
+
+- :func:`topp_ra`: TOPP-RA (Pham and Pham 2018, ``toppra``), fed these coefficients
+  through its canonical linear constraint, torques enforced at both ends of every interval
+  (its "interpolation" discretisation). The envelope enters through the tangent of √x at
+  the previous iterate (√x ≤ (x + x̄)/(2√x̄), so every iterate is feasible), re-solved until
+  the cycle time settles.
+- :func:`topp_nlp`: our own formulation, the convex program in b = x of Verscheure et al.
+  (2009): minimise Σ 2Δs_k/(√x_k + √x_{k+1}) subject to the torques at both ends *and the
+  midpoint* of every interval (three points, a second batched model call at the
+  midpoints), the envelope exactly, solved by IPOPT through CasADi.
+
+Both meet the torques at the grid ends of every interval; the midpoint rows make the NLP's
+law slightly slower, by a few 1e-4 of the cycle time at 500 grid points (see
+``docs/paper-notes.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import InfeasiblePlanError
+from .limits import Limits
+from .paths import GeometricPath, check_path, finite_curvature, path_grid
+from .result import GridPiece, PlanResult, RestPiece, TimeLaw, build_result
+
+__all__ = ["PathCoefficients", "path_coefficients", "plan_topp", "topp_nlp", "topp_ra"]
+
+
+@dataclass(frozen=True)
+class PathCoefficients:
+    """τ = a u + b x + c along a grid, and what it came from; arrays (N,) or (N, n).
+
+    Attributes:
+        s: grid (N,).
+        chi, chi_s, chi_ss: the path and its s-derivatives (χ_ss 0 where unbounded, only at
+            stops).
+        theta, theta_s, theta_ss: the joint path [rad].
+        a, b, c: [N m] coefficients.
+    """
+
+    s: np.ndarray
+    chi: np.ndarray
+    chi_s: np.ndarray
+    chi_ss: np.ndarray
+    theta: np.ndarray
+    theta_s: np.ndarray
+    theta_ss: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+    def speed_bound(self, limits: Limits) -> np.ndarray:
+        """The largest x = ṡ² the speed limit allows at each grid point (N,) (inf where the
+        joints do not move with s)."""
+        with np.errstate(divide="ignore"):
+            return np.min((limits.speed / np.abs(self.theta_s)) ** 2, axis=1)
+
+
+def model_terms(model: Any, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, C θ̇, G) of any model, batched: its ``terms`` if it has one (compiled models:
+    one call), else its three methods."""
+    if callable(getattr(model, "terms", None)):
+        M, cd, g = model.terms(chi, theta, dtheta)
+    else:
+        M = model.mass_matrix(chi, theta)
+        cd = model.coriolis_dtheta(chi, theta, dtheta)
+        g = model.gravity(chi, theta)
+    return np.asarray(M), np.asarray(cd), np.asarray(g)
+
+
+def path_coefficients(robot: Any, model: Any, path: GeometricPath, s) -> PathCoefficients:
+    """The torque coefficients a, b, c at ``s``: one batched joint-motion call (θ, θ_s,
+    θ_ss by the chain rule through J, eqs 5 and 18, with s as time) and one batched model
+    call (M, C(θ, θ_s)θ_s, G)."""
+    s = np.asarray(s, dtype=float)
+    chi, chi_s = path(s, 0), path(s, 1)
+    chi_ss = finite_curvature(path, s, path(s, 2))
+    th, th_s, th_ss, _ = robot._eval("joint_motion", chi, chi_s, chi_ss)
+    M, cd, g = model_terms(robot.model(model), chi, th, th_s)
+    a = np.einsum("kij,kj->ki", M, th_s)
+    b = np.einsum("kij,kj->ki", M, th_ss) + cd
+    return PathCoefficients(s, chi, chi_s, chi_ss, th, th_s, th_ss, a, b, g)
+
+
+# ------------------------------------------------------------------------------ TOPP-RA
+def _rows(coef: PathCoefficients, limits: Limits, xbar: np.ndarray | None):
+    """(A, B, C, F, g): v = A u + B x + C, F v ≤ g: the torque rows ±τ ≤ τ_peak and, with
+    a knee, the envelope rows ±τ + κ|θ_s|√x ≤ κ ω_max with √x replaced by its tangent at x̄
+    (√x ≤ (x + x̄)/(2√x̄): conservative, exact at x = x̄)."""
+    n = limits.n
+    a, b, c = coef.a, coef.b, coef.c
+    F = [np.eye(n), -np.eye(n)]
+    g = [limits.torque, limits.torque]
+    A, B, C = [a], [b], [c]
+    if limits.knee_speed is not None and xbar is not None:
+        root = np.sqrt(np.maximum(xbar, 0.0))[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = np.where(root > 0, limits.slope * np.abs(coef.theta_s) / (2 * root), 0.0)
+        f = limits.slope * np.abs(coef.theta_s) * root / 2
+        A += [a, -a]
+        B += [b + e, -b + e]
+        C += [c + f, -c + f]
+        z = np.zeros((n, n))
+        F = [np.block([[f_, z, z]]) for f_ in F] + [
+            np.block([[z, np.eye(n), z]]),
+            np.block([[z, z, np.eye(n)]]),
+        ]
+        g += [limits.slope * limits.speed] * 2
+    return np.hstack(A), np.hstack(B), np.hstack(C), np.vstack(F), np.concatenate(g)
+
+
+def _toppra_constraint(
+    coef: PathCoefficients,
+    mid: PathCoefficients | None,
+    limits: Limits,
+    xbar: np.ndarray | None,
+):
+    """A toppra canonical linear constraint holding our coefficients: the rows at both ends
+    of every interval (toppra's interpolation scheme) and, given ``mid``, at its midpoint
+    (x_mid = x_k + Δs_k u_k, so the rows stay linear in the stage's (u_k, x_k)); x within
+    the speed bound at the grid and the midpoints."""
+    from toppra.constraint import DiscretizationType, LinearConstraint
+    from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
+
+    A, B, C, F, g = _rows(coef, limits, xbar)
+    A, B, C, F, g, _, _ = canlinear_colloc_to_interpolate(
+        A, B, C, F, g, None, None, coef.s, identical=True
+    )
+    xmax = np.minimum(coef.speed_bound(limits), 1e12)
+    if mid is not None:
+        xm = None if xbar is None else 0.5 * (xbar[1:] + xbar[:-1])
+        Am, Bm, Cm, Fm, gm = _rows(mid, limits, xm)
+        ds = np.diff(coef.s)[:, None]
+        Am, Bm, Cm = (np.vstack([v, v[-1:]]) for v in (Am + ds * Bm, Bm, Cm))
+        Am[-1], Bm[-1], Cm[-1] = A[-1, : Am.shape[1]], B[-1, : Am.shape[1]], C[-1, : Am.shape[1]]
+        A, B, C = np.hstack([A, Am]), np.hstack([B, Bm]), np.hstack([C, Cm])
+        F = np.block(
+            [[F, np.zeros((F.shape[0], Fm.shape[1]))], [np.zeros((Fm.shape[0], F.shape[1])), Fm]]
+        )
+        g = np.concatenate([g, gm])
+        # the speed at the midpoint, x_k + Δs_k u_k ≤ bound: a velocity row on the stage
+        xmax_mid = np.minimum(mid.speed_bound(limits), 1e12)
+    else:
+        xmax_mid = None
+    xb = np.column_stack([np.zeros(coef.s.size), xmax])
+
+    class _Torque(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.identical = True
+            self.discretization_type = DiscretizationType.Interpolation
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return A, B, C, F, g, None, xb  # toppra's order: ..., ubound, xbound
+
+    cons = [_Torque()]
+    if xmax_mid is not None:
+        cons.append(_midpoint_speed(coef.s, xmax_mid))
+    return cons
+
+
+def _midpoint_speed(s: np.ndarray, xmax_mid: np.ndarray):
+    """x_k + Δs_k u_k ≤ x_max at every midpoint, as toppra rows v = Δs u + x ≤ x_max."""
+    from toppra.constraint import DiscretizationType, LinearConstraint
+
+    ds = np.append(np.diff(s), 0.0)[:, None]
+    a, b, c = ds.copy(), np.ones_like(ds), np.zeros_like(ds)
+    F = np.ones((s.size, 1, 1))
+    g = np.append(xmax_mid, 1e12)[:, None]
+
+    class _Speed(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.identical = False
+            self.discretization_type = DiscretizationType.Collocation
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            return a, b, c, F, g, None, None
+
+    return _Speed()
+
+
+def _toppra_path(s0: float, s1: float):
+    from toppra.interpolator import AbstractGeometricPath
+
+    class _Grid(AbstractGeometricPath):  # the coefficients are precomputed: no evaluation
+        def __call__(self, path_positions, order=0):  # pragma: no cover - never called
+            raise NotImplementedError("par4_pino precomputes the constraint coefficients")
+
+        @property
+        def dof(self):
+            return 4
+
+        @property
+        def path_interval(self):
+            return np.array([s0, s1])
+
+    return _Grid()
+
+
+def _duration(s: np.ndarray, x: np.ndarray) -> float:
+    sd = np.sqrt(np.maximum(x, 0))
+    with np.errstate(divide="ignore"):
+        return float(np.sum(2 * np.diff(s) / (sd[1:] + sd[:-1])))
+
+
+def topp_ra(
+    coef: PathCoefficients,
+    limits: Limits,
+    mid: PathCoefficients | None = None,
+    *,
+    max_iter: int = 30,
+) -> np.ndarray:
+    """x = ṡ² at the grid, time-optimal by TOPP-RA (ṡ = 0 at both ends); the limits at
+    both ends of every interval, and at its midpoint given ``mid`` (the coefficients at the
+    midpoints).
+
+    Raises:
+        InfeasiblePlanError: TOPP-RA finds no controllable set (the limits cannot hold the
+            path), or the envelope iteration does not settle.
+    """
+    import toppra.algorithm as algo
+
+    xbar = None
+    prev = np.inf
+    rounds = max_iter if limits.knee_speed is not None else 1
+    for _ in range(rounds):
+        inst = algo.TOPPRA(
+            _toppra_constraint(coef, mid, limits, xbar),
+            _toppra_path(coef.s[0], coef.s[-1]),
+            gridpoints=coef.s,
+            solver_wrapper="seidel",
+        )
+        _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+        if sd is None or not np.isfinite(sd).all() or not (sd[1:-1] > 0).all():
+            raise InfeasiblePlanError(
+                f"TOPP-RA finds no time law on s in [{coef.s[0]:g}, {coef.s[-1]:g}] within the "
+                f"limits ({inst.problem_data.return_code})"
+            )
+        x = sd**2
+        T = _duration(coef.s, x)
+        if rounds == 1 or abs(prev - T) <= 1e-9 * T:
+            return x
+        prev, xbar = T, x
+    raise InfeasiblePlanError(f"the envelope iteration did not settle ({max_iter} rounds)")
+
+
+# ------------------------------------------------------------------------------ NLP (ours)
+def topp_nlp(
+    coef: PathCoefficients,
+    mid: PathCoefficients,
+    limits: Limits,
+    *,
+    x0: np.ndarray | None = None,
+    tol: float = 1e-9,
+) -> np.ndarray:
+    """x = ṡ² at the grid, time-optimal by the convex program in x (IPOPT), torques at both
+    ends and the midpoint of each interval (``mid``: the coefficients at the midpoints).
+
+    Raises:
+        InfeasiblePlanError: IPOPT does not converge (its status named).
+    """
+    import casadi as ca
+
+    s = coef.s
+    N = s.size - 1
+    ds = np.diff(s)
+    X = ca.SX.sym("x", N - 1)
+    xf = ca.vertcat(0, X, 0)
+    xl, xr = xf[:-1], xf[1:]
+    u = (xr - xl) / (2 * ds)
+    xm = 0.5 * (xl + xr)
+    rows, lo, hi = [], [], []
+    slope = limits.slope
+    for cf, k, xx in ((coef, slice(0, N), xl), (coef, slice(1, N + 1), xr), (mid, slice(0, N), xm)):
+        for j in range(limits.n):
+            tau = cf.a[k, j] * u + cf.b[k, j] * xx + cf.c[k, j]
+            rows.append(tau)
+            lo.append(np.full(N, -limits.torque[j]))
+            hi.append(np.full(N, limits.torque[j]))
+            if limits.knee_speed is not None:
+                w = slope[j] * np.abs(cf.theta_s[k, j]) * ca.sqrt(xx + 1e-300)
+                for sign in (1, -1):
+                    rows.append(sign * tau + w)
+                    lo.append(np.full(N, -np.inf))
+                    hi.append(np.full(N, slope[j] * limits.speed[j]))
+    # speeds at the midpoints: x_mid ≤ bound_mid, linear
+    rows.append(xm)
+    lo.append(np.zeros(N))
+    hi.append(np.minimum(mid.speed_bound(limits), 1e12))
+    f = ca.sum1(2 * ds / (ca.sqrt(xl + 1e-300) + ca.sqrt(xr + 1e-300)))
+    solver = ca.nlpsol(
+        "topp_nlp",
+        "ipopt",
+        {"x": X, "f": f, "g": ca.vertcat(*rows)},
+        {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.tol": tol,
+            "ipopt.max_iter": 3000,
+        },
+    )
+    start = np.full(N - 1, 1.0) if x0 is None else np.asarray(x0, dtype=float)[1:-1]
+    sol = solver(
+        x0=np.minimum(start, 0.5 * np.minimum(coef.speed_bound(limits)[1:-1], 1e12)),
+        lbx=np.zeros(N - 1),
+        ubx=np.minimum(coef.speed_bound(limits)[1:-1], 1e12),
+        lbg=np.concatenate(lo),
+        ubg=np.concatenate(hi),
+    )
+    stats = solver.stats()
+    if not stats["success"]:
+        raise InfeasiblePlanError(
+            f"IPOPT found no time law on s in [{s[0]:g}, {s[-1]:g}] within the limits "
+            f"({stats['return_status']})"
+        )
+    return np.concatenate([[0.0], np.asarray(sol["x"]).ravel(), [0.0]])
+
+
+# ------------------------------------------------------------------------------ planner
+def plan_topp(
+    robot: Any,
+    path: GeometricPath,
+    limits: Limits,
+    *,
+    model: Any = "complete",
+    grid: int = 500,
+    solver: str = "toppra",
+    midpoints: bool = True,
+    check: bool = True,
+) -> PlanResult:
+    """The time-optimal law on ``path`` (each leg from rest to rest, then its dwell).
+
+    Args:
+        robot: the robot (its joint motion and ``model(model)``).
+        path: the path (checked first by :func:`check_path` unless ``check`` is False).
+        limits: the limits.
+        model: a name of the robot's models (the exact closed chain by default) or a model
+            object.
+        grid: intervals over the whole path (shared among legs by their length in s).
+        solver: "toppra" (TOPP-RA) or "ipopt" (our convex program).
+        midpoints: TOPP-RA also holds the limits at the midpoint of every interval (as
+            the IPOPT program always does); False: toppra's own interpolation scheme (both
+            ends only).
+
+    Raises:
+        PathError: the path cannot be followed (see :func:`check_path`).
+        LimitError: gravity alone exceeds the usable torque on the path.
+        InfeasiblePlanError: no law within the limits.
+    """
+    if solver not in ("toppra", "ipopt"):
+        raise ValueError(f"TOPP solver must be 'toppra' or 'ipopt', got {solver!r}")
+    if check:
+        check_path(robot, path, n=max(2000, 4 * int(grid)))
+    robot.model(model)  # load (compile) it outside the timed solve
+    t0 = time.perf_counter()
+    s_all = path_grid(path, grid)
+    coef_all = path_coefficients(robot, model, path, s_all)
+    limits.check_gravity(s_all, coef_all.c)
+    mids = path_coefficients(robot, model, path, 0.5 * (s_all[1:] + s_all[:-1]))
+    pieces = []
+    for a, b in path.legs:
+        k = np.flatnonzero((s_all >= a - 1e-15) & (s_all <= b + 1e-15))
+        coef = _subset(coef_all, k)
+        if solver == "toppra":
+            x = topp_ra(coef, limits, _subset(mids, k[:-1]) if midpoints else None)
+        else:
+            x = topp_nlp(coef, _subset(mids, k[:-1]), limits)
+        pieces.append(GridPiece(coef.s, x))
+        if path.dwell > 0:
+            pieces.append(RestPiece(b, path.dwell))
+    solve = time.perf_counter() - t0
+    settings = {
+        "grid": int(grid),
+        "solver": solver,
+        "discretisation": "limits at both ends of each interval"
+        + (" and its midpoint" if solver == "ipopt" or midpoints else " (toppra interpolation)"),
+        "limits": limits.describe(),
+        "path": path.describe(),
+    }
+    method = "topp" if solver == "toppra" else "topp-ipopt"
+    return build_result(
+        robot,
+        path,
+        TimeLaw(tuple(pieces)),
+        limits,
+        model=model,
+        method=method,
+        solve_time=solve,
+        settings=settings,
+    )
+
+
+def _subset(coef: PathCoefficients, k: np.ndarray) -> PathCoefficients:
+    return PathCoefficients(*(getattr(coef, f)[k] for f in PathCoefficients.__dataclass_fields__))
