@@ -550,6 +550,14 @@ class Robot:
         tr = trajectory
         return self.model(model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
 
+    def plan(self, cycle: Any = "paper", method: str = "topp", **options: Any) -> Any:
+        """The shortest cycle within the actuator limits: a
+        :class:`~par4_pino.planning.PlanResult` (see :func:`par4_pino.planning.plan` for
+        ``cycle``, ``method`` and the options: model, margin, grid, limits, dwell)."""
+        from .planning import plan
+
+        return plan(self, cycle, method, **options)
+
     # ------------------------------------------------------------------ complete model
     def complete_model(self, lumped: bool = False) -> CompleteModel:
         """The complete closed-chain multibody model (Pinocchio), from the same parameters

@@ -25,6 +25,7 @@ __all__ = ["COMMAND_MODULES", "Context", "UsageError", "build_parser", "command"
 COMMAND_MODULES: tuple[str, ...] = (
     "par4_pino.cli.kinematics",
     "par4_pino.cli.dynamics",
+    "par4_pino.cli.plan",
     "par4_pino.cli.export",
     "par4_pino.cli.evaluate",
     "par4_pino.cli.control",

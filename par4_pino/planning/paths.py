@@ -110,14 +110,23 @@ class GeometricPath(ABC):
 
 # ------------------------------------------------------------------------------ paper's path
 def _tau_of_u(u: np.ndarray) -> np.ndarray:
-    """τ with s(τ) = u on the 4-5-6-7 polynomial (monotone on [0, 1]), by bisection to
-    float precision (64 halvings); exact at the ends."""
+    """τ with s(τ) = u on the 4-5-6-7 polynomial (monotone on [0, 1]): 20 halvings, then
+    Newton steps kept in the bracket, to float precision; exact at the ends."""
     lo, hi = np.zeros_like(u), np.ones_like(u)
-    for _ in range(64):
+
+    def s_of(t):
+        return t**4 * (35 + t * (-84 + t * (70 - 20 * t)))
+
+    for _ in range(20):
         mid = 0.5 * (lo + hi)
-        below = poly4567(mid)[0] < u
+        below = s_of(mid) < u
         lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
     t = 0.5 * (lo + hi)
+    for _ in range(4):
+        ds = 140 * t**3 * (1 - t) ** 3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(ds > 0, (s_of(t) - u) / ds, 0.0)
+        t = np.clip(t - step, lo, hi)
     return np.where(u <= 0, 0.0, np.where(u >= 1, 1.0, t))
 
 
@@ -168,7 +177,7 @@ class PaperPath(GeometricPath):
                 out[:, 3] = sp.rotation
                 return out
             sdot = 140 * tau**3 * (1 - tau) ** 3
-            den = np.where(first, (1 - tau) ** 4, tau**4) * sdot
+            den = np.where(first, (1 - tau) ** 2, tau**2) * sdot
             curv = -48 * a**2 / den  # the same sign on both halves
         if sp.lift != 0:
             out[:, 2] = sp.lift * np.where(sdot > 0, curv, -np.inf)

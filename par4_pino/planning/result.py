@@ -176,8 +176,8 @@ class PlanResult:
         cycle_time: duration, dwells included [s].
         method: "scaled", "topp", "topp-ipopt" or "ocp".
         model: the dynamic model's name.
-        binding: the limits met (within 1e-3): dicts of joint (1-based), limit, sign, s and
-            t spans.
+        binding: the limits met (within BINDING_TOLERANCE, 1 %): dicts of joint (1-based),
+            limit, sign, s and t spans.
         solve_time: wall time of the solve (coefficients and optimisation) [s].
         settings: what was asked (grid, margin, limits, path).
         law: the time law (to resample).
@@ -284,8 +284,9 @@ class PlanResult:
         }
 
 
-#: A limit counts as binding where its usage is at least 1 − this.
-BINDING_TOLERANCE = 1e-3
+#: A limit counts as binding where its usage is at least 1 − this (1 %: certification may
+#: have tightened the torque by a few 1e-3 to hold it between grid points).
+BINDING_TOLERANCE = 1e-2
 
 
 def binding_constraints(

@@ -29,8 +29,9 @@ law slightly slower, by a few 1e-4 of the cycle time at 500 grid points (see
 
 from __future__ import annotations
 
+import importlib
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -345,6 +346,7 @@ def plan_topp(
     grid: int = 500,
     solver: str = "toppra",
     midpoints: bool = True,
+    certify: bool = True,
     check: bool = True,
 ) -> PlanResult:
     """The time-optimal law on ``path`` (each leg from rest to rest, then its dwell).
@@ -360,6 +362,10 @@ def plan_topp(
         midpoints: TOPP-RA also holds the limits at the midpoint of every interval (as
             the IPOPT program always does); False: toppra's own interpolation scheme (both
             ends only).
+        certify: check the law at CHECK_REFINE − 1 points inside every interval (x linear
+            in s there, as the law has it) and, where |τ| exceeds its limit by more than
+            CERTIFY_TOLERANCE, re-solve the leg with the peak torque divided by the excess
+            (at most CERTIFY_ROUNDS times; the factors go to ``settings``).
 
     Raises:
         PathError: the path cannot be followed (see :func:`check_path`).
@@ -370,20 +376,42 @@ def plan_topp(
         raise ValueError(f"TOPP solver must be 'toppra' or 'ipopt', got {solver!r}")
     if check:
         check_path(robot, path, n=max(2000, 4 * int(grid)))
-    robot.model(model)  # load (compile) it outside the timed solve
+    robot.model(model)  # load (compile) it outside the timed solve, and the solver
+    importlib.import_module("toppra.algorithm" if solver == "toppra" else "casadi")
     t0 = time.perf_counter()
     s_all = path_grid(path, grid)
     coef_all = path_coefficients(robot, model, path, s_all)
     limits.check_gravity(s_all, coef_all.c)
     mids = path_coefficients(robot, model, path, 0.5 * (s_all[1:] + s_all[:-1]))
-    pieces = []
+    sub = np.arange(1, CHECK_REFINE) / CHECK_REFINE  # interior points of every interval
+    fine = None
+    if certify:
+        s_fine = (s_all[:-1, None] + np.diff(s_all)[:, None] * sub[None, :]).ravel()
+        fine = path_coefficients(robot, model, path, s_fine)
+    pieces, tightened = [], []
     for a, b in path.legs:
         k = np.flatnonzero((s_all >= a - 1e-15) & (s_all <= b + 1e-15))
         coef = _subset(coef_all, k)
-        if solver == "toppra":
-            x = topp_ra(coef, limits, _subset(mids, k[:-1]) if midpoints else None)
+        lim, factor = limits, 1.0
+        for _ in range(CERTIFY_ROUNDS):
+            if solver == "toppra":
+                x = topp_ra(coef, lim, _subset(mids, k[:-1]) if midpoints else None)
+            else:
+                x = topp_nlp(coef, _subset(mids, k[:-1]), lim)
+            if fine is None:
+                break
+            rows = (k[:-1, None] * (CHECK_REFINE - 1) + np.arange(CHECK_REFINE - 1)).ravel()
+            worst = _fine_usage(coef, x, _subset(fine, rows), sub, limits)
+            if worst <= 1 + CERTIFY_TOLERANCE:
+                break
+            factor *= worst * (1 + CERTIFY_TOLERANCE)
+            lim = replace(limits, peak_torque=limits.peak_torque / factor)
         else:
-            x = topp_nlp(coef, _subset(mids, k[:-1]), limits)
+            raise InfeasiblePlanError(
+                f"the plan on s in [{a:g}, {b:g}] still exceeds its torque limit between grid "
+                f"points by {worst - 1:.2g} after {CERTIFY_ROUNDS} rounds: use a finer grid"
+            )
+        tightened.append(factor)
         pieces.append(GridPiece(coef.s, x))
         if path.dwell > 0:
             pieces.append(RestPiece(b, path.dwell))
@@ -395,6 +423,8 @@ def plan_topp(
         + (" and its midpoint" if solver == "ipopt" or midpoints else " (toppra interpolation)"),
         "limits": limits.describe(),
         "path": path.describe(),
+        "certified": bool(certify),
+        "torque_tightening": tightened,
     }
     method = "topp" if solver == "toppra" else "topp-ipopt"
     return build_result(
@@ -407,6 +437,26 @@ def plan_topp(
         solve_time=solve,
         settings=settings,
     )
+
+
+#: Points per interval at which ``certify`` checks a law (10: the issue's 10x resampling).
+CHECK_REFINE = 10
+#: Relative excess of |τ| over its limit that ``certify`` accepts between grid points.
+CERTIFY_TOLERANCE = 1e-4
+CERTIFY_ROUNDS = 4
+
+
+def _fine_usage(coef, x, fine, sub, limits: Limits) -> float:
+    """Largest |τ|/limit inside the intervals of the law x on grid ``coef``: at the points
+    s_k + j Δs_k/R (``sub`` = j/R) where the law has x = x_k + 2 u_k (s − s_k)."""
+    ds = np.diff(coef.s)
+    u = np.diff(x) / (2 * ds)
+    xs = (x[:-1, None] + 2 * u[:, None] * ds[:, None] * sub[None, :]).ravel()
+    us = np.repeat(u, sub.size)
+    tau = fine.a * us[:, None] + fine.b * xs[:, None] + fine.c
+    dth = fine.theta_s * np.sqrt(np.maximum(xs, 0.0))[:, None]
+    dth = np.minimum(np.abs(dth), limits.speed)  # the torque rows (speeds are rows of their own)
+    return float(limits.usage(dth, tau)[0].max())
 
 
 def _subset(coef: PathCoefficients, k: np.ndarray) -> PathCoefficients:
