@@ -290,11 +290,14 @@ BINDING_TOLERANCE = 1e-2
 
 
 def binding_constraints(
-    times, s, dtheta, tau, limits: Limits, *, tol: float = BINDING_TOLERANCE
+    times, s, dtheta, tau, limits: Limits, *, tol: float = BINDING_TOLERANCE, scale=None
 ) -> list[dict[str, Any]]:
     """The limits met at the knots: one entry per joint, limit and contiguous run of knots
-    where |τ| (or |θ̇|) is within ``tol`` of its limit."""
+    where |τ| (or |θ̇|) is within ``tol`` of its limit (the torque limit divided by
+    ``scale`` (N,) where the planner tightened it)."""
     usage_t, usage_w = limits.usage(dtheta, tau)
+    if scale is not None:
+        usage_t = usage_t * np.asarray(scale)[:, None]
     knee = limits.knee_speed
     out = []
     for j in range(tau.shape[1]):
@@ -349,9 +352,12 @@ def build_result(
     method: str,
     solve_time: float,
     settings: dict[str, Any],
+    tightening: list[float] | None = None,
 ) -> PlanResult:
     """The :class:`PlanResult` of ``law`` on ``path``: the motion at the law's knots and its
-    torques by ``model`` (one batched call), and the binding limits."""
+    torques by ``model`` (one batched call), and the binding limits (judged against the
+    torque limit divided by ``tightening``, one factor per leg, where the planner
+    tightened it)."""
     t, s, sd, sdd = law.knots()
     res = PlanResult(
         times=t,
@@ -381,5 +387,10 @@ def build_result(
     tau = robot.model(model).inverse_dynamics(chi, th, dth, ddth)
     res.chi, res.dchi, res.ddchi = chi, dchi, ddchi
     res.theta, res.dtheta, res.ddtheta, res.tau = th, dth, ddth, np.asarray(tau)
-    res.binding = binding_constraints(t, s, dth, res.tau, limits)
+    scale = None
+    if tightening is not None:
+        starts = np.array([a for a, _ in path.legs])
+        leg = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(starts) - 1)
+        scale = np.asarray(tightening, dtype=float)[leg]
+    res.binding = binding_constraints(t, s, dth, res.tau, limits, scale=scale)
     return res

@@ -436,6 +436,7 @@ def plan_topp(
         method=method,
         solve_time=solve,
         settings=settings,
+        tightening=tightened,
     )
 
 
