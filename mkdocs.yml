@@ -22,6 +22,7 @@ nav:
   - Robot parameters: parameters.md
   - CLI: cli.md
   - Failure modes: failure-modes.md
+  - Cycle time: cycle-time.md
   - Performance: performance.md
   - Paper notes: paper-notes.md
   - What the results depend on: results-depend-on.md
@@ -34,6 +35,7 @@ nav:
       - 04 Controllers: notebooks/04_controllers.md
       - 05 Bat optimisation: notebooks/05_bat_optimisation.md
       - 06 Identification: notebooks/06_identification.md
+      - Cycle time: notebooks/cycle_time.md
   - Python API:
       - par4_pino.robot: api/robot.md
       - par4_pino.kinematics.symbolic: api/kinematics.md
@@ -43,6 +45,7 @@ nav:
       - par4_pino.errors: api/errors.md
       - par4_pino.codegen: api/codegen.md
       - par4_pino.complete: api/complete.md
+      - par4_pino.planning: api/planning.md
       - par4_pino.control: api/control.md
       - par4_pino.simulation: api/simulation.md
       - par4_pino.optimisation: api/optimisation.md

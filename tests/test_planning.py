@@ -263,9 +263,9 @@ def test_toppra_own_interpolation_scheme_is_close(robot):
 
 def test_topp_is_shorter_than_the_scaled_law(plans):
     # bang-bang against a smooth polynomial: 2 sqrt(D/a) vs sqrt(7.5 D/a) for a double
-    # integrator (27 %). Measured: 24.4 % on the paper's path (gravity and the lift bump
-    # take some), 54 % on the Adept cycle (the polynomial law wastes the straight runs).
-    for cycle, gain in (("paper", 0.20), ("adept", 0.25)):
+    # integrator (27 %). Measured: 26.2 % on the paper's path, 54 % on the Adept cycle (one
+    # polynomial per leg over the arc length: it crawls through the 25 mm verticals too)
+    for cycle, gain in (("paper", 0.25), ("adept", 0.25)):
         t_topp = plans[cycle, "topp"].cycle_time
         t_scaled = plans[cycle, "scaled"].cycle_time
         assert t_topp < (1 - gain) * t_scaled, cycle
