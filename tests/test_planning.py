@@ -387,3 +387,20 @@ def test_a_speed_bound_plan_takes_the_joint_travel_over_the_speed(robot):
     travel = np.abs(th_s).max(axis=1)  # the fastest joint sets the pace at each s
     bound = np.trapezoid(travel, s) / 0.5
     assert bound <= res.cycle_time <= 1.02 * bound
+
+
+def test_topp_rides_under_its_limit_curve_at_the_torque_limit(robot, plans):
+    # the classic picture: the time-optimal sdot(s) never exceeds the maximum-velocity
+    # curve (largest sdot at which some sddot keeps every torque in its limit; an LP per
+    # point, independent of TOPP-RA's reachability sets); on the paper's path it stays well
+    # under it (0.59 of it at most), bang-bang: some joint at its torque limit all along
+    from par4_pino.analysis.cycle_time import limit_curve, phase_plane_figure
+
+    res = plans["paper", "topp"]
+    inner = slice(1, -1)
+    curve = limit_curve(robot, res.path, res.limits, res.s[inner])
+    assert (res.sdot[inner] <= curve * (1 + 1e-6)).all()
+    use = res.limits.usage(res.dtheta, res.tau)[0].max(axis=1)
+    assert np.mean(use > 0.99) > 0.95
+    fig = phase_plane_figure(res, n=60)
+    assert fig.axes and fig.axes[0].get_xlabel() == "path parameter s"
