@@ -404,3 +404,18 @@ def test_topp_rides_under_its_limit_curve_at_the_torque_limit(robot, plans):
     assert np.mean(use > 0.99) > 0.95
     fig = phase_plane_figure(res, n=60)
     assert fig.axes and fig.axes[0].get_xlabel() == "path parameter s"
+
+
+def test_limits_from_the_actuators_section():
+    from dataclasses import replace
+
+    from par4_pino.params import ActuatorParameters, load_robot
+    from par4_pino.robot import Robot
+
+    act = ActuatorParameters(peak_torque=80.0, max_speed=(20, 21, 22, 23), knee_speed=10.0)
+    robot = Robot(replace(load_robot(), actuators=act))  # nothing compiles until used
+    lim = Limits.from_robot(robot, margin=0.5)
+    assert np.allclose(lim.torque, 40) and np.allclose(lim.speed, [10, 10.5, 11, 11.5])
+    # the envelope at the joint speeds agrees with the parameters' own torque_limit
+    w = np.array([[0.0, 8.0, 12.0, 19.0], [5.0, 10.0, 15.0, 30.0]])
+    assert np.allclose(Limits.from_robot(robot).torque_limit(w), act.torque_limit(w))
