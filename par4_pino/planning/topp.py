@@ -156,10 +156,13 @@ def _toppra_constraint(
             [[F, np.zeros((F.shape[0], Fm.shape[1]))], [np.zeros((Fm.shape[0], F.shape[1])), Fm]]
         )
         g = np.concatenate([g, gm])
-        # the speed at the midpoint, x_k + Δs_k u_k ≤ bound: a velocity row on the stage
-        xmax_mid = np.minimum(mid.speed_bound(limits), 1e12)
-    else:
-        xmax_mid = None
+        # the speed at the midpoint, (x_k + Δs_k u_k)/x_max ≤ 1: one more row of the stage
+        xm_max = np.append(np.minimum(mid.speed_bound(limits), 1e12), 1e12)[:, None]
+        A = np.hstack([A, np.append(ds[:, 0], 0.0)[:, None] / xm_max])
+        B = np.hstack([B, 1.0 / xm_max])
+        C = np.hstack([C, np.zeros_like(xm_max)])
+        F = np.block([[F, np.zeros((F.shape[0], 1))], [np.zeros((1, F.shape[1])), np.ones((1, 1))]])
+        g = np.append(g, 1.0)
     xb = np.column_stack([np.zeros(coef.s.size), xmax])
 
     class _Torque(LinearConstraint):
@@ -171,31 +174,7 @@ def _toppra_constraint(
         def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
             return A, B, C, F, g, None, xb  # toppra's order: ..., ubound, xbound
 
-    cons = [_Torque()]
-    if xmax_mid is not None:
-        cons.append(_midpoint_speed(coef.s, xmax_mid))
-    return cons
-
-
-def _midpoint_speed(s: np.ndarray, xmax_mid: np.ndarray):
-    """x_k + Δs_k u_k ≤ x_max at every midpoint, as toppra rows v = Δs u + x ≤ x_max."""
-    from toppra.constraint import DiscretizationType, LinearConstraint
-
-    ds = np.append(np.diff(s), 0.0)[:, None]
-    a, b, c = ds.copy(), np.ones_like(ds), np.zeros_like(ds)
-    F = np.ones((s.size, 1, 1))
-    g = np.append(xmax_mid, 1e12)[:, None]
-
-    class _Speed(LinearConstraint):
-        def __init__(self):
-            super().__init__()
-            self.identical = False
-            self.discretization_type = DiscretizationType.Collocation
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            return a, b, c, F, g, None, None
-
-    return _Speed()
+    return [_Torque()]
 
 
 def _toppra_path(s0: float, s1: float):
