@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 
 import numpy as np
@@ -62,6 +63,15 @@ def test_plan_reads_its_own_csv_as_waypoints(capsys, tmp_path):
         (["--grid", "2"], 2, "at least 4"),
         (["--method", "fastest"], 2, "method"),
         (["--dwell", "-1"], 2, ">= 0"),
+        pytest.param(
+            ["--method", "ocp"],
+            2,
+            "not installed",
+            marks=pytest.mark.skipif(
+                importlib.util.find_spec("par4_pino.planning.ocp") is not None,
+                reason="the OCP is installed",
+            ),
+        ),
     ],
 )
 def test_plan_usage_errors(capsys, tmp_path, argv, code, match):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 from pathlib import Path
 
@@ -106,6 +107,8 @@ def plan(args: argparse.Namespace, ctx: Context) -> int:
     cycle = args.cycle
     if cycle.lower() not in ("paper", "adept") and not Path(cycle).is_file():
         raise UsageError(f"--cycle: not paper, adept or an existing CSV file: {cycle!r}")
+    if args.method == "ocp" and importlib.util.find_spec("par4_pino.planning.ocp") is None:
+        raise UsageError("--method ocp: the OCP (par4_pino/planning/ocp.py) is not installed")
     out = output_dir(args.out)  # a bad output directory fails before any work
     robot = ctx.robot
     ctx.note(f"planning the {cycle} cycle by {args.method} on the {args.model} model ...")

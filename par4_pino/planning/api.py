@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..trajectory import PickAndPlaceSpec
+from .errors import MethodUnavailableError
 from .limits import Limits
 from .paths import AdeptCycle, GeometricPath, PaperPath, WaypointPath
 from .result import PlanResult
@@ -72,7 +73,7 @@ def plan(
     Raises:
         ValueError: an unknown method or cycle, a bad grid.
         PathError, LimitError, InfeasiblePlanError: see the planners.
-        NotImplementedError: ``method="ocp"`` where ``planning/ocp.py`` is not installed.
+        MethodUnavailableError: ``method="ocp"`` where ``planning/ocp.py`` is not installed.
     """
     key = str(method).lower()
     if key not in METHODS:
@@ -91,7 +92,9 @@ def plan(
         solver = "toppra" if key == "topp" else "ipopt"
         return plan_topp(robot, path, lim, model=model, grid=grid, solver=solver)
     if importlib.util.find_spec(f"{__package__}.ocp") is None:
-        raise NotImplementedError("method 'ocp' needs par4_pino/planning/ocp.py (not installed)")
+        raise MethodUnavailableError(
+            "method 'ocp' needs par4_pino/planning/ocp.py, which is not installed"
+        )
     ocp = importlib.import_module(f"{__package__}.ocp")
     warm = plan_topp(robot, path, lim, model=model, grid=grid)
     return ocp.solve_ocp(robot, path, lim, warm_start=warm, model=model, **options)

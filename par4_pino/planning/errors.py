@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from ..errors import Par4Error
 
-__all__ = ["InfeasiblePlanError", "LimitError", "PathError", "WaypointError", "WaypointFileError"]
+__all__ = [
+    "InfeasiblePlanError",
+    "LimitError",
+    "MethodUnavailableError",
+    "PathError",
+    "WaypointError",
+    "WaypointFileError",
+]
 
 
 class PathError(Par4Error, ValueError):
@@ -65,3 +72,7 @@ class LimitError(Par4Error, ValueError):
 
 class InfeasiblePlanError(Par4Error, RuntimeError):
     """No time law on the path meets the limits, or a solver failed (the reason says which)."""
+
+
+class MethodUnavailableError(Par4Error, NotImplementedError):
+    """A planning method whose module is not installed (the OCP without ``planning/ocp.py``)."""
