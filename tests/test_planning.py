@@ -146,6 +146,7 @@ def test_missing_waypoint_file(tmp_path):
     assert isinstance(info.value, FileNotFoundError)
 
 
+@pytest.mark.slow
 def test_unreachable_waypoint_names_its_row(robot, tmp_path):
     f = tmp_path / "far.csv"
     f.write_text("t,x,y,z,phi\n0,0,0,-0.45,0\n1,0.05,0,-0.45,0\n2,0.9,0,-0.45,0\n")
@@ -200,6 +201,7 @@ def test_limits_from_robot_fallback_and_envelope(robot):
     assert np.allclose(env.torque_limit(w), [[100, 100, 100, 50], [0, 0, 50, 100]])
 
 
+@pytest.mark.slow
 def test_gravity_alone_exceeding_the_limit_is_refused(robot):
     weak = Limits(np.full(4, 1.0), np.full(4, 30.0))  # |G| ~ 2.9 N m on the path
     with pytest.raises(LimitError, match="gravity alone") as info:
@@ -238,6 +240,7 @@ def test_coefficients_give_the_inverse_dynamics(robot):
     assert np.abs(fd - cf.theta_s).max() < 1e-6 * np.abs(cf.theta_s).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cycle", ["paper", "adept"])
 def test_the_two_topp_methods_agree(plans, cycle):
     ra, nlp = plans[cycle, "topp"], plans[cycle, "topp-ipopt"]
@@ -261,6 +264,7 @@ def test_toppra_own_interpolation_scheme_is_close(robot):
     assert cert.cycle_time > two.cycle_time and max(cert.settings["torque_tightening"]) > 1
 
 
+@pytest.mark.slow
 def test_topp_is_shorter_than_the_scaled_law(plans):
     # bang-bang against a smooth polynomial: 2 sqrt(D/a) vs sqrt(7.5 D/a) for a double
     # integrator (27 %). Measured: 26.2 % on the paper's path, 54 % on the Adept cycle (one
@@ -271,12 +275,14 @@ def test_topp_is_shorter_than_the_scaled_law(plans):
         assert t_topp < (1 - gain) * t_scaled, cycle
 
 
+@pytest.mark.slow
 def test_probe_figures(plans):
     # issue 20's probe: ~0.10 s (TOPP) and ~0.14 s (scaled) on the paper's path, 100 N m
     assert plans["paper", "topp"].cycle_time == pytest.approx(0.10, rel=0.1)
     assert plans["paper", "scaled"].cycle_time == pytest.approx(0.14, rel=0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cycle", ["paper", "adept"])
 @pytest.mark.parametrize("method", ["scaled", "topp", "topp-ipopt"])
 def test_plans_keep_their_limits_resampled_finely(robot, plans, cycle, method):
@@ -317,6 +323,7 @@ def test_scaled_law_at_half_a_second_is_the_papers_trajectory(robot):
         assert np.abs(a - b).max() < 1e-8 * max(1.0, np.abs(b).max()), name
 
 
+@pytest.mark.slow
 def test_scaled_law_is_exactly_the_shortest(robot, plans):
     res = plans["paper", "scaled"]
     piece = res.law.pieces[0]
@@ -357,6 +364,7 @@ def test_speed_and_envelope_limits(robot):
     assert np.abs(tr.dtheta).max() <= 5.0 * (1 + TORQUE_RTOL)
 
 
+@pytest.mark.slow
 def test_margin_and_dwell(robot, plans):
     full = plans["paper", "topp"]
     lim = Limits.from_robot(robot, margin=0.8)
@@ -376,6 +384,7 @@ def test_result_summary_and_robot_entry_point(robot):
     assert d["binding"] and {"joint", "limit", "s", "t"} <= set(d["binding"][0])
 
 
+@pytest.mark.slow
 def test_a_speed_bound_plan_takes_the_joint_travel_over_the_speed(robot):
     # at rest, gravity is within the limits (else LimitError), so a fixed path is always
     # feasible slowly; with a low speed limit the cycle is the joint travel over the speed:
@@ -389,6 +398,7 @@ def test_a_speed_bound_plan_takes_the_joint_travel_over_the_speed(robot):
     assert bound <= res.cycle_time <= 1.02 * bound
 
 
+@pytest.mark.slow
 def test_topp_rides_under_its_limit_curve_at_the_torque_limit(robot, plans):
     # the classic picture: the time-optimal sdot(s) never exceeds the maximum-velocity
     # curve (largest sdot at which some sddot keeps every torque in its limit; an LP per
