@@ -166,7 +166,7 @@ def test_check_path_names_the_first_bad_s(robot):
     assert (margin[0] >= 0).all() and not (margin[1] >= 0).all()
     lo, hi = robot.params.phi_limits
     spun = PaperPath(PickAndPlaceSpec(rotation=lo - 0.5))  # the sub-platforms would touch
-    with pytest.raises(PathError, match="working mode.*inverted") as info:
+    with pytest.raises(PathError, match="interference limits.*too close") as info:
         check_path(robot, spun)
     phi = spun(np.array([info.value.s - 1e-3, info.value.s]))[:, 3]
     assert phi[0] > lo >= phi[1]
@@ -231,7 +231,7 @@ def test_coefficients_give_the_inverse_dynamics(robot):
     sd, sdd = rng.uniform(0.5, 4, s.size), rng.uniform(-50, 50, s.size)
     dth = cf.theta_s * sd[:, None]
     ddth = cf.theta_s * sdd[:, None] + cf.theta_ss * (sd**2)[:, None]
-    tau = robot.model("complete").inverse_dynamics(cf.chi, cf.theta, dth, ddth)
+    tau = robot.model("complete").inverse_dynamics(cf.theta, dth, ddth, chi=cf.chi)
     lin = cf.a * sdd[:, None] + cf.b * (sd**2)[:, None] + cf.c
     assert np.abs(tau - lin).max() < 1e-9 * np.abs(tau).max()
     h = 1e-6
@@ -289,7 +289,7 @@ def test_plans_keep_their_limits_resampled_finely(robot, plans, cycle, method):
     res = plans[cycle, method]
     tr = res.sample(res.cycle_time / (10 * GRID))  # 10x finer than the grid
     assert tr.spec is None and np.allclose(np.diff(tr.t), tr.t[1])
-    tau = robot.model("complete").inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+    tau = robot.model("complete").inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
     use_t, use_w = res.limits.usage(tr.dtheta, tau)
     assert use_t.max() <= 1 + TORQUE_RTOL
     assert use_w.max() <= 1 + 1e-9
@@ -297,7 +297,7 @@ def test_plans_keep_their_limits_resampled_finely(robot, plans, cycle, method):
     # the numeric Pinocchio closed chain, independent of the codegen, at the worst samples
     worst = np.argsort(use_t.max(axis=1))[-8:]
     num = NumericModel(robot.complete_model()).inverse_dynamics(
-        tr.chi[worst], tr.theta[worst], tr.dtheta[worst], tr.ddtheta[worst]
+        tr.theta[worst], tr.dtheta[worst], tr.ddtheta[worst], chi=tr.chi[worst]
     )
     assert np.abs(num - tau[worst]).max() < 1e-8 * 100
 
@@ -353,7 +353,7 @@ def test_speed_and_envelope_limits(robot):
     assert {"torque-speed envelope"} <= {b["limit"] for b in ra.binding}
     for res in (ra, nlp):
         tr = res.sample(res.cycle_time / 3000)
-        tau = robot.model("complete").inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+        tau = robot.model("complete").inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
         use_t, use_w = lim.usage(tr.dtheta, tau)
         assert use_t.max() <= 1 + TORQUE_RTOL and use_w.max() <= 1 + 1e-9
     slow = Limits(np.full(4, 100.0), np.full(4, 5.0))

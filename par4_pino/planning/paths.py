@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from .._io import read_text_input
-from ..kinematics.modes import ASSEMBLY_MODES, describe_mode, mode_codes
+from ..kinematics.modes import ASSEMBLY_MODES, POSE_CONDITIONS, describe_mode, pose_codes
 from ..trajectory import PickAndPlaceSpec, poly4567
 from .errors import PathError, WaypointError, WaypointFileError
 
@@ -515,8 +515,8 @@ def _joint_path(robot, chi, chi_s, chi_ss):
 
 def check_path(robot: Any, path: GeometricPath, n: int = 2000) -> PathCheck:
     """Sample ``path`` at n + 1 points (stops included) and refuse it before any planning
-    if any sample leaves the workspace (a limb cannot reach), the working assembly mode (the
-    sub-platforms' interference limits, :mod:`par4_pino.kinematics.modes`), or comes within
+    if any sample leaves the workspace (a limb cannot reach), the working assembly mode or the
+    sub-platforms' interference limits (:mod:`par4_pino.kinematics.modes`), or comes within
     ``robot.singularity_limit`` of a singular pose (condition numbers of the normalised
     J_χ, J_θ), or if the elbow-out IK branch switches between samples.
 
@@ -528,16 +528,17 @@ def check_path(robot: Any, path: GeometricPath, n: int = 2000) -> PathCheck:
     chi, chi_s = path(s, 0), path(s, 1)
     chi_ss = finite_curvature(path, s, path(s, 2))
     problems: list[tuple[float, str]] = []
-    codes = np.atleast_1d(mode_codes(robot.params, chi))
+    codes = np.atleast_1d(pose_codes(robot.params, chi))
     if codes.any():
         k = int(np.argmax(codes != 0))
-        problems.append(
-            (
-                s[k],
-                f"leaves the working mode ({ASSEMBLY_MODES[int(codes[k])]}: "
-                f"{describe_mode(robot.params, chi[k])})",
-            )
+        code = int(codes[k])
+        what = (
+            "crosses the interference limits"
+            if code >= len(ASSEMBLY_MODES)
+            else "leaves the working assembly mode"
         )
+        detail = f"{POSE_CONDITIONS[code]}: {describe_mode(robot.params, chi[k])}"
+        problems.append((s[k], f"{what} ({detail})"))
     theta, th_s, th_ss, margin = _joint_path(robot, chi, chi_s, chi_ss)
     reach = ~(np.asarray(margin) >= 0)
     if reach.any():

@@ -384,7 +384,7 @@ def build_result(
     )
     chi, dchi, ddchi = task_motion(path, s, sd, sdd)
     th, dth, ddth, _ = robot._eval("joint_motion", chi, dchi, ddchi)
-    tau = robot.model(model).inverse_dynamics(chi, th, dth, ddth)
+    tau = robot.model(model).inverse_dynamics(th, dth, ddth, chi=chi)
     res.chi, res.dchi, res.ddchi = chi, dchi, ddchi
     res.theta, res.dtheta, res.ddtheta, res.tau = th, dth, ddth, np.asarray(tau)
     scale = None

@@ -78,11 +78,11 @@ def model_terms(model: Any, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray,
     """(M, C θ̇, G) of any model, batched: its ``terms`` if it has one (compiled models:
     one call), else its three methods."""
     if callable(getattr(model, "terms", None)):
-        M, cd, g = model.terms(chi, theta, dtheta)
+        M, cd, g = model.terms(theta, dtheta, chi=chi)
     else:
-        M = model.mass_matrix(chi, theta)
-        cd = model.coriolis_dtheta(chi, theta, dtheta)
-        g = model.gravity(chi, theta)
+        M = model.mass_matrix(theta, chi=chi)
+        cd = model.coriolis_dtheta(theta, dtheta, chi=chi)
+        g = model.gravity(theta, chi=chi)
     return np.asarray(M), np.asarray(cd), np.asarray(g)
 
 
