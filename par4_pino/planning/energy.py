@@ -1,0 +1,248 @@
+r"""Energy and heat (issue 20, item 5): the least ∫τᵀτ at a given cycle time, and the
+sustained rate under the actuators' continuous (RMS) torque.
+
+* :func:`min_energy`: the free-path problem of :mod:`.ocp` with the cycle time fixed and
+  the objective ∫τᵀτ dt (trapezoidal on the nodes), under the same peak, speed, envelope and
+  gate constraints.
+* :func:`sustained_rate`: the shortest repeated cycle whose per-joint RMS torque over the
+  cycle, dwells included (at rest the motor holds gravity, τ = G),
+
+  .. math::
+      τ_{rms,i} = \Bigl(\frac{1}{T_c}\Bigl[\sum_{legs}\int τ_i^2\,dt
+      + t_{dwell}\sum_{stops} G_i^2\Bigr]\Bigr)^{1/2} ≤ τ_{cont,i},
+
+  is again a minimum-time problem, the four RMS bounds added as integral constraints. A
+  one-way path (the paper's) is repeated as out and back (:class:`RoundTrip`): a cycle that
+  can be repeated has to return.
+* Picks per minute = 60 / cycle time, peak-limited and sustained (:class:`Throughput`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .limits import Limits
+from .ocp import DEFAULT_NODES, Gate, _solve
+from .paths import GeometricPath
+from .result import PlanResult
+
+__all__ = ["RoundTrip", "Throughput", "min_energy", "motion_energy", "rms_torque", "sustained_rate"]
+
+
+class RoundTrip(GeometricPath):
+    """A one-way path out (s ∈ [0, ½]) and back along itself (s ∈ [½, 1]), at rest at ½."""
+
+    stops = (0.0, 0.5, 1.0)
+
+    def __init__(self, path: GeometricPath):
+        if len(path.legs) != 1:
+            raise ValueError(f"RoundTrip takes a one-way path (one leg), got {len(path.legs)} legs")
+        self.base = path
+        self.dwell = float(path.dwell)
+        self.name = f"{path.name} out and back"
+
+    def _evaluate(self, s: np.ndarray, order: int) -> np.ndarray:
+        back = s > 0.5
+        u = np.where(back, 2 - 2 * s, 2 * s)
+        v = self.base(u, order)
+        scale = 2.0**order * np.where(back, (-1.0) ** order, 1.0)
+        return v * scale[:, None]
+
+
+def _fine(robot: Any, plan: PlanResult, model: str, samples: int, duration: float | None):
+    """τ on ``samples`` uniform times of ``plan``, time-scaled to ``duration`` (χ̇ ∝ r,
+    χ̈ ∝ r², r = T_plan / duration): (t, τ (N, 4))."""
+    T = plan.cycle_time
+    r = 1.0 if duration is None else T / float(duration)
+    t = np.linspace(0.0, T, int(samples))
+    m = plan.evaluate(t)
+    chi, dchi, ddchi = m["chi"], m["dchi"] * r, m["ddchi"] * r**2
+    th, dth, ddth, _ = robot._eval("joint_motion", chi, dchi, ddchi)
+    tau = np.asarray(robot.model(model).inverse_dynamics(chi, th, dth, ddth))
+    return t / r, tau
+
+
+def motion_energy(
+    robot: Any,
+    plan: PlanResult,
+    *,
+    duration: float | None = None,
+    model: str = "complete",
+    samples: int = 4001,
+) -> float:
+    """∫τᵀτ dt [N² m² s] over ``plan`` (dwells included), by the trapezoidal rule on
+    ``samples`` uniform times, τ from ``model``; with ``duration``, of the plan scaled in
+    time to that duration (the same curve, every speed times r = T/duration)."""
+    if duration is not None and plan.path.dwell > 0:
+        raise ValueError("time-scaling a plan with dwells is not defined here (dwell > 0)")
+    t, tau = _fine(robot, plan, model, samples, duration)
+    return float(np.trapezoid(np.sum(tau**2, axis=1), t))
+
+
+def rms_torque(
+    robot: Any, plan: PlanResult, *, model: str = "complete", samples: int = 4001
+) -> np.ndarray:
+    """Per-joint RMS torque over the whole plan, dwells included, (4,) [N m]."""
+    t, tau = _fine(robot, plan, model, samples, None)
+    return np.sqrt(np.trapezoid(tau**2, t, axis=0) / plan.cycle_time)
+
+
+def min_energy(
+    robot: Any,
+    cycle: GeometricPath,
+    limits: Limits,
+    cycle_time: float,
+    *,
+    warm_start: PlanResult | None = None,
+    nodes: int = DEFAULT_NODES,
+    model: str = "complete",
+    gate: Gate | None | str = "auto",
+) -> PlanResult:
+    """The free-path motion of least ∫τᵀτ dt taking ``cycle_time`` [s] (dwells included).
+
+    Returns:
+        A :class:`PlanResult` (method "ocp-energy"); ``settings["energy"]`` is ∫τᵀτ dt on
+        the nodes [N² m² s].
+
+    Raises:
+        OcpInfeasibleError: ``cycle_time`` below the shortest feasible one (constraint
+            "cycle time") or a limit that no motion meets.
+    """
+    T = float(cycle_time)
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"cycle_time must be a positive number of seconds, got {cycle_time!r}")
+    res = _solve(
+        robot,
+        cycle,
+        limits,
+        warm_start=warm_start,
+        nodes=nodes,
+        model=model,
+        gate=gate,
+        max_iter=1000,
+        objective="energy",
+        fixed_time=T,
+        method="ocp-energy",
+    )
+    tau = res.tau
+    res.settings["energy"] = float(np.trapezoid(np.sum(tau**2, axis=1), res.times))
+    return res
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """Peak-limited and sustained (thermal) rates of one repeated cycle.
+
+    Attributes:
+        peak: the minimum-time plan under the peak limits.
+        sustained: the minimum-time plan under the peak limits and the RMS bounds.
+        continuous_torque: τ_cont (4,) [N m].
+        rms_peak, rms_sustained: per-joint RMS torque over each plan's cycle (4,) [N m].
+    """
+
+    peak: PlanResult
+    sustained: PlanResult
+    continuous_torque: np.ndarray
+    rms_peak: np.ndarray
+    rms_sustained: np.ndarray
+
+    @property
+    def peak_cycle_time(self) -> float:
+        """[s]"""
+        return self.peak.cycle_time
+
+    @property
+    def sustained_cycle_time(self) -> float:
+        """[s]"""
+        return self.sustained.cycle_time
+
+    @property
+    def picks_per_minute_peak(self) -> float:
+        return 60.0 / self.peak.cycle_time
+
+    @property
+    def picks_per_minute_sustained(self) -> float:
+        return 60.0 / self.sustained.cycle_time
+
+    @property
+    def thermal_joint(self) -> int | None:
+        """1-based joint whose RMS bound binds in the sustained plan (None: none does, the
+        peak-limited cycle is sustainable)."""
+        if (self.rms_peak <= self.continuous_torque).all():
+            return None
+        return int(np.argmax(self.rms_sustained / self.continuous_torque)) + 1
+
+    def summary(self) -> dict[str, Any]:
+        """Plain JSON: the headline figures."""
+        return {
+            "peak_cycle_time": self.peak_cycle_time,
+            "sustained_cycle_time": self.sustained_cycle_time,
+            "picks_per_minute_peak": self.picks_per_minute_peak,
+            "picks_per_minute_sustained": self.picks_per_minute_sustained,
+            "continuous_torque": self.continuous_torque.tolist(),
+            "rms_peak": self.rms_peak.tolist(),
+            "rms_sustained": self.rms_sustained.tolist(),
+            "thermal_joint": self.thermal_joint,
+            "units": {"cycle_time": "s", "torque": "N m"},
+        }
+
+
+def _continuous(robot: Any, value) -> np.ndarray:
+    if value is None:
+        act = getattr(robot.params, "actuators", None)
+        value = getattr(act, "continuous_torque", None)
+        if value is None:
+            raise ValueError(
+                "continuous_torque: the robot's parameters have no [actuators] continuous "
+                "torque; pass continuous_torque= [N m]"
+            )
+    v = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+    if not (v > 0).all():
+        raise ValueError(f"continuous_torque must be positive numbers [N m], got {value!r}")
+    return v
+
+
+def sustained_rate(
+    robot: Any,
+    cycle: GeometricPath,
+    limits: Limits,
+    *,
+    continuous_torque=None,
+    warm_start: PlanResult | None = None,
+    nodes: int = DEFAULT_NODES,
+    model: str = "complete",
+    gate: Gate | None | str = "auto",
+) -> Throughput:
+    """The peak-limited and the sustained minimum cycle of ``cycle`` repeated (a one-way
+    path runs out and back), and their picks per minute (one pick per cycle).
+
+    Args:
+        continuous_torque: τ_cont [N m], one number or (4,) (default: the robot's
+            ``[actuators]``).
+        warm_start: a plan of the repeated cycle (a :class:`RoundTrip` for a one-way path).
+        gate: as in :func:`~par4_pino.planning.ocp.solve_ocp` ("auto" uses ``cycle``'s
+            first leg).
+
+    Raises:
+        OcpInfeasibleError: no repeated motion meets the limits.
+        ValueError: no continuous torque known.
+    """
+    cont = _continuous(robot, continuous_torque)
+    if isinstance(gate, str) and gate == "auto":
+        gate = Gate.from_path(cycle)
+    path = RoundTrip(cycle) if len(cycle.legs) == 1 else cycle
+    kw = {"nodes": nodes, "model": model, "gate": gate, "max_iter": 1000, "objective": "time"}
+    peak = _solve(robot, path, limits, warm_start=warm_start, **kw)
+    sustained = _solve(
+        robot, path, limits, warm_start=peak, rms_limit=cont, method="ocp-sustained", **kw
+    )
+    return Throughput(
+        peak,
+        sustained,
+        cont,
+        rms_torque(robot, peak, model=model),
+        rms_torque(robot, sustained, model=model),
+    )
