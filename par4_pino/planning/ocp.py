@@ -302,8 +302,6 @@ class _Problem:
         fixed_time: float | None = None,
         rms_limit: np.ndarray | None = None,
         elastic: bool = False,
-        refine: dict | None = None,
-        refine_gate: dict | None = None,
     ):
         self.robot, self.path, self.limits, self.gate = robot, path, limits, gate
         self.K = K = int(nodes)
@@ -343,23 +341,12 @@ class _Problem:
             out = node(X, Xp / T, Xpp / T**2)
             tau, dth = out[0:4, :], out[4:8, :]
             g_tau = self._limit_constraints(tau, dth)
-            extra = (refine or {}).get(j, [])
-            if extra:
-                ks = [k for k, _ in extra]
-                nu = np.array([v for _, v in extra])
-                Xe, Xpe, Xppe = _interpolate(X, Xp, Xpp, ks, nu, d)
-                oute = node_function(robot, model).map(len(extra))(Xe, Xpe / T, Xppe / T**2)
-                self._limit_constraints(oute[0:4, :], oute[4:8, :])
             g_env: list = []
             g_gate = gate_sigma = None
             if gate is not None:
-                mid = [(k, 0.5) for k in range(K)]
-                gx = [(k, v) for k, v in (refine_gate or {}).get(j, [])]
-                Xm = _interpolate(
-                    X, Xp, Xpp, [k for k, _ in mid + gx], np.array([v for _, v in mid + gx]), d
-                )[0]
+                Xm = _interpolate(X, Xp, Xpp, list(range(K)), np.full(K, 0.5), d)[0]
                 pts = ca.horzcat(X, Xm)
-                gate_sigma = np.concatenate([np.arange(K + 1), [k + v for k, v in mid + gx]]) / K
+                gate_sigma = np.concatenate([np.arange(K + 1), np.arange(K) + 0.5]) / K
                 g_gate = ca.horzcat(*[gate.clearance_expr(pts[:, k]) for k in range(pts.shape[1])])
                 low = -self.slack["gate"] if elastic else 0
                 opti.subject_to(g_gate >= low)
@@ -385,6 +372,26 @@ class _Problem:
             opti.minimize(energy / float(np.sum(tau_lim**2)))
         for leg in self.legs:
             opti.set_initial(leg.T, 0.2)
+        self._node = node_function(robot, model)
+
+    def add_points(self, limits: dict, gate: dict) -> None:
+        """Path constraints at fractions ν of intervals k between the nodes, per leg j
+        ({j: [(k, ν), ...]}): the limits (``limits``) and the gate's clearance (``gate``).
+        Appended after every other constraint, so earlier multipliers keep their places."""
+        d = 1.0 / self.K
+        for j, leg in enumerate(self.legs):
+            pts = limits.get(j, [])
+            if pts:
+                ks, nu = [k for k, _ in pts], np.array([v for _, v in pts])
+                Xe, Xpe, Xppe = _interpolate(leg.X, leg.Xp, leg.Xpp, ks, nu, d)
+                out = self._node.map(len(pts))(Xe, Xpe / leg.T, Xppe / leg.T**2)
+                self._limit_constraints(out[0:4, :], out[4:8, :])
+            pts = gate.get(j, [])
+            if pts and self.gate is not None:
+                ks, nu = [k for k, _ in pts], np.array([v for _, v in pts])
+                Xe = _interpolate(leg.X, leg.Xp, leg.Xpp, ks, nu, d)[0]
+                cl = ca.horzcat(*[self.gate.clearance_expr(Xe[:, k]) for k in range(len(pts))])
+                self.opti.subject_to(cl >= (-self.slack["gate"] if self.elastic else 0))
 
     def _limit_constraints(self, tau, dth) -> list:
         """|τ|/τ_lim ≤ 1, |θ̇|/ω_lim ≤ 1 and the envelope on columns of (τ, θ̇); returns the
@@ -430,7 +437,7 @@ class _Problem:
             self.opti.set_initial(leg.Xpp, Xpp.T)
             self.opti.set_initial(leg.T, T)
 
-    def solve(self, *, max_iter: int = 1000, warm: bool = False):
+    def solve(self, *, max_iter: int = 1000, warm: bool = False, duals=None):
         opts = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False}
         ip = {
             "print_level": 0,
@@ -441,9 +448,26 @@ class _Problem:
         }
         if warm:
             ip["mu_init"] = 1e-3
+        if duals is not None:  # a re-solve from a solution: primal and dual warm start
+            ng = self.opti.ng
+            lam = np.zeros(ng)
+            lam[: min(ng, duals.size)] = duals[:ng]
+            self.opti.set_initial(self.opti.lam_g, lam)
+            ip.update(
+                warm_start_init_point="yes",
+                mu_init=1e-6,
+                warm_start_bound_push=1e-9,
+                warm_start_mult_bound_push=1e-9,
+                warm_start_slack_bound_push=1e-9,
+            )
         self.opti.solver("ipopt", opts, ip)
-        sol = self.opti.solve()
-        return sol, self.opti.stats()
+        try:
+            sol = self.opti.solve()
+        except RuntimeError:  # Opti raises on some failures despite error_on_fail=False
+            sol = self.opti.debug
+        stats = dict(self.opti.stats())
+        stats["success"] = bool(stats.get("success", False))
+        return sol, stats
 
 
 def _interpolate(X, Xp, Xpp, ks, nu, d):
@@ -507,6 +531,28 @@ def _cold_guess(robot: Any, path: GeometricPath, limits: Limits, model: str, K: 
 
 
 # ------------------------------------------------------------------------------ checks
+def _check_gate(robot: Any, path: GeometricPath, gate: Gate) -> None:
+    """The tool must pass over the obstacle's top at mid-stroke: refuse a gate whose top is
+    outside the workspace there (above the base plane, or no limb-reachable pose at any φ
+    between the stops')."""
+    top = gate.z0 + gate.height
+    phis = np.linspace(*np.sort(_pose_at_stops(path)[[0, 1], 3]), 9)
+    poses = np.array([[gate.centre[0], gate.centre[1], top, p] for p in phis])
+    why = None
+    if top >= 0:
+        why = "above the base plane (the working mode has z < 0)"
+    else:
+        _, margin = robot._eval("ik", poses)
+        if not (np.asarray(margin) >= 0).all(axis=1).any():
+            why = "out of the limbs' reach at every rotation between the stops'"
+    if why:
+        raise OcpInfeasibleError(
+            "gate",
+            f"the obstacle's top z = {top:.6g} m at mid-stroke "
+            f"({gate.centre[0]:.6g}, {gate.centre[1]:.6g}) m is {why}",
+        )
+
+
 def _check_known_culprits(robot: Any, path: GeometricPath, limits: Limits, model: str) -> None:
     """Reasons no motion can exist, checked before IPOPT: a stop outside the workspace or
     the rotation out of the working mode's range, gravity alone above the limit at a stop."""
@@ -544,7 +590,7 @@ def _diagnose(robot, path, limits, gate, nodes, model, guesses, **kw) -> OcpInfe
     """Solve the elastic problem; name the family (and joint) whose slack is largest."""
     prob = _Problem(robot, path, limits, gate, nodes, model, elastic=True, **kw)
     prob.initialise(guesses)
-    sol, stats = prob.solve()
+    sol, stats = prob.solve(max_iter=300)
     if not stats.get("success", False):
         return OcpInfeasibleError(
             "solver",
@@ -569,7 +615,10 @@ def _diagnose(robot, path, limits, gate, nodes, model, guesses, **kw) -> OcpInfe
     name, joint = who
     unit = "m below the gate" if name == "gate" else "times the usable limit"
     amount_txt = f"{amount:.3g} {unit}" if name == "gate" else f"{1 + amount:.4g} {unit}"
-    return OcpInfeasibleError(name, f"the closest motion needs {amount_txt}", joint=joint)
+    at = ""
+    if kw.get("fixed_time") is not None:
+        at = f" at the fixed cycle time {kw['fixed_time']:.6g} s"
+    return OcpInfeasibleError(name, f"the closest motion{at} needs {amount_txt}", joint=joint)
 
 
 # ------------------------------------------------------------------------------ solve
@@ -732,6 +781,8 @@ def _solve(
     elif gate is not None and not isinstance(gate, Gate):
         raise TypeError(f"gate must be a Gate, None or 'auto', got {type(gate).__name__}")
     _check_known_culprits(robot, cycle, limits, model)
+    if gate is not None:
+        _check_gate(robot, cycle, gate)
     from ._ocp_model import node_function
 
     node_function(robot, model)  # compile (once) outside the timed solve
@@ -752,14 +803,19 @@ def _solve(
     refine: dict = {}
     refine_gate: dict = {}
     iterations = []
+    prob = _Problem(robot, cycle, limits, gate, nodes, model, **kw)
+    prob.initialise(guesses)
+    duals = None
     for _round in range(MAX_REFINE + 1):
-        prob = _Problem(
-            robot, cycle, limits, gate, nodes, model, refine=refine, refine_gate=refine_gate, **kw
-        )
-        prob.initialise(guesses)
-        sol, stats = prob.solve(max_iter=max_iter, warm=warm_start is not None or bool(iterations))
+        sol, stats = prob.solve(max_iter=max_iter, warm=warm_start is not None, duals=duals)
         iterations.append(int(stats.get("iter_count", -1)))
         if not stats.get("success", False):
+            if _round:  # a refinement round failed: start it afresh from the last guess
+                raise OcpInfeasibleError(
+                    "solver",
+                    f"IPOPT failed refining the constraints between nodes "
+                    f"({stats.get('return_status')})",
+                )
             raise _diagnose(robot, cycle, limits, gate, nodes, model, guesses, **kw)
         guesses = prob.values(sol)
         new, new_gate = _violations(robot, prob, guesses, model)
@@ -769,6 +825,9 @@ def _solve(
             refine[j] = sorted(set(refine.get(j, [])) | set(pts))
         for j, pts in new_gate.items():
             refine_gate[j] = sorted(set(refine_gate.get(j, [])) | set(pts))
+        duals = np.asarray(sol.value(prob.opti.lam_g)).ravel()
+        prob.opti.set_initial(sol.value_variables())
+        prob.add_points(new, new_gate)
     solve_time = time.perf_counter() - t0
     settings = {
         "nodes": nodes,
