@@ -4,9 +4,11 @@ Run:  python benchmarks/bench_ocp.py [--repeat 3] [--nodes 40] [--cycle paper|ad
 
 In one process, on the default robot with its limits: TOPP-RA on the fixed path (the
 baseline and the warm start), then the OCP from the cold guess (the path under the 4-5-6-7
-law) and warm-started from TOPP. Prints wall and CPU time (best of ``repeat``; the compiled
-per-node library is loaded first, outside the timing: its one-off build is reported from
-the first call), IPOPT iterations, the cycle times and ratios against TOPP's solve time.
+law), warm-started from TOPP (primal only), and re-solved at margin 0.95 from the OCP's own
+optimum (primal, dual and refinement points). Prints wall and CPU time (best of
+``repeat``; the compiled per-node library is loaded first, outside the timing: its one-off
+build is reported from the first call), IPOPT iterations, the cycle times and ratios
+against TOPP's solve time.
 Targets: cold <= 10 s, warm <= 1 s on this machine. Nothing is asserted about time.
 """
 
@@ -47,6 +49,21 @@ def main() -> None:
             warm_up=False,
         )
         rows.append((name, w, c, res.cycle_time, res.settings["ipopt"]["iterations"]))
+    lim95 = Limits.from_robot(robot, margin=0.95)
+    w, c, res95 = wall_and_cpu(
+        lambda: solve_ocp(robot, path, lim95, warm_start=res, nodes=args.nodes),
+        args.repeat,
+        warm_up=False,
+    )
+    rows.append(
+        (
+            "OCP at margin 0.95 from the OCP",
+            w,
+            c,
+            res95.cycle_time,
+            res95.settings["ipopt"]["iterations"],
+        )
+    )
     print(f"cycle {args.cycle!r}, nodes {args.nodes}, best of {args.repeat}")
     print(f"{'':32s} {'wall [s]':>9s} {'cpu [s]':>9s} {'x TOPP':>8s} {'T [s]':>9s} {'iter':>5s}")
     for name, w, c, T, it in rows:

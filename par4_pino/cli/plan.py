@@ -139,7 +139,8 @@ def plan(args: argparse.Namespace, ctx: Context) -> int:
         w(f"cycle time {T:.6g} s ({60 / T:.4g} picks/min) by {res.method} on {res.model}\n")
         for b in res.binding[:12]:
             w(
-                f"  joint {b['joint']} {b['limit']} ({b['sign']}) over s = "
+                f"  {'tool' if b['joint'] is None else 'joint ' + str(b['joint'])} "
+                f"{b['limit']} ({b['sign']}) over s = "
                 f"{b['s'][0]:.4g}..{b['s'][1]:.4g}, t = {b['t'][0]:.4g}..{b['t'][1]:.4g} s\n"
             )
         if len(res.binding) > 12:

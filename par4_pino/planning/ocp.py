@@ -806,6 +806,14 @@ def _solve(
     prob = _Problem(robot, cycle, limits, gate, nodes, model, **kw)
     prob.initialise(guesses)
     duals = None
+    state = getattr(warm_start, "_ocp_state", None)
+    if state is not None and state["nodes"] == nodes and state["legs"] == len(cycle.legs):
+        # a previous optimum of this problem's shape: its refinement points, primal and dual
+        refine, refine_gate = dict(state["refine"]), dict(state["refine_gate"])
+        prob.add_points(refine, refine_gate)
+        if state["x"].size == prob.opti.nx:
+            prob.opti.set_initial(prob.opti.x, state["x"])
+            duals = state["lam_g"]
     for _round in range(MAX_REFINE + 1):
         sol, stats = prob.solve(max_iter=max_iter, warm=warm_start is not None, duals=duals)
         iterations.append(int(stats.get("iter_count", -1)))
@@ -848,7 +856,16 @@ def _solve(
     }
     if fixed_time is not None:
         settings["fixed_time"] = fixed_time
-    return _result(prob, sol, stats, robot, cycle, limits, model, method, solve_time, settings)
+    res = _result(prob, sol, stats, robot, cycle, limits, model, method, solve_time, settings)
+    res._ocp_state = {  # lets a later solve of the same shape start from this optimum
+        "nodes": nodes,
+        "legs": len(cycle.legs),
+        "refine": refine,
+        "refine_gate": refine_gate,
+        "x": np.asarray(sol.value(prob.opti.x)).ravel(),
+        "lam_g": np.asarray(sol.value(prob.opti.lam_g)).ravel(),
+    }
+    return res
 
 
 def _violations(robot, prob: _Problem, legs: list, model: str) -> tuple[dict, dict]:
