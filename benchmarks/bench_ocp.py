@@ -48,26 +48,22 @@ def main() -> None:
             args.repeat,
             warm_up=False,
         )
-        rows.append((name, w, c, res.cycle_time, res.settings["ipopt"]["iterations"]))
+        rows.append(
+            (name, w, c, res.cycle_time, "+".join(map(str, res.settings["ipopt_iterations"])))
+        )
     lim95 = Limits.from_robot(robot, margin=0.95)
     w, c, res95 = wall_and_cpu(
         lambda: solve_ocp(robot, path, lim95, warm_start=res, nodes=args.nodes),
         args.repeat,
         warm_up=False,
     )
-    rows.append(
-        (
-            "OCP at margin 0.95 from the OCP",
-            w,
-            c,
-            res95.cycle_time,
-            res95.settings["ipopt"]["iterations"],
-        )
-    )
+    its = "+".join(map(str, res95.settings["ipopt_iterations"]))
+    rows.append(("OCP at margin 0.95 from the OCP", w, c, res95.cycle_time, its))
     print(f"cycle {args.cycle!r}, nodes {args.nodes}, best of {args.repeat}")
-    print(f"{'':32s} {'wall [s]':>9s} {'cpu [s]':>9s} {'x TOPP':>8s} {'T [s]':>9s} {'iter':>5s}")
+    head = ("wall [s]", "cpu [s]", "x TOPP", "T [s]")
+    print(f"{'':32s} " + " ".join(f"{h:>9s}" for h in head) + f" {'iter (rounds)':>14s}")
     for name, w, c, T, it in rows:
-        print(f"{name:32s} {w:9.3f} {c:9.3f} {w / w_topp:8.1f} {T:9.5f} {it!s:>5s}")
+        print(f"{name:32s} {w:9.3f} {c:9.3f} {w / w_topp:8.1f} {T:9.5f} {it!s:>14s}")
     cold, warm = rows[1][1], rows[2][1]
     print(
         f"targets: cold {cold:.2f} s (<= {TARGET_COLD} s), warm {warm:.2f} s (<= {TARGET_WARM} s)"

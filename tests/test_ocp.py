@@ -221,4 +221,18 @@ def test_sustained_rate_respects_rms(robot, limits):
     assert out.rms_peak.max() > 30.0
     assert out.sustained_cycle_time > out.peak_cycle_time
     assert out.rms_sustained.max() <= 30.0 * 1.01
+    assert out.thermal_joints  # some joint's RMS bound binds
     assert out.picks_per_minute_sustained == pytest.approx(60 / out.sustained_cycle_time)
+
+
+def test_resolve_from_optimum_matches_cold(robot, paper):
+    """Re-solving at margin 0.95 from the margin-1 optimum (primal, dual and refinement
+    points) reaches the cold solve's optimum (1e-4 relative) in fewer IPOPT iterations,
+    and less torque takes longer."""
+    path, _, res = paper
+    lim = Limits.from_robot(robot, margin=0.95)
+    warm = solve_ocp(robot, path, lim, warm_start=res, nodes=NODES)
+    cold = solve_ocp(robot, path, lim, nodes=NODES)
+    assert warm.cycle_time == pytest.approx(cold.cycle_time, rel=1e-4)
+    assert sum(warm.settings["ipopt_iterations"]) < sum(cold.settings["ipopt_iterations"])
+    assert warm.cycle_time > res.cycle_time

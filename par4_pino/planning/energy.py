@@ -168,12 +168,14 @@ class Throughput:
         return 60.0 / self.sustained.cycle_time
 
     @property
-    def thermal_joint(self) -> int | None:
-        """1-based joint whose RMS bound binds in the sustained plan (None: none does, the
-        peak-limited cycle is sustainable)."""
+    def thermal_joints(self) -> tuple[int, ...]:
+        """1-based joints whose RMS bound binds in the sustained plan (within 1 %: the bound
+        is on the nodes' trapezoidal rule, the RMS here on 4001 samples); () when the
+        peak-limited cycle is sustainable already."""
         if (self.rms_peak <= self.continuous_torque).all():
-            return None
-        return int(np.argmax(self.rms_sustained / self.continuous_torque)) + 1
+            return ()
+        use = self.rms_sustained / self.continuous_torque
+        return tuple(int(j) + 1 for j in np.flatnonzero(use >= 0.99))
 
     def summary(self) -> dict[str, Any]:
         """Plain JSON: the headline figures."""
@@ -185,7 +187,7 @@ class Throughput:
             "continuous_torque": self.continuous_torque.tolist(),
             "rms_peak": self.rms_peak.tolist(),
             "rms_sustained": self.rms_sustained.tolist(),
-            "thermal_joint": self.thermal_joint,
+            "thermal_joints": list(self.thermal_joints),
             "units": {"cycle_time": "s", "torque": "N m"},
         }
 
