@@ -132,6 +132,10 @@ def min_energy(
     return res
 
 
+#: An RMS within this fraction of its bound counts as binding (quadrature difference).
+THERMAL_TOLERANCE = 0.03
+
+
 @dataclass(frozen=True)
 class Throughput:
     """Peak-limited and sustained (thermal) rates of one repeated cycle.
@@ -169,13 +173,14 @@ class Throughput:
 
     @property
     def thermal_joints(self) -> tuple[int, ...]:
-        """1-based joints whose RMS bound binds in the sustained plan (within 1 %: the bound
-        is on the nodes' trapezoidal rule, the RMS here on 4001 samples); () when the
-        peak-limited cycle is sustainable already."""
+        """1-based joints whose RMS bound binds in the sustained plan, within
+        :data:`THERMAL_TOLERANCE` (the bound is on the nodes' trapezoidal rule, the RMS here
+        on 4001 samples: they differ by ~1.3 % at 20 nodes per leg, ~0.4 % at 40); () when
+        the peak-limited cycle is sustainable already."""
         if (self.rms_peak <= self.continuous_torque).all():
             return ()
         use = self.rms_sustained / self.continuous_torque
-        return tuple(int(j) + 1 for j in np.flatnonzero(use >= 0.99))
+        return tuple(int(j) + 1 for j in np.flatnonzero(use >= 1 - THERMAL_TOLERANCE))
 
     def summary(self) -> dict[str, Any]:
         """Plain JSON: the headline figures."""

@@ -807,7 +807,16 @@ def _solve(
     prob.initialise(guesses)
     duals = None
     state = getattr(warm_start, "_ocp_state", None)
-    if state is not None and state["nodes"] == nodes and state["legs"] == len(cycle.legs):
+    shape = (
+        nodes,
+        len(cycle.legs),
+        objective,
+        fixed_time is not None,
+        rms_limit is not None,
+        limits.knee_speed is None,
+        gate is None,
+    )
+    if state is not None and state["shape"] == shape:
         # a previous optimum of this problem's shape: its refinement points, primal and dual
         refine, refine_gate = dict(state["refine"]), dict(state["refine_gate"])
         prob.add_points(refine, refine_gate)
@@ -827,7 +836,8 @@ def _solve(
             raise _diagnose(robot, cycle, limits, gate, nodes, model, guesses, **kw)
         guesses = prob.values(sol)
         new, new_gate = _violations(robot, prob, guesses, model)
-        if not new and not new_gate:
+        converged = not new and not new_gate
+        if converged or _round == MAX_REFINE:
             break
         for j, pts in new.items():
             refine[j] = sorted(set(refine.get(j, [])) | set(pts))
@@ -853,13 +863,15 @@ def _solve(
             "gate": sum(len(v) for v in refine_gate.values()),
         },
         "ipopt_iterations": iterations,
+        # False: after MAX_REFINE rounds some point between nodes still exceeds a limit by
+        # more than REFINE_TOLERANCE (or undercuts the gate by GATE_TOLERANCE)
+        "refinement_converged": converged,
     }
     if fixed_time is not None:
         settings["fixed_time"] = fixed_time
     res = _result(prob, sol, stats, robot, cycle, limits, model, method, solve_time, settings)
     res._ocp_state = {  # lets a later solve of the same shape start from this optimum
-        "nodes": nodes,
-        "legs": len(cycle.legs),
+        "shape": shape,
         "refine": refine,
         "refine_gate": refine_gate,
         "x": np.asarray(sol.value(prob.opti.x)).ravel(),
