@@ -51,7 +51,7 @@ def test_optimum_within_limits_10x_finer(robot, limits, paper):
     for factor in (10, 13):  # 13x: points the refinement between nodes never looks at
         t, m = _fine(res, factor)
         tau = robot.model("complete").inverse_dynamics(
-            m["chi"], m["theta"], m["dtheta"], m["ddtheta"]
+            m["theta"], m["dtheta"], m["ddtheta"], chi=m["chi"]
         )
         use_t, use_w = limits.usage(m["dtheta"], tau)
         assert use_t.max() <= 1 + 1e-3, use_t.max()
@@ -69,7 +69,7 @@ def test_optimum_torques_match_numeric_pinocchio(robot, paper):
     for k in idx:
         ref = comp.inverse_dynamics(m["theta"][k], m["dtheta"][k], m["ddtheta"][k], chi=m["chi"][k])
         ours = robot.model("complete").inverse_dynamics(
-            m["chi"][k], m["theta"][k], m["dtheta"][k], m["ddtheta"][k]
+            m["theta"][k], m["dtheta"][k], m["ddtheta"][k], chi=m["chi"][k]
         )
         np.testing.assert_allclose(ours, ref, rtol=1e-6, atol=1e-6 * 100)
 
@@ -125,7 +125,9 @@ def test_free_path_at_least_5_percent_shorter_than_topp_adept(robot, limits):
     res = solve_ocp(robot, path, limits, warm_start=topp, nodes=NODES)
     assert res.cycle_time <= 0.95 * topp.cycle_time, (res.cycle_time, topp.cycle_time)
     _, m = _fine(res)
-    tau = robot.model("complete").inverse_dynamics(m["chi"], m["theta"], m["dtheta"], m["ddtheta"])
+    tau = robot.model("complete").inverse_dynamics(
+        m["theta"], m["dtheta"], m["ddtheta"], chi=m["chi"]
+    )
     assert limits.usage(m["dtheta"], tau)[0].max() <= 1 + 1e-3
     np.testing.assert_allclose(res.chi[[0, -1]], path(np.array([0.0, 1.0])), atol=1e-9)
     assert any(b["limit"] == "gate" for b in res.binding)  # it hugs the block
@@ -150,7 +152,7 @@ def test_cold_matches_warm(robot, limits, paper):
 def test_gravity_above_limit_is_named(robot, paper):
     path, _, _ = paper
     theta = robot.inverse_kinematics(path(np.array([0.0])))
-    G = np.abs(robot.model("complete").gravity(path(np.array([0.0])), theta)).max()
+    G = np.abs(robot.model("complete").gravity(theta, chi=path(np.array([0.0])))).max()
     lim = Limits(np.full(4, 0.5 * G), np.full(4, 30.0))
     with pytest.raises(OcpInfeasibleError, match="peak torque of joint") as exc:
         solve_ocp(robot, path, lim, nodes=NODES)
@@ -188,7 +190,9 @@ def test_min_energy_beats_scaled_topp(robot, limits, paper):
     e_topp = motion_energy(robot, topp, duration=T)
     assert e_opt < e_topp, (e_opt, e_topp)
     _, m = _fine(res)
-    tau = robot.model("complete").inverse_dynamics(m["chi"], m["theta"], m["dtheta"], m["ddtheta"])
+    tau = robot.model("complete").inverse_dynamics(
+        m["theta"], m["dtheta"], m["ddtheta"], chi=m["chi"]
+    )
     assert limits.usage(m["dtheta"], tau)[0].max() <= 1 + 1e-3
 
 
