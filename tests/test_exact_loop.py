@@ -19,11 +19,13 @@ Oracles and tolerances:
 from __future__ import annotations
 
 import json
+import uuid
 import warnings
 
 import numpy as np
 import pytest
 
+import par4_pino._source as source_mod
 import par4_pino.models as models_mod
 from par4_pino import Robot, simulate
 from par4_pino.cli import main
@@ -168,6 +170,10 @@ def test_without_the_generator_the_complete_plant_is_the_numeric_one(params, tmp
     plant is the Pinocchio plant (the same physics), and the compiled engine says why not."""
     monkeypatch.setattr(models_mod, "_numeric_warned", set())
     monkeypatch.setenv("CXX", str(tmp_path / "no-such-c++"))
+    # sources never seen by the cache: the exact model must be generated (a warm source key
+    # would load the compiled one without the generator)
+    cold = f"cold {uuid.uuid4()}"
+    monkeypatch.setattr(source_mod, "package_digest", lambda root=None: cold)
     robot = Robot(params)
     short = robot.trajectory(duration=0.05)
     with warnings.catch_warnings(record=True) as caught:
