@@ -17,9 +17,30 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import IO, Any
 
-__all__ = ["LineProgress", "is_terminal", "progress_bar"]
+__all__ = ["LineProgress", "is_terminal", "progress_bar", "quiet", "silenced"]
+
+_QUIET: ContextVar[bool] = ContextVar("par4_quiet", default=False)
+
+
+def silenced() -> bool:
+    """Whether progress is silenced here (``par4 --quiet``, :func:`quiet`)."""
+    return _QUIET.get()
+
+
+@contextmanager
+def quiet(enabled: bool = True) -> Iterator[None]:
+    """Silence the package's progress displays (the build progress of the compiled model)
+    in this context while the block runs (``par4 --quiet``)."""
+    token = _QUIET.set(bool(enabled) or _QUIET.get())
+    try:
+        yield
+    finally:
+        _QUIET.reset(token)
 
 
 def is_terminal(stream: IO[str]) -> bool:

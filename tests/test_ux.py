@@ -655,3 +655,12 @@ def test_optimize_config_reaches_the_objective(tmp_path, capsys):
     resolved = load_run_config(Path(f"{out}.settings.toml"), "optimize")
     assert resolved["bats"] == 3 and resolved["torque_limit"] == 90.0
     assert resolved["duration"] == 0.2 and resolved["objective"] == "max_after"
+
+
+def test_quiet_silences_build_progress(capfd):
+    from par4_pino._progress import quiet
+    from par4_pino.codegen.toolchain import progress
+
+    with quiet(), progress("par4_pino: compiling z"):
+        pass
+    assert capfd.readouterr().err == ""

@@ -15,6 +15,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from par4_pino._progress import quiet
 from par4_pino._version import __version__
 from par4_pino.cli._core import PROG, REGISTRY, Context, Parser, UsageError, command
 from par4_pino.errors import Par4Error
@@ -125,7 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.debug:
             warnings.showwarning = _warning_line
         try:
-            status = args._run(args, ctx)
+            with quiet(args.quiet):  # --quiet: no build progress either
+                status = args._run(args, ctx)
             if not status:
                 ctx.check_notes()  # exit 0 only if every number said is finite
             ctx.stdout.flush()

@@ -155,7 +155,9 @@ def progress(label: str, enabled: bool = True, *, delay: float = 0.0) -> Iterato
     build that turns out quick says nothing). (No tqdm: this package depends on casadi,
     numpy and the standard library.)
     """
-    if not enabled:
+    from par4_pino._progress import silenced
+
+    if not enabled or silenced():
         yield
         return
     stream = sys.stderr
