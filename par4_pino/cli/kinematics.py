@@ -47,6 +47,8 @@ PARAMETER_UNITS: dict[str, str] = {
     "platform.shaft_inertia": "kg m^2",
     "platform.shaft_length": "m",
     "gravity": "m/s^2",
+    "interference.min_gap": "m",
+    "interference.screw_travel": "m",
 }
 
 #: Optional extras whose packages ``par4 info`` reports too.
@@ -69,6 +71,11 @@ def parameter_table(params: Any) -> list[dict[str, Any]]:
                 rows.append({"name": name, "value": value, "unit": PARAMETER_UNITS.get(name)})
 
     walk(params, "")
+    if getattr(params, "interference", False) is None:  # the defaults, derived: show them
+        rows = [r for r in rows if r["name"] != "interference"]
+        for name, value in zip(("min_gap", "screw_travel"), params.gap_limits):
+            key = f"interference.{name}"
+            rows.append({"name": key, "value": value, "unit": PARAMETER_UNITS[key]})
     return rows
 
 
