@@ -64,6 +64,8 @@ PARAMETER_UNITS: dict[str, str] = {
     "actuators.rotor_inertia": "kg m^2",
     "payload.mass": "kg",
     "payload.inertia_zz": "kg m^2",
+    "interference.min_gap": "m",
+    "interference.screw_travel": "m",
 }
 
 #: Optional extras whose packages ``par4 info`` reports too.
@@ -86,6 +88,11 @@ def parameter_table(params: Any) -> list[dict[str, Any]]:
                 rows.append({"name": name, "value": value, "unit": PARAMETER_UNITS.get(name)})
 
     walk(params, "")
+    if getattr(params, "interference", False) is None:  # the defaults, derived: show them
+        rows = [r for r in rows if r["name"] != "interference"]
+        for name, value in zip(("min_gap", "screw_travel"), params.gap_limits):
+            key = f"interference.{name}"
+            rows.append({"name": key, "value": value, "unit": PARAMETER_UNITS[key]})
     return rows
 
 
