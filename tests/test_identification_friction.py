@@ -171,12 +171,19 @@ def test_mujoco_validation_cycle_at_least_5x_better_than_nominal(
     assert v["coverage"]["fraction_inside"] == 1.0, v["coverage"]
     std = np.asarray(v["prediction_std_rms"])
     assert np.all(std > 0) and np.all(std < NOISE.tau)  # the parameters' share, not the noise
-    # every prediction carries its uncertainty: on the noise-free cycle the model's error
-    # stays within a few of its σ where the σ is not swamped by the unmodelled reversals
+    # the issue's case: noise-free validation on the cycle (there 4.5x): measured 24-48x,
+    # 0.014-0.025 N m RMS. Every prediction carries its σ from the covariance: the
+    # parameters' share only; the unmodelled stick at reversals exceeds it (measured:
+    # |e| <= 3σ on 40-71 % of the samples, max |e| 0.1-0.27 N m at reversals)
     clean = estimate_states(mujoco_data[1].clean)
     chi = robot.forward_kinematics(clean.theta)
     pred = model.predict(chi, clean.theta, clean.dtheta, clean.ddtheta, with_std=True)
     assert pred.std.shape == pred.tau.shape and np.all(np.isfinite(pred.std))
+    args = (chi, clean.theta, clean.dtheta, clean.ddtheta)
+    nominal = clean.tau - robot.model("simplified").inverse_dynamics(*args)
+    rms = np.sqrt(np.mean((clean.tau - pred.tau) ** 2, axis=0))
+    assert np.all(np.sqrt(np.mean(nominal**2, axis=0)) >= 5 * rms), rms
+    assert np.all(np.mean(np.abs(clean.tau - pred.tau) <= 3 * pred.std, axis=0) >= 0.25)
     assert np.array_equal(
         pred.tau, model.inverse_dynamics(chi, clean.theta, clean.dtheta, clean.ddtheta)
     )
