@@ -627,6 +627,9 @@ def _summary(ident):
             yield "against the plant along the noise-free cycle [N m]:"
             yield f"  identified           {fmt_vec(me['rms_identified'], '9.4g')}"
             yield f"  simplified           {fmt_vec(me['rms_simplified'], '9.4g')}"
+    from par4_pino.identification.fit import base_units
+
     yield "base parameter (independent one; * absorbs others: see the JSON) value ± sigma"
-    for sym, b, s, n in zip(ident.base.symbols, ident.beta, ident.sigma, ident.nominal):
-        yield f"  {sym:<22} {b:+.5e} ± {s:.2e}  (nominal {n:+.5e})"
+    units = base_units(ident.base)
+    for sym, u, b, s, n in zip(ident.base.symbols, units, ident.beta, ident.sigma, ident.nominal):
+        yield f"  {sym:<22} {b:+.5e} ± {s:.2e} {u:<6} (nominal {n:+.5e})"

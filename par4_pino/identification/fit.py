@@ -48,6 +48,7 @@ from .data import (
 )
 from .errors import DataError, PoorFitError, UnexcitedDataError
 from .friction import FrictionModel
+from .parameters import UNITS
 from .regressor import ParametricDynamics, dynamics_of
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -232,6 +233,12 @@ class IdentifiedModel:
         Y = self.regressor(chi, theta, dtheta, ddtheta)
         var = np.einsum("...jq,qp,...jp->...j", Y, self.covariance, Y)
         return Prediction(tau, np.sqrt(np.clip(var, 0.0, None)))
+
+
+def base_units(base: BaseParameters) -> tuple[str, ...]:
+    """The unit of each base parameter: its independent parameter's (kg, kg m, kg m²; the
+    parameters it absorbs enter with coefficients of the matching length powers)."""
+    return tuple(UNITS[base.parameters.names[int(k)].rsplit(".", 1)[1]] for k in base.independent)
 
 
 def state_ranges(chi, theta, dtheta) -> dict[str, Any]:
@@ -433,13 +440,19 @@ class Identification:
             {
                 "name": name,
                 "symbol": sym,
+                "unit": unit,
                 "value": float(b),
                 "sigma": float(s),
                 "relative_sigma_percent": float(100 * s / abs(b)) if b != 0 else None,
                 "nominal": float(n),
             }
-            for name, sym, b, s, n in zip(
-                self.base.names, self.base.symbols, self.beta, self.sigma, self.nominal
+            for name, sym, unit, b, s, n in zip(
+                self.base.names,
+                self.base.symbols,
+                base_units(self.base),
+                self.beta,
+                self.sigma,
+                self.nominal,
             )
         ]
         fr = self.friction
@@ -468,8 +481,8 @@ class Identification:
             "base_parameters": rows,
             "beta": self.beta.tolist(),
             "sigma": self.sigma.tolist(),
-            "units": "kg, kg m, kg m^2 by kind (each base parameter sums one kind's terms "
-            "times lengths: see structure.names)",
+            "units": "each base parameter's unit is its row's (kg, kg m, kg m^2); friction: "
+            "N m and N m s/rad",
             "friction": friction,
             "covariance": None if self.covariance is None else self.covariance.tolist(),
             "condition_number": self.cond,
