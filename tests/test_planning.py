@@ -146,6 +146,7 @@ def test_missing_waypoint_file(tmp_path):
     assert isinstance(info.value, FileNotFoundError)
 
 
+@pytest.mark.slow
 def test_unreachable_waypoint_names_its_row(robot, tmp_path):
     f = tmp_path / "far.csv"
     f.write_text("t,x,y,z,phi\n0,0,0,-0.45,0\n1,0.05,0,-0.45,0\n2,0.9,0,-0.45,0\n")
@@ -200,6 +201,7 @@ def test_limits_from_robot_fallback_and_envelope(robot):
     assert np.allclose(env.torque_limit(w), [[100, 100, 100, 50], [0, 0, 50, 100]])
 
 
+@pytest.mark.slow
 def test_gravity_alone_exceeding_the_limit_is_refused(robot):
     weak = Limits(np.full(4, 1.0), np.full(4, 30.0))  # |G| ~ 2.9 N m on the path
     with pytest.raises(LimitError, match="gravity alone") as info:
@@ -238,6 +240,7 @@ def test_coefficients_give_the_inverse_dynamics(robot):
     assert np.abs(fd - cf.theta_s).max() < 1e-6 * np.abs(cf.theta_s).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cycle", ["paper", "adept"])
 def test_the_two_topp_methods_agree(plans, cycle):
     ra, nlp = plans[cycle, "topp"], plans[cycle, "topp-ipopt"]
@@ -261,22 +264,25 @@ def test_toppra_own_interpolation_scheme_is_close(robot):
     assert cert.cycle_time > two.cycle_time and max(cert.settings["torque_tightening"]) > 1
 
 
+@pytest.mark.slow
 def test_topp_is_shorter_than_the_scaled_law(plans):
     # bang-bang against a smooth polynomial: 2 sqrt(D/a) vs sqrt(7.5 D/a) for a double
-    # integrator (27 %). Measured: 24.4 % on the paper's path (gravity and the lift bump
-    # take some), 54 % on the Adept cycle (the polynomial law wastes the straight runs).
-    for cycle, gain in (("paper", 0.20), ("adept", 0.25)):
+    # integrator (27 %). Measured: 26.2 % on the paper's path, 54 % on the Adept cycle (one
+    # polynomial per leg over the arc length: it crawls through the 25 mm verticals too)
+    for cycle, gain in (("paper", 0.25), ("adept", 0.25)):
         t_topp = plans[cycle, "topp"].cycle_time
         t_scaled = plans[cycle, "scaled"].cycle_time
         assert t_topp < (1 - gain) * t_scaled, cycle
 
 
+@pytest.mark.slow
 def test_probe_figures(plans):
     # issue 20's probe: ~0.10 s (TOPP) and ~0.14 s (scaled) on the paper's path, 100 N m
     assert plans["paper", "topp"].cycle_time == pytest.approx(0.10, rel=0.1)
     assert plans["paper", "scaled"].cycle_time == pytest.approx(0.14, rel=0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cycle", ["paper", "adept"])
 @pytest.mark.parametrize("method", ["scaled", "topp", "topp-ipopt"])
 def test_plans_keep_their_limits_resampled_finely(robot, plans, cycle, method):
@@ -317,6 +323,7 @@ def test_scaled_law_at_half_a_second_is_the_papers_trajectory(robot):
         assert np.abs(a - b).max() < 1e-8 * max(1.0, np.abs(b).max()), name
 
 
+@pytest.mark.slow
 def test_scaled_law_is_exactly_the_shortest(robot, plans):
     res = plans["paper", "scaled"]
     piece = res.law.pieces[0]
@@ -357,6 +364,7 @@ def test_speed_and_envelope_limits(robot):
     assert np.abs(tr.dtheta).max() <= 5.0 * (1 + TORQUE_RTOL)
 
 
+@pytest.mark.slow
 def test_margin_and_dwell(robot, plans):
     full = plans["paper", "topp"]
     lim = Limits.from_robot(robot, margin=0.8)
@@ -376,6 +384,7 @@ def test_result_summary_and_robot_entry_point(robot):
     assert d["binding"] and {"joint", "limit", "s", "t"} <= set(d["binding"][0])
 
 
+@pytest.mark.slow
 def test_a_speed_bound_plan_takes_the_joint_travel_over_the_speed(robot):
     # at rest, gravity is within the limits (else LimitError), so a fixed path is always
     # feasible slowly; with a low speed limit the cycle is the joint travel over the speed:
@@ -387,3 +396,36 @@ def test_a_speed_bound_plan_takes_the_joint_travel_over_the_speed(robot):
     travel = np.abs(th_s).max(axis=1)  # the fastest joint sets the pace at each s
     bound = np.trapezoid(travel, s) / 0.5
     assert bound <= res.cycle_time <= 1.02 * bound
+
+
+@pytest.mark.slow
+def test_topp_rides_under_its_limit_curve_at_the_torque_limit(robot, plans):
+    # the classic picture: the time-optimal sdot(s) never exceeds the maximum-velocity
+    # curve (largest sdot at which some sddot keeps every torque in its limit; an LP per
+    # point, independent of TOPP-RA's reachability sets); on the paper's path it stays well
+    # under it (0.59 of it at most), bang-bang: some joint at its torque limit all along
+    from par4_pino.analysis.cycle_time import limit_curve, phase_plane_figure
+
+    res = plans["paper", "topp"]
+    inner = slice(1, -1)
+    curve = limit_curve(robot, res.path, res.limits, res.s[inner])
+    assert (res.sdot[inner] <= curve * (1 + 1e-6)).all()
+    use = res.limits.usage(res.dtheta, res.tau)[0].max(axis=1)
+    assert np.mean(use > 0.99) > 0.95
+    fig = phase_plane_figure(res, n=60)
+    assert fig.axes and fig.axes[0].get_xlabel() == "path parameter s"
+
+
+def test_limits_from_the_actuators_section():
+    from dataclasses import replace
+
+    from par4_pino.params import ActuatorParameters, load_robot
+    from par4_pino.robot import Robot
+
+    act = ActuatorParameters(peak_torque=80.0, max_speed=(20, 21, 22, 23), knee_speed=10.0)
+    robot = Robot(replace(load_robot(), actuators=act))  # nothing compiles until used
+    lim = Limits.from_robot(robot, margin=0.5)
+    assert np.allclose(lim.torque, 40) and np.allclose(lim.speed, [10, 10.5, 11, 11.5])
+    # the envelope at the joint speeds agrees with the parameters' own torque_limit
+    w = np.array([[0.0, 8.0, 12.0, 19.0], [5.0, 10.0, 15.0, 30.0]])
+    assert np.allclose(Limits.from_robot(robot).torque_limit(w), act.torque_limit(w))
