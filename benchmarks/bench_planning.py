@@ -40,6 +40,31 @@ TARGET_MS = 50.0
 OCP_ROWS: list = []
 
 
+def _ocp_row(warm_start: bool):
+    """The free-path OCP (40 nodes per leg), cold or warm-started from TOPP's plan: one
+    solve's wall time (its per-node library loaded first; see bench_ocp.py for CPU times
+    and the re-solve from an optimum)."""
+
+    def row(robot, path, lim, topp):
+        import time
+
+        from par4_pino.planning._ocp_model import node_function
+        from par4_pino.planning.ocp import solve_ocp
+
+        node_function(robot)
+        t0 = time.perf_counter()
+        res = solve_ocp(robot, path, lim, warm_start=topp if warm_start else None)
+        t = time.perf_counter() - t0
+        how = "warm" if warm_start else "cold"
+        gain = 1 - res.cycle_time / topp.cycle_time
+        return f"OCP {how} (T {res.cycle_time:.4f} s, -{gain:.1%})", t
+
+    return row
+
+
+OCP_ROWS += [_ocp_row(False), _ocp_row(True)]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=5)

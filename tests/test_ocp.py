@@ -236,3 +236,23 @@ def test_resolve_from_optimum_matches_cold(robot, paper):
     assert warm.cycle_time == pytest.approx(cold.cycle_time, rel=1e-4)
     assert sum(warm.settings["ipopt_iterations"]) < sum(cold.settings["ipopt_iterations"])
     assert warm.cycle_time > res.cycle_time
+
+
+def test_node_function_compiled_matches_symbolic(robot):
+    """The compiled per-node function (loaded through its quick index) and its compiled
+    Jacobian equal the symbolic ones at a random task-space state (1e-9 relative)."""
+    import casadi as ca
+
+    from par4_pino.planning._ocp_model import _symbolic, node_function
+
+    rng = np.random.default_rng(7)
+    chi = np.array([0.05, -0.02, -0.44, 1.0]) + 0.01 * rng.standard_normal(4)
+    dchi, ddchi = rng.standard_normal(4), 10 * rng.standard_normal(4)
+    sym, comp = _symbolic(robot, "complete"), node_function(robot)
+    np.testing.assert_allclose(
+        np.array(comp(chi, dchi, ddchi)), np.array(sym(chi, dchi, ddchi)), rtol=1e-9, atol=1e-9
+    )
+    x = ca.MX.sym("x", 12)
+    jac = [ca.Function("j", [x], [ca.jacobian(f(x[:4], x[4:8], x[8:]), x)]) for f in (sym, comp)]
+    z = np.concatenate([chi, dchi, ddchi])
+    np.testing.assert_allclose(np.array(jac[1](z)), np.array(jac[0](z)), rtol=1e-9, atol=1e-8)

@@ -11,6 +11,7 @@ differences anywhere).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -56,6 +57,53 @@ def node_function(robot: Any, model: str = "complete") -> ca.Function:
     if not getattr(robot, "_compiled", True):
         cache[model] = fn
         return fn
+    out = _load_indexed(fn, robot, model)
+    if out is None:
+        out = _compile(fn, robot, model)
+    cache[model] = out
+    return out
+
+
+def _index_path(fn: ca.Function, robot: Any, model: str):
+    """Where the quick index of this node function's library lives: keyed by the function
+    itself (its derivatives follow from it), so that a process need not rebuild the
+    symbolic Hessian (~15 s) only to find the compiled library."""
+    import json
+
+    from ..codegen.cache import cache_directory
+    from ..codegen.library import digest
+
+    key = digest([ca.__version__, json.dumps(list(_FLAGS)), fn.serialize()])
+    name = f"par4_ocp_{robot.params.fingerprint()}_{model}"
+    return cache_directory(robot._cache_dir) / f"{name}-{key}.index.json"
+
+
+def _load_indexed(fn: ca.Function, robot: Any, model: str) -> ca.Function | None:
+    """The compiled node function through its index, or None (no index, or the library
+    it names is missing, changed or does not match ``fn``'s interface)."""
+    import hashlib
+    import json
+
+    try:
+        index = _index_path(fn, robot, model)
+        meta = json.loads(index.read_text())
+        so = Path(meta["path"])
+        if hashlib.sha256(so.read_bytes()).hexdigest() != meta["sha256"]:
+            return None
+        out = ca.external(NODE_FUNCTION, str(so))
+    except (OSError, ValueError, KeyError, RuntimeError):
+        return None
+    same = (out.name_in(), out.name_out()) == (fn.name_in(), fn.name_out()) and all(
+        out.sparsity_in(i) == fn.sparsity_in(i) for i in range(fn.n_in())
+    )
+    return out if same and out.sparsity_out(0) == fn.sparsity_out(0) else None
+
+
+def _compile(fn: ca.Function, robot: Any, model: str) -> ca.Function:
+    import hashlib
+    import json
+    import os
+
     from ..codegen import compile_functions
 
     jac = _renamed(fn.jacobian(), "jac_" + NODE_FUNCTION)
@@ -67,7 +115,15 @@ def node_function(robot: Any, model: str = "complete") -> ca.Function:
         flags=_FLAGS,
     )
     out = lib[NODE_FUNCTION]
-    cache[model] = out
+    if lib.compiled and lib.path is not None:
+        try:  # the quick index (atomic: a reader sees the old file or the new one)
+            index = _index_path(fn, robot, model)
+            sha = hashlib.sha256(Path(lib.path).read_bytes()).hexdigest()
+            tmp = index.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps({"path": str(lib.path), "sha256": sha}))
+            os.replace(tmp, index)
+        except OSError:
+            pass
     return out
 
 
