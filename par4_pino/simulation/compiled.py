@@ -20,11 +20,12 @@ import casadi as ca
 import numpy as np
 
 from ..codegen import compile_functions, symbolic_library
-from ..control import Reference, saturate, uncertainty
+from ..control import Reference
 from ..control.controllers import model_label
 from ..kinematics.modes import mode_codes
+from .period import control_period
 from .spine import ClosedLoop, register_engine
-from .variations import actuate, measure, split_vector, varied_step
+from .variations import varied_step
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
@@ -120,45 +121,42 @@ class CompiledLoop:
 
     def _build(self) -> ca.Function:
         loop = self.loop
-        lay, s, robot, ctrl = loop.layout, loop.settings, loop.robot, loop.controller
+        lay, robot, ctrl = loop.layout, loop.robot, loop.controller
         varied = loop.variation is not None
         x = ca.SX.sym("x", lay.state.size)
         r = ca.SX.sym("r", lay.reference.size)
         w = ca.SX.sym("w", lay.n_parameters)
         v = ca.SX.sym("v", lay.n_variation)
-        xs, rs = lay.state.split(x), lay.reference.split(r)
-        theta, dtheta, chi = xs["theta"], xs["dtheta"], xs["chi"]
-        ref = Reference(rs["theta"], rs["dtheta"], rs["ddtheta"], rs["tau"])
-        seen, rate, seen_chi = theta, dtheta, chi
-        if varied:
-            var = split_vector(v, robot.params.n_limbs)
-            differenced = loop.variation.differenced_velocity
-            seen, rate = measure(
-                theta, dtheta, xs["measured"], var["encoder_resolution"], loop.dt, differenced
-            )
-            # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
-            seen_chi = robot.kinematic_model.fk_newton(chi, seen, 1)[0]
-        dynamics = None
-        if ctrl.needs_model:
-            model = robot.symbolic_model(ctrl.model)
+        xs = lay.state.split(x)
+        ref = Reference(*lay.reference.split(r).values())
+        model = robot.symbolic_model(ctrl.model) if ctrl.needs_model else None
 
-            def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
-                return model.terms(seen_chi, th, dth)
+        def control(seen, rate, ref):
+            seen_chi = xs["chi"]
+            if varied:  # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
+                seen_chi = robot.kinematic_model.fk_newton(xs["chi"], seen, 1)[0]
+            dynamics = None
+            if model is not None:
 
-        cmd = ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
-        tau = saturate(cmd.tau, s.torque_limit)
-        f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
+                def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
+                    return model.terms(seen_chi, th, dth)
+
+            return ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
+
         if varied:
-            tau = actuate(tau, xs["actuator"], var["torque_time_constant"], loop.dt)
-            th, dth, c, drift = varied_step(robot, loop.plant)(
-                chi, theta, dtheta, tau - f, loop.dt, v
-            )
-            x_next = ca.vertcat(th, dth, c, seen, tau)
+            plant = varied_step(robot, loop.plant)
+
+            def step(chi, theta, dtheta, tau):
+                return plant(chi, theta, dtheta, tau, loop.dt, v)
         else:
-            step = loop.plant_kind.symbolic_step(robot)
-            th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
-            x_next = ca.vertcat(th, dth, c)
-        y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, drift)
+            plant = loop.plant_kind.symbolic_step(robot)
+
+            def step(chi, theta, dtheta, tau):
+                return plant(chi, theta, dtheta, tau, loop.dt)
+
+        x_next, out = control_period(loop, xs, ref, control=control, step=step, variation=v)
+        x_next = ca.vertcat(*(x_next[k] for k in lay.state))
+        y = ca.vertcat(*(out[k] for k in lay.outputs))
         assert y.numel() == lay.outputs.size
         ins, names = [x, r, w], ["x0", "reference", "parameters"]
         if varied:

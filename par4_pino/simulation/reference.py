@@ -13,9 +13,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..control import Reference, saturate, uncertainty
+from ..control import Reference
+from .period import control_period
 from .spine import ClosedLoop, register_engine
-from .variations import VariedPlant, actuate, measure, split_vector
+from .variations import VariedPlant
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control import Dynamics
@@ -60,46 +61,45 @@ def run_reference(
     """
     p = loop.parameters(parameters)
     ctrl = loop.controller if parameters is None else loop.controller.with_parameters(p)
-    x0, tr, s = loop.initial_state, loop.trajectory, loop.settings
+    x0 = loop.initial_state
     v = loop.variation_vector(variation)
     if loop.variation is None:
         plant = loop.plant_kind.start(loop.robot, x0.theta, x0.dtheta, x0.chi)
     else:
         plant = VariedPlant(loop.robot, loop.plant, v, x0.theta, x0.dtheta, x0.chi)
-        var = split_vector(v, len(x0.theta))
-        memory = loop.layout.state.split(loop.initial_vector(v))
-        measured, applied = memory["measured"], memory["actuator"]
+    x = loop.layout.state.split(loop.initial_vector(v))
     dynamics = online_dynamics(loop) if ctrl.needs_model else None
-    n, dt, tau_d = loop.n_samples, loop.dt, loop.tau_d
-    names = ("theta", "dtheta", *(k for k in loop.layout.outputs if k != "drift"))
-    out = {k: np.empty_like(tr.theta) for k in names}
+    n, dt, lay = loop.n_samples, loop.dt, loop.layout
+    names = ("theta", "dtheta", *(k for k in lay.outputs if k != "drift"))
+    out = {k: np.empty((n, len(x0.theta))) for k in names}
     ctrl_time = 0.0
-    for k in range(n):
-        theta, dtheta = plant.theta, plant.dtheta
-        seen, rate = theta, dtheta
-        if loop.variation is not None:
-            seen, rate = measure(
-                theta,
-                dtheta,
-                measured,
-                var["encoder_resolution"],
-                dt,
-                loop.variation.differenced_velocity,
-            )
-        ref = Reference(tr.theta[k], tr.dtheta[k], tr.ddtheta[k], tau_d[k])
+
+    def control(seen, rate, ref):
+        nonlocal ctrl_time
         t0 = time.perf_counter()
         cmd = ctrl.control(seen, rate, ref, dynamics=dynamics)
         ctrl_time += time.perf_counter() - t0
-        tau = saturate(cmd.tau, s.torque_limit)
-        if loop.variation is not None:
-            tau = applied = actuate(tau, applied, var["torque_time_constant"], dt)
-            measured = seen
-        f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
-        for key, val in zip(names, (theta, dtheta, tau, cmd.tau, f, cmd.kp, cmd.kd)):
-            out[key][k] = val
-        if k + 1 < n:
-            plant.step(tau - f, dt)
-            loop.check_modes(plant.chi, plant.theta, k + 1)
+        return cmd
+
+    def step(chi, theta, dtheta, tau):  # the plant object raises DriftError itself
+        plant.step(tau, dt)
+        return plant.theta, plant.dtheta, plant.chi, 0.0
+
+    def hold(chi, theta, dtheta, tau):  # after the last sample: no step
+        return theta, dtheta, chi, 0.0
+
+    refs = loop.reference
+    for k in range(n):
+        last = k + 1 == n
+        ref = Reference(*lay.reference.split(refs[k]).values())
+        x_next, y = control_period(
+            loop, x, ref, control=control, step=hold if last else step, variation=v
+        )
+        for key in names:
+            out[key][k] = x[key] if key in x else y[key]
+        if not last:
+            loop.check_modes(x_next["chi"], x_next["theta"], k + 1)
+        x = x_next
     return loop.result(
         out,
         parameters=p,
