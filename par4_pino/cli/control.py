@@ -51,7 +51,13 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     for flag, metavar, default, text in (
         ("--duration", "S", spec.duration, "cycle time T [s]"),
         ("--initial-error", "RAD", s.initial_offset, "θ(0) = θ_d(0) − this, every joint [rad]"),
-        ("--torque-limit", "NM", s.torque_limit, "saturation of every joint [N m]"),
+        (
+            "--torque-limit",
+            "NM",
+            s.torque_limit,
+            "flat saturation of every joint [N m] (default: the robot's [actuators] peak "
+            "torque, at its torque-speed envelope if a knee speed is set)",
+        ),
         ("--uncertainty", "NM", s.uncertainty, "a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off"),
     ):
         p.add_argument(flag, type=finite_float, metavar=metavar, default=default, help=text)

@@ -68,6 +68,7 @@ def _structure(loop: ClosedLoop) -> str:
         "plant": loop.plant,
         "robot": loop.robot.params.fingerprint(),
         "simulation": s,
+        "limits": repr(loop.torque_limits),
         "dt": loop.dt,
         "n": loop.n_samples,
         "differenced": None if loop.variation is None else loop.variation.differenced_velocity,

@@ -29,7 +29,8 @@ class Metrics:
         max_abs_error_after: max |e| for t ≥ settle_time [rad].
         convergence_time: see the module docstring [s] (NaN if never converged).
         peak_torque: max |τ| applied [N m].
-        saturation_time: time spent at the torque limit [s].
+        saturation_time: time spent at the torque limit [s]: the periods whose held torque
+            is at the limit in effect (per joint, at the envelope), at most the run's duration.
         controller_us_per_step: the controller's online computing cost per step [µs].
         band: the band used for convergence [rad].
         settle_time: start of the window of ``max_abs_error_after`` [s].
@@ -58,6 +59,7 @@ class Run(Protocol):
 
     t: np.ndarray
     tau: np.ndarray
+    dtheta: np.ndarray
     settings: dict[str, Any]
     timing: dict[str, float]
 
@@ -87,8 +89,13 @@ def compute_metrics(
     tc = convergence_times(t, e, band)
     window = t >= settle_time
     after = np.max(np.abs(e[window]), axis=0) if window.any() else np.full(e.shape[1], np.nan)
-    limit = float(result.settings.get("torque_limit", np.inf))
-    saturated = np.abs(result.tau) >= limit * (1 - 1e-12)
+    from .period import TorqueLimits
+
+    limits = TorqueLimits.from_settings(result.settings, e.shape[1])
+    # the torque of a sample is held over the period that follows it: the last sample's is
+    # never applied (N samples span N − 1 periods, the run's duration)
+    held = result.tau[:-1]
+    saturated = np.abs(held) >= limits(result.dtheta[:-1]) * (1 - 1e-12)
     return Metrics(
         mean_error=e.mean(axis=0),
         mean_abs_error=np.abs(e).mean(axis=0),

@@ -3,7 +3,8 @@ r"""One control period of the closed loop (§V, Fig. 12), written once for both 
 A sample: measure (θ_m, θ̇_m: the encoder of a plant variation), control (the controller's
 law, eqs 31–34 or CTC), saturate (Fig. 12), lag (the actuators of a plant variation), the
 uncertainty f of eq (50) at the true state, and the plant's step under τ_plant = τ − f (eq 26)
-held over the period. :func:`control_period` is written over :mod:`par4_pino._ops`: the
+held over the period. :class:`TorqueLimits` is the saturation at the actuators'
+torque-speed envelope. :func:`control_period` is written over :mod:`par4_pino._ops`: the
 reference engine runs it on numpy arrays once per sample, the compiled engine traces it on
 CasADi symbols into its ``mapaccum`` step. What differs between them is passed in: how the
 controller's online model is evaluated (``control``) and how the plant steps (``step``).
@@ -14,15 +15,20 @@ The checks on the stepped state (drift, assembly mode) are the loop's
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..control import ControlOutput, Reference, saturate, uncertainty
+import numpy as np
+
+from .._ops import backend
+from ..control import ControlOutput, Reference, uncertainty
 from .variations import actuate, measure, split_vector
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..robot import Robot
     from .spine import ClosedLoop
 
-__all__ = ["Control", "Step", "control_period"]
+__all__ = ["Control", "Step", "TorqueLimits", "control_period"]
 
 #: The controller of one sample: (θ_m, θ̇_m, reference) → its output (numpy or CasADi).
 Control = Callable[[Any, Any, Reference], ControlOutput]
@@ -67,7 +73,7 @@ def control_period(
             theta, dtheta, x["measured"], var["encoder_resolution"], dt, differenced
         )
     cmd = control(seen, rate, ref)
-    tau = saturate(cmd.tau, s.torque_limit)
+    tau = loop.torque_limits.saturate(cmd.tau, dtheta)  # at the drive's true speed
     if varied:
         tau = actuate(tau, x["actuator"], var["torque_time_constant"], dt)
     f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
@@ -78,3 +84,80 @@ def control_period(
     y = {"tau": tau, "tau_command": cmd.tau, "disturbance": f, "kp": cmd.kp, "kd": cmd.kd}
     y["drift"] = drift
     return x_next, y
+
+
+@dataclass(frozen=True)
+class TorqueLimits:
+    """The saturation block of the loop (Fig. 12) at the actuators' torque-speed envelope.
+
+    Attributes:
+        peak: the largest |τ| of each joint [N m], (n,).
+        knee_speed: joint speed up to which ``peak`` is available [rad/s], (n,), or None: a
+            flat ±peak at every speed (the paper's saturation).
+        max_speed: speed at which the envelope reaches 0 [rad/s], (n,) (with a knee only).
+
+    The envelope is evaluated at the plant's true joint speed of the sample (the drive's):
+    peak up to the knee, then falling linearly to 0 at ``max_speed``, 0 beyond
+    (:meth:`par4_pino.params.ActuatorParameters.torque_limit`). Without a knee the loop does
+    not cut the torque beyond ``max_speed``: that speed is a limit for the planner, and a
+    loop that exceeds it is reported, not silently stopped.
+    """
+
+    peak: tuple[float, ...]
+    knee_speed: tuple[float, ...] | None = None
+    max_speed: tuple[float, ...] | None = None
+
+    @classmethod
+    def of(cls, robot: Robot, override: float | None = None) -> TorqueLimits:
+        """The limits of ``robot``'s ``[actuators]``, or a flat ±``override`` on every joint
+        (``SimulationSettings.torque_limit``, ``--torque-limit``)."""
+        n = robot.params.n_limbs
+        if override is not None:
+            return cls((float(override),) * n)
+        a = robot.params.actuators
+        if a.knee_speed is None:
+            return cls(tuple(a.peak_torque))
+        return cls(tuple(a.peak_torque), tuple(a.knee_speed), tuple(a.max_speed))
+
+    def __call__(self, dtheta: Any) -> Any:
+        """The limit of each joint at joint speeds θ̇ [rad/s] (numpy (..., n) or CasADi (n,))."""
+        b = backend(dtheta)
+        peak = b.const(np.asarray(self.peak))
+        if self.knee_speed is None:
+            return peak
+        knee, top = b.const(np.asarray(self.knee_speed)), b.const(np.asarray(self.max_speed))
+        w = b.fmax(dtheta, -dtheta)  # |θ̇|, exactly
+        falling = b.fmax(peak * (top - w) / (top - knee), 0.0)
+        return b.where(w <= knee, peak, falling)
+
+    def saturate(self, tau: Any, dtheta: Any) -> Any:
+        """τ clipped to ± the limit at θ̇ (numpy or CasADi) [N m]."""
+        lim = self(dtheta)
+        return backend(tau, dtheta).clip(tau, -lim, lim)
+
+    def describe(self) -> Any:
+        """The limit as recorded with results: one number when flat and equal on every joint
+        (the paper's 100 N m), else the peaks per joint [N m]."""
+        if len(set(self.peak)) == 1:
+            return self.peak[0]
+        return list(self.peak)
+
+    def envelope(self) -> dict[str, list[float]] | None:
+        """The envelope's speeds, as recorded with results, or None (flat)."""
+        if self.knee_speed is None:
+            return None
+        return {"knee_speed": list(self.knee_speed), "max_speed": list(self.max_speed)}
+
+    @classmethod
+    def from_settings(cls, settings: Mapping[str, Any], n: int) -> TorqueLimits:
+        """The limits a result's settings record (:meth:`describe`, :meth:`envelope`);
+        a result without a limit: +inf."""
+        peak = np.broadcast_to(np.asarray(settings.get("torque_limit", np.inf), float), (n,))
+        env = settings.get("torque_envelope")
+        if not env:
+            return cls(tuple(float(x) for x in peak))
+        return cls(
+            tuple(float(x) for x in peak),
+            tuple(float(x) for x in env["knee_speed"]),
+            tuple(float(x) for x in env["max_speed"]),
+        )

@@ -10,7 +10,8 @@ engines run it and give the same numbers (tested to ≤ 1e-9 rad):
 
 Setting (defaults of :class:`SimulationSettings`): the controller samples at the
 trajectory's sample time (10⁻⁴ s) and holds its torque over the period (zero-order hold);
-the torque is saturated at ±100 N m (Fig. 12); the un-modelled uncertainty f of eq (50),
+the torque is saturated at the actuators' limits (the default robot's ±100 N m, Fig. 12);
+the un-modelled uncertainty f of eq (50),
 evaluated at the sample, acts on the plant as τ_plant = sat(τ) − f (eq 26);
 θ(0) = θ_d(0) − 0.2 rad on every joint, θ̇(0) = 0.
 """
@@ -29,6 +30,7 @@ from ..errors import AssemblyModeError, DriftError
 from ..kinematics.modes import describe_mode, first_outside
 from ..params import POSE_DOF
 from ..trajectory import PickAndPlaceSpec, Trajectory
+from .period import TorqueLimits
 from .plants import PLANTS, PlantKind, check_plant
 from .result import SimulationResult
 
@@ -73,7 +75,10 @@ class SimulationSettings:
     """The closed-loop setting of §V.
 
     Attributes:
-        torque_limit: saturation of every actuator [N m] (Fig. 12: 100).
+        torque_limit: a flat saturation ±torque_limit of every actuator [N m] (Fig. 12: 100),
+            or None (default): the robot's ``[actuators]``, per joint, at its torque-speed
+            envelope when a knee speed is set (:class:`~.period.TorqueLimits`; the default
+            robot's is the paper's flat ±100 N m).
         initial_offset: θ(0) = θ_d(0) − initial_offset [rad] (§V: 0.2).
         uncertainty: amplitude of eq (50)'s f_i = a sin θ_i − a sin θ̇_i [N m] (§V: 2); 0 off.
         velocity_uncertainty: keep eq (50)'s −a sin θ̇_i term (the paper's); False drops it,
@@ -81,7 +86,7 @@ class SimulationSettings:
             takes its place.
     """
 
-    torque_limit: float = 100.0
+    torque_limit: float | None = None
     initial_offset: float = 0.2
     uncertainty: float = 2.0
     velocity_uncertainty: bool = True
@@ -91,9 +96,11 @@ class SimulationSettings:
             if k == "velocity_uncertainty":
                 if not isinstance(v, bool):
                     raise ValueError(f"simulation setting {k} must be True or False, got {v!r}")
+            elif v is None and k == "torque_limit":
+                continue
             elif not math.isfinite(v):
                 raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
-        if self.torque_limit <= 0:
+        if self.torque_limit is not None and self.torque_limit <= 0:
             raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
 
 
@@ -265,6 +272,11 @@ class ClosedLoop:
         return float(self.trajectory.spec.dt)
 
     @cached_property
+    def torque_limits(self) -> TorqueLimits:
+        """The saturation of the loop: the setting's flat limit, or the robot's actuators."""
+        return TorqueLimits.of(self.robot, self.settings.torque_limit)
+
+    @cached_property
     def tau_d(self) -> np.ndarray:
         """The offline feedforward τ_d (eq 31) of the controller's model, (N, n) [N m];
         zero for a controller that evaluates its model online (CTC)."""
@@ -432,6 +444,8 @@ class ClosedLoop:
             plant=self.plant,
             settings={
                 **asdict(self.settings),
+                "torque_limit": self.torque_limits.describe(),
+                "torque_envelope": self.torque_limits.envelope(),
                 **varied,
                 "dt": self.dt,
                 "trajectory": asdict(tr.spec),

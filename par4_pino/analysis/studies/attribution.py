@@ -162,7 +162,11 @@ class AttributionStudy(
         if key == "bounds":
             s = SimulationSettings()
             b = min_time_bounds(
-                self.robot, tr, offset=s.initial_offset, torque_limit=s.torque_limit, band=2e-3
+                self.robot,
+                tr,
+                offset=s.initial_offset,
+                torque_limit=min(self.robot.params.actuators.peak_torque),
+                band=2e-3,
             )
             return {k: v.tolist() for k, v in b.items()}
         _, plant, label, setting = key.split("/")

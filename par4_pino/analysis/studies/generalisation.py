@@ -50,11 +50,10 @@ def random_cycles(robot, n: int, seed: int, *, max_tries: int = 100) -> list[dic
     from dataclasses import asdict
 
     from ...errors import Par4Error
-    from ...simulation import SimulationSettings
     from ...trajectory import PickAndPlaceSpec
 
     rng = np.random.default_rng(seed)
-    limit = SimulationSettings().torque_limit * FEEDFORWARD_FRACTION
+    limit = min(robot.params.actuators.peak_torque) * FEEDFORWARD_FRACTION
     out: list[dict[str, Any]] = []
     tries = 0
     while len(out) < n:
