@@ -81,7 +81,7 @@ class NumpyClosedLoop:
     # ---------------------------------------------------------------- the loop
     def run_theta(self, traj, tau_d) -> np.ndarray:
         """θ(t) of one TFFPD run, (N, 4) [rad]."""
-        s, dt, n = self.settings, float(traj.spec.dt), len(traj)
+        s, dt, n = self.settings, traj.dt, len(traj)
         theta = traj.theta[0] - s.initial_offset
         dtheta = np.zeros(4)
         chi = self.robot.forward_kinematics(theta, guess=traj.chi[0])
@@ -145,7 +145,7 @@ def main() -> None:
 
     print(environment())
     print(
-        f"TFFPD closed loop, default cycle: N = {n} samples ({n - 1} steps of {traj.spec.dt:g} s)"
+        f"TFFPD closed loop, default cycle: N = {n} samples ({n - 1} steps of {traj.dt:g} s)"
     )
     print(
         f"  agreement: numpy loop vs reference {err_np:.1e} rad, fast path vs reference "

@@ -197,7 +197,7 @@ def main() -> None:
     t_nl, c_nl, _ = wall_and_cpu(lambda: numeric.run("reference"), **slow)
     steps = len(tr.t) - 1
     print(
-        f"\nclosed loop, {c.upper()} with the exact model, {steps} steps of {tr.spec.dt:g} s "
+        f"\nclosed loop, {c.upper()} with the exact model, {steps} steps of {tr.dt:g} s "
         f"(|complete - pinocchio| = {np.abs(th_fast - th_num).max():.1e} rad; compiled engine "
         f"built in {t_build:.1f} s):"
     )

@@ -327,3 +327,67 @@ def _short(v, limit: int = 8) -> str:
     if isinstance(v, float | int):
         return f"{v:.6g}"
     return str(v)
+
+
+class InputFileNotFoundError(Par4Error, FileNotFoundError):
+    """An input file does not exist (or is not a file).
+
+    Attributes:
+        path: the file asked for.
+        what: what it should have held (``"trajectory CSV"``).
+    """
+
+    def __init__(self, path: str | os.PathLike, what: str):
+        self.path = str(path)
+        self.what = what
+        super().__init__(f"{what} {self.path}: no such file")
+
+
+class TrajectoryError(Par4Error, ValueError):
+    """A trajectory's arrays are inconsistent (shapes, times not increasing or not uniform)."""
+
+
+class TrajectoryFileError(TrajectoryError):
+    """A trajectory file cannot be read as a :class:`~par4_pino.trajectory.Trajectory`.
+
+    Attributes:
+        path: the file.
+        reason: why it was refused.
+        row: the 1-based line of the file at fault (the header is line 1), or None.
+        column: the column at fault (its header name), or None.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        reason: str,
+        *,
+        row: int | None = None,
+        column: str | None = None,
+    ):
+        self.path, self.reason, self.row, self.column = str(path), reason, row, column
+        where = "".join(
+            [f", line {row}" if row is not None else "", f", column {column!r}" if column else ""]
+        )
+        super().__init__(f"trajectory file {self.path}{where}: {reason}")
+
+
+class UnstableLoopError(Par4Error, RuntimeError):
+    """A closed loop diverged: its tracking error grew past a bound.
+
+    Attributes:
+        time: the first sample time at which |e| passed the bound [s].
+        error: max |e_i| at that sample [rad].
+        bound: the bound [rad].
+        inputs: name -> value of the inputs that set the loop's stability (gains, torque
+            limit, uncertainty, dt).
+    """
+
+    def __init__(self, time: float, error: float, bound: float, inputs: dict):
+        self.time, self.error, self.bound = float(time), float(error), float(bound)
+        self.inputs = dict(inputs)
+        shown = ", ".join(f"{k} = {_short(v)}" for k, v in self.inputs.items())
+        super().__init__(
+            f"the closed loop went unstable at t = {self.time:.6g} s: max |e| = "
+            f"{self.error:.3g} rad grew past {self.bound:g} rad; inputs: {shown}"
+        )

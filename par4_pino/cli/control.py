@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from par4_pino._checks import check_finite
 from par4_pino._io import output_lock
@@ -48,8 +49,43 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     )
     kd = ", ".join(f"{n} {c.kd:g} {c.units[1]}" for n, c in CONTROLLERS.items() if hasattr(c, "kd"))
     p.add_argument("--kd", type=finite_float, metavar="K", help=f"derivative gain (default {kd})")
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE",
+        help="the reference from a CSV in the columns of 'par4 trajectory' (or 'par4 plan'), "
+        "instead of the paper's cycle (not with --duration)",
+    )
+    p.add_argument(
+        "--duration",
+        type=finite_float,
+        metavar="S",
+        help=f"cycle time T of the paper's cycle, one way pick to place [s] "
+        f"(default {spec.duration:g}); not the simulated time (--sim-time)",
+    )
+    p.add_argument(
+        "--cycles",
+        type=int,
+        default=1,
+        metavar="N",
+        help="traverse the cycle N times: back and forth, or repeated as is when the path "
+        "returns to its start (default 1)",
+    )
+    p.add_argument(
+        "--dwell",
+        type=finite_float,
+        default=0.0,
+        metavar="S",
+        help="rest at pick and place between cycles [s], a multiple of the sample time "
+        "(default 0)",
+    )
+    p.add_argument(
+        "--sim-time",
+        type=finite_float,
+        metavar="S",
+        help="simulated time [s], at least the cycles' (and dwells') time; the reference "
+        "holds at its end beyond it (default: the cycles' time)",
+    )
     for flag, metavar, default, text in (
-        ("--duration", "S", spec.duration, "cycle time T [s]"),
         ("--initial-error", "RAD", s.initial_offset, "θ(0) = θ_d(0) − this, every joint [rad]"),
         (
             "--torque-limit",
@@ -63,6 +99,25 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
         p.add_argument(flag, type=finite_float, metavar=metavar, default=default, help=text)
     p.add_argument("--out", metavar="FILE", help="save the result (.npz)")
     add_json(p)
+
+
+def _reference(args: argparse.Namespace, ctx: Context, spec) -> Any:
+    """The reference of ``par4 simulate``: the cycle (or ``--trajectory FILE``), repeated
+    ``--cycles`` times with ``--dwell``, held until ``--sim-time``."""
+    from par4_pino.cli.dynamics import trajectory_file
+    from par4_pino.errors import TrajectoryError
+
+    if args.trajectory:
+        tr = trajectory_file(ctx.robot, args.trajectory)
+    else:
+        tr = ctx.robot.trajectory(spec)
+    try:
+        tr = tr.repeated(args.cycles, dwell=args.dwell)
+        if args.sim_time is not None:
+            tr = tr.held(args.sim_time)
+    except TrajectoryError as exc:
+        raise UsageError(str(exc)) from None
+    return tr
 
 
 @command("simulate", _simulate_arguments)
@@ -80,7 +135,15 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
             initial_offset=args.initial_error,
             uncertainty=args.uncertainty,
         )
-        spec = PickAndPlaceSpec(duration=args.duration)
+        if args.trajectory and args.duration is not None:
+            raise UsageError("--trajectory FILE gives the cycle; drop --duration")
+        spec = PickAndPlaceSpec(**({} if args.duration is None else {"duration": args.duration}))
+        if args.cycles < 1:
+            raise UsageError(f"--cycles must be a positive integer, got {args.cycles}")
+        if args.dwell < 0:
+            raise UsageError(f"--dwell must be non-negative [s], got {args.dwell:g}")
+        if args.sim_time is not None and not args.sim_time > 0:
+            raise UsageError(f"--sim-time must be positive [s], got {args.sim_time:g}")
     widths = None
     if args.widths:
         if args.controller != "tffpd":
@@ -90,12 +153,13 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         out = Path(args.out)
         if not out.parent.is_dir():
             raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+    trajectory = _reference(args, ctx, spec)
     result = simulate(
         args.controller,
         args.plant,
         widths=widths,
         robot=ctx.robot,
-        trajectory=spec,
+        trajectory=trajectory,
         settings=settings,
         engine=args.engine,
         **options,

@@ -23,19 +23,13 @@ from par4_pino.cli._core import (
     write_csv,
 )
 from par4_pino.trajectory import PickAndPlaceSpec
-
-_TASK = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"))
-_JOINTS = tuple(f"theta{k}" for k in range(1, 5))
+from par4_pino.trajectory.files import CSV_HEADER
 
 
 def trajectory_header() -> list[str]:
-    """CSV header of ``par4 trajectory``: t, χ, χ̇, χ̈, θ, θ̇, θ̈, each with its unit."""
-    head = ["t [s]"]
-    for prefix, per in (("", ""), ("d", "/s"), ("dd", "/s^2")):
-        head += [f"{prefix}{n} [{u}{per}]" for n, u in _TASK]
-    for prefix, per in (("", ""), ("d", "/s"), ("dd", "/s^2")):
-        head += [f"{prefix}{n} [rad{per}]" for n in _JOINTS]
-    return head
+    """CSV header of ``par4 trajectory``: t, χ, χ̇, χ̈, θ, θ̇, θ̈, each with its unit
+    (:data:`par4_pino.trajectory.files.CSV_HEADER`, which ``Trajectory.from_csv`` reads)."""
+    return list(CSV_HEADER)
 
 
 FEEDFORWARD_HEADER = ["t [s]"] + [f"tau{k} [N m]" for k in range(1, 5)]
@@ -69,6 +63,43 @@ def _spec_arguments(p: argparse.ArgumentParser) -> None:
     add_json(p)
 
 
+def trajectory_file(robot: Any, path: str) -> Any:
+    """The :class:`~par4_pino.trajectory.Trajectory` of a CSV (``--trajectory FILE``),
+    checked against ``robot``: at its first, middle and last samples the file's θ must be
+    the inverse kinematics of its χ (forward kinematics of θ within 1e-6 m or rad of χ).
+
+    Raises:
+        InputFileNotFoundError, TrajectoryFileError: naming the file, line and column.
+    """
+    from par4_pino.errors import Par4Error, TrajectoryFileError
+    from par4_pino.trajectory import Trajectory
+
+    tr = Trajectory.from_csv(path)
+    for k in sorted({0, len(tr) // 2, len(tr) - 1}):
+        try:
+            chi = robot.forward_kinematics(tr.theta[k], guess=tr.chi[k])
+        except Par4Error as exc:
+            raise TrajectoryFileError(path, f"theta of this sample: {exc}", row=k + 2) from None
+        gap = float(np.max(np.abs(chi - tr.chi[k])))
+        if not gap <= 1e-6:
+            raise TrajectoryFileError(
+                path,
+                f"theta and chi disagree by {gap:.3g} (m or rad) for robot "
+                f"{robot.params.name!r}: not this robot's trajectory",
+                row=k + 2,
+            )
+    return tr
+
+
+def check_no_spec_options(args: argparse.Namespace, names=None) -> None:
+    """Refuse the cycle's options beside ``--trajectory FILE`` (a usage error)."""
+    names = names or ("start", "end", "lift", "rotation", "phi0", "duration", "dt")
+    given = [n for n in names if getattr(args, n, None) is not None]
+    if getattr(args, "trajectory", None) and given:
+        flags = ", ".join(f"--{n.replace('_', '-')}" for n in given)
+        raise UsageError(f"--trajectory FILE replaces the cycle's options; drop {flags}")
+
+
 def spec_from_args(args: argparse.Namespace) -> PickAndPlaceSpec:
     """The :class:`PickAndPlaceSpec` of the options given (defaults for the others)."""
     names = ("start", "end", "lift", "rotation", "phi0", "duration", "dt")
@@ -99,7 +130,7 @@ def _write_samples(args, ctx: Context, compute) -> Any:
         if args.json:
             dump_json({"robot": ctx.robot_info(), **data}, out, compact=True)
         else:
-            write_csv(out, header, columns, time_step=tr.spec.dt)
+            write_csv(out, header, columns, time_step=tr.dt)
     if args.out is not None:
         ctx.note(f"wrote {len(tr)} samples to {args.out}")
     return result
@@ -143,6 +174,12 @@ def peak_torques(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
 
 def _feedforward_arguments(p: argparse.ArgumentParser) -> None:
     _spec_arguments(p)
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE",
+        help="the reference from a CSV in the columns of 'par4 trajectory' (or 'par4 plan'), "
+        "instead of the cycle's options",
+    )
     add_model(p, "the model of the feedforward (the exact closed chain: complete)", identified=True)
 
 
@@ -155,15 +192,18 @@ def feedforward(args: argparse.Namespace, ctx: Context) -> int:
     joint goes to stderr (or into the JSON). --model takes a model name or the
     identification.json of 'par4 identify' (the identified model).
     """
-    spec = spec_from_args(args)
+    check_no_spec_options(args)
+    spec = None if args.trajectory else spec_from_args(args)
     model = resolve_model(ctx, args.model)  # a bad identification file fails before --out
+    given = trajectory_file(ctx.robot, args.trajectory) if args.trajectory else None
 
     def compute():
-        tr = ctx.robot.trajectory(spec)
+        tr = given if given is not None else ctx.robot.trajectory(spec)
         tau = ctx.robot.feedforward(tr, model=model)
         peaks = peak_torques(tr.t, tau)
         data = {
             "spec": tr.to_dict()["spec"],
+            **({"trajectory_file": args.trajectory} if args.trajectory else {}),
             "model": args.model,
             "t": tr.t,
             "tau": tau,

@@ -26,7 +26,9 @@ from .variations import actuate, measure, split_vector
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
-    from .spine import ClosedLoop
+
+#: A :class:`~.spine.ClosedLoop` (not imported: it imports this module).
+ClosedLoop = Any
 
 __all__ = ["Control", "Step", "TorqueLimits", "control_period"]
 

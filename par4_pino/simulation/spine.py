@@ -269,7 +269,7 @@ class ClosedLoop:
     @property
     def dt(self) -> float:
         """The control period [s] (the trajectory's sample time)."""
-        return float(self.trajectory.spec.dt)
+        return self.trajectory.dt
 
     @cached_property
     def torque_limits(self) -> TorqueLimits:
@@ -448,7 +448,8 @@ class ClosedLoop:
                 "torque_envelope": self.torque_limits.envelope(),
                 **varied,
                 "dt": self.dt,
-                "trajectory": asdict(tr.spec),
+                "duration": tr.duration,
+                "trajectory": None if tr.spec is None else asdict(tr.spec),
                 "robot": self.robot.params.name,
                 "robot_fingerprint": self.robot.params.fingerprint(),
                 "robot_parameters": self.robot.params.to_dict(),

@@ -16,14 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from .._checks import check_finite
-
-#: Most samples a cycle may have: every trajectory, feedforward and simulation is bounded by
-#: it (1e6 samples is 100 s at the default 1e-4 s, and ~1 GB of arrays for a simulation).
-MAX_SAMPLES = 1_000_000
+from ._limits import MAX_SAMPLES
 
 
 def poly4567(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -138,7 +136,13 @@ class Trajectory:
         t: sample times (N,) [s].
         chi, dchi, ddchi, jerk: χ and its derivatives (N, 4) [m, rad, /s, /s², /s³].
         theta, dtheta, ddtheta: joint angles and derivatives (N, 4) [rad, rad/s, rad/s²].
-        spec: what produced it.
+        spec: the :class:`PickAndPlaceSpec` that produced it, or None (a trajectory read
+            from a file, planned, or built by hand).
+
+    Raises:
+        NonFiniteError: a joint motion that is not finite.
+        TrajectoryError: times that are not (N,) and strictly increasing, or arrays of
+            another length.
     """
 
     t: np.ndarray
@@ -149,14 +153,92 @@ class Trajectory:
     theta: np.ndarray
     dtheta: np.ndarray
     ddtheta: np.ndarray
-    spec: PickAndPlaceSpec = field(default_factory=PickAndPlaceSpec)
+    spec: PickAndPlaceSpec | None = field(default_factory=PickAndPlaceSpec)
 
     def __post_init__(self) -> None:
+        from ..errors import TrajectoryError
+
+        t = np.asarray(self.t)
+        if t.ndim != 1 or t.size < 1:
+            raise TrajectoryError(f"trajectory t must be (N,) sample times [s], got {t.shape}")
+        for name in ("chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta"):
+            a = np.asarray(getattr(self, name))
+            if a.ndim != 2 or a.shape[0] != t.size:
+                raise TrajectoryError(
+                    f"trajectory {name} must be time-first ({t.size}, k), got {a.shape}"
+                )
         for name in ("theta", "dtheta", "ddtheta"):  # the finiteness gate of the joint motion
             check_finite(f"trajectory {name}", getattr(self, name), inputs={"chi": self.chi})
+        check_finite("trajectory t", t)
+        if t.size > 1 and not np.all(np.diff(t) > 0):
+            k = int(np.flatnonzero(~(np.diff(t) > 0))[0])
+            raise TrajectoryError(
+                f"trajectory times must increase strictly: t[{k + 1}] = {t[k + 1]!r} s after "
+                f"t[{k}] = {t[k]!r} s"
+            )
 
     def __len__(self) -> int:
         return self.t.size
+
+    @property
+    def dt(self) -> float:
+        """The sample time [s]: the spec's, or that of the uniformly sampled times.
+
+        Raises:
+            TrajectoryError: fewer than two samples, or times not uniformly sampled (within
+                :data:`~par4_pino.trajectory.files.UNIFORM_TOLERANCE` of the mean step).
+        """
+        if self.spec is not None:
+            return float(self.spec.dt)
+        from ..errors import TrajectoryError
+        from .files import uniform_step
+
+        if self.t.size < 2:
+            raise TrajectoryError("a trajectory of one sample has no sample time")
+        step = uniform_step(self.t)
+        if isinstance(step, int):
+            raise TrajectoryError(
+                f"trajectory times are not uniformly sampled: t[{step + 1}] − t[{step}] = "
+                f"{self.t[step + 1] - self.t[step]!r} s, the mean step "
+                f"{(self.t[-1] - self.t[0]) / (self.t.size - 1)!r} s"
+            )
+        return step
+
+    @property
+    def duration(self) -> float:
+        """The time it spans [s]: the spec's T, or t[-1] − t[0]."""
+        if self.spec is not None:
+            return float(self.spec.duration)
+        return float(self.t[-1] - self.t[0])
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Trajectory:
+        """A trajectory read from a CSV in the columns of ``par4 trajectory`` (``spec`` None;
+        see :func:`par4_pino.trajectory.files.read_csv` for the checks and their errors)."""
+        from .files import read_csv
+
+        return cls(**read_csv(path), spec=None)
+
+    def repeated(self, cycles: int, *, dwell: float = 0.0) -> Trajectory:
+        """This trajectory traversed ``cycles`` times, back and forth unless it returns to
+        its start, with ``dwell`` seconds at rest between legs
+        (:func:`par4_pino.trajectory.compose.repeat`)."""
+        from .compose import repeat
+
+        return repeat(self, cycles, dwell=dwell)
+
+    def held(self, until: float) -> Trajectory:
+        """This trajectory, then at rest at its last pose until ``until`` [s]
+        (:func:`par4_pino.trajectory.compose.hold`)."""
+        from .compose import hold
+
+        return hold(self, until)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the trajectory as CSV in the columns of ``par4 trajectory`` (atomically)."""
+        from .files import write_csv
+
+        return write_csv(self, path)
 
     def to_dict(self) -> dict:
         """Plain data (lists), for JSON."""
@@ -164,5 +246,5 @@ class Trajectory:
             k: getattr(self, k).tolist()
             for k in ("t", "chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
         }
-        d["spec"] = asdict(self.spec)
+        d["spec"] = None if self.spec is None else asdict(self.spec)
         return d

@@ -93,7 +93,7 @@ def min_time_bounds(robot, trajectory, *, offset: float, torque_limit: float, ba
     chi0 = robot.forward_kinematics(th0, guess=tr.chi[0])
     delta = offset - band
     M0 = model.mass_matrix(chi0, th0)
-    k_end = int(round(BOUND_WINDOW / float(tr.spec.dt)))
+    k_end = int(round(BOUND_WINDOW / tr.dt))
     acc_d = np.max(np.abs(tr.ddtheta[: k_end + 1]), axis=0)
     a = np.zeros(len(th0))
     chi = chi0
@@ -196,7 +196,7 @@ class AttributionStudy(
             "kd": r.controller["kd"],
         }
         if label == "TFPD" and setting in ("paper", "linear") and plant == "complete":
-            k = int(round(0.12 / float(tr.spec.dt)))
+            k = int(round(0.12 / tr.dt))
             out["error_j2"] = r.error[: k + 1, 1]
         return out
 
