@@ -381,13 +381,46 @@ class UnstableLoopError(Par4Error, RuntimeError):
         bound: the bound [rad].
         inputs: name -> value of the inputs that set the loop's stability (gains, torque
             limit, uncertainty, dt).
+        what: what the bound is (``"the bound"``, or ``"the initial error"`` when the plant
+            left the robot's working configuration on the way).
+        cause: what else happened there, or "".
     """
 
-    def __init__(self, time: float, error: float, bound: float, inputs: dict):
+    def __init__(
+        self,
+        time: float,
+        error: float,
+        bound: float,
+        inputs: dict,
+        what: str = "the bound",
+        cause: str = "",
+    ):
         self.time, self.error, self.bound = float(time), float(error), float(bound)
-        self.inputs = dict(inputs)
+        self.inputs, self.what, self.cause = dict(inputs), what, cause
         shown = ", ".join(f"{k} = {_short(v)}" for k, v in self.inputs.items())
+        why = f" and {cause}" if cause else ""
         super().__init__(
             f"the closed loop went unstable at t = {self.time:.6g} s: max |e| = "
-            f"{self.error:.3g} rad grew past {self.bound:g} rad; inputs: {shown}"
+            f"{self.error:.6g} rad grew past {what} {self.bound:.4g} rad{why}; inputs: {shown}"
         )
+
+
+class UnstableModeError(UnstableLoopError, AssemblyModeError):
+    """An unstable loop that drove the plant out of the working assembly mode: both errors,
+    with both errors' attributes (``except AssemblyModeError`` still catches it)."""
+
+
+class UnstableDriftError(UnstableLoopError, DriftError):
+    """An unstable loop whose plant lost its pose in one period: both errors, with both
+    errors' attributes (``except DriftError`` still catches it)."""
+
+
+def unstable_because(unstable: UnstableLoopError, failure: Par4Error) -> UnstableLoopError:
+    """``unstable`` as an error of both kinds when the plant failed (``failure``: an
+    :class:`AssemblyModeError` or a :class:`DriftError`) where the loop diverged."""
+    cls = UnstableModeError if isinstance(failure, AssemblyModeError) else UnstableDriftError
+    err = cls.__new__(cls)
+    err.__dict__.update(failure.__dict__)
+    err.__dict__.update(unstable.__dict__)
+    err.args = unstable.args
+    return err

@@ -506,3 +506,23 @@ def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_pat
 def test_the_table_is_large():
     assert len(CLI_CASES) + len(API_CASES) >= 60
     assert len({c[0] for c in CLI_CASES}) == len(CLI_CASES)  # no duplicated row
+
+
+# ------------------------------------------------------- the closed loop at its limits (#19.1)
+LOOP_CASES = [
+    ("simulate --kd 0", 1, "went unstable at t = 0.0313 s"),
+    ("simulate --uncertainty 1e6", 1, "uncertainty a [N m] = 1e+06"),
+    ("simulate --torque-limit 1e-12", 1, "grew past the bound 1 rad"),
+    ("simulate --engine compiled --kd 0", 1, "went unstable at t = 0.0313 s"),
+    ("simulate --uncertainty -2", 2, "must be non-negative"),
+    ("simulate --duration 1e-4", 0, "(     n/a,      n/a,      n/a,      n/a)"),
+    ("simulate --kp 0", 0, "not converged"),
+    ("simulate --kd 1e308", 0, "time saturated [s]           (  0.5000,"),
+    ("simulate --engine compiled", 0, "controller cost [us/step]         n/a"),
+    ("simulate --engine compiled --json", 0, '"controller_us_per_step": null'),
+]
+
+
+@pytest.mark.parametrize(("argv", "status", "fragment"), LOOP_CASES, ids=[c[0] for c in LOOP_CASES])
+def test_hostile_loop_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys):
+    test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)

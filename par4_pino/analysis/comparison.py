@@ -121,7 +121,12 @@ class ControllerComparison:
                 f"{r['max_abs_e_after']:.3f} | {r['conv_time_j2']:.4f}"
                 + (f" ({pc})" if pc else "")
                 + f" | {r['peak_torque']:.1f} | {r['saturation_time_max']:.4f} | "
-                f"{r['controller_us_per_step']:.1f} |"
+                + (
+                    "n/a"
+                    if r["controller_us_per_step"] is None
+                    else f"{r['controller_us_per_step']:.1f}"
+                )
+                + " |"
             )
         return "\n".join(lines) + "\n"
 

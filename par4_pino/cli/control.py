@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from par4_pino._checks import check_finite
 from par4_pino._io import output_lock
 from par4_pino.cli._core import (
@@ -20,7 +22,6 @@ from par4_pino.cli._core import (
     command,
     emit,
     finite_float,
-    fmt_vec,
     resolve_model,
     usage_errors,
 )
@@ -75,8 +76,7 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
         type=finite_float,
         default=0.0,
         metavar="S",
-        help="rest at pick and place between cycles [s], a multiple of the sample time "
-        "(default 0)",
+        help="rest at pick and place between cycles [s], a multiple of the sample time (default 0)",
     )
     p.add_argument(
         "--sim-time",
@@ -182,15 +182,27 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         ("mean |e| [1e-3 rad]", m.mean_abs_error * 1e3, "8.3f"),
         ("RMS [1e-3 rad]", m.rms_error * 1e3, "8.3f"),
         (f"max |e|, t>={m.settle_time:g} s [1e-3]", m.max_abs_error_after * 1e3, "8.3f"),
-        ("convergence time [s]", m.convergence_time, "8.4f"),
+        ("convergence time [s]", m.convergence_time, "conv"),
         ("peak torque [N m]", m.peak_torque, "8.2f"),
         ("time saturated [s]", m.saturation_time, "8.4f"),
     )
 
     def text():
         yield f"{result.name}: {len(result.t)} samples, dt = {result.settings['dt']:g} s"
-        yield from (f"{label:<29}{fmt_vec(v, spec)}" for label, v, spec in rows)
-        yield f"{'controller cost [us/step]':<29}{m.controller_us_per_step:8.2f}"
+        for label, v, spec in rows:  # a figure that does not exist: "n/a", "not converged"
+            missing = "not converged" if spec == "conv" else "     n/a"
+            fmt = "8.4f" if spec == "conv" else spec
+            items = (missing if not np.isfinite(x) else format(float(x), fmt) for x in v)
+            yield f"{label:<29}({', '.join(items)})"
+        for label, v in (
+            ("EE position RMS [mm]", m.ee_rms_position_mm),
+            (f"EE max |dp| t>={m.settle_time:g}s [mm]", m.ee_max_position_mm_after),
+            ("EE rotation RMS [mrad]", m.ee_rms_rotation_mrad),
+            (f"EE max |dphi| t>={m.settle_time:g}s [mrad]", m.ee_max_rotation_mrad_after),
+        ):
+            yield f"{label:<29}{'     n/a' if v is None else format(v, '8.3f')}"
+        cost = m.controller_us_per_step
+        yield f"{'controller cost [us/step]':<29}{'     n/a' if cost is None else f'{cost:8.2f}'}"
 
     return emit(ctx, args.json, data, text)
 

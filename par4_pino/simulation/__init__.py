@@ -11,6 +11,7 @@ from .plants import FK_DRIFT_TOLERANCE, PLANTS, Plant, PlantKind, check_plant
 from .reference import ReferenceEngine
 from .result import SimulationResult
 from .spine import (
+    DIVERGENCE_BOUND,
     ENGINES,
     ClosedLoop,
     Engine,
@@ -72,6 +73,7 @@ def simulate(
 
 
 __all__ = [
+    "DIVERGENCE_BOUND",
     "ENGINES",
     "FK_DRIFT_TOLERANCE",
     "PLANTS",

@@ -22,6 +22,7 @@ import numpy as np
 from ..codegen import compile_functions, symbolic_library
 from ..control import Reference
 from ..control.controllers import model_label
+from ..errors import AssemblyModeError, DriftError
 from ..kinematics.modes import mode_codes
 from .period import control_period
 from .spine import ClosedLoop, register_engine
@@ -205,15 +206,27 @@ class CompiledLoop:
         return self._states_to_theta(args[0], states)
 
     def _check(self, states: np.ndarray, drift: np.ndarray) -> None:
-        """The reference engine's checks on the states x_1..x_{N-1}, in its order: the drift
-        and the assembly mode of each sample, the first failing sample raising."""
+        """The reference engine's checks on the states x_1..x_{N-1}, in its order: the
+        divergence, the drift and the assembly mode of each sample, the first failing sample
+        raising (:meth:`~.spine.ClosedLoop.check_sample`)."""
         loop, lay = self.loop, self.loop.layout.state
         chi, theta = states[lay["chi"], :-1].T, states[lay["theta"], :-1].T
-        bad = ~(np.asarray(drift) <= loop.plant_kind.drift_tolerance)
+        drift = np.asarray(drift)[:-1]  # the step from the last sample is not taken
+        bad = ~(drift <= loop.plant_kind.drift_tolerance)
         outside = mode_codes(loop.robot.params, chi) != 0
-        if outside.any() and not (bad.any() and np.argmax(bad) <= np.argmax(outside)):
-            loop.check_modes(chi, theta, 1)
-        loop.check_drift(drift)
+        failed = bad | outside
+        k = loop.first_divergence(theta, failed, 1)
+        failure = None
+        try:
+            if outside.any() and not (bad.any() and np.argmax(bad) <= np.argmax(outside)):
+                loop.check_modes(chi, theta, 1)
+            loop.check_drift(drift)
+        except (DriftError, AssemblyModeError) as exc:
+            failure = exc
+        if k is not None:  # the first failure is at sample k + 1 or later
+            loop.raise_unstable(k + 1, theta[k], failure if failed[k] else None)
+        if failure is not None:
+            raise failure
 
     def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
         """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
@@ -230,6 +243,7 @@ class CompiledLoop:
         signals = {k: v.T for k, v in out.items()}
         signals["theta"] = full[:, lay.state["theta"]]
         signals["dtheta"] = full[:, lay.state["dtheta"]]
+        signals["chi"] = full[:, lay.state["chi"]]
         return loop.result(
             signals,
             parameters=p,

@@ -27,13 +27,19 @@ class Metrics:
         mean_abs_error: mean |e| [rad].
         rms_error: root mean square of e [rad].
         max_abs_error_after: max |e| for t ≥ settle_time [rad].
-        convergence_time: see the module docstring [s] (NaN if never converged).
+        convergence_time: see the module docstring [s]; NaN for a joint that never
+            converged (None in :meth:`to_dict`, "not converged" in the CLI's text).
         peak_torque: max |τ| applied [N m].
         saturation_time: time spent at the torque limit [s]: the periods whose held torque
             is at the limit in effect (per joint, at the envelope), at most the run's duration.
-        controller_us_per_step: the controller's online computing cost per step [µs].
+        controller_us_per_step: the controller's online computing cost per step [µs], or
+            None where it was not measured (the compiled engine times the whole loop only).
         band: the band used for convergence [rad].
         settle_time: start of the window of ``max_abs_error_after`` [s].
+        ee_rms_position_mm, ee_max_position_mm_after: RMS over the run, and max for
+            t ≥ settle_time, of the end-effector's position error |p − p_d| [mm] (the plant's
+            FK(θ) against χ_d); None for a result without poses.
+        ee_rms_rotation_mrad, ee_max_rotation_mrad_after: the same of |φ − φ_d| [mrad].
     """
 
     mean_error: np.ndarray
@@ -43,15 +49,26 @@ class Metrics:
     convergence_time: np.ndarray
     peak_torque: np.ndarray
     saturation_time: np.ndarray
-    controller_us_per_step: float
+    controller_us_per_step: float | None
     band: float
     settle_time: float
+    ee_rms_position_mm: float | None = None
+    ee_max_position_mm_after: float | None = None
+    ee_rms_rotation_mrad: float | None = None
+    ee_max_rotation_mrad_after: float | None = None
 
     def to_dict(self) -> dict:
-        """Plain data (lists), for JSON."""
-        return {
-            k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(self).items()
-        }
+        """Plain data (lists), for JSON; a figure that does not exist (a joint that never
+        converged, an unmeasured cost) is None."""
+
+        def plain(v):
+            if isinstance(v, np.ndarray):
+                return [None if not np.isfinite(x) else float(x) for x in v.tolist()]
+            if isinstance(v, float) and not np.isfinite(v):
+                return None
+            return v
+
+        return {k: plain(v) for k, v in asdict(self).items()}
 
 
 class Run(Protocol):
@@ -96,7 +113,17 @@ def compute_metrics(
     # never applied (N samples span N − 1 periods, the run's duration)
     held = result.tau[:-1]
     saturated = np.abs(held) >= limits(result.dtheta[:-1]) * (1 - 1e-12)
+    cost = result.timing.get("controller_s_per_step")
+    ee = {}
+    dp = getattr(result, "ee_position_error", None)
+    dphi = getattr(result, "ee_rotation_error", None)
+    if dp is not None and dphi is not None:
+        for key, err, scale in (("position_mm", dp, 1e3), ("rotation_mrad", dphi, 1e3)):
+            ee[f"ee_rms_{key}"] = float(np.sqrt(np.mean(err**2)) * scale)
+            late = np.abs(err[window])
+            ee[f"ee_max_{key}_after"] = float(late.max() * scale) if late.size else None
     return Metrics(
+        **ee,
         mean_error=e.mean(axis=0),
         mean_abs_error=np.abs(e).mean(axis=0),
         rms_error=np.sqrt(np.mean(e**2, axis=0)),
@@ -104,7 +131,9 @@ def compute_metrics(
         convergence_time=tc,
         peak_torque=np.max(np.abs(result.tau), axis=0),
         saturation_time=saturated.sum(axis=0) * dt,
-        controller_us_per_step=float(result.timing.get("controller_s_per_step", np.nan)) * 1e6,
+        controller_us_per_step=(
+            None if cost is None or not np.isfinite(cost) else float(cost) * 1e6
+        ),
         band=band,
         settle_time=settle_time,
     )

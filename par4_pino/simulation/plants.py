@@ -124,6 +124,14 @@ class CompiledPlant:
         self.theta, self.dtheta, self.chi = th, dth, chi
         self.t += dt
 
+    def advance(self, tau: np.ndarray, dt: float) -> float:
+        """One RK4 step whatever its drift; returns the drift [m] (the closed loop checks it)."""
+        self.theta, self.dtheta, self.chi, err = self._step(
+            self.chi, self.theta, self.dtheta, tau, dt
+        )
+        self.t += dt
+        return float(err)
+
 
 def _simplified_plant(robot: Robot, theta0, dtheta0, chi0) -> Plant:
     return CompiledPlant(robot.library, theta0, dtheta0, chi0)

@@ -72,6 +72,8 @@ def run_reference(
     n, dt, lay = loop.n_samples, loop.dt, loop.layout
     names = ("theta", "dtheta", *(k for k in lay.outputs if k != "drift"))
     out = {k: np.empty((n, len(x0.theta))) for k in names}
+    out["chi"] = np.empty((n, len(x0.chi)))
+    names = (*names, "chi")
     ctrl_time = 0.0
 
     def control(seen, rate, ref):
@@ -81,9 +83,15 @@ def run_reference(
         ctrl_time += time.perf_counter() - t0
         return cmd
 
-    def step(chi, theta, dtheta, tau):  # the plant object raises DriftError itself
-        plant.step(tau, dt)
-        return plant.theta, plant.dtheta, plant.chi, 0.0
+    advance = getattr(plant, "advance", None)
+
+    def step(chi, theta, dtheta, tau):  # a plant without ``advance`` checks its drift itself
+        if advance is not None:
+            drift = advance(tau, dt)
+        else:
+            plant.step(tau, dt)
+            drift = 0.0
+        return plant.theta, plant.dtheta, plant.chi, drift
 
     def hold(chi, theta, dtheta, tau):  # after the last sample: no step
         return theta, dtheta, chi, 0.0
@@ -98,7 +106,7 @@ def run_reference(
         for key in names:
             out[key][k] = x[key] if key in x else y[key]
         if not last:
-            loop.check_modes(x_next["chi"], x_next["theta"], k + 1)
+            loop.check_sample(k + 1, x_next["theta"], x_next["chi"], y["drift"])
         x = x_next
     return loop.result(
         out,

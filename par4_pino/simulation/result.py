@@ -26,6 +26,8 @@ ARRAYS = (
     "kp",
     "kd",
 )
+#: Arrays of results saved since the end-effector error (older files load without them).
+OPTIONAL_ARRAYS = ("chi", "chi_d")
 
 
 def plain(obj: Any) -> Any:
@@ -48,6 +50,8 @@ class SimulationResult:
         controller: the controller's settings; plant: its name; settings: the simulation's.
         timing: wall-clock figures (``controller_s_per_step``: online cost per control step).
         versions: of Python and the libraries.
+        chi: the plant's pose χ = (x, y, z, φ) = FK(θ) at each sample [m, rad], (N, 4).
+        chi_d: the reference pose χ_d [m, rad], (N, 4).
     """
 
     t: np.ndarray
@@ -66,6 +70,8 @@ class SimulationResult:
     settings: dict[str, Any]
     timing: dict[str, float] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=versions)
+    chi: np.ndarray | None = None
+    chi_d: np.ndarray | None = None
 
     def __post_init__(self):
         for k in ("controller", "settings", "timing", "versions"):
@@ -75,6 +81,21 @@ class SimulationResult:
     def error(self) -> np.ndarray:
         """Tracking error e = θ − θ_d (eq 27), (N, n) [rad]."""
         return self.theta - self.theta_d
+
+    @property
+    def ee_position_error(self) -> np.ndarray | None:
+        """|p − p_d|, the end-effector's position error (the lower sub-platform's centre,
+        the plant's FK(θ) against the reference), (N,) [m]; None without poses."""
+        if self.chi is None or self.chi_d is None:
+            return None
+        return np.linalg.norm(self.chi[:, :3] - self.chi_d[:, :3], axis=1)
+
+    @property
+    def ee_rotation_error(self) -> np.ndarray | None:
+        """φ − φ_d, the end-effector's rotation error, (N,) [rad]; None without poses."""
+        if self.chi is None or self.chi_d is None:
+            return None
+        return self.chi[:, 3] - self.chi_d[:, 3]
 
     @property
     def derror(self) -> np.ndarray:
@@ -99,7 +120,11 @@ class SimulationResult:
             k: getattr(self, k) for k in ("controller", "plant", "settings", "timing", "versions")
         }
         with atomic_open(path, "wb", encoding=None) as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in ARRAYS})
+            arrays = {k: getattr(self, k) for k in ARRAYS}
+            arrays.update(
+                {k: getattr(self, k) for k in OPTIONAL_ARRAYS if getattr(self, k) is not None}
+            )
+            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod
@@ -113,6 +138,7 @@ class SimulationResult:
             with np.load(Path(path), allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {k: data[k] for k in ARRAYS}
+                arrays.update({k: data[k] for k in OPTIONAL_ARRAYS if k in data.files})
         except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
             raise ValueError(f"{path}: not a par4_pino simulation result ({exc})") from None
         return cls(**arrays, **meta)

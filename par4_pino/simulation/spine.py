@@ -26,7 +26,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ..control import Controller, make_controller
-from ..errors import AssemblyModeError, DriftError
+from ..errors import (
+    AssemblyModeError,
+    DriftError,
+    ParameterError,
+    UnstableLoopError,
+    unstable_because,
+)
 from ..kinematics.modes import describe_mode, first_outside
 from ..params import POSE_DOF
 from ..trajectory import PickAndPlaceSpec, Trajectory
@@ -38,6 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
 __all__ = [
+    "DIVERGENCE_BOUND",
     "ENGINES",
     "ClosedLoop",
     "Engine",
@@ -47,6 +54,11 @@ __all__ = [
     "SimulationSettings",
     "register_engine",
 ]
+
+
+#: Least tracking error [rad] past which a closed loop has diverged (5× the paper's initial
+#: error of 0.2 rad, from which its runs decay).
+DIVERGENCE_BOUND = 1.0
 
 
 class Engine(Protocol):
@@ -100,6 +112,11 @@ class SimulationSettings:
                 continue
             elif not math.isfinite(v):
                 raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
+        if self.uncertainty < 0:
+            raise ParameterError(
+                "uncertainty",
+                f"the amplitude a of eq (50) must be non-negative [N m], got {self.uncertainty!r}",
+            )
         if self.torque_limit is not None and self.torque_limit <= 0:
             raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
 
@@ -345,11 +362,86 @@ class ClosedLoop:
         return np.concatenate([x0, first, np.zeros_like(th0)])
 
     # ------------------------------------------------------------------ checks
-    def check_drift(self, drift: np.ndarray) -> None:
+    @property
+    def divergence_bound(self) -> float:
+        """B, the tracking error past which the loop has diverged [rad]:
+        max(:data:`DIVERGENCE_BOUND`, 2 |initial offset|)."""
+        return max(DIVERGENCE_BOUND, 2.0 * abs(self.settings.initial_offset))
+
+    def first_divergence(self, theta: np.ndarray, failed: np.ndarray, start: int) -> int | None:
+        """The first of consecutive samples ``start``, ``start + 1``, ... at which the loop
+        diverged, or None: max_i |e_i| is not finite or passes :attr:`divergence_bound`, or
+        the plant failed there (``failed``: it lost its pose or left the working assembly
+        mode) with the error grown past the initial one (the loop drove it there, not a
+        reference near a boundary).
+
+        Args:
+            theta: the plant's θ of those samples, (K, n) [rad].
+            failed: whether the plant failed at each, (K,) bool.
+            start: the index of the first sample.
+        """
+        ref = self.trajectory.theta[start : start + len(theta)]
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = np.max(np.abs(np.asarray(theta) - ref), axis=1)
+            e0 = max(abs(self.settings.initial_offset), 2e-3)
+            bad = ~(e <= self.divergence_bound) | (np.asarray(failed) & (e > e0))
+        return int(np.argmax(bad)) if bad.any() else None
+
+    def raise_unstable(self, k: int, theta: np.ndarray, failure: Exception | None = None) -> None:
+        """Raise :class:`~par4_pino.errors.UnstableLoopError` for sample ``k`` of state θ;
+        ``failure``: the plant's error at that sample, if it failed there (the error raised
+        is then of both kinds, :func:`~par4_pino.errors.unstable_because`)."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = float(np.max(np.abs(np.asarray(theta) - self.trajectory.theta[k])))
+        ctrl = self.controller.settings()
+        inputs = {key: ctrl[key] for key in ("kp", "kd") if key in ctrl}
+        inputs.update(
+            {
+                "torque limit [N m]": self.torque_limits.describe(),
+                "uncertainty a [N m]": self.settings.uncertainty,
+                "dt [s]": self.dt,
+            }
+        )
+        if self.variation is not None:
+            inputs["plant variation"] = "set"
+        t, bound = float(self.trajectory.t[k]), self.divergence_bound
+        if e <= bound and failure is not None:  # the plant failed, |e| grown past e(0)
+            e0 = max(abs(self.settings.initial_offset), 2e-3)
+            if isinstance(failure, AssemblyModeError):
+                cause = (
+                    f"the {self.plant} plant at t = {t:.6g} s left the robot's working "
+                    f"configuration ({failure.mode})"
+                )
+            else:
+                cause = f"the {self.plant} plant lost its pose within one period"
+            unstable = UnstableLoopError(t, e, e0, inputs, "the initial error", cause)
+            raise unstable_because(unstable, failure)
+        raise UnstableLoopError(t, e, bound, inputs)
+
+    def check_sample(self, k: int, theta: np.ndarray, chi: np.ndarray, drift: float) -> None:
+        """The checks of sample ``k`` (the state the step from k − 1 reached, its drift),
+        in order: divergence (:meth:`first_divergence`), drift, assembly mode."""
+        lost = not drift <= self.plant_kind.drift_tolerance
+        outside = first_outside(self.robot.params, chi) is not None
+        failure = None
+        try:
+            if lost:
+                self.check_drift(np.array([drift]), k - 1)
+            if outside:
+                self.check_modes(chi, theta, k)
+        except (DriftError, AssemblyModeError) as exc:
+            failure = exc
+        if self.first_divergence(theta[None, :], np.array([lost or outside]), k) is not None:
+            self.raise_unstable(k, theta, failure)
+        if failure is not None:
+            raise failure
+
+    def check_drift(self, drift: np.ndarray, start: int = 0) -> None:
         """Raise :class:`DriftError` at the first sample whose plant drift is too large.
 
         Args:
             drift: the drift after each step [m], (N,) (the compiled engine's output).
+            start: the index of the step of ``drift[0]`` (the step from that sample).
         """
         tol = self.plant_kind.drift_tolerance
         bad = ~(np.asarray(drift) <= tol)
@@ -358,7 +450,7 @@ class ClosedLoop:
             raise DriftError(
                 float(drift[k]),
                 tol,
-                float(self.trajectory.t[min(k + 1, self.n_samples - 1)]),
+                float(self.trajectory.t[min(start + k + 1, self.n_samples - 1)]),
                 f"forward kinematics of the {self.plant} plant",
             )
 
@@ -407,7 +499,8 @@ class ClosedLoop:
 
         Args:
             signals: ``theta``, ``dtheta`` and the output blocks (``tau``, ``tau_command``,
-                ``disturbance``, ``kp``, ``kd``), each (N, n), time first.
+                ``disturbance``, ``kp``, ``kd``), each (N, n), time first, and the plant's
+                pose ``chi`` (N, 4).
             parameters: the controller's parameters of the run.
             engine: which engine ran it.
             timing: wall-clock figures.
@@ -440,6 +533,8 @@ class ClosedLoop:
             disturbance=signals["disturbance"],
             kp=signals["kp"],
             kd=signals["kd"],
+            chi=signals.get("chi"),
+            chi_d=tr.chi,
             controller=ctrl,
             plant=self.plant,
             settings={

@@ -363,6 +363,14 @@ class VariedPlant:
         self.theta, self.dtheta, self.chi = th, dth, chi
         self.t += dt
 
+    def advance(self, tau: np.ndarray, dt: float) -> float:
+        """One RK4 step whatever its drift; returns the drift [m] (the closed loop checks it)."""
+        self.theta, self.dtheta, self.chi, err = self._step(
+            self.chi, self.theta, self.dtheta, tau, dt, self.variation
+        )
+        self.t += dt
+        return float(err)
+
 
 def check_variation(value: Any) -> PlantVariation | None:
     """``value`` as a :class:`PlantVariation` (a dict of its fields is accepted), or None."""
