@@ -82,6 +82,8 @@ class NumpyClosedLoop:
     def run_theta(self, traj, tau_d) -> np.ndarray:
         """θ(t) of one TFFPD run, (N, 4) [rad]."""
         s, dt, n = self.settings, traj.dt, len(traj)
+        peak = np.asarray(self.robot.params.actuators.peak_torque)  # flat: no knee here
+        limit = peak if s.torque_limit is None else s.torque_limit
         theta = traj.theta[0] - s.initial_offset
         dtheta = np.zeros(4)
         chi = self.robot.forward_kinematics(theta, guess=traj.chi[0])
@@ -91,7 +93,7 @@ class NumpyClosedLoop:
             e, de = theta - traj.theta[k], dtheta - traj.dtheta[k]
             dkp, dkd = self.fuzzy.gains(e, de)
             tau = tau_d[k] - ((self.kp + dkp) * e + (self.kd + dkd) * de)
-            tau = np.clip(tau, -s.torque_limit, s.torque_limit)
+            tau = np.clip(tau, -limit, limit)
             f = s.uncertainty * (np.sin(theta) - np.sin(dtheta))
             if k + 1 < n:
                 theta, dtheta, chi = self.model.plant_step(chi, theta, dtheta, tau - f, dt)
@@ -144,9 +146,7 @@ def main() -> None:
         )
 
     print(environment())
-    print(
-        f"TFFPD closed loop, default cycle: N = {n} samples ({n - 1} steps of {traj.dt:g} s)"
-    )
+    print(f"TFFPD closed loop, default cycle: N = {n} samples ({n - 1} steps of {traj.dt:g} s)")
     print(
         f"  agreement: numpy loop vs reference {err_np:.1e} rad, fast path vs reference "
         f"{err_fast:.1e} rad; numpy θ̈ vs compiled at 20 states {err_dyn:.1e} (relative)"
