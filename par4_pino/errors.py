@@ -408,3 +408,111 @@ class UnknownNameError(InvalidInputError):
         self.name = name
         self.choices = tuple(choices)
         super().__init__(f"unknown {what} {name!r}; choose one of {', '.join(self.choices)}")
+
+
+class InputFileNotFoundError(Par4Error, FileNotFoundError):
+    """An input file does not exist (or is not a file).
+
+    Attributes:
+        path: the file asked for.
+        what: what it should have held (``"trajectory CSV"``).
+    """
+
+    def __init__(self, path: str | os.PathLike, what: str):
+        self.path = str(path)
+        self.what = what
+        super().__init__(f"{what} {self.path}: no such file")
+
+
+class TrajectoryError(Par4Error, ValueError):
+    """A trajectory's arrays are inconsistent (shapes, times not increasing or not uniform)."""
+
+
+class TrajectoryFileError(TrajectoryError):
+    """A trajectory file cannot be read as a :class:`~par4_pino.trajectory.Trajectory`.
+
+    Attributes:
+        path: the file.
+        reason: why it was refused.
+        row: the 1-based line of the file at fault (the header is line 1), or None.
+        column: the column at fault (its header name), or None.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        reason: str,
+        *,
+        row: int | None = None,
+        column: str | None = None,
+    ):
+        self.path, self.reason, self.row, self.column = str(path), reason, row, column
+        where = "".join(
+            [f", line {row}" if row is not None else "", f", column {column!r}" if column else ""]
+        )
+        super().__init__(f"trajectory file {self.path}{where}: {reason}")
+
+
+class UnstableLoopError(Par4Error, RuntimeError):
+    """A closed loop diverged: its tracking error grew past a bound.
+
+    Attributes:
+        time: the first sample time at which |e| passed the bound [s].
+        error: max |e_i| at that sample [rad].
+        bound: the bound [rad].
+        inputs: name -> value of the inputs that set the loop's stability (gains, torque
+            limit, uncertainty, dt).
+        what: what the bound is (``"the bound"``, or ``"the initial error"`` when the plant
+            left the robot's working configuration on the way).
+        cause: what else happened there, or "".
+    """
+
+    def __init__(
+        self,
+        time: float,
+        error: float,
+        bound: float,
+        inputs: dict,
+        what: str = "the bound",
+        cause: str = "",
+    ):
+        self.time, self.error, self.bound = float(time), float(error), float(bound)
+        self.inputs, self.what, self.cause = dict(inputs), what, cause
+        shown = ", ".join(f"{k} = {_short(v)}" for k, v in self.inputs.items())
+        why = f" and {cause}" if cause else ""
+        super().__init__(
+            f"the closed loop went unstable at t = {self.time:.6g} s: max |e| = "
+            f"{self.error:.6g} rad grew past {what} {self.bound:.4g} rad{why}; inputs: {shown}"
+        )
+
+
+class UnstableModeError(UnstableLoopError, AssemblyModeError):
+    """An unstable loop that drove the plant out of the working assembly mode: both errors,
+    with both errors' attributes (``except AssemblyModeError`` still catches it)."""
+
+
+class UnstableDriftError(UnstableLoopError, DriftError):
+    """An unstable loop whose plant lost its pose in one period: both errors, with both
+    errors' attributes (``except DriftError`` still catches it)."""
+
+
+class UnstableInterferenceError(UnstableLoopError, InterferenceError):
+    """An unstable loop that drove the plant through the interference limits: both errors,
+    with both errors' attributes (``except InterferenceError`` still catches it)."""
+
+
+def unstable_because(unstable: UnstableLoopError, failure: Par4Error) -> UnstableLoopError:
+    """``unstable`` as an error of both kinds when the plant failed (``failure``: an
+    :class:`InterferenceError`, an :class:`AssemblyModeError` or a :class:`DriftError`)
+    where the loop diverged."""
+    if isinstance(failure, InterferenceError):
+        cls: type = UnstableInterferenceError
+    elif isinstance(failure, AssemblyModeError):
+        cls = UnstableModeError
+    else:
+        cls = UnstableDriftError
+    err = cls.__new__(cls)
+    err.__dict__.update(failure.__dict__)
+    err.__dict__.update(unstable.__dict__)
+    err.args = unstable.args
+    return err

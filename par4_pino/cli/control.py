@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from par4_pino._checks import check_finite
 from par4_pino._io import output_lock
@@ -74,18 +75,59 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     )
     kd = ", ".join(f"{n} {c.kd:g} {c.units[1]}" for n, c in CONTROLLERS.items() if hasattr(c, "kd"))
     p.add_argument("--kd", type=finite_float, metavar="K", help=f"derivative gain (default {kd})")
-    for flag, metavar, default, text in (
-        ("--duration", "S", spec.duration, "cycle time T [s]"),
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE",
+        help="the reference from a CSV in the columns of 'par4 trajectory' (or 'par4 plan'), "
+        "instead of the paper's cycle (not with --duration)",
+    )
+    p.add_argument(
+        "--duration",
+        type=finite_float,
+        metavar="S",
+        help=f"cycle time T of the paper's cycle, one way pick to place [s] "
+        f"(default {spec.duration:g}); not the simulated time (--sim-time)",
+    )
+    p.add_argument(
+        "--cycles",
+        type=int,
+        metavar="N",
+        help="traverse the cycle N times: back and forth, or repeated as is when the path "
+        "returns to its start (default 1)",
+    )
+    p.add_argument(
+        "--dwell",
+        type=finite_float,
+        metavar="S",
+        help="rest at pick and place between cycles [s], a multiple of the sample time (default 0)",
+    )
+    p.add_argument(
+        "--sim-time",
+        type=finite_float,
+        metavar="S",
+        help="simulated time [s], at least the cycles' (and dwells') time; the reference "
+        "holds at its end beyond it (default: the cycles' time)",
+    )
+    for flag, metavar, text in (
         (
             "--initial-error",
             "RAD",
-            s.initial_offset,
-            "initial error e0 [rad]: θ(0) = θ_d(0) − e0 in the sense of --initial-error-convention",
+            "initial error e0 [rad]: θ(0) = θ_d(0) − e0 in the sense of "
+            f"--initial-error-convention ({s.initial_offset:g})",
         ),
-        ("--torque-limit", "NM", s.torque_limit, "saturation of every joint [N m]"),
-        ("--uncertainty", "NM", s.uncertainty, "a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off"),
+        (
+            "--torque-limit",
+            "NM",
+            "flat saturation of every joint [N m] (default: the robot's [actuators] peak "
+            "torque, at its torque-speed envelope if a knee speed is set)",
+        ),
+        (
+            "--uncertainty",
+            "NM",
+            f"a of eq (50), f = a sin θ − a sin θ̇ [N m]; 0: off ({s.uncertainty:g})",
+        ),
     ):
-        p.add_argument(flag, type=finite_float, metavar=metavar, help=f"{text} ({default:g})")
+        p.add_argument(flag, type=finite_float, metavar=metavar, help=text)
     p.add_argument(
         "--initial-error-convention",
         choices=tuple(INITIAL_ERROR_CONVENTIONS),
@@ -108,6 +150,8 @@ _SIMULATE_DEFAULTS = {
     "plant": "simplified",
     "engine": "auto",
     "model": "simplified",
+    "cycles": 1,
+    "dwell": 0.0,
 }
 _SPEC_FIELDS = ("start", "end", "lift", "rotation", "phi0", "duration", "dt")
 
@@ -134,8 +178,16 @@ def _resolve_simulate(args: argparse.Namespace, ctx: Context) -> dict:
             initial_error_convention=args.initial_error_convention or s.initial_error_convention,
             uncertainty=s.uncertainty if args.uncertainty is None else args.uncertainty,
         )
+        if args.trajectory and args.duration is not None:
+            raise UsageError("--trajectory FILE gives the cycle; drop --duration")
         given = {k: getattr(args, k, None) for k in _SPEC_FIELDS}
         spec = PickAndPlaceSpec(**{k: v for k, v in given.items() if v is not None})
+        if args.cycles < 1:
+            raise UsageError(f"--cycles must be a positive integer, got {args.cycles}")
+        if args.dwell < 0:
+            raise UsageError(f"--dwell must be non-negative [s], got {args.dwell:g}")
+        if args.sim_time is not None and not args.sim_time > 0:
+            raise UsageError(f"--sim-time must be positive [s], got {args.sim_time:g}")
     return {"settings": settings, "spec": spec}
 
 
@@ -148,13 +200,17 @@ def _run_settings(args, ctx: Context, result, spec, settings) -> dict:
         "engine": args.engine,
         "model": str(Path(args.model).resolve()) if args.model.endswith(".json") else args.model,
         "widths": None if args.widths is None else str(Path(args.widths).resolve()),
-        "duration": spec.duration,
+        "trajectory": None if args.trajectory is None else str(Path(args.trajectory).resolve()),
+        "duration": None if args.trajectory else spec.duration,
+        "cycles": args.cycles,
+        "dwell": args.dwell,
+        "sim_time": args.sim_time,
         "initial_error": settings.initial_offset,
         "initial_error_convention": settings.initial_error_convention,
         "uncertainty": settings.uncertainty,
         "kp": result.controller.get("kp", [None])[0],
         "kd": result.controller.get("kd", [None])[0],
-        "torque_limit": settings.torque_limit,
+        "torque_limit": settings.torque_limit,  # None: the robot's [actuators]
         "start": list(spec.start),
         "end": list(spec.end),
         "lift": spec.lift,
@@ -167,6 +223,8 @@ def _run_settings(args, ctx: Context, result, spec, settings) -> dict:
 #: Units of the settings of :func:`_run_settings` and of the metrics, for ``--json``.
 SIMULATE_UNITS = {
     "duration": "s",
+    "dwell": "s",
+    "sim_time": "s",
     "initial_error": "rad",
     "uncertainty": "N m",
     "kp": "N m/rad",
@@ -188,6 +246,10 @@ SIMULATE_UNITS = {
     "controller_us_per_step": "us (null: not measured, compiled engine)",
     "band": "rad",
     "settle_time": "s",
+    "ee_rms_position_mm": "mm",
+    "ee_max_position_mm_after": "mm",
+    "ee_rms_rotation_mrad": "mrad",
+    "ee_max_rotation_mrad_after": "mrad",
 }
 
 
@@ -197,6 +259,25 @@ def _gain_units(controller: str) -> dict:
 
     units = getattr(CONTROLLERS[controller], "units", None)
     return {} if units is None else {"kp": units[0], "kd": units[1]}
+
+
+def _reference(args: argparse.Namespace, ctx: Context, spec) -> Any:
+    """The reference of ``par4 simulate``: the cycle (or ``--trajectory FILE``), repeated
+    ``--cycles`` times with ``--dwell``, held until ``--sim-time``."""
+    from par4_pino.cli.dynamics import trajectory_file
+    from par4_pino.errors import TrajectoryError
+
+    if args.trajectory:
+        tr = trajectory_file(ctx.robot, args.trajectory)
+    else:
+        tr = ctx.robot.trajectory(spec)
+    try:
+        tr = tr.repeated(args.cycles, dwell=args.dwell)
+        if args.sim_time is not None:
+            tr = tr.held(args.sim_time)
+    except TrajectoryError as exc:
+        raise UsageError(str(exc)) from None
+    return tr
 
 
 @command("simulate", _simulate_arguments)
@@ -227,12 +308,13 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     if args.widths:
         widths = load_widths(args.widths)
     options["model"] = resolve_model(ctx, args.model)
+    trajectory = _reference(args, ctx, spec)
     result = simulate(
         args.controller,
         args.plant,
         widths=widths,
         robot=ctx.robot,
-        trajectory=spec,
+        trajectory=trajectory,
         settings=settings,
         engine=args.engine,
         **options,
@@ -276,13 +358,25 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     )
     cost = m.controller_us_per_step
 
+    ee = (
+        ("EE position RMS [mm]", m.ee_rms_position_mm),
+        (f"EE max |dp|, t>={m.settle_time:g} s [mm]", m.ee_max_position_mm_after),
+        ("EE rotation RMS [mrad]", m.ee_rms_rotation_mrad),
+        (f"EE max |dphi|, t>={m.settle_time:g} s [mrad]", m.ee_max_rotation_mrad_after),
+    )
+    limit = result.settings.get("torque_limit", settings.torque_limit)
+    limit = fmt_vec(limit, "g", None) if isinstance(limit, list) else f"{limit:g}"
+    cycle = f"T = {spec.duration:g} s" if not args.trajectory else f"reference {args.trajectory}"
+
     def text():
         yield (
             f"{result.name} ({args.engine} engine): {len(result.t)} samples, "
-            f"T = {spec.duration:g} s, dt = {result.settings['dt']:g} s, torque limit "
-            f"{settings.torque_limit:g} N m, initial error {settings.initial_offset:g} rad"
+            f"{cycle}, {result.t[-1]:g} s simulated, dt = {result.settings['dt']:g} s, "
+            f"torque limit {limit} N m, initial error {settings.initial_offset:g} rad "
+            f"({settings.initial_error_convention})"
         )
         yield from (f"{label:<34}{fmt_vec(v, fs, missing)}" for label, v, fs, missing in rows)
+        yield from (f"{label:<34}{fmt_num(v, '8.3f', 'n/a')}" for label, v in ee)
         shown = fmt_num(cost, "8.2f", "n/a (not measured by the compiled engine)")
         yield f"{'controller cost [us/step]':<34}{shown}"
 

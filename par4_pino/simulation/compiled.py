@@ -20,11 +20,13 @@ import casadi as ca
 import numpy as np
 
 from ..codegen import cached_library, compile_functions, symbolic_library
-from ..control import Reference, saturate, uncertainty
+from ..control import Reference
 from ..control.controllers import model_label
+from ..errors import AssemblyModeError, DriftError, InterferenceError
 from ..kinematics.modes import gaps, mode_codes
+from .period import control_period
 from .spine import ClosedLoop, register_engine
-from .variations import actuate, measure, split_vector, varied_step
+from .variations import varied_step
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
@@ -73,6 +75,7 @@ def _structure(loop: ClosedLoop) -> str:
         "plant": loop.plant,
         "robot": loop.robot.params.fingerprint(),
         "simulation": s,
+        "limits": repr(loop.torque_limits),
         "dt": loop.dt,
         "n": loop.n_samples,
         "differenced": None if loop.variation is None else loop.variation.differenced_velocity,
@@ -183,15 +186,27 @@ class CompiledLoop:
         return self._states_to_theta(args[0], states)
 
     def _check(self, states: np.ndarray, drift: np.ndarray) -> None:
-        """The reference engine's checks on the states x_1..x_{N-1}, in its order: the drift
-        and the assembly mode of each sample, the first failing sample raising."""
+        """The reference engine's checks on the states x_1..x_{N-1}, in its order: the
+        divergence, the drift and the assembly mode of each sample, the first failing sample
+        raising (:meth:`~.spine.ClosedLoop.check_sample`)."""
         loop, lay = self.loop, self.loop.layout.state
         chi, theta = states[lay["chi"], :-1].T, states[lay["theta"], :-1].T
-        bad = ~(np.asarray(drift) <= loop.plant_kind.drift_tolerance)
+        drift = np.asarray(drift)[:-1]  # the step from the last sample is not taken
+        bad = ~(drift <= loop.plant_kind.drift_tolerance)
         outside = mode_codes(loop.robot.params, chi) != 0
-        if outside.any() and not (bad.any() and np.argmax(bad) <= np.argmax(outside)):
-            loop.check_modes(chi, theta, 1)
-        loop.check_drift(drift)
+        failed = bad | outside
+        k = loop.first_divergence(theta, failed, 1)
+        failure = None
+        try:
+            if outside.any() and not (bad.any() and np.argmax(bad) <= np.argmax(outside)):
+                loop.check_modes(chi, theta, 1)
+            loop.check_drift(drift)
+        except (DriftError, AssemblyModeError, InterferenceError) as exc:
+            failure = exc
+        if k is not None:  # the first failure is at sample k + 1 or later
+            loop.raise_unstable(k + 1, theta[k], failure if failed[k] else None)
+        if failure is not None:
+            raise failure
 
     def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:
         """One run, as a :class:`~par4_pino.simulation.SimulationResult` (``variation``: the
@@ -208,6 +223,7 @@ class CompiledLoop:
         signals = {k: v.T for k, v in out.items()}
         signals["theta"] = full[:, lay.state["theta"]]
         signals["dtheta"] = full[:, lay.state["dtheta"]]
+        signals["chi"] = full[:, lay.state["chi"]]
         return loop.result(
             signals,
             parameters=p,
@@ -310,43 +326,42 @@ class CompiledLoop:
 
 def _loop_function(loop: ClosedLoop) -> ca.Function:
     """The closed loop of ``loop`` as one CasADi Function (``mapaccum`` of one period)."""
-    lay, s, robot, ctrl = loop.layout, loop.settings, loop.robot, loop.controller
+    lay, robot, ctrl = loop.layout, loop.robot, loop.controller
     varied = loop.variation is not None
     x = ca.SX.sym("x", lay.state.size)
     r = ca.SX.sym("r", lay.reference.size)
     w = ca.SX.sym("w", lay.n_parameters)
     v = ca.SX.sym("v", lay.n_variation)
-    xs, rs = lay.state.split(x), lay.reference.split(r)
-    theta, dtheta, chi = xs["theta"], xs["dtheta"], xs["chi"]
-    ref = Reference(rs["theta"], rs["dtheta"], rs["ddtheta"], rs["tau"])
-    seen, rate, seen_chi = theta, dtheta, chi
-    if varied:
-        var = split_vector(v, robot.params.n_limbs)
-        differenced = loop.variation.differenced_velocity
-        seen, rate = measure(
-            theta, dtheta, xs["measured"], var["encoder_resolution"], loop.dt, differenced
-        )
-        # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
-        seen_chi = robot.kinematic_model.fk_newton(chi, seen, 1)[0]
-    dynamics = None
-    if ctrl.needs_model:
-        model = robot.symbolic_model(ctrl.model)
+    xs = lay.state.split(x)
+    ref = Reference(*lay.reference.split(r).values())
+    model = robot.symbolic_model(ctrl.model) if ctrl.needs_model else None
 
-        def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
-            return model.terms(th, dth, chi=seen_chi)
+    def control(seen, rate, ref):
+        seen_chi = xs["chi"]
+        if varied:  # the pose of the measured θ: one Newton step from FK(θ) (a quantum away)
+            seen_chi = robot.kinematic_model.fk_newton(xs["chi"], seen, 1)[0]
+        dynamics = None
+        if model is not None:
 
-    cmd = ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
-    tau = saturate(cmd.tau, s.torque_limit)
-    f = uncertainty(theta, dtheta, s.uncertainty, s.velocity_uncertainty)
+            def dynamics(th, dth):  # the state's χ is FK(θ) already (to round-off)
+                return model.terms(th, dth, chi=seen_chi)
+
+        return ctrl.control(seen, rate, ref, dynamics=dynamics, parameters=w)
+
     if varied:
-        tau = actuate(tau, xs["actuator"], var["torque_time_constant"], loop.dt)
-        th, dth, c, drift = varied_step(robot, loop.plant)(chi, theta, dtheta, tau - f, loop.dt, v)
-        x_next = ca.vertcat(th, dth, c, seen, tau)
+        plant = varied_step(robot, loop.plant)
+
+        def step(chi, theta, dtheta, tau):
+            return plant(chi, theta, dtheta, tau, loop.dt, v)
     else:
-        step = loop.plant_kind.symbolic_step(robot)
-        th, dth, c, drift = step(chi, theta, dtheta, tau - f, loop.dt)
-        x_next = ca.vertcat(th, dth, c)
-    y = ca.vertcat(tau, cmd.tau, f, cmd.kp, cmd.kd, drift)
+        plant = loop.plant_kind.symbolic_step(robot)
+
+        def step(chi, theta, dtheta, tau):
+            return plant(chi, theta, dtheta, tau, loop.dt)
+
+    x_next, out = control_period(loop, xs, ref, control=control, step=step, variation=v)
+    x_next = ca.vertcat(*(x_next[k] for k in lay.state))
+    y = ca.vertcat(*(out[k] for k in lay.outputs))
     assert y.numel() == lay.outputs.size
     ins, names = [x, r, w], ["x0", "reference", "parameters"]
     if varied:

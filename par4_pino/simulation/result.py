@@ -28,6 +28,8 @@ ARRAYS = (
     "kp",
     "kd",
 )
+#: Arrays of results saved since the end-effector error (older files load without them).
+OPTIONAL_ARRAYS = ("chi", "chi_d")
 
 
 #: Unit of each array of :data:`ARRAYS` (the CSV header and the data frame's columns).
@@ -44,6 +46,8 @@ UNITS = {
     "kp": "N m/rad",
     "kd": "N m s/rad",
 }
+#: Columns of the poses χ, χ_d in a CSV (:data:`OPTIONAL_ARRAYS`): their names and units.
+POSE_COLUMNS = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"))
 #: The file formats of :meth:`SimulationResult.save`, by suffix.
 FORMATS = {
     ".npz": "NumPy archive with the metadata",
@@ -132,6 +136,8 @@ class SimulationResult:
         controller: the controller's settings; plant: its name; settings: the simulation's.
         timing: wall-clock figures (``controller_s_per_step``: online cost per control step).
         versions: of Python and the libraries.
+        chi: the plant's pose χ = (x, y, z, φ) = FK(θ) at each sample [m, rad], (N, 4).
+        chi_d: the reference pose χ_d [m, rad], (N, 4).
     """
 
     t: np.ndarray
@@ -150,6 +156,8 @@ class SimulationResult:
     settings: dict[str, Any]
     timing: dict[str, float] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=versions)
+    chi: np.ndarray | None = None
+    chi_d: np.ndarray | None = None
 
     def __post_init__(self):
         for k in ("controller", "settings", "timing", "versions"):
@@ -159,6 +167,21 @@ class SimulationResult:
     def error(self) -> np.ndarray:
         """Tracking error e = θ − θ_d (eq 27), (N, n) [rad]."""
         return self.theta - self.theta_d
+
+    @property
+    def ee_position_error(self) -> np.ndarray | None:
+        """|p − p_d|, the end-effector's position error (the lower sub-platform's centre,
+        the plant's FK(θ) against the reference), (N,) [m]; None without poses."""
+        if self.chi is None or self.chi_d is None:
+            return None
+        return np.linalg.norm(self.chi[:, :3] - self.chi_d[:, :3], axis=1)
+
+    @property
+    def ee_rotation_error(self) -> np.ndarray | None:
+        """φ − φ_d, the end-effector's rotation error, (N,) [rad]; None without poses."""
+        if self.chi is None or self.chi_d is None:
+            return None
+        return self.chi[:, 3] - self.chi_d[:, 3]
 
     @property
     def derror(self) -> np.ndarray:
@@ -186,6 +209,11 @@ class SimulationResult:
                 out[f"{k} [{UNITS[k]}]"] = a
             else:
                 out.update({f"{k}{j + 1} [{UNITS[k]}]": a[:, j] for j in range(a.shape[1])})
+        for k in OPTIONAL_ARRAYS:  # the poses, when the run recorded them
+            a = getattr(self, k)
+            if a is not None:
+                suffix = k[3:]  # "" for chi, "_d" for chi_d
+                out.update({f"{c}{suffix} [{u}]": a[:, j] for j, (c, u) in enumerate(POSE_COLUMNS)})
         return out
 
     def to_dataframe(self) -> Any:
@@ -220,11 +248,11 @@ class SimulationResult:
         suffix = check_result_format(path)
         if suffix == ".npz":
             with atomic_open(path, "wb", encoding=None) as fh:
-                np.savez(
-                    fh,
-                    meta=np.array(json.dumps(self._meta())),
-                    **{k: getattr(self, k) for k in ARRAYS},
+                arrays = {k: getattr(self, k) for k in ARRAYS}
+                arrays.update(
+                    {k: getattr(self, k) for k in OPTIONAL_ARRAYS if getattr(self, k) is not None}
                 )
+                np.savez(fh, meta=np.array(json.dumps(self._meta())), **arrays)
         elif suffix == ".csv":
             cols = self.columns()
             data = np.column_stack(list(cols.values())) + 0.0  # no -0.0
@@ -265,6 +293,7 @@ class SimulationResult:
             with np.load(Path(path), allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {k: data[k] for k in ARRAYS}
+                arrays.update({k: data[k] for k in OPTIONAL_ARRAYS if k in data.files})
         except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
             reason = "object arrays" if "allow_pickle" in str(exc) else exc
             raise ResultFormatError(
@@ -305,6 +334,10 @@ class SimulationResult:
             if missing:
                 raise bad(f"no column {missing[0]!r}")
             arrays[k] = data[:, [index[n] for n in names]]
+        for k in OPTIONAL_ARRAYS:  # the poses: all four columns or none
+            names = [f"{c}{k[3:]} [{u}]" for c, u in POSE_COLUMNS]
+            if all(n in index for n in names):
+                arrays[k] = data[:, [index[n] for n in names]]
         dt = float(np.round(arrays["t"][1] - arrays["t"][0], 12))
         controller, plant = _csv_identity(path)
         return cls(

@@ -10,7 +10,8 @@ engines run it and give the same numbers (tested to ≤ 1e-9 rad):
 
 Setting (defaults of :class:`SimulationSettings`): the controller samples at the
 trajectory's sample time (10⁻⁴ s) and holds its torque over the period (zero-order hold);
-the torque is saturated at ±100 N m (Fig. 12); the un-modelled uncertainty f of eq (50),
+the torque is saturated at the actuators' limits (the default robot's ±100 N m, Fig. 12);
+the un-modelled uncertainty f of eq (50),
 evaluated at the sample, acts on the plant as τ_plant = sat(τ) − f (eq 26);
 θ(0) = θ_d(0) − 0.2 rad, every elbow moved the same physical way (the ``"physical"``
 initial-error convention, :mod:`par4_pino.kinematics.senses`; ``"coordinates"`` subtracts
@@ -29,11 +30,19 @@ import numpy as np
 
 from .._registry import Registry
 from ..control import CONTROLLERS, Controller, make_controller
-from ..errors import AssemblyModeError, DriftError, InterferenceError
+from ..errors import (
+    AssemblyModeError,
+    DriftError,
+    InterferenceError,
+    ParameterError,
+    UnstableLoopError,
+    unstable_because,
+)
 from ..kinematics.modes import describe_mode, first_outside, pose_error
 from ..kinematics.senses import check_convention, initial_offsets
 from ..params import POSE_DOF
 from ..trajectory import PickAndPlaceSpec, Trajectory
+from .period import TorqueLimits
 from .plants import PLANTS, PlantKind, check_plant
 from .result import SimulationResult
 
@@ -41,6 +50,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
 __all__ = [
+    "DIVERGENCE_BOUND",
     "ENGINES",
     "ClosedLoop",
     "Engine",
@@ -50,6 +60,11 @@ __all__ = [
     "SimulationSettings",
     "register_engine",
 ]
+
+
+#: Least tracking error [rad] past which a closed loop has diverged (5× the paper's initial
+#: error of 0.2 rad, from which its runs decay).
+DIVERGENCE_BOUND = 1.0
 
 
 class Engine(Protocol):
@@ -97,7 +112,10 @@ class SimulationSettings:
     """The closed-loop setting of §V.
 
     Attributes:
-        torque_limit: saturation of every actuator [N m] (Fig. 12: 100).
+        torque_limit: a flat saturation ±torque_limit of every actuator [N m] (Fig. 12: 100),
+            or None (default): the robot's ``[actuators]``, per joint, at its torque-speed
+            envelope when a knee speed is set (:class:`~.period.TorqueLimits`; the default
+            robot's is the paper's flat ±100 N m).
         initial_offset: the initial error e0 [rad] (§V: 0.2): θ(0) = θ_d(0) − e0 in the
             sense of ``initial_error_convention``.
         uncertainty: amplitude of eq (50)'s f_i = a sin θ_i − a sin θ̇_i [N m] (§V: 2); 0 off.
@@ -110,7 +128,7 @@ class SimulationSettings:
             ``"coordinates"`` (θ_i(0) = θ_d,i(0) − e0 on every coordinate).
     """
 
-    torque_limit: float = 100.0
+    torque_limit: float | None = None
     initial_offset: float = 0.2
     uncertainty: float = 2.0
     velocity_uncertainty: bool = True
@@ -123,9 +141,16 @@ class SimulationSettings:
             elif k == "velocity_uncertainty":
                 if not isinstance(v, bool):
                     raise ValueError(f"simulation setting {k} must be True or False, got {v!r}")
+            elif v is None and k == "torque_limit":
+                continue
             elif not math.isfinite(v):
                 raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
-        if self.torque_limit <= 0:
+        if self.uncertainty < 0:
+            raise ParameterError(
+                "uncertainty",
+                f"the amplitude a of eq (50) must be non-negative [N m], got {self.uncertainty!r}",
+            )
+        if self.torque_limit is not None and self.torque_limit <= 0:
             raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
 
 
@@ -298,7 +323,12 @@ class ClosedLoop:
     @property
     def dt(self) -> float:
         """The control period [s] (the trajectory's sample time)."""
-        return float(self.trajectory.spec.dt)
+        return self.trajectory.dt
+
+    @cached_property
+    def torque_limits(self) -> TorqueLimits:
+        """The saturation of the loop: the setting's flat limit, or the robot's actuators."""
+        return TorqueLimits.of(self.robot, self.settings.torque_limit)
 
     @cached_property
     def tau_d(self) -> np.ndarray:
@@ -394,11 +424,86 @@ class ClosedLoop:
         return np.concatenate([x0, first, np.zeros_like(th0)])
 
     # ------------------------------------------------------------------ checks
-    def check_drift(self, drift: np.ndarray) -> None:
+    @property
+    def divergence_bound(self) -> float:
+        """B, the tracking error past which the loop has diverged [rad]:
+        max(:data:`DIVERGENCE_BOUND`, 2 |initial offset|)."""
+        return max(DIVERGENCE_BOUND, 2.0 * abs(self.settings.initial_offset))
+
+    def first_divergence(self, theta: np.ndarray, failed: np.ndarray, start: int) -> int | None:
+        """The first of consecutive samples ``start``, ``start + 1``, ... at which the loop
+        diverged, or None: max_i |e_i| is not finite or passes :attr:`divergence_bound`, or
+        the plant failed there (``failed``: it lost its pose or left the working assembly
+        mode) with the error grown past the initial one (the loop drove it there, not a
+        reference near a boundary).
+
+        Args:
+            theta: the plant's θ of those samples, (K, n) [rad].
+            failed: whether the plant failed at each, (K,) bool.
+            start: the index of the first sample.
+        """
+        ref = self.trajectory.theta[start : start + len(theta)]
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = np.max(np.abs(np.asarray(theta) - ref), axis=1)
+            e0 = max(abs(self.settings.initial_offset), 2e-3)
+            bad = ~(e <= self.divergence_bound) | (np.asarray(failed) & (e > e0))
+        return int(np.argmax(bad)) if bad.any() else None
+
+    def raise_unstable(self, k: int, theta: np.ndarray, failure: Exception | None = None) -> None:
+        """Raise :class:`~par4_pino.errors.UnstableLoopError` for sample ``k`` of state θ;
+        ``failure``: the plant's error at that sample, if it failed there (the error raised
+        is then of both kinds, :func:`~par4_pino.errors.unstable_because`)."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = float(np.max(np.abs(np.asarray(theta) - self.trajectory.theta[k])))
+        ctrl = self.controller.settings()
+        inputs = {key: ctrl[key] for key in ("kp", "kd") if key in ctrl}
+        inputs.update(
+            {
+                "torque limit [N m]": self.torque_limits.describe(),
+                "uncertainty a [N m]": self.settings.uncertainty,
+                "dt [s]": self.dt,
+            }
+        )
+        if self.variation is not None:
+            inputs["plant variation"] = "set"
+        t, bound = float(self.trajectory.t[k]), self.divergence_bound
+        if e <= bound and failure is not None:  # the plant failed, |e| grown past e(0)
+            e0 = max(abs(self.settings.initial_offset), 2e-3)
+            if isinstance(failure, AssemblyModeError | InterferenceError):
+                cause = (
+                    f"the {self.plant} plant at t = {t:.6g} s left the robot's working "
+                    f"configuration ({failure.mode})"
+                )
+            else:
+                cause = f"the {self.plant} plant lost its pose within one period"
+            unstable = UnstableLoopError(t, e, e0, inputs, "the initial error", cause)
+            raise unstable_because(unstable, failure)
+        raise UnstableLoopError(t, e, bound, inputs)
+
+    def check_sample(self, k: int, theta: np.ndarray, chi: np.ndarray, drift: float) -> None:
+        """The checks of sample ``k`` (the state the step from k − 1 reached, its drift),
+        in order: divergence (:meth:`first_divergence`), drift, assembly mode."""
+        lost = not drift <= self.plant_kind.drift_tolerance
+        outside = first_outside(self.robot.params, chi) is not None
+        failure = None
+        try:
+            if lost:
+                self.check_drift(np.array([drift]), k - 1)
+            if outside:
+                self.check_modes(chi, theta, k)
+        except (DriftError, AssemblyModeError, InterferenceError) as exc:
+            failure = exc
+        if self.first_divergence(theta[None, :], np.array([lost or outside]), k) is not None:
+            self.raise_unstable(k, theta, failure)
+        if failure is not None:
+            raise failure
+
+    def check_drift(self, drift: np.ndarray, start: int = 0) -> None:
         """Raise :class:`DriftError` at the first sample whose plant drift is too large.
 
         Args:
             drift: the drift after each step [m], (N,) (the compiled engine's output).
+            start: the index of the step of ``drift[0]`` (the step from that sample).
         """
         tol = self.plant_kind.drift_tolerance
         bad = ~(np.asarray(drift) <= tol)
@@ -407,7 +512,7 @@ class ClosedLoop:
             raise DriftError(
                 float(drift[k]),
                 tol,
-                float(self.trajectory.t[min(k + 1, self.n_samples - 1)]),
+                float(self.trajectory.t[min(start + k + 1, self.n_samples - 1)]),
                 f"forward kinematics of the {self.plant} plant",
             )
 
@@ -459,7 +564,8 @@ class ClosedLoop:
 
         Args:
             signals: ``theta``, ``dtheta`` and the output blocks (``tau``, ``tau_command``,
-                ``disturbance``, ``kp``, ``kd``), each (N, n), time first.
+                ``disturbance``, ``kp``, ``kd``), each (N, n), time first, and the plant's
+                pose ``chi`` (N, 4).
             parameters: the controller's parameters of the run.
             engine: which engine ran it.
             timing: wall-clock figures.
@@ -492,13 +598,18 @@ class ClosedLoop:
             disturbance=signals["disturbance"],
             kp=signals["kp"],
             kd=signals["kd"],
+            chi=signals.get("chi"),
+            chi_d=tr.chi,
             controller=ctrl,
             plant=self.plant,
             settings={
                 **asdict(self.settings),
+                "torque_limit": self.torque_limits.describe(),
+                "torque_envelope": self.torque_limits.envelope(),
                 **varied,
                 "dt": self.dt,
-                "trajectory": asdict(tr.spec),
+                "duration": tr.duration,
+                "trajectory": None if tr.spec is None else asdict(tr.spec),
                 "robot": self.robot.params.name,
                 "robot_fingerprint": self.robot.params.fingerprint(),
                 "robot_parameters": self.robot.params.to_dict(),

@@ -123,7 +123,7 @@ def min_time_bounds(
     delta = abs(offset) - band
     M0 = np.asarray(dyn.mass_matrix(th0, chi=chi0))
     effective = 1.0 / np.diag(np.linalg.inv(M0))
-    k_end = int(round(BOUND_WINDOW / float(tr.spec.dt)))
+    k_end = int(round(BOUND_WINDOW / tr.dt))
     acc_d = np.max(np.abs(tr.ddtheta[: k_end + 1]), axis=0)
     a = np.zeros(len(th0))
     chi = chi0
@@ -198,7 +198,7 @@ class AttributionStudy(
                 self.robot,
                 tr,
                 offset=s.initial_offset,
-                torque_limit=s.torque_limit,
+                torque_limit=min(self.robot.params.actuators.peak_torque),
                 band=2e-3,
                 convention=s.initial_error_convention,
             )
@@ -230,7 +230,7 @@ class AttributionStudy(
             "kd": r.controller["kd"],
         }
         if label == "TFPD" and setting in ("paper", "linear") and plant == "complete":
-            k = int(round(0.12 / float(tr.spec.dt)))
+            k = int(round(0.12 / tr.dt))
             out["error_j2"] = r.error[: k + 1, 1]
         return out
 
