@@ -256,3 +256,21 @@ def test_node_function_compiled_matches_symbolic(robot):
     jac = [ca.Function("j", [x], [ca.jacobian(f(x[:4], x[4:8], x[8:]), x)]) for f in (sym, comp)]
     z = np.concatenate([chi, dchi, ddchi])
     np.testing.assert_allclose(np.array(jac[1](z)), np.array(jac[0](z)), rtol=1e-9, atol=1e-8)
+
+
+def test_cli_plan_ocp(capsys, tmp_path, paper):
+    """``par4 plan --method ocp`` writes the optimum (same cycle time as the Python call
+    at the default 40 nodes, within 1e-3 relative of the 30-node fixture's) and names the
+    gate's contact as the tool's; the JSON summary carries the OCP's settings."""
+    import json
+
+    from par4_pino.cli import main
+
+    out = tmp_path / "o"
+    rc = main(["plan", "--cycle", "paper", "--method", "ocp", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["method"] == "ocp" and "ipopt_iterations" in summary["settings"]
+    assert summary["cycle_time"] == pytest.approx(paper[2].cycle_time, rel=1e-3)
+    assert "by ocp" in stdout and "joint None" not in stdout
