@@ -60,6 +60,7 @@ CASES: dict[str, tuple[str, str, str, str]] = {
     "study": ("study nope", "unknown study", "--robot {bad} study inertia --out d", "rod_mass"),
     "view": ("view --fps -3", "must be positive", "view --result {csv} --html v.html", "CSV"),
     "plot": ("plot", "required", "plot {csv} --out d", "not a simulation result CSV"),
+    "plan": ("plan --margin 2 --out d", "must be in (0, 1]", "plan --cycle {csv} --out d", "lacks"),
 }
 
 

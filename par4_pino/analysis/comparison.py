@@ -63,7 +63,7 @@ DEFAULT_PLANTS = ("simplified", "complete")
 
 #: Unit of each column of :meth:`ControllerComparison.rows` (the CSV header's brackets).
 TABLE_UNITS: dict[str, str] = {
-    **{f"{p}_e{j}": "1e-3 rad" for p in ("mean", "paper") for j in range(1, 5)},
+    **{f"{p}_e{j}": "1e-3 rad" for p in ("mean", "paper", "mean_abs") for j in range(1, 5)},
     "mean_abs_e": "1e-3 rad",
     "rms_e": "1e-3 rad",
     "max_abs_e_after": "1e-3 rad",

@@ -7,7 +7,6 @@ import importlib.util
 import math
 from pathlib import Path
 
-from par4_pino._io import atomic_open, output_dir
 from par4_pino.cli._core import (
     Context,
     UsageError,
@@ -16,6 +15,7 @@ from par4_pino.cli._core import (
     command,
     dump_json,
     finite_float,
+    output_directory,
     write_csv,
 )
 from par4_pino.cli.dynamics import trajectory_header
@@ -109,11 +109,19 @@ def plan(args: argparse.Namespace, ctx: Context) -> int:
         raise UsageError(f"--cycle: not paper, adept or an existing CSV file: {cycle!r}")
     if args.method == "ocp" and importlib.util.find_spec("par4_pino.planning.ocp") is None:
         raise UsageError("--method ocp: the OCP (par4_pino/planning/ocp.py) is not installed")
-    out = output_dir(args.out)  # a bad output directory fails before any work
+    from par4_pino.planning import make_path
+
     robot = ctx.robot
+    path = make_path(cycle, dwell=args.dwell)  # a bad waypoint file fails before any work
+    with output_directory(args.out) as (stage, final):  # DIR appears only on success
+        return _plan(args, ctx, robot, cycle, path, stage, final)
+
+
+def _plan(args, ctx: Context, robot, cycle: str, path, stage: Path, final) -> int:
+    """``par4 plan`` once its path is read and its output directory is staged."""
     ctx.note(f"planning the {cycle} cycle by {args.method} on the {args.model} model ...")
     res = robot.plan(
-        cycle,
+        path,
         args.method,
         model=args.model,
         margin=args.margin,
@@ -129,11 +137,12 @@ def plan(args: argparse.Namespace, ctx: Context) -> int:
         "samples": len(tr),
         "dt": args.dt,
     }
-    with atomic_open(out / "trajectory.csv", "w", newline="") as fh:
+    with open(stage / "trajectory.csv", "w", newline="", encoding="utf-8") as fh:
         cols = (tr.t, tr.chi, tr.dchi, tr.ddchi, tr.theta, tr.dtheta, tr.ddtheta)
         write_csv(fh, trajectory_header(), cols, time_step=args.dt)
-    with atomic_open(out / "summary.json", "w") as fh:
+    with open(stage / "summary.json", "w", encoding="utf-8") as fh:
         dump_json(summary, fh)
+    out = final(stage)
     if args.json:
         dump_json(summary, ctx.stdout)
     else:
