@@ -77,9 +77,11 @@ def mujoco_measurements(
         params: the robot MuJoCo simulates (default ``robot.params``): its MJCF.
         coulomb: F_c per actuated joint [N m] (MuJoCo ``frictionloss``), scalar or (n,).
         viscous: F_v per actuated joint [N m s/rad] (MuJoCo ``damping``), scalar or (n,).
-        noise: sensor noise (default none); seed: its seed.
+        noise: sensor noise (default none).
+        seed: the noise's seed.
         sample_time: the data's sample time [s], a multiple of the trajectory's step.
-        kp, kd: TFPD's gains [N m/rad, N m s/rad].
+        kp: TFPD's proportional gain [N m/rad].
+        kd: TFPD's derivative gain [N m s/rad].
         feedforward: the model of τ_d (a name or a model object).
         source: the data's label.
         friction_time_constant: the ``solref`` time constant [s] of the friction constraints
