@@ -13,8 +13,8 @@ paper's cycle) and step under the same feedforward torques, each row held for 1e
    equalities (solref 0.02, solimp 0.9): MuJoCo's usual set-up, for scale, not accurate here.
 
 First the accuracy is checked (max |Δθ| between 1 and 2 over the run, the figure of
-``tests/test_mujoco.py``), then each is timed, best of ``repeat``, in this one process, and the
-ratios are printed. Nothing is asserted about time.
+``tests/complete/test_mujoco.py``), then each is timed, best of ``repeat``, in this one process,
+and the ratios are printed. Nothing is asserted about time.
 """
 
 from __future__ import annotations

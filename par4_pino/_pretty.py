@@ -12,7 +12,7 @@ Symbols are renamed to the paper's notation: ``chi_0..3`` → x, y, z, φ; ``the
 θ_{k+1}; ``dtheta_k`` → θ̇_{k+1}; an ``SX.sym("J", 4, 4)`` entry ``J_k`` (column-major) →
 J_{row,col}. Numbers are shown with ``digits`` significant digits and round-off residues
 below 1e-12 of the largest number are dropped (display only: the conversion itself is
-exact, see ``tests/test_pretty.py``).
+exact, see ``tests/base/test_pretty.py``).
 
 Needs SymPy (in the ``notebooks`` and ``test`` extras), imported on first use.
 """

@@ -1,6 +1,6 @@
 """MkDocs hook: the notebooks as pages, executed at build time, with their outputs.
 
-Git keeps ``notebooks/*.ipynb`` without outputs (``tests/test_notebooks.py``); every build
+Git keeps ``notebooks/*.ipynb`` without outputs (``tests/project/test_notebooks.py``); every build
 runs each one top to bottom with nbclient (the ``python3`` kernel of the interpreter running
 MkDocs, working directory ``notebooks/``) and turns it into a Markdown page
 ``notebooks/<stem>.md`` of the site: markdown cells as written (their maths typeset like
@@ -8,7 +8,7 @@ every page's), code cells as highlighted Python, text outputs as text blocks, fi
 embedded PNG (matplotlib's inline backend), Markdown outputs as Markdown. A failing cell
 fails the build, naming the notebook and the cell.
 
-The kernel inherits the environment: ``PAR4_FAST=1`` (set by ``tests/test_docs.py``) makes
+The kernel inherits the environment: ``PAR4_FAST=1`` (set by ``tests/project/test_docs.py``) makes
 the notebooks that support it run on fewer samples. Executed notebooks are kept in memory
 by content, so ``mkdocs serve`` re-runs only the notebooks that changed.
 """

@@ -11,7 +11,7 @@
   CDN, is switched off in ``mkdocs.yml``); this hook writes the matching stylesheet,
   ``_assets/pygments.css``.
 
-``tests/test_docs.py`` checks that no built page refers to a script, stylesheet, font or
+``tests/project/test_docs.py`` checks that no built page refers to a script, stylesheet, font or
 image outside the site.
 """
 

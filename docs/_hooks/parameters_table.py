@@ -5,7 +5,8 @@ table per TOML section (key, value, the file's own comment) read from
 ``par4_pino/params/default_robot.toml`` and by a table of derived quantities computed by the
 package itself. So the page cannot drift from the one source of truth.
 
-Values are written as ``json.dumps`` of the TOML value, which ``tests/test_docs.py`` relies on.
+Values are written as ``json.dumps`` of the TOML value, which ``tests/project/test_docs.py``
+relies on.
 """
 
 from __future__ import annotations

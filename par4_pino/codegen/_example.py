@@ -3,7 +3,7 @@
 A complete ``main.c`` for the robot's function set: forward kinematics (``fk_guess``, then
 ``fk_newton`` until its rod-length error is below 1e-12 m, at most 12 calls, as
 :meth:`par4_pino.robot.Robot.forward_kinematics` does), inverse kinematics back, and the
-simplified model's inverse dynamics and mass matrix at that state. ``tests/test_codegen.py``
+simplified model's inverse dynamics and mass matrix at that state. ``tests/codegen/test_codegen.py``
 cuts it out of the README, compiles it against the exported library and compares its output
 with Python.
 """

@@ -42,8 +42,9 @@ robotics at a 2 ms step; here the closures must hold to micrometres):
   MuJoCo's constraints are soft by design; an impedance of 1 − 1e-5 makes the equality
   nearly hard and the reference acceleration pulls a drift back within a few steps.
 
-Measured against :class:`~par4_pino.complete.plant.CompletePlant` (``tests/test_mujoco.py``,
-``benchmarks/bench_mujoco.py``): from one assembled state at mid-cycle, under the same
+Measured against :class:`~par4_pino.complete.plant.CompletePlant`
+(``tests/complete/test_mujoco.py``, ``benchmarks/bench_mujoco.py``): from one assembled state
+at mid-cycle, under the same
 feedforward torques held for 1e-4 s each, θ(t) of MuJoCo stays within 8e-9 rad of the plant's
 over 0.1 s, the loops closed to 2e-8 m; a step costs 55 µs against the plant's 43 µs (RK4
 solves the constraints four times). With semi-implicit Euler the stiff equalities diverge

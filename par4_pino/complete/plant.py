@@ -22,7 +22,7 @@ stored a_k is corrected exactly by the affine response Δa = (∂a/∂τ)Δτ fr
 KKT system (~3 µs) instead of a second solve.
 
 Measured on the default robot, gravity off, zero torque, θ̇ ~ 6 rad/s, 0.2 s (probe and
-``tests/test_complete_model.py``): relative energy error 7e-9 at h = 1e-4 s and 1.7e-9 at
+``tests/complete/test_complete_model.py``): relative energy error 7e-9 at h = 1e-4 s and 1.7e-9 at
 5e-5 s (second order), loop drift ≤ 2e-9 m; semi-implicit Euler at the same cost gave 9e-5
 and 4e-6 m (first order, the position step ignores the constraint manifold's curvature).
 

@@ -27,7 +27,7 @@ from par4_pino.analysis.studies.optimisers import sign_test
 from par4_pino.analysis.studies.robustness import RobustnessBatch, sample_variations
 from par4_pino.simulation import ClosedLoop, PlantVariation, SimulationSettings, simulate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: A small robustness study (4 plants, two controllers): cheap, every code path.
 SMALL = {"runs": 4, "controllers": ["TFPD", "CTC (exact model)"]}
 

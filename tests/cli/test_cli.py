@@ -24,8 +24,7 @@ from par4_pino.errors import WorkspaceError
 from par4_pino.params.robot import DEFAULT_ROBOT_FILE, dataclass_field_names
 from par4_pino.robot import Robot
 from par4_pino.trajectory import PickAndPlaceSpec
-
-from .conftest import workspace_sample
+from tests.conftest import workspace_sample
 
 CHECK_DEG = (103.00, 69.03, -77.00, -110.97)
 

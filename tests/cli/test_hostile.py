@@ -514,7 +514,7 @@ def test_the_table_is_large():
 # contract, result formats, codegen names, run files, view/plot inputs) and the API errors
 # converted at their source. The rows that run a plant (simulate --engine compiled prints
 # "n/a", --json carries the settings, --out res.csv is a CSV, codegen into an earlier
-# export) are in tests/test_ux.py, marked slow.
+# export) are in tests/cli/test_ux.py, marked slow.
 FILES.update(
     {
         "ux_run_unknown.toml": b"speed = 3\n",

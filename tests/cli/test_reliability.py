@@ -54,11 +54,10 @@ from par4_pino.params.robot import (
 )
 from par4_pino.robot import Robot
 from par4_pino.trajectory import MAX_SAMPLES, PickAndPlaceSpec
+from tests.cli.test_cli import assert_one_error_line, run
+from tests.conftest import other_robot, python_child
 
-from .conftest import other_robot, python_child
-from .test_cli import assert_one_error_line, run
-
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DEFAULT = tomllib.loads(DEFAULT_ROBOT_FILE.read_text(encoding="utf-8"))
 
 
@@ -478,7 +477,7 @@ def test_a_plant_breaking_the_interference_limits_stops_both_engines_alike(
     the CLI says so in one line. Before, the compiled engine returned the numbers. The
     full-cycle runs use the coordinates convention of the initial error (the one that turns
     the end-effector 4.7 turns at the start); the physical one (every elbow raised) is
-    checked to run clean on the same robot in tests/test_interference.py."""
+    checked to run clean on the same robot in tests/simulation/test_interference.py."""
     from par4_pino.simulation import ClosedLoop, SimulationSettings
 
     coords = SimulationSettings(initial_error_convention="coordinates")

@@ -48,8 +48,7 @@ from par4_pino.codegen import (
 from par4_pino.codegen import build as cg_build
 from par4_pino.codegen import export as cg_export
 from par4_pino.errors import Par4Error
-
-from .conftest import racing_children
+from tests.conftest import racing_children
 
 RTOL = 1e-12  # see module docstring
 LIBNAME = "cgtest"

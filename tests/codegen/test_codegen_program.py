@@ -18,8 +18,7 @@ import pytest
 import par4_pino.codegen.program as prog_mod
 import par4_pino.codegen.toolchain as tc
 from par4_pino.codegen import CodegenError, ToolchainUnavailableError, build_program
-
-from .conftest import racing_children
+from tests.conftest import racing_children
 
 HELLO = '#include <iostream>\nint main() { std::cout << "hello " << GREETING << std::endl; }\n'
 
@@ -166,7 +165,7 @@ def test_concurrent_builds_compile_once(source, tmp_path):
     the lock and reuses the artefact."""
     cache = tmp_path / "cache"
     (tmp_path / "cache.flags").mkdir()
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     env.pop("PAR4_NO_COMPILE", None)
     procs = racing_children(_CHILD, str(source), str(cache), env=env)
     outs = [p.communicate(timeout=300) for p in procs]

@@ -48,8 +48,7 @@ from par4_pino.complete.generator import TREE_FUNCTIONS, tree_functions
 from par4_pino.params import load_robot
 from par4_pino.robot import CompiledModel, Robot
 from par4_pino.simplified import SimplifiedModel
-
-from .conftest import workspace_sample
+from tests.conftest import workspace_sample
 
 pytestmark = pytest.mark.usefixtures("tree_generator")
 

@@ -31,8 +31,7 @@ from par4_pino.codegen import CodegenWarning
 from par4_pino.complete.exact import NumericModel
 from par4_pino.optimisation.objective import WidthsObjective, default_bounds, score
 from par4_pino.simulation import ClosedLoop, SimulationSettings
-
-from .conftest import other_robot
+from tests.conftest import other_robot
 
 pytestmark = pytest.mark.usefixtures("tree_generator")
 

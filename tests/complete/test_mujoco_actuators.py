@@ -12,7 +12,7 @@ the feedforward τ_d(t) of ``Robot.feedforward(traj, model="complete")`` drives 
 1.7e-4 rad at worst over the paper's 0.5 s cycle. Held at the interval's mean
 (τ_d(t_k) + τ_d(t_k+1))/2 the error is O(Δt²): measured 2.1e-7 rad over the whole cycle (no
 stabiliser needed; the drift does not grow because MuJoCo and the exact model agree to
-~1e-8 rad per 0.1 s, see tests/test_mujoco.py). The bound, 2e-6 rad, is 10x the measured
+~1e-8 rad per 0.1 s, see tests/complete/test_mujoco.py). The bound, 2e-6 rad, is 10x the measured
 mean-hold error and 100x below the zero-order hold's, so it tells the two apart. With a
 1 kg payload and geared rotors: 2.3e-7 rad over the cycle, and 3.4e-8 rad against our
 complete plant over 0.05 s.
@@ -33,7 +33,7 @@ from par4_pino.robot import Robot
 mujoco = pytest.importorskip("mujoco", reason="mujoco is in the test extra")
 
 CYCLE_TOL = 2e-6  # [rad], see the module docstring
-PLANT_TOL = 1e-6  # [rad], as tests/test_mujoco.py (measured ~1e-8)
+PLANT_TOL = 1e-6  # [rad], as tests/complete/test_mujoco.py (measured ~1e-8)
 LIMITS = (100.0, 90.0, 80.0, 70.0)
 
 

@@ -8,8 +8,7 @@ import shutil
 
 import par4_pino.complete.urdf as gen
 from par4_pino.params import load_robot
-
-from .conftest import REPO
+from tests.conftest import REPO
 
 
 def test_the_top_level_urdf_equals_a_fresh_generation_and_the_package_copy():

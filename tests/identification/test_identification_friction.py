@@ -11,7 +11,7 @@ Data and oracles:
 * **Varied plants** (:class:`~par4_pino.simulation.PlantVariation`): the complete plant
   with a payload and a joint friction law per joint; the truth is the robot file with the
   payload in the lower sub-platform's mass and the shaft's I_zz (the equivalence
-  tests/test_variations.py checks), and the friction set.
+  tests/simulation/test_variations.py checks), and the friction set.
 * The validation cycle is the pick-and-place cycle, outside the excitation. The figure of
   merit is the torque RMS on it against the nominal simplified model's; the check that must
   hold (issue 18): at least 5x better on every joint.

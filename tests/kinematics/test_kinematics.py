@@ -14,8 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from par4_pino.errors import ConvergenceError, SingularityError, WorkspaceError
-
-from .conftest import workspace_sample
+from tests.conftest import workspace_sample
 
 H = 1e-6
 

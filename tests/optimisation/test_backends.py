@@ -42,7 +42,7 @@ from par4_pino.optimisation.testfunctions import (
     busy_rosenbrock,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DASK = Path(sys.executable).with_name("dask")
 X7 = np.arange(7 * 3, dtype=float).reshape(7, 3) / 10.0
 

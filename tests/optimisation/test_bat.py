@@ -33,10 +33,9 @@ from par4_pino.optimisation import (
 from par4_pino.optimisation.bat import apply_bounds
 from par4_pino.optimisation.checkpoint import read_checkpoint, settings_digest, write_checkpoint
 from par4_pino.optimisation.testfunctions import NaNOutside, Rosenbrock, Slow, Sphere
+from tests.conftest import python_child
 
-from .conftest import python_child
-
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def box(d: int, half: float = 2.0) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import pytest
 
 from par4_pino.control import CONTROLLERS
 
-PAGE = Path(__file__).resolve().parents[1] / "docs" / "contributing.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "contributing.md"
 
 
 def _python_blocks() -> list[str]:

@@ -24,7 +24,7 @@ import pytest
 
 from par4_pino.params import DEFAULT_ROBOT_FILE
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 API_MODULES = {
     "robot": ("par4_pino.robot", ["Robot", "Robot.feedforward", "SingularityMeasures"]),
     "kinematics": ("par4_pino.kinematics.symbolic", ["KinematicModel", "KinematicModel.jac_chi"]),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1] / "par4_pino"
+ROOT = Path(__file__).resolve().parents[2] / "par4_pino"
 
 #: Layers from the bottom up; a module may import its own layer and those below.
 LAYERS = (

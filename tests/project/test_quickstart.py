@@ -10,7 +10,7 @@ import os
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 _PYTHON = """#!/bin/sh
 echo "$@" >> "$(dirname "$0")/pip.log"

@@ -21,7 +21,7 @@ import pytest
 
 from par4_pino.complete import urdf as gen
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
 
 _LOAD = textwrap.dedent(

@@ -220,7 +220,7 @@ def test_checkpoint_notes(tmp_path):
 def test_report_page_renders_in_headless_chromium(run_dir):
     """The self-contained report opens from file:// with every figure decoded and visible,
     requests nothing but file: and data: URLs, and its screenshot is not blank."""
-    from .browser import HeadlessChromium, find_chromium, image_stats
+    from tests.browser import HeadlessChromium, find_chromium, image_stats
 
     if find_chromium() is None:
         pytest.skip("no Chromium at /usr/bin/chromium (CI installs it with apt)")

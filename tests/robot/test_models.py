@@ -22,8 +22,7 @@ from par4_pino.errors import Par4Error, UnknownNameError
 from par4_pino.identification import IdentifiedModel
 from par4_pino.models import MODELS, CompiledModel, resolve_model
 from par4_pino.simplified import SimplifiedModel
-
-from .conftest import workspace_sample
+from tests.conftest import workspace_sample
 
 CLASSES = (CompiledModel, NumericModel, IdentifiedModel, SimplifiedModel, ExactModel, ModelBase)
 

@@ -23,8 +23,7 @@ import par4_pino._source as source
 from par4_pino.codegen import cached_library, compile_functions
 from par4_pino.robot import Robot
 from par4_pino.simulation import ClosedLoop, simulate
-
-from .conftest import REPO
+from tests.conftest import REPO
 
 
 def test_the_package_digest_changes_with_any_source(tmp_path):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .conftest import workspace_sample
+from tests.conftest import workspace_sample
 
 H = 1e-6
 

@@ -201,7 +201,9 @@ def test_bad_gains():
 
 #: The first landing's initial error: the same offset on every joint coordinate.
 COORDINATES = SimulationSettings(initial_error_convention="coordinates")
-FIRST_LANDING = json.loads((Path(__file__).parent / "data" / "first_landing_runs.json").read_text())
+FIRST_LANDING = json.loads(
+    (Path(__file__).resolve().parents[1] / "data" / "first_landing_runs.json").read_text()
+)
 
 
 @pytest.mark.parametrize("key", sorted(k for k in FIRST_LANDING if "/" in k))

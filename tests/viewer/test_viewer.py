@@ -38,9 +38,8 @@ from par4_pino.simulation import SimulationResult
 from par4_pino.viewer import RobotViewer, ViewerError, animate_reference, animate_result
 from par4_pino.viewer._server import MeshcatServer
 from par4_pino.viewer.viewer import END_EFFECTOR_NODE, ERROR_NODE, PATH_NODE, frame_indices
-
-from . import probe
-from .browser import (
+from tests import probe
+from tests.browser import (
     DEFAULT_CHROMIUM,
     BrowserError,
     HeadlessChromium,
@@ -293,7 +292,7 @@ def test_viewer_on_an_external_server_leaves_it_running(symbolic_robot):
 
 def _python(script: str) -> subprocess.Popen:
     """A Python child running ``script`` from the repository root, stdout piped."""
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     return subprocess.Popen(
         [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=root
     )
