@@ -73,6 +73,24 @@ class LimbPositions:
 
 
 @dataclass(frozen=True)
+class Reach:
+    """The closed-form IK of χ without its checks (:meth:`Robot.reach`), (4,) or (N, 4).
+
+    Attributes:
+        theta: θ of the elbow-out branch [rad]; meaningful only where ``margin`` ≥ 0.
+        margin: each limb's reach margin 1 − (K/ρ)² [-], ≥ 0 iff the limb reaches χ.
+    """
+
+    theta: np.ndarray
+    margin: np.ndarray
+
+    @property
+    def reachable(self) -> np.ndarray:
+        """Whether every limb reaches the pose: a bool, or (N,) for a batch."""
+        return np.all(self.margin >= 0, axis=-1)
+
+
+@dataclass(frozen=True)
 class SingularityMeasures:
     """Condition numbers of the normalised Jacobians (see ``normalized_jacobians``).
 
@@ -251,6 +269,13 @@ class Robot:
         self._check_mode(chi)
         _check_reach(margin, chi)
         return check_finite("inverse_kinematics", theta, inputs={"chi": chi})
+
+    def reach(self, chi: np.ndarray) -> Reach:
+        """θ and each limb's reach margin at χ (4,) or (N, 4) [m, m, m, rad], never raising
+        for an unreachable pose or another assembly mode: for sampling a workspace or
+        finding its boundary. :meth:`inverse_kinematics` is the same θ, checked."""
+        theta, margin = self._eval("ik", np.asarray(chi, dtype=float))
+        return Reach(theta=theta, margin=margin)
 
     def assembly_mode(self, chi: np.ndarray) -> str:
         """The assembly mode of one pose χ (4,): ``"working"`` or the condition it fails

@@ -52,8 +52,8 @@ def workspace_sample(robot: Robot, n: int, seed: int = 0) -> tuple[np.ndarray, n
     lo = np.array([-0.16, -0.10, -0.50, -2 * np.pi])
     hi = np.array([0.16, 0.10, -0.40, 2 * np.pi])
     chi = lo + (hi - lo) * rng.random((4 * n, 4))
-    theta, margin = robot._eval("ik", chi)
-    ok = np.all(margin > 1e-3, axis=1)
+    reach = robot.reach(chi)
+    theta, ok = reach.theta, np.all(reach.margin > 1e-3, axis=1)
     chi, theta = chi[ok], theta[ok]
     s = robot.singularity(theta, chi)
     ok = (s.cond_chi < 100) & (s.cond_theta < 100)

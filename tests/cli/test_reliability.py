@@ -278,7 +278,7 @@ def test_the_home_check_agrees_with_the_inverse_kinematics(robot):
     chis = np.array([-0.4, -0.4, -0.9, -7.0]) + np.array([0.8, 0.8, 0.9, 80.0]) * rng.random(
         (500, 4)
     )
-    _, margin = robot._eval("ik", chis)
+    margin = robot.reach(chis).margin
     ours = np.array([home_reach(robot.params, c) for c in chis])
     np.testing.assert_allclose(ours, margin, rtol=1e-12, atol=1e-12)
     assert (ours >= 0).any() and (ours < 0).any()  # both kinds were sampled
@@ -435,7 +435,7 @@ def test_fk_prints_its_residual_and_mode(capsys, robot):
 
 def test_a_batch_names_the_sample_in_another_mode(robot):
     thetas = np.stack([home_theta(robot), np.zeros(4)])
-    guesses = np.stack([np.array(HOME_POSE), robot._eval("fk_guess", np.zeros(4))])
+    guesses = np.stack([np.array(HOME_POSE), robot.library.evaluator("fk_guess")(np.zeros(4))])
     with pytest.raises(InterferenceError) as info:
         robot.forward_kinematics(thetas, guess=guesses)
     assert info.value.sample == 1 and "sample 1" in str(info.value)
@@ -590,7 +590,7 @@ def test_huge_inputs_raise_instead_of_returning_non_finite(robot):
     chi = robot.forward_kinematics(theta)
     np.testing.assert_array_equal(
         robot.forward_dynamics(theta, np.zeros(4), np.zeros(4)),
-        robot._eval("forward_dynamics", chi, theta, np.zeros(4), np.zeros(4)),
+        robot.library.evaluator("forward_dynamics")(chi, theta, np.zeros(4), np.zeros(4)),
     )
 
 

@@ -147,7 +147,8 @@ reachable = st.tuples(
 @given(reachable)
 def test_property_fk_ik_roundtrip(robot, pose):
     chi = np.array(pose)
-    theta, margin = robot._eval("ik", chi)
+    reach = robot.reach(chi)
+    theta, margin = reach.theta, reach.margin
     if np.min(margin) < 0:
         with pytest.raises(WorkspaceError):
             robot.inverse_kinematics(chi)
@@ -188,7 +189,7 @@ def test_serial_singularity_at_the_workspace_boundary(robot):
     lo, hi = -0.45, -1.0  # reachable, unreachable
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        _, margin = robot._eval("ik", np.array([0.0, 0.0, mid, 0.0]))
+        margin = robot.reach(np.array([0.0, 0.0, mid, 0.0])).margin
         lo, hi = (mid, hi) if np.min(margin) > 0 else (lo, mid)
     chi = np.array([0.0, 0.0, lo, 0.0])
     theta = robot.inverse_kinematics(chi)
@@ -240,10 +241,10 @@ def test_every_limb_singular_at_once_is_detected(robot):
     lo, hi = -0.45, -1.2
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        _, margin = robot._eval("ik", np.array([0.0, 0.0, mid, phi]))
+        margin = robot.reach(np.array([0.0, 0.0, mid, phi])).margin
         lo, hi = (mid, hi) if np.min(margin) > 0 else (lo, mid)
     chi = np.array([0.0, 0.0, lo, phi])
-    theta, _ = robot._eval("ik", chi)  # touching sub-platforms: not the working mode...
+    theta = robot.reach(chi).theta  # touching sub-platforms: not the working mode...
     s = robot.singularity(theta, chi)  # ...but the measure applies to any configuration
     assert np.all(np.abs(s.w) < 1e-3)  # all four limbs stretched
     assert np.max(np.abs(s.w)) / np.min(np.abs(s.w)) < 10  # what the ratio would have said

@@ -63,7 +63,10 @@ def test_skew_symmetry_identity(robot):
         assert abs(v @ (mdot - 2 * C[n]) @ v) <= 1e-7 * scale
         # and C θ̇ from the matrix (AD of J) equals the closed form J̇θ̇ used in τ
         np.testing.assert_allclose(
-            C[n] @ v, robot._eval("coriolis_dtheta", chi[n], theta[n], v), rtol=1e-11, atol=1e-12
+            C[n] @ v,
+            robot.library.evaluator("coriolis_dtheta")(chi[n], theta[n], v),
+            rtol=1e-11,
+            atol=1e-12,
         )
 
 
@@ -75,11 +78,11 @@ def test_gravity_is_gradient_of_potential(robot):
         for k in range(4):
             e = np.zeros(4)
             e[k] = H
-            vp = robot._eval(
-                "potential", robot.forward_kinematics(theta[n] + e, chi[n]), theta[n] + e
+            vp = robot.library.evaluator("potential")(
+                robot.forward_kinematics(theta[n] + e, chi[n]), theta[n] + e
             )
-            vm = robot._eval(
-                "potential", robot.forward_kinematics(theta[n] - e, chi[n]), theta[n] - e
+            vm = robot.library.evaluator("potential")(
+                robot.forward_kinematics(theta[n] - e, chi[n]), theta[n] - e
             )
             fd[k] = (vp - vm) / (2 * H)
         np.testing.assert_allclose(G[n], fd, rtol=1e-6, atol=1e-8)
@@ -159,7 +162,8 @@ def test_compiled_equals_symbolic(robot, symbolic_robot):
         ("ik", (chi,)),
         ("fk_newton", (chi + 1e-3, theta)),
     ]:
-        a, b = robot._eval(name, *args), symbolic_robot._eval(name, *args)
+        a = robot.library.evaluator(name)(*args)
+        b = symbolic_robot.library.evaluator(name)(*args)
         for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
             np.testing.assert_allclose(
                 x, y, rtol=1e-12, atol=1e-12 * np.max(np.abs(y)), err_msg=name
@@ -204,8 +208,8 @@ def test_plant_step_is_rk4_on_the_exact_closed_chain(robot):
             k4 = rate(theta[n] + h * k3[0], dtheta[n] + h * k3[1])
             th = theta[n] + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             dth = dtheta[n] + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            th_p, dth_p, chi_p, err = robot._eval(
-                "plant_step", chi[n], theta[n], dtheta[n], tau[n], h
+            th_p, dth_p, chi_p, err = robot.library.evaluator("plant_step")(
+                chi[n], theta[n], dtheta[n], tau[n], h
             )
             tol = 1e-12 if h == 1e-4 else 1e-8
             np.testing.assert_allclose(th_p, th, atol=tol)
