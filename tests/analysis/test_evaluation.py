@@ -56,6 +56,7 @@ def _temp_files(directory: Path) -> list[str]:
 
 
 # ---------------------------------------------------------------------------- evaluation
+@pytest.mark.slow
 def test_evaluation_runs_on_the_default_cycle(evaluation, robot):
     ev = evaluation
     n = robot.trajectory().spec.n_samples
@@ -72,6 +73,7 @@ def test_evaluation_runs_on_the_default_cycle(evaluation, robot):
     assert {"par4_pino", "numpy", "casadi", "pinocchio"} <= set(ev.versions)
 
 
+@pytest.mark.slow
 def test_lumped_complete_model_equals_the_simplified_model(evaluation):
     ev = evaluation
     direct = np.max(np.abs(ev.tau_lumped - ev.tau_simplified)) / np.max(np.abs(ev.tau_simplified))
@@ -81,6 +83,7 @@ def test_lumped_complete_model_equals_the_simplified_model(evaluation):
     assert "ok" in ev.table_markdown().splitlines()[-1]
 
 
+@pytest.mark.slow
 def test_table_equals_a_direct_numpy_computation(evaluation):
     ev = evaluation
     t, dd = ev.trajectory.t, ev.trajectory.ddtheta
@@ -102,6 +105,7 @@ def test_table_equals_a_direct_numpy_computation(evaluation):
         assert r.at_max_ddtheta == (r.t_nearest_ddtheta_peak == r.t_max_ddtheta)
 
 
+@pytest.mark.slow
 def test_nearest_acceleration_peak_is_the_nearest_local_maximum(evaluation):
     ev = evaluation
     t, a = ev.trajectory.t, np.abs(ev.trajectory.ddtheta)
@@ -116,6 +120,7 @@ def test_nearest_acceleration_peak_is_the_nearest_local_maximum(evaluation):
         assert abs(r.t_nearest_ddtheta_peak - r.t_max_error) == pytest.approx(nearest, abs=1e-15)
 
 
+@pytest.mark.slow
 def test_table_csv_and_markdown_carry_the_table(evaluation):
     ev = evaluation
     rows = list(csv.reader(io.StringIO(ev.table_csv())))
@@ -140,6 +145,7 @@ def test_table_csv_and_markdown_carry_the_table(evaluation):
         assert cells[3] == f"{r.t_max_error:.4f}"
 
 
+@pytest.mark.slow
 def test_to_dict_is_json_and_save_load_round_trips(evaluation, tmp_path):
     ev = evaluation
     d = json.loads(json.dumps(ev.to_dict(), allow_nan=False))
@@ -165,6 +171,7 @@ def test_to_dict_is_json_and_save_load_round_trips(evaluation, tmp_path):
     assert back.table_markdown() == ev.table_markdown()
 
 
+@pytest.mark.slow
 def test_evaluation_rejects_series_of_the_wrong_shape(evaluation):
     ev = evaluation
     with pytest.raises(ValueError, match="tau_complete"):
@@ -179,6 +186,7 @@ def _check_pngs(paths: list[Path]) -> None:
         assert len(data) > MIN_PNG_BYTES, (p, len(data))
 
 
+@pytest.mark.slow
 def test_figures_are_written_and_replaced_atomically(evaluation, tmp_path):
     out = tmp_path / "figs"
     paths = write_evaluation_figures(evaluation, out)
@@ -207,6 +215,7 @@ def test_a_failed_drawing_leaves_the_old_file_and_no_temporary(tmp_path):
     assert _temp_files(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_unwritable_figure_directory_raises_output_error(evaluation, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
@@ -219,6 +228,7 @@ def test_unwritable_figure_directory_raises_output_error(evaluation, tmp_path):
 
 
 # ---------------------------------------------------------------------------- error budget
+@pytest.mark.slow
 def test_error_budget_is_exact_and_dominated_by_rod_inertia(robot, coarse):
     ev = evaluate_models(robot, coarse)
     budget = error_budget(robot, coarse)
@@ -273,6 +283,7 @@ def test_rod_term_is_the_rods_missing_rotational_energy(robot, coarse):
 
 
 # ---------------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_cli_writes_figures_and_tables_and_prints_json(tmp_path, capsys):
     out = tmp_path / "results" / "evaluation"
     assert main(["evaluate", "--out", str(out), "--json"]) == 0
@@ -293,6 +304,7 @@ def test_cli_writes_figures_and_tables_and_prints_json(tmp_path, capsys):
     assert [r["max_abs_error"] for r in d["joints"]] == list(back.max_abs_error)
 
 
+@pytest.mark.slow
 def test_cli_prints_a_summary_and_writes_the_table(evaluation, tmp_path, capsys, monkeypatch):
     def fake(robot, progress=None):
         progress("a stage")

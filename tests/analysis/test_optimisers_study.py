@@ -42,12 +42,14 @@ def comparison(objective):
     return compare_optimisers(objective, budget=BUDGET, seeds=SEEDS, population=POPULATION)
 
 
+@pytest.mark.slow
 def test_short_trajectory_option_reaches_the_loop(objective):
     """The trajectory option is passed to PickAndPlaceSpec: 0.2 s at 1e-4 s, 2001 samples."""
     assert objective.loop.trajectory.spec.duration == pytest.approx(0.2)
     assert objective.loop.n_samples == 2001
 
 
+@pytest.mark.slow
 def test_every_method_spends_the_budget_inside_the_bounds(comparison):
     lo, hi = default_bounds()
     assert comparison.methods == METHODS and comparison.seeds == SEEDS
@@ -64,6 +66,7 @@ def test_every_method_spends_the_budget_inside_the_bounds(comparison):
         assert r.wall_time > 0 and 0 < comparison.cpu_times[(method, seed)] < np.inf
 
 
+@pytest.mark.slow
 def test_best_values_are_those_of_the_runs(comparison, objective):
     for m in METHODS:
         best = comparison.best_values(m)
@@ -75,6 +78,7 @@ def test_best_values_are_those_of_the_runs(comparison, objective):
     assert comparison.reference_value == pytest.approx(objective(DEFAULT_WIDTHS[None])[0])
 
 
+@pytest.mark.slow
 def test_runs_are_reproducible_per_seed(comparison, objective):
     again = compare_optimisers(objective, budget=BUDGET, seeds=(1,), population=POPULATION)
     for m in METHODS:
@@ -84,6 +88,7 @@ def test_runs_are_reproducible_per_seed(comparison, objective):
         assert not np.array_equal(a, b), m
 
 
+@pytest.mark.slow
 def test_convergence_is_the_running_best(comparison):
     for m in METHODS:
         curves = comparison.convergence(m)
@@ -97,6 +102,7 @@ def test_convergence_is_the_running_best(comparison):
             np.testing.assert_array_equal(curves[k, idx], r.history_best)
 
 
+@pytest.mark.slow
 def test_tables_and_json(comparison):
     md = comparison.table_markdown()
     rows = list(csv.DictReader(io.StringIO(comparison.table_csv())))
@@ -162,6 +168,7 @@ def test_bad_arguments_are_named(kwargs, fragment):
         compare_optimisers(Sphere(), **args)
 
 
+@pytest.mark.slow
 def test_outputs_are_written(comparison, tmp_path):
     paths = write_comparison_outputs(comparison, tmp_path)
     assert {p.name for p in paths.values()} == set(OUTPUT_FILES.values())
@@ -196,6 +203,7 @@ def test_cli_writes_its_files(tmp_path, capsys):
     assert stderr.count("seed 0: best") == len(METHODS)
 
 
+@pytest.mark.slow
 def test_a_comparison_where_every_run_fails_says_so(tmp_path, capsys):
     """The cycle in 0.05 s: every candidate's loop drives the sub-platforms into each other
     (the plant leaves the working assembly mode), so no objective value is finite; the

@@ -50,6 +50,7 @@ def _numbers(out: Path, name: str) -> dict:
     return data
 
 
+@pytest.mark.slow
 def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     """Interrupted after 5 of its 13 tasks (the BA widths, then 3 protocols × 2 controllers ×
     (nominal + 1 chunk)) and run again, the robustness study writes the same JSON as an
@@ -77,6 +78,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(robot, tmp_path):
     assert run_study(other, tmp_path / "b", restart=True).ran == 13
 
 
+@pytest.mark.slow
 def test_robustness_through_worker_processes_is_the_same(robot, tmp_path):
     """The Monte-Carlo split over two worker processes (each building its own compiled loop)
     gives the numbers of the in-process run, bit for bit."""
@@ -91,6 +93,7 @@ def test_robustness_through_worker_processes_is_the_same(robot, tmp_path):
     assert here.data["results"] == there.data["results"]
 
 
+@pytest.mark.slow
 def test_robustness_batch_is_the_single_runs(robot):
     """A chunk of plants through the backend's callable equals each plant run alone, with
     the metrics recomputed here from the SimulationResult."""
@@ -122,6 +125,7 @@ def test_robustness_batch_is_the_single_runs(robot):
     assert np.all((drawn["encoder_bits"] >= 20) & (drawn["encoder_bits"] <= 26))
 
 
+@pytest.mark.slow
 def test_mean_error_identity_of_a_linear_pd(robot):
     """Unsaturated, without eq (50), exact feedforward on the exact plant: ∫e dt = (K_d/K_p)e₀
     to 1.5 % on every joint (the rest: e(T), [Mė] and the O(e²) model terms); CTC on its
@@ -145,6 +149,7 @@ def test_ctc_fraction_is_its_error_dynamics():
     assert ctc_error_fraction(0.0089) == pytest.approx(0.707, abs=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["tfpd", "tffpd", "ctc"])
 def test_no_run_enters_the_band_before_the_bound(robot, controller):
     """The reach-only estimate is consistent with the runs: no run at ±100 N m enters the
@@ -165,6 +170,7 @@ def test_no_run_enters_the_band_before_the_bound(robot, controller):
     )
 
 
+@pytest.mark.slow
 def test_inertia_sweep_is_the_complete_model(robot, tmp_path):
     """The linear formula of the sweep against direct complete-model evaluations (the study's
     own checks, ≤ 1e-10 N m) and, here, the review's I_zz = 3·10⁻⁴ kg m² row recomputed with
@@ -231,6 +237,7 @@ def _cli(*args, cwd):
     )
 
 
+@pytest.mark.slow
 def test_cli_study_writes_resumes_and_refuses(tmp_path):
     r = _cli("study", "inertia", "--quick", "--out", "inertia", "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -253,6 +260,7 @@ def test_cli_study_writes_resumes_and_refuses(tmp_path):
         assert r.returncode in (1, 2) and fragment in r.stderr and r.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_report_gathers_the_sections(robot, tmp_path):
     """The extended report's "What the results depend on": each section, its figures linked
     in report.md and embedded in report.html."""
@@ -269,6 +277,7 @@ def test_report_gathers_the_sections(robot, tmp_path):
     assert page.count("data:image/png;base64,") == 2 and "<h3>Inertia" in page
 
 
+@pytest.mark.slow
 def test_generalisation_with_the_default_widths_is_tffpd(robot, tmp_path):
     """Given the default widths as "BA" widths, BA-TFFPD is TFFPD on every cycle: the ratios
     are exactly 1; and TFPD from a smooth start tracks within a milliradian."""
@@ -283,6 +292,7 @@ def test_generalisation_with_the_default_widths_is_tffpd(robot, tmp_path):
     assert len(d["cycles"]) == 2 and d["cycles"][0]["lift"] == 0.025  # the paper's, then one
 
 
+@pytest.mark.slow
 def test_optimisers_study_spends_the_budget(robot, tmp_path):
     """One seed, one population per run: every run spends exactly the budget, its best is the
     least of its raw values, and BA's widths on the bounds are counted from its best point."""

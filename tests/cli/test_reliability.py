@@ -136,6 +136,7 @@ def test_sample_counts_are_bounded_with_the_limit_in_the_message(capsys, argv):
     assert spec.n_samples == MAX_SAMPLES
 
 
+@pytest.mark.slow
 def test_a_closed_stdout_is_one_line():
     cmd = f'"{sys.executable}" -m par4_pino ik 0 0 -0.45 0 >&-'
     proc = subprocess.run(["sh", "-c", cmd], capture_output=True, text=True, timeout=300, cwd=REPO)
@@ -144,6 +145,7 @@ def test_a_closed_stdout_is_one_line():
     assert lines == ["par4: error: [Errno 9] standard output is closed"], proc.stderr
 
 
+@pytest.mark.slow
 def test_a_closed_stdout_does_not_stop_a_command_writing_a_file(tmp_path):
     out = tmp_path / "t.csv"
     cmd = f'"{sys.executable}" -m par4_pino trajectory --duration 0.1 --dt 0.01 --out "{out}" >&-'
@@ -422,6 +424,7 @@ def test_fk_from_a_guess_above_the_base_is_refused(capsys, robot):
     assert_one_error_line(rc, out, err, 1, "'platform above the base'")
 
 
+@pytest.mark.slow
 def test_fk_prints_its_residual_and_mode(capsys, robot):
     theta = home_theta(robot)
     rc, out, err = run(capsys, "fk", "--json", *map(repr, theta.tolist()))
@@ -468,6 +471,7 @@ def test_ik_refuses_a_pose_outside_the_working_mode(capsys, robot, chi, mode):
     )
 
 
+@pytest.mark.slow
 def test_a_plant_breaking_the_interference_limits_stops_both_engines_alike(
     tmp_path, capsys, tree_generator
 ):

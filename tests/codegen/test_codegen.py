@@ -1011,6 +1011,7 @@ def test_prefixed_functions_compute_the_same():
             np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_readme_example_program_builds_runs_and_agrees_with_python(tmp_path, robot):
     """The README's main.c, cut out of the text as a user would, against the CasADi
     functions and Robot.forward_kinematics (tolerance: see the module docstring)."""

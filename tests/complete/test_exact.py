@@ -374,6 +374,7 @@ def test_compiled_equals_symbolic(dynamics, params, cycle):
     assert rel(a, b) <= 1e-12
 
 
+@pytest.mark.slow
 def test_exported_c_library_of_the_exact_model_builds(exact, tmp_path):
     """The `par4 codegen` path: the exact model's functions as a standalone C library."""
     out = export_c_library(exact.functions(), tmp_path / "exact", name="par4_exact")

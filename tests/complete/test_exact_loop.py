@@ -33,7 +33,8 @@ from par4_pino.optimisation.objective import WidthsObjective, default_bounds, sc
 from par4_pino.simulation import ClosedLoop, SimulationSettings
 from tests.conftest import other_robot
 
-pytestmark = pytest.mark.usefixtures("tree_generator")
+#: Every test runs a closed loop on the exact (compiled) complete model: seconds each.
+pytestmark = [pytest.mark.usefixtures("tree_generator"), pytest.mark.slow]
 
 
 @pytest.mark.parametrize("controller", ["tfpd", "tffpd", "ctc"])

@@ -273,6 +273,7 @@ def _write(path, header, rows):
     return path
 
 
+@pytest.mark.slow
 def test_motion_csv_round_trip(tmp_path, measured):
     path = measured.data.write(tmp_path / "d.csv")
     assert path.read_text().splitlines()[0] == ",".join(DATA_HEADER)
@@ -324,6 +325,7 @@ def test_state_estimation_of_a_clean_fourier_motion(design):
 
 
 # ---------------------------------------------------------------------------------- identification
+@pytest.mark.slow
 def test_noise_free_recovery_of_the_nominal_robot(robot, dynamics, base, excitation):
     """Exact states, the complete model's torques: β to ~1e-8."""
     tr = excitation
@@ -381,6 +383,7 @@ def test_validation_on_noisy_cycle_data(robot, identification, dynamics):
     assert np.allclose(v["rms_identified"], NOISE.tau, rtol=0.25)
 
 
+@pytest.mark.slow
 def test_tfpd_on_the_complete_plant_with_the_identified_feedforward(
     robot, identification, dynamics
 ):
@@ -398,6 +401,7 @@ def test_tfpd_on_the_complete_plant_with_the_identified_feedforward(
     assert np.allclose(errors["identified"], errors["complete"], rtol=0.01), errors
 
 
+@pytest.mark.slow
 def test_perturbed_robot_is_recovered(robot, dynamics, base, design):
     """The true robot's shaft (the end-effector's rotating part) has 20× the nominal I_zz.
     Its torques come from numeric Pinocchio (``constraintDynamics``, an independent code
@@ -457,6 +461,7 @@ def one_error(rc, out, err, status, fragment):
     assert fragment in lines[0], lines[0]
 
 
+@pytest.mark.slow
 def test_cli_identify_validate_and_feedforward(capsys, tmp_path, robot, measured, identification):
     data = measured.data.write(tmp_path / "data.csv")
     valid = simulate_measurements(robot, robot.trajectory(), noise=NOISE, seed=5).data

@@ -42,6 +42,7 @@ def test_score_forms_against_direct_computation():
         score(theta, theta_d, t, "median", 0.0)
 
 
+@pytest.mark.slow
 def test_abs_max_reading_is_degenerate(objective):
     """Every candidate starts with |e_i(0)| = 0.2 rad, so ‖max|e|‖₂ = 0.4 for all widths."""
     degenerate = WidthsObjective("abs_max", trajectory=SHORT)

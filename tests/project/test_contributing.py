@@ -34,12 +34,14 @@ def _run_worked_example(registry, name: str, cls_marker: str, check_marker: str)
         registry.unregister(name)
 
 
+@pytest.mark.slow
 def test_the_worked_controller_runs_on_both_engines():
     namespace = _run_worked_example(CONTROLLERS, "pdg", "class PDG", 'simulate("pdg"')
     ref = namespace["ref"]
     assert ref.controller["name"] == "pdg" and ref.plant == "simplified"
 
 
+@pytest.mark.slow
 def test_the_spine_example_runs():
     block = next(b for b in _python_blocks() if "ClosedLoop(" in b)
     namespace: dict = {}

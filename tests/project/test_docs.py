@@ -69,6 +69,7 @@ def page_text(site: Path, name: str) -> str:
     return html.unescape(re.sub(r"<[^>]+>", "", raw))
 
 
+@pytest.mark.slow
 def test_every_nav_page_is_built(site):
     for name in ("install", "quickstart", "conventions", "theory", "parameters", "cli"):
         assert (site / name / "index.html").is_file(), name
@@ -79,6 +80,7 @@ def test_every_nav_page_is_built(site):
     assert (site / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_parameter_tables_match_the_toml(site):
     """Every key of the default robot's file appears with its value, as the hook writes it."""
     data = tomllib.loads(Path(DEFAULT_ROBOT_FILE).read_text(encoding="utf-8"))
@@ -103,6 +105,7 @@ def test_parameter_tables_match_the_toml(site):
     assert "<!-- PARAMETERS_TABLE -->" not in raw
 
 
+@pytest.mark.slow
 def test_cli_reference_is_the_parsers_help(site):
     from par4_pino.cli import build_parser
 
@@ -118,6 +121,7 @@ def test_cli_reference_is_the_parsers_help(site):
                 assert flag in text, f"par4 {name} {flag} missing"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", sorted(API_MODULES))
 def test_api_pages_render_the_docstrings(site, page):
     module, members = API_MODULES[page]
@@ -127,12 +131,14 @@ def test_api_pages_render_the_docstrings(site, page):
         assert f'id="{module}.{member}"' in raw, f"{module}.{member} not rendered"
 
 
+@pytest.mark.slow
 def test_theory_covers_every_equation_so_far(site):
     text = page_text(site, "theory")
     missing = [n for n in range(1, 51) if f"({n})" not in text]
     assert not missing, f"equations {missing} are not on the theory page"
 
 
+@pytest.mark.slow
 def test_paper_notes(site):
     text = page_text(site, "paper-notes")
     for item in "abcdefghijk":
@@ -148,6 +154,7 @@ def test_paper_notes(site):
         assert section in text, f"paper notes: section {section!r} missing"
 
 
+@pytest.mark.slow
 def test_performance_page_has_figures(site):
     text = page_text(site, "performance")
     assert "bench_kinematics.py" in text and "bench_feedforward.py" in text
@@ -169,6 +176,7 @@ _URL_ATTR = re.compile(
 _REMOTE = re.compile(r"^\s*(?:https?:)?//", re.I)
 
 
+@pytest.mark.slow
 def test_no_page_loads_anything_from_the_network(site):
     """Scripts, stylesheets, fonts, images: all inside the site (links in text are fine)."""
     remote = []
@@ -196,6 +204,7 @@ def test_no_page_loads_anything_from_the_network(site):
     assert ".highlight .k" in (site / "_assets" / "pygments.css").read_text()
 
 
+@pytest.mark.slow
 def test_no_page_shows_sphinx_markup(site):
     shown = []
     for page in _html_pages(site):
@@ -206,6 +215,7 @@ def test_no_page_shows_sphinx_markup(site):
     assert not shown, "\n".join(shown[:20])
 
 
+@pytest.mark.slow
 def test_roles_become_cross_references(site):
     """A short name resolves to its full path (a link to its anchor), ``~`` shortens the
     title, functions get ``()``; a target no page renders stays code, unlinked."""
@@ -228,6 +238,7 @@ def test_roles_become_cross_references(site):
         assert not [t for t in titles if re.search(r"\s", t)], page
 
 
+@pytest.mark.slow
 def test_notebook_pages_show_the_executed_outputs(site):
     import nbformat
 

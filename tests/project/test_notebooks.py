@@ -46,6 +46,7 @@ def test_notebook_committed_without_outputs(path: Path):
     assert not dirty, f"{path.name}: cells {dirty} have outputs; strip them before committing"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_executes(path: Path, monkeypatch, tmp_path):
     """Run every cell in order; any error fails the test."""

@@ -22,6 +22,7 @@ def run_dir(tmp_path_factory, robot):
     return out
 
 
+@pytest.mark.slow
 def test_reproduce_writes_every_product(run_dir):
     for name in (
         "report.md",
@@ -63,6 +64,7 @@ def test_reproduce_writes_every_product(run_dir):
     assert not list(run_dir.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_rerun_into_the_same_directory_resumes_and_replaces(run_dir, robot):
     from par4_pino.report.reproduce import checkpoint_name
 
@@ -79,6 +81,7 @@ def test_rerun_into_the_same_directory_resumes_and_replaces(run_dir, robot):
     assert not list(run_dir.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_simulate_accepts_the_widths_file(run_dir, capsys):
     assert (
         main(
@@ -121,6 +124,7 @@ def test_cli_user_errors_are_one_line(args, needle):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_bad_widths_file_and_unwritable_output(tmp_path):
     bad = tmp_path / "w.json"
     bad.write_text(json.dumps({"widths": [0.1] * 20}))
@@ -149,12 +153,14 @@ def _ik_with(env: dict[str, str]) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_missing_compiler_is_one_visible_warning_not_an_error(tmp_path):
     r = _ik_with({"PAR4_NO_COMPILE": "1", "PAR4_CACHE_DIR": str(tmp_path)})
     assert r.returncode == 0, r.stderr
     assert r.stderr.lower().count("compil") >= 1 and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_report_paths_are_relative(run_dir):
     md = (run_dir / "report.md").read_text()
     images = re.findall(r"^!\[.*\]\((figures/[^)]+)\)$", md, flags=re.M)
@@ -168,6 +174,7 @@ def test_report_paths_are_relative(run_dir):
 _REPR = re.compile(r"\{'|\['|\(np\.|np\.float|array\(|dtype=|<[\w.]+ object at 0x")
 
 
+@pytest.mark.slow
 def test_report_shows_no_python_reprs(run_dir):
     md = (run_dir / "report.md").read_text()
     html = (run_dir / "report.html").read_text()
@@ -180,6 +187,7 @@ def test_report_shows_no_python_reprs(run_dir):
     assert "evaluation_s" not in md and "model evaluation" in md
 
 
+@pytest.mark.slow
 def test_report_figures_have_real_captions(run_dir):
     from par4_pino.report.reproduce import figure_caption
 
@@ -217,6 +225,7 @@ def test_checkpoint_notes(tmp_path):
     assert "reusing checkpoint bad.npz" in _checkpoint_note(tmp_path / "bad.npz", 3)
 
 
+@pytest.mark.slow
 def test_report_page_renders_in_headless_chromium(run_dir):
     """The self-contained report opens from file:// with every figure decoded and visible,
     requests nothing but file: and data: URLs, and its screenshot is not blank."""
@@ -239,6 +248,7 @@ def test_report_page_renders_in_headless_chromium(run_dir):
         assert stats.std > 5 and stats.distinct > 50
 
 
+@pytest.mark.slow
 def test_broken_compiler_is_one_line_and_non_zero(tmp_path):
     """A compiler that exists but fails is an error (CodegenError), reported in one line; a
     missing compiler is the visible fallback of the test above, not an error."""
@@ -248,6 +258,7 @@ def test_broken_compiler_is_one_line_and_non_zero(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_fig15_curves_can_be_told_apart_and_share_one_legend(run_dir, tmp_path, monkeypatch):
     """Overlapping curves differ in dashes and markers (not only colour), and the figure has
     one legend for its four panels."""

@@ -28,6 +28,7 @@ def test_every_controller_drives_the_error_to_zero_without_uncertainty(robot, na
     assert np.all(np.abs(r.tau) <= 100.0 + 1e-12)
 
 
+@pytest.mark.slow
 def test_ctc_follows_the_designed_second_order_decay(robot):
     """Exact model, no uncertainty, no saturation: ë + K_cd ė + K_cp e = 0 with e(0) = ∓0.2
     (every elbow raised by 0.2 rad of its joint), ė(0) = 0 (θ̇_d(0) = 0). Roots
@@ -80,6 +81,7 @@ def test_fuzzy_gains_stay_in_their_ranges(robot):
     assert np.ptp(r.kp) > 0  # the tuner acts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["tfpd", "tffpd", "ctc"])
 def test_fast_path_equals_reference_loop(robot, name):
     """The compiled closed loop and the Python reference loop (numpy controllers, compiled
@@ -96,6 +98,7 @@ def test_fast_path_equals_reference_loop(robot, name):
     np.testing.assert_allclose(loop.run_theta(widths), fast.theta, atol=0)
 
 
+@pytest.mark.slow
 def test_fast_path_equals_reference_loop_off_the_default_setting(robot):
     """No saturation, a larger initial error, no uncertainty, and one widths set per fuzzy
     controller (42 widths): the two loops still agree."""
@@ -140,6 +143,7 @@ def test_complete_plant_run_is_close_to_simplified(robot):
     assert np.max(np.abs(a.theta[late] - b.theta[late])) > 0  # not the same plant
 
 
+@pytest.mark.slow
 def test_result_saves_and_loads(robot, tmp_path):
     r = simulate("tffpd", "simplified", robot=robot)
     path = r.save(tmp_path / "run.npz")
@@ -206,7 +210,13 @@ FIRST_LANDING = json.loads(
 )
 
 
-@pytest.mark.parametrize("key", sorted(k for k in FIRST_LANDING if "/" in k))
+@pytest.mark.parametrize(
+    "key",
+    [  # the numeric Pinocchio plant runs ~3 s a key: slow; the simplified ones stay quick
+        pytest.param(k, marks=pytest.mark.slow) if "/pinocchio" in k else k
+        for k in sorted(k for k in FIRST_LANDING if "/" in k)
+    ],
+)
 def test_numbers_are_those_of_the_first_landing(robot, key):
     """The spine changed no number: θ, τ and K_p at eight samples of every controller on
     both plants (and TFFPD with other widths) equal what the first landing's separate loops

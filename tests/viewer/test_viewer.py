@@ -452,6 +452,7 @@ def _par4(*argv: str) -> tuple[int, str, str]:
     return rc, out.getvalue(), err.getvalue()
 
 
+@pytest.mark.slow
 def test_cli_view_exports_and_serves_a_result(reference, error, tmp_path):
     before = set(_meshcat_children())
     saved = _result(reference, error).save(tmp_path / "run.npz")
