@@ -50,7 +50,6 @@ from par4_pino.identification import (
     StateEstimate,
     base_parameters,
     check_excitation,
-    design_excitation,
     dynamics_of,
     estimate_states,
     excitation_trajectory,
@@ -75,24 +74,8 @@ def rel(a, b) -> float:
 
 
 @pytest.fixture(scope="module")
-def dynamics(robot) -> ParametricDynamics:
-    return dynamics_of(robot)
-
-
-@pytest.fixture(scope="module")
-def base(dynamics) -> BaseParameters:
-    return base_parameters(dynamics)
-
-
-@pytest.fixture(scope="module")
 def states(robot):
     return random_states(robot, 40, seed=3)
-
-
-@pytest.fixture(scope="module")
-def design(robot, dynamics, base):
-    """A short design (10 SLSQP iterations: cond ~10⁵, well enough excited)."""
-    return design_excitation(robot, dynamics=dynamics, base=base, iterations=10)
 
 
 @pytest.fixture(scope="module")

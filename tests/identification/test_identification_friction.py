@@ -37,9 +37,6 @@ from par4_pino.identification import (
     IdentifiedModel,
     MeasurementNoise,
     PoorFitError,
-    base_parameters,
-    design_excitation,
-    dynamics_of,
     estimate_states,
     excitation_trajectory,
     identify,
@@ -55,21 +52,6 @@ pytestmark = pytest.mark.usefixtures("tree_generator")
 
 NOISE = MeasurementNoise(tau=0.02, encoder_bits=18)
 FC, FV = 0.5, 0.05  # the low end of the robustness study's friction [N m, N m s/rad]
-
-
-@pytest.fixture(scope="module")
-def dynamics(robot):
-    return dynamics_of(robot)
-
-
-@pytest.fixture(scope="module")
-def base(dynamics):
-    return base_parameters(dynamics)
-
-
-@pytest.fixture(scope="module")
-def design(robot, dynamics, base):
-    return design_excitation(robot, dynamics=dynamics, base=base, iterations=10)
 
 
 @pytest.fixture(scope="module")
