@@ -323,6 +323,7 @@ def test_cli_prints_a_summary_and_writes_the_table(evaluation, tmp_path, capsys,
     assert table == evaluation.table_markdown()
 
 
+@pytest.mark.slow
 def test_cli_unwritable_directory_is_one_error_line(tmp_path, capsys):
     blocker = tmp_path / "regular_file"
     blocker.write_text("x")

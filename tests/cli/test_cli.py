@@ -288,6 +288,7 @@ def test_feedforward_json(capsys, robot):
 
 
 # ---------------------------------------------------------------------------------- codegen
+@pytest.mark.slow
 def test_codegen_writes_the_library(capsys, robot, tmp_path):
     outdir = tmp_path / "clib"
     rc, out, err = run(capsys, "codegen", str(outdir), "--name", "par4_test")
@@ -427,6 +428,7 @@ def test_module_entry_point_ik_json(robot):
     )
 
 
+@pytest.mark.slow
 def test_module_entry_point_errors_without_traceback(tmp_path):
     proc = run_process("trajectory", "--lift", "1.0")
     assert_one_error_line(proc.returncode, proc.stdout, proc.stderr, 1, "limb 3", "t = ")

@@ -487,9 +487,17 @@ API_CASES = [
 ]
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "fragment"), [c[1:] for c in API_CASES], ids=[c[0] for c in API_CASES]
-)
+#: Rows that compile a library for a new robot (seconds each): slow.
+SLOW_CASES = {"feedforward of a 1e307 kg robot", "export a library named main"}
+
+
+def _cases(cases) -> list:
+    """The rows as pytest params, those in :data:`SLOW_CASES` marked slow."""
+    slow = (pytest.mark.slow,)
+    return [pytest.param(*c[1:], id=c[0], marks=slow if c[0] in SLOW_CASES else ()) for c in cases]
+
+
+@pytest.mark.parametrize(("call", "error", "fragment"), _cases(API_CASES))
 def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_path):
     work = tmp_path / "work"
     work.mkdir()
@@ -632,9 +640,7 @@ def _export(robot, out, name):
     return export_c_library(robot.symbolic_functions("simplified"), out, name=name)
 
 
-@pytest.mark.parametrize(
-    ("call", "error", "fragment"), [c[1:] for c in UX_API_CASES], ids=[c[0] for c in UX_API_CASES]
-)
+@pytest.mark.parametrize(("call", "error", "fragment"), _cases(UX_API_CASES))
 def test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path):
     test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_path)
     with pytest.raises(Par4Error):  # every one of them a Par4Error too (issue 19, item 2)

@@ -393,11 +393,13 @@ def _reset(monkeypatch):
     monkeypatch.setattr(models_mod, "_numeric_warned", set())
 
 
-def _check_numeric_fallback(params, cycle, pattern: str) -> None:
+def _check_numeric_fallback(params, cycle, pattern: str, cache_dir) -> None:
+    """The robot's models on a cold cache (``cache_dir``): a library that an earlier test
+    compiled into the shared cache would load without any compiler."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        first = Robot(params).model("complete")
-        second = Robot(params).model("lumped")
+        first = Robot(params, cache_dir=cache_dir).model("complete")
+        second = Robot(params, cache_dir=cache_dir).model("lumped")
     ours = [w for w in caught if issubclass(w.category, CodegenWarning)]
     assert len(ours) == 1, [str(w.message) for w in caught]
     assert "numeric" in str(ours[0].message) and pattern in str(ours[0].message)
@@ -423,19 +425,19 @@ def test_no_cxx_compiler_gives_the_numeric_path_and_one_warning(
     monkeypatch.setenv("CXX", str(tmp_path / "no" / "such-c++"))
     with pytest.raises(ToolchainUnavailableError, match="such-c"):
         ExactModel(params)
-    _check_numeric_fallback(params, cycle, "such-c++")
+    _check_numeric_fallback(params, cycle, "such-c++", tmp_path / "cold")
 
 
-def test_missing_headers_give_the_numeric_path(params, cycle, monkeypatch):
+def test_missing_headers_give_the_numeric_path(params, cycle, tmp_path, monkeypatch):
     _reset(monkeypatch)
     monkeypatch.setattr(gen_mod, "_cmeel_prefix", lambda: None)
-    _check_numeric_fallback(params, cycle, "headers")
+    _check_numeric_fallback(params, cycle, "headers", tmp_path / "cold")
 
 
-def test_par4_no_compile_gives_the_numeric_path(params, cycle, monkeypatch):
+def test_par4_no_compile_gives_the_numeric_path(params, cycle, tmp_path, monkeypatch):
     _reset(monkeypatch)
     monkeypatch.setenv("PAR4_NO_COMPILE", "1")
-    _check_numeric_fallback(params, cycle, "PAR4_NO_COMPILE")
+    _check_numeric_fallback(params, cycle, "PAR4_NO_COMPILE", tmp_path / "cold")
 
 
 def test_broken_generator_build_raises_with_the_compilers_stderr(params, tmp_path, monkeypatch):

@@ -324,6 +324,7 @@ def test_noise_free_recovery_of_the_nominal_robot(robot, dynamics, base, excitat
     assert np.max(np.abs(out.beta - truth)[~big]) <= 1e-10 * np.max(np.abs(truth))
 
 
+@pytest.mark.slow
 def test_noisy_identification_errors_match_their_sigma(identification, dynamics, base):
     ident = identification
     truth = base.beta(dynamics.parameters.values)
@@ -339,6 +340,7 @@ def test_noisy_identification_errors_match_their_sigma(identification, dynamics,
     assert ident.physical.min_eigenvalue >= 0.0
 
 
+@pytest.mark.slow
 def test_identified_model_is_a_model_and_beats_the_simplified_one(robot, identification, dynamics):
     """On the pick-and-place cycle (not the data's motion): the identified model's torques
     against the complete plant's, ≥ 5× closer than the simplified model's."""
@@ -358,6 +360,7 @@ def test_identified_model_is_a_model_and_beats_the_simplified_one(robot, identif
     assert rel(a, cycle.ddtheta) <= 1e-9
 
 
+@pytest.mark.slow
 def test_validation_on_noisy_cycle_data(robot, identification, dynamics):
     cycle = robot.trajectory()
     valid = simulate_measurements(robot, cycle, noise=NOISE, seed=5).data
@@ -406,6 +409,7 @@ def test_perturbed_robot_is_recovered(robot, dynamics, base, design):
     assert np.sqrt(np.mean(z**2)) <= 2.0
 
 
+@pytest.mark.slow
 def test_identification_saves_and_loads_for_the_same_geometry_only(
     tmp_path, robot, identification, dynamics
 ):

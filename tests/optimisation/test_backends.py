@@ -369,6 +369,7 @@ def test_backends_agree_bit_for_bit(process_backend):
         assert res.f == ref.f
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_agrees():
     kw = {"n_bats": 6, "n_iterations": 8, "seed": 5}
     lo, hi = -np.ones(4), np.ones(4)
@@ -638,6 +639,7 @@ if __name__ == "__main__":
 """
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_a_local_dask_run_prints_no_worker_traceback(tmp_path):
     script = tmp_path / "interrupted.py"
     script.write_text(_INTERRUPTED)

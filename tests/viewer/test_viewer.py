@@ -206,6 +206,7 @@ def _check_animation(browser, viewer, reference, error) -> None:
 
 
 # ------------------------------------------------------------------------------ browser
+@pytest.mark.slow
 def test_live_page_renders_the_complete_robot(browser, viewer, reference, error, tmp_path):
     """(a) + (b): the server's page in Chromium shows every body, animated by the model."""
     assert viewer.url().startswith("http://127.0.0.1:")
@@ -213,6 +214,7 @@ def test_live_page_renders_the_complete_robot(browser, viewer, reference, error,
     _check_animation(browser, viewer, reference, error)
 
 
+@pytest.mark.slow
 def test_exported_page_renders_offline(browser, viewer, exported, reference, error, tmp_path):
     """(c): the exported page from file:// renders the same robot and fetches nothing."""
     _check_page(browser, viewer, exported.as_uri(), tmp_path / "exported.png")
