@@ -40,6 +40,8 @@ import numpy as np
 
 from par4_pino.errors import OutputError, OutputLockedError, ParameterError
 
+from .errors import InvalidInputError
+
 __all__ = [
     "MAX_INPUT_BYTES",
     "STALE_AGE",
@@ -124,7 +126,7 @@ def atomic_open(
             writing or renaming fails.
     """
     if mode not in ("w", "wb"):
-        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+        raise InvalidInputError(f"mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path).expanduser()
     if target.is_dir():
         raise OutputError(target, "it is a directory")

@@ -16,6 +16,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from .errors import InvalidTypeError
+
 __all__ = [
     "MODEL_METHODS",
     "FunctionModel",
@@ -71,7 +73,7 @@ _LEGACY = {**MODEL_METHODS, "coriolis": 2, "potential": 1, "kinetic_energy": 2, 
 def require_chi(model: Any, chi: Any) -> Any:
     """``chi``, or TypeError: ``model`` cannot solve the forward kinematics itself."""
     if chi is None:
-        raise TypeError(
+        raise InvalidTypeError(
             f"{type(model).__name__} needs the pose: pass chi= (it cannot solve eq 1 itself)"
         )
     return chi

@@ -25,6 +25,8 @@ from typing import Any
 
 import casadi as ca
 
+from .errors import InvalidInputError
+
 __all__ = ["latex", "paper_symbol", "to_sympy"]
 
 _CHI = ("x", "y", "z", "varphi")
@@ -101,7 +103,7 @@ def to_sympy(expr: ca.SX, rename: Callable[[str], str] | None = paper_symbol) ->
         else:
             op = e.op()
             if op not in ops:
-                raise ValueError(f"cannot convert CasADi operation {op} of {e} to SymPy")
+                raise InvalidInputError(f"cannot convert CasADi operation {op} of {e} to SymPy")
             out = ops[op](*(convert(e.dep(i)) for i in range(e.n_dep())))
         memo[key] = out
         return out

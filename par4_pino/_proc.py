@@ -25,6 +25,8 @@ import signal
 import subprocess
 import sys
 
+from .errors import InvalidInputError, InvalidTypeError
+
 __all__ = ["launcher_argv", "popen_tied_to_parent", "stop_process_group"]
 
 #: Seconds between SIGTERM and SIGKILL when stopping a process group.
@@ -90,9 +92,9 @@ def popen_tied_to_parent(
     """
     for key in ("executable", "shell", "preexec_fn"):
         if kwargs.get(key):
-            raise TypeError(f"popen_tied_to_parent() does not support {key}=")
+            raise InvalidTypeError(f"popen_tied_to_parent() does not support {key}=")
     if not args:
-        raise ValueError("args must name a program")
+        raise InvalidInputError("args must name a program")
     prog = os.fspath(args[0])
     if os.sep in prog:
         # as for Popen, a relative path is taken from the child's working directory

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from typing import Any, Generic, TypeVar, overload
 
-from .errors import UnknownNameError
+from .errors import InvalidInputError, UnknownNameError
 
 __all__ = ["Registry"]
 
@@ -49,12 +49,14 @@ class Registry(Generic[T]):
         if not isinstance(name, str) and name is not None and entry is None:  # bare decorator
             return self.register(getattr(name, "name", None), name)
         if not isinstance(name, str) or not name.isidentifier() or name != name.lower():
-            raise ValueError(f"a {self.what} needs a lower-case identifier as name, got {name!r}")
+            raise InvalidInputError(
+                f"a {self.what} needs a lower-case identifier as name, got {name!r}"
+            )
 
         def add(obj: T) -> T:
             old = self._entries.get(name)
             if old is not None and old is not obj:
-                raise ValueError(f"{self.what} {name!r} is registered already ({old!r})")
+                raise InvalidInputError(f"{self.what} {name!r} is registered already ({old!r})")
             self._entries[name] = obj
             return obj
 

@@ -19,6 +19,7 @@ from ._checks import check_finite
 from ._model import MODEL_METHODS, FunctionModel, Model
 from ._registry import Registry
 from .codegen import CodegenWarning, FunctionLibrary
+from .errors import InvalidInputError
 
 __all__ = [
     "MODELS",
@@ -118,7 +119,7 @@ def symbolic_model(name: Any, robot: Any) -> Any:
     key = check_model(name)
     factory = None if not isinstance(key, str) else getattr(MODELS[key], "symbolic", None)
     if factory is None:
-        raise ValueError(
+        raise InvalidInputError(
             f"model {key!r} is a numeric model: it has no CasADi form here "
             "(the reference engine takes it, the compiled engine takes names)"
         )

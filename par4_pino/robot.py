@@ -25,7 +25,13 @@ import numpy as np
 from ._checks import check_finite
 from ._source import source_key
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
-from .errors import BranchSwitchError, SingularityError, WorkspaceError
+from .errors import (
+    BranchSwitchError,
+    InvalidInputError,
+    InvalidTypeError,
+    SingularityError,
+    WorkspaceError,
+)
 from .kinematics import (
     CHI_TOLERANCE,
     POSE_CONDITIONS,
@@ -147,7 +153,7 @@ class Robot:
         self._cache_dir = cache_dir
         self.singularity_limit = float(singularity_limit)
         if not (np.isfinite(self.singularity_limit) and self.singularity_limit > 1):
-            raise ValueError(
+            raise InvalidInputError(
                 f"singularity_limit must be a finite number > 1, got {singularity_limit!r}"
             )
 
@@ -346,7 +352,7 @@ class Robot:
             return self.forward_kinematics(theta)
         chi, theta = np.asarray(chi, dtype=float), np.asarray(theta, dtype=float)
         if chi.shape != theta.shape:
-            raise ValueError(
+            raise InvalidInputError(
                 f"chi must have the shape of theta {theta.shape} (one pose per sample), "
                 f"got {chi.shape}"
             )
@@ -354,7 +360,7 @@ class Robot:
         bad = ~(miss <= CHI_TOLERANCE)
         if bad.any():
             k, limb = np.argwhere(bad)[0]
-            raise ValueError(
+            raise InvalidInputError(
                 f"chi does not close limb {limb + 1}'s loop for theta (sample {k}): rod length "
                 f"off by {miss[k, limb]:.3g} m > {CHI_TOLERANCE:g} m (eq 1)"
             )
@@ -454,7 +460,7 @@ class Robot:
         if spec is None:
             spec = PickAndPlaceSpec(**changes)
         elif not isinstance(spec, PickAndPlaceSpec):
-            raise TypeError(
+            raise InvalidTypeError(
                 f"trajectory spec must be a PickAndPlaceSpec or a mapping of its fields, "
                 f"got {type(spec).__name__}"
             )

@@ -31,6 +31,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .._io import atomic_write_bytes
+from ..errors import InvalidInputError
 
 __all__ = [
     "DEFAULT_DPI",
@@ -74,7 +75,7 @@ RC_PARAMS: dict[str, Any] = {
 def joint_color(joint: int) -> str:
     """The colour of joint / limb ``joint`` (1-based)."""
     if not 1 <= joint <= len(JOINT_COLORS):
-        raise ValueError(f"joint must be in 1..{len(JOINT_COLORS)}, got {joint}")
+        raise InvalidInputError(f"joint must be in 1..{len(JOINT_COLORS)}, got {joint}")
     return JOINT_COLORS[joint - 1]
 
 
@@ -179,7 +180,9 @@ def annotate_max(
     """
     xa, ya = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if xa.shape != ya.shape or xa.ndim != 1 or xa.size == 0:
-        raise ValueError(f"x and y must be equal non-empty 1-D arrays, got {xa.shape}, {ya.shape}")
+        raise InvalidInputError(
+            f"x and y must be equal non-empty 1-D arrays, got {xa.shape}, {ya.shape}"
+        )
     k = int(np.nanargmax(ya))
     if text is None:
         text = f"max {ya[k]:.3g} {y_unit} at {xa[k]:.4g} {x_unit}".replace("  ", " ")

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_text, output_dir
 from .._versions import versions
+from ..errors import InvalidInputError
 from ..trajectory import PickAndPlaceSpec, Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -198,10 +199,12 @@ class ModelEvaluation:
         for name in ("tau_simplified", "tau_complete", "tau_lumped"):
             a = np.asarray(getattr(self, name), dtype=float)
             if a.shape != (n, 4):
-                raise ValueError(f"{name} must have shape ({n}, 4), got {a.shape}")
+                raise InvalidInputError(f"{name} must have shape ({n}, 4), got {a.shape}")
             object.__setattr__(self, name, a)
         if len(self.paper_max_errors) != 4:
-            raise ValueError(f"paper_max_errors must have 4 values, got {self.paper_max_errors}")
+            raise InvalidInputError(
+                f"paper_max_errors must have 4 values, got {self.paper_max_errors}"
+            )
         object.__setattr__(self, "paper_max_errors", tuple(map(float, self.paper_max_errors)))
 
     # --------------------------------------------------------------------- derived data

@@ -43,6 +43,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from .._io import atomic_write_text
+from ..errors import InvalidInputError
 from ..optimisation import (
     Backend,
     Objective,
@@ -348,12 +349,12 @@ def _check_methods(methods: Sequence[str]) -> tuple[str, ...]:
         methods = (methods,)
     out = tuple(str(m).lower() for m in methods)
     if not out:
-        raise ValueError("methods is empty; choose from " + ", ".join(METHODS))
+        raise InvalidInputError("methods is empty; choose from " + ", ".join(METHODS))
     bad = [m for m in out if m not in METHODS]
     if bad:
-        raise ValueError(f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
+        raise InvalidInputError(f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
     if len(set(out)) != len(out):
-        raise ValueError(f"methods repeat: {list(out)}")
+        raise InvalidInputError(f"methods repeat: {list(out)}")
     return out
 
 
@@ -361,12 +362,12 @@ def _check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
     out = []
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0:
-            raise ValueError(f"seeds must be integers >= 0, got {s!r}")
+            raise InvalidInputError(f"seeds must be integers >= 0, got {s!r}")
         out.append(int(s))
     if not out:
-        raise ValueError("seeds is empty")
+        raise InvalidInputError("seeds is empty")
     if len(set(out)) != len(out):
-        raise ValueError(f"seeds repeat: {out}")
+        raise InvalidInputError(f"seeds repeat: {out}")
     return tuple(out)
 
 
@@ -385,15 +386,15 @@ def check_comparison(
     seeds = _check_seeds(seeds)
     for name, v in (("budget", budget), ("population", population)):
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+            raise InvalidInputError(f"{name} must be a positive integer, got {v!r}")
     population, requested = int(population), int(budget)
     if "de" in methods and population < _MIN_DE_POPULATION:
-        raise ValueError(
+        raise InvalidInputError(
             f"population must be >= {_MIN_DE_POPULATION} for differential evolution, "
             f"got {population}"
         )
     if requested < population:
-        raise ValueError(f"budget ({requested}) must be at least population ({population})")
+        raise InvalidInputError(f"budget ({requested}) must be at least population ({population})")
     return methods, seeds, population, requested
 
 
@@ -474,14 +475,14 @@ def compare_optimisers(
     budget = population * (requested // population)
     objective = objective if objective is not None else WidthsObjective()
     if not callable(objective):
-        raise ValueError(f"objective must be callable, got {type(objective).__name__}")
+        raise InvalidInputError(f"objective must be callable, got {type(objective).__name__}")
     lo, hi = check_box(*(bounds if bounds is not None else default_bounds()))
     if isinstance(reference, str) and reference == "default":
         reference = DEFAULT_WIDTHS if lo.size == N_WIDTHS else None
     if reference is not None:
         reference = np.asarray(reference, dtype=float)
         if reference.shape != lo.shape:
-            raise ValueError(f"reference must have shape {lo.shape}, got {reference.shape}")
+            raise InvalidInputError(f"reference must have shape {lo.shape}, got {reference.shape}")
     describe = getattr(objective, "describe", None)
     identity = describe() if callable(describe) else objective_identity(objective)
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from par4_pino._checks import check_finite
 from par4_pino._io import format_figure, to_plain
-from par4_pino.errors import Par4Error
+from par4_pino.errors import InvalidInputError, Par4Error
 
 if TYPE_CHECKING:  # pragma: no cover
     from par4_pino.params import RobotParameters
@@ -112,7 +112,7 @@ def command(
 
     def register(run: Handler) -> Handler:
         if name in REGISTRY and REGISTRY[name].run is not run:
-            raise ValueError(f"CLI command {name!r} is registered twice")
+            raise InvalidInputError(f"CLI command {name!r} is registered twice")
         doc = inspect.getdoc(run) or ""
         first, _, rest = doc.partition("\n\n")
         summary = " ".join(first.split())
@@ -120,7 +120,7 @@ def command(
             summary = summary[0].lower() + summary[1:]
         line = help or summary.removesuffix(".")
         if not line:
-            raise ValueError(f"CLI command {name!r} needs a docstring or help=")
+            raise InvalidInputError(f"CLI command {name!r} needs a docstring or help=")
         text = description or rest.strip() or doc or line
         REGISTRY[name] = Command(name, line, arguments, run, text)
         return run
@@ -455,7 +455,7 @@ def write_csv(
     """
     data = np.column_stack([np.asarray(c, dtype=float) for c in columns]) + 0.0  # no -0.0
     if data.shape[1] != len(header):
-        raise ValueError(f"{len(header)} header names for {data.shape[1]} columns")
+        raise InvalidInputError(f"{len(header)} header names for {data.shape[1]} columns")
     if not np.isfinite(data).all():  # the finiteness gate, naming the column
         k, j = np.argwhere(~np.isfinite(data))[0]
         check_finite(f"column {header[j]!r}", data[:, j], inputs={header[0]: data[k : k + 1, 0]})

@@ -25,6 +25,7 @@ from par4_pino.cli._core import (
     resolve_model,
     usage_errors,
 )
+from par4_pino.errors import OutputError
 
 
 def _simulate_arguments(p: argparse.ArgumentParser) -> None:
@@ -304,7 +305,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         with usage_errors():
             check_result_format(out)  # before the run: a bad suffix loses no work
         if not out.parent.is_dir():
-            raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+            raise OutputError(out, f"directory {out.parent} does not exist")
     if args.widths:
         widths = load_widths(args.widths)
     options["model"] = resolve_model(ctx, args.model)
@@ -474,7 +475,7 @@ def optimize_command(args: argparse.Namespace, ctx: Context) -> int:
         raise UsageError("--resume and --overwrite contradict each other")
     out = Path(args.out)
     if not out.parent.is_dir():
-        raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+        raise OutputError(out, f"directory {out.parent} does not exist")
     objective = WidthsObjective(
         args.objective,
         robot=ctx.robot.params,

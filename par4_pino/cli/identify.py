@@ -23,6 +23,7 @@ from par4_pino.cli._core import (
     usage_errors,
     write_csv,
 )
+from par4_pino.errors import OutputError
 
 _JOINTS = tuple(f"theta{k}" for k in range(1, 5))
 #: Control period of the simulated data's closed loop [s] (the §V setting's).
@@ -129,7 +130,7 @@ def excite(args: argparse.Namespace, ctx: Context) -> int:
     if sidecar == out:
         raise UsageError(f"--out {out} must not end in .json (the coefficients go there)")
     if not out.parent.is_dir():
-        raise OSError(f"cannot write {out}: directory {out.parent} does not exist")
+        raise OutputError(out, f"directory {out.parent} does not exist")
     if args.periods < 1:
         raise UsageError("--periods must be at least 1")
     robot = ctx.robot

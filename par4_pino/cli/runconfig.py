@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from par4_pino._io import parse_text_input
-from par4_pino.errors import ParameterError
+from par4_pino.errors import InvalidTypeError, ParameterError
 
 __all__ = ["FIELDS", "RunConfigError", "dumps", "load_run_config"]
 
@@ -260,7 +260,7 @@ def _toml_value(value: Any) -> str:
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"no TOML form for {value!r}")
+    raise InvalidTypeError(f"no TOML form for {value!r}")
 
 
 def dumps(values: Mapping[str, Any], command: str, *, header: str = "") -> str:

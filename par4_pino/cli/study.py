@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from par4_pino.cli._core import Context, add_backend, add_json, check_backend, command, emit
+from par4_pino.errors import InvalidInputError
 
 #: Default parent directory of the studies' outputs.
 DEFAULT_OUT = Path("studies")
@@ -73,7 +74,7 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
     widths = load_widths(args.widths) if args.widths else None
     with usage_errors():
         if widths is not None and not {"robustness", "generalisation"} & set(names):
-            raise ValueError("--widths applies to the robustness and generalisation studies")
+            raise InvalidInputError("--widths applies to the robustness and generalisation studies")
     robot = ctx.robot  # a bad --robot file fails here, before any directory is made
     options = {
         "backend": args.backend,

@@ -12,6 +12,8 @@ import casadi
 
 from par4_pino.codegen.errors import CodegenError
 
+from ..errors import InvalidInputError, InvalidTypeError
+
 #: Options given to :class:`casadi.CodeGenerator`. ``casadi_int`` is spelled out so the
 #: exported header documents the integer type a C caller must use.
 CODEGEN_OPTIONS: dict[str, object] = {
@@ -44,14 +46,16 @@ def check_functions(functions: Mapping[str, casadi.Function]) -> dict[str, casad
             (the key is the C symbol, so they must agree).
     """
     if not isinstance(functions, Mapping) or not functions:
-        raise ValueError("expected a non-empty mapping of name -> casadi.Function")
+        raise InvalidInputError("expected a non-empty mapping of name -> casadi.Function")
     out: dict[str, casadi.Function] = {}
     for key in sorted(functions):
         fn = functions[key]
         if not isinstance(fn, casadi.Function):
-            raise TypeError(f"functions[{key!r}] is {type(fn).__name__}, not casadi.Function")
+            raise InvalidTypeError(
+                f"functions[{key!r}] is {type(fn).__name__}, not casadi.Function"
+            )
         if fn.name() != key:
-            raise ValueError(
+            raise InvalidInputError(
                 f"functions[{key!r}] is named {fn.name()!r}; the key must equal the function's "
                 "name (it becomes the C symbol)"
             )

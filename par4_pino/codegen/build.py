@@ -45,6 +45,8 @@ from par4_pino.codegen.errors import CodegenWarning, ToolchainUnavailableError
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
 from par4_pino.codegen.toolchain import Compiler, find_compiler, run_compiler
 
+from ..errors import InvalidInputError, InvalidTypeError
+
 __all__ = [
     "BLOCK_MAX_IO",
     "BLOCK_SIZE",
@@ -140,9 +142,9 @@ def compile_functions(
     check_name(name)
     lazy = callable(functions) and not isinstance(functions, Mapping)
     if lazy and source_key is None:
-        raise TypeError("functions must be a mapping unless a source_key is given")
+        raise InvalidTypeError("functions must be a mapping unless a source_key is given")
     if isinstance(flags, str) or not all(isinstance(f, str) for f in flags):
-        raise TypeError(f"flags must be a sequence of strings, got {flags!r}")
+        raise InvalidTypeError(f"flags must be a sequence of strings, got {flags!r}")
     flags = tuple(flags)
     built: list[dict[str, casadi.Function]] = []
 
@@ -323,7 +325,7 @@ def _blocks(funcs: Mapping[str, casadi.Function]) -> dict[str, casadi.Function]:
     for fname, fn in funcs.items():
         bname = fname + _BLOCK_SUFFIX
         if bname in funcs:
-            raise ValueError(
+            raise InvalidInputError(
                 f"function name {bname!r} is reserved for the block kernel of {fname!r}"
             )
         if fn.nnz_in() + fn.nnz_out() > BLOCK_MAX_IO:

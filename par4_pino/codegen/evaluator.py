@@ -41,6 +41,8 @@ from typing import Any
 import casadi
 import numpy as np
 
+from ..errors import InvalidInputError, InvalidTypeError
+
 __all__ = ["BatchEvaluator"]
 
 _MISSING = object()
@@ -112,7 +114,7 @@ class BatchEvaluator:
         block_size: int | None = None,
     ):
         if not isinstance(fn, casadi.Function):
-            raise TypeError(f"expected a casadi.Function, got {type(fn).__name__}")
+            raise InvalidTypeError(f"expected a casadi.Function, got {type(fn).__name__}")
         self.fn = fn
         self.name: str = fn.name()
         self._in = [_Port(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
@@ -147,12 +149,12 @@ class BatchEvaluator:
     def _check_block(self, block: casadi.Function | None, block_size: int | None) -> None:
         if block is None:
             if block_size is not None:
-                raise ValueError("block_size given without block")
+                raise InvalidInputError("block_size given without block")
             return
         if not isinstance(block, casadi.Function):
-            raise TypeError(f"block must be a casadi.Function, got {type(block).__name__}")
+            raise InvalidTypeError(f"block must be a casadi.Function, got {type(block).__name__}")
         if block_size is None or int(block_size) < 1:
-            raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
+            raise InvalidInputError(f"block_size must be a positive integer, got {block_size!r}")
         fn, b = self.fn, int(block_size)
         ok = block.n_in() == fn.n_in() and block.n_out() == fn.n_out()
         ok = ok and all(
@@ -163,7 +165,7 @@ class BatchEvaluator:
             for i in range(fn.n_out())
         )
         if not ok:
-            raise ValueError(
+            raise InvalidInputError(
                 f"block {block.name()!r} is not {self.name!r} mapped over {b} samples: "
                 f"{block} vs {fn}"
             )
@@ -214,7 +216,7 @@ class BatchEvaluator:
     def _bind(self, args: tuple, kwargs: dict) -> list:
         n_in = len(self._in)
         if len(args) > n_in:
-            raise TypeError(f"{self.name}() takes {n_in} arguments, {len(args)} given")
+            raise InvalidTypeError(f"{self.name}() takes {n_in} arguments, {len(args)} given")
         if not kwargs:
             if len(args) == n_in:
                 return list(args)
@@ -224,16 +226,16 @@ class BatchEvaluator:
             for key, value in kwargs.items():
                 i = self._in_index.get(key)
                 if i is None:
-                    raise TypeError(
+                    raise InvalidTypeError(
                         f"{self.name}() got an unknown argument {key!r}; "
                         f"inputs are {list(self._in_index)}"
                     )
                 if values[i] is not _MISSING:
-                    raise TypeError(f"{self.name}() got argument {key!r} twice")
+                    raise InvalidTypeError(f"{self.name}() got argument {key!r} twice")
                 values[i] = value
         missing = [p.name for p, v in zip(self._in, values, strict=True) if v is _MISSING]
         if missing:
-            raise TypeError(f"{self.name}() missing arguments {missing}")
+            raise InvalidTypeError(f"{self.name}() missing arguments {missing}")
         return values
 
     def _fast_single(self, args: tuple) -> list[np.ndarray] | None:
@@ -261,12 +263,12 @@ class BatchEvaluator:
             try:
                 a = np.asarray(value)
             except Exception as exc:  # ragged lists and the like
-                raise ValueError(
+                raise InvalidInputError(
                     f"{self.name}(): argument {port.name!r} cannot be converted to a float64 "
                     f"array: {exc}"
                 ) from exc
             if a.dtype.kind not in "biuf":
-                raise ValueError(
+                raise InvalidInputError(
                     f"{self.name}(): argument {port.name!r} must be real numbers, "
                     f"got dtype {a.dtype}"
                 )
@@ -276,7 +278,7 @@ class BatchEvaluator:
             return a, None
         if len(shape) == len(port.shape) + 1 and shape[1:] == port.shape:
             return a, shape[0]
-        raise ValueError(
+        raise InvalidInputError(
             f"{self.name}(): argument {port.name!r} has shape {shape}, expected {port.expected()}"
         )
 
@@ -307,7 +309,7 @@ class BatchEvaluator:
                 for p, (_, n) in zip(self._in, coerced, strict=True)
                 if n is not None
             )
-            raise ValueError(f"{self.name}(): inconsistent batch sizes ({detail})")
+            raise InvalidInputError(f"{self.name}(): inconsistent batch sizes ({detail})")
         n = sizes.pop()
         data = []
         for p, (a, an) in zip(self._in, coerced, strict=True):

@@ -23,6 +23,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..errors import InvalidInputError
+
 #: Default proximal settings of ``constraintDynamics``: the Jacobian has full row rank here,
 #: so a tiny ``mu`` only regularises; the accuracy is that of the constraint solve.
 DEFAULT_MU = 1e-12
@@ -43,7 +45,7 @@ def frame_index(model: pin.Model, name: str) -> int:
 def _checked_joint(model: pin.Model, jid: int, what: str) -> int:
     jid = int(jid)
     if not 0 <= jid < model.njoints:
-        raise ValueError(f"{what}: joint id {jid} is not in [0, {model.njoints})")
+        raise InvalidInputError(f"{what}: joint id {jid} is not in [0, {model.njoints})")
     return jid
 
 
@@ -104,7 +106,7 @@ class LoopClosures:
     def set_baumgarte(self, kp: float, kd: float) -> None:
         """Set the Baumgarte gains K_p [1/s²], K_d [1/s] of every closure."""
         if not (np.isfinite(kp) and np.isfinite(kd) and kp >= 0 and kd >= 0):
-            raise ValueError(f"Baumgarte gains must be finite and >= 0, got ({kp}, {kd})")
+            raise InvalidInputError(f"Baumgarte gains must be finite and >= 0, got ({kp}, {kd})")
         for cm in self.models:
             cm.setBaumgarteCorrectorParameters(pin.BaumgarteCorrectorParameters(kp, kd))
 

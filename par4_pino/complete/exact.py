@@ -40,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from .._model import FunctionModel, chi_keyword, require_chi
+from ..errors import InvalidInputError
 from ..kinematics import KinematicModel, make_function, rk4_step
 from ..params import RobotParameters
 from .model import CompleteModel, universal_joint_angles
@@ -89,7 +90,9 @@ class ExactModel(FunctionModel):
         show_progress: bool = True,
     ):
         if velocity_map not in VELOCITY_MAPS:
-            raise ValueError(f"velocity_map must be one of {VELOCITY_MAPS}, got {velocity_map!r}")
+            raise InvalidInputError(
+                f"velocity_map must be one of {VELOCITY_MAPS}, got {velocity_map!r}"
+            )
         from .generator import tree_functions
 
         self.params = params

@@ -71,7 +71,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import WorkspaceError
+from ..errors import InvalidInputError, WorkspaceError
 from ..params import HOME_POSE, RobotParameters, load_robot
 from .urdf import (
     ACTUATED_JOINTS,
@@ -180,7 +180,9 @@ class _Converter:
         base = _frame_attrs(origin)
         for vis in link.findall("visual"):
             if "quat" in base:  # a leaf frame's visuals are placed by translation only
-                raise ValueError(f"visual of {link.get('name')}: rotated fixed frames unsupported")
+                raise InvalidInputError(
+                    f"visual of {link.get('name')}: rotated fixed frames unsupported"
+                )
             vo = vis.find("origin")
             pos = np.add(_floats(base["pos"]), _floats(None if vo is None else vo.get("xyz")))
             rpy = _floats(None if vo is None else vo.get("rpy"))
@@ -196,7 +198,9 @@ class _Converter:
             elif g.tag == "box":
                 attrs.update(type="box", size=_v(np.array(_floats(g.get("size"))) / 2))
             else:
-                raise ValueError(f"visual of {link.get('name')}: geometry {g.tag!r} unsupported")
+                raise InvalidInputError(
+                    f"visual of {link.get('name')}: geometry {g.tag!r} unsupported"
+                )
             mat = vis.find("material")
             if mat is not None and mat.get("name") in self.materials:
                 attrs["rgba"] = self.materials[mat.get("name")]
@@ -209,7 +213,9 @@ class _Converter:
             return
         a = {k: float(v) for k, v in ine.find("inertia").attrib.items()}
         if any(a[k] for k in ("ixy", "ixz", "iyz")):
-            raise ValueError(f"link {link.get('name')}: only principal-axis inertias supported")
+            raise InvalidInputError(
+                f"link {link.get('name')}: only principal-axis inertias supported"
+            )
         attrs = _frame_attrs(ine.find("origin"))
         attrs.update(
             mass=_f(float(ine.find("mass").get("value"))),
@@ -222,7 +228,9 @@ class _Converter:
             joint.get("type")
         )
         if kind is None:
-            raise ValueError(f"joint {joint.get('name')}: type {joint.get('type')!r} unsupported")
+            raise InvalidInputError(
+                f"joint {joint.get('name')}: type {joint.get('type')!r} unsupported"
+            )
         axis = joint.find("axis")
         attrs = {"name": joint.get("name"), "type": kind, "axis": _v(_floats(axis.get("xyz")))}
         if self.armature.get(joint.get("name"), 0.0) > 0.0:
@@ -254,9 +262,11 @@ class _Converter:
             while link.find("inertial") is None:  # merge massless links between joints
                 nxt = self.children.get(child, [])
                 if len(nxt) != 1 or nxt[0].get("type") == "fixed":
-                    raise ValueError(f"massless moving link {child!r} cannot be merged")
+                    raise InvalidInputError(f"massless moving link {child!r} cannot be merged")
                 if not _is_identity(nxt[0].find("origin")):
-                    raise ValueError(f"joint {nxt[0].get('name')}: merged joints must coincide")
+                    raise InvalidInputError(
+                        f"joint {nxt[0].get('name')}: merged joints must coincide"
+                    )
                 massless.append(link)
                 chain.append(nxt[0])
                 child = nxt[0].find("child").get("link")
@@ -269,7 +279,9 @@ class _Converter:
                 for vis in m.findall("visual"):
                     vo = vis.find("origin")
                     if vis.find("geometry")[0].tag != "sphere" or not _is_identity(vo):
-                        raise ValueError(f"visual of merged link {m.get('name')!r} unsupported")
+                        raise InvalidInputError(
+                            f"visual of merged link {m.get('name')!r} unsupported"
+                        )
                 self._geoms(m, sub, None)
             self._geoms(link, sub, None)
             self.link(child, sub)
@@ -279,7 +291,7 @@ class _Converter:
         for j in self.children.get("base", []):
             if j.get("type") == "floating":
                 return j.get("name"), j.find("child").get("link")
-        raise ValueError("the URDF has no floating joint on the base")
+        raise InvalidInputError("the URDF has no floating joint on the base")
 
 
 def _subelement(parent: ET.Element, tag: str, **attrs: Any) -> ET.Element:
@@ -405,7 +417,7 @@ def mujoco_state(
             qvel[av + 3 : av + 6] = v[iv + 3 : iv + 6]  # body angular velocity
             continue
         if nv != 1:
-            raise ValueError(f"joint {name}: {nv} DoF not convertible")
+            raise InvalidInputError(f"joint {name}: {nv} DoF not convertible")
         qpos[aq], qvel[av] = q[iq], v[iv]
         if name == HELIX_JOINT:
             lift = mj_model.joint(HELIX_LIFT_JOINT)

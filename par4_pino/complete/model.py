@@ -32,7 +32,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._checks import check_finite
-from ..errors import Par4Error
+from ..errors import InvalidInputError, Par4Error
 from ..kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from ..params import RobotParameters
 from .constraints import LoopClosures, frame_index
@@ -122,11 +122,11 @@ def _merge_helix(raw: pin.Model, pitch: float, gravity: float) -> pin.Model:
     """
     for name in (HELIX_JOINT, HELIX_LIFT_JOINT):
         if not raw.existJointName(name):
-            raise ValueError(f"URDF model has no joint {name!r}")
+            raise InvalidInputError(f"URDF model has no joint {name!r}")
     lift = raw.getJointId(HELIX_LIFT_JOINT)
     helix = raw.getJointId(HELIX_JOINT)
     if raw.parents[lift] != helix or not raw.jointPlacements[lift].isIdentity():
-        raise ValueError("helix_lift must be the identity-placed child of helix")
+        raise InvalidInputError("helix_lift must be the identity-placed child of helix")
     new = pin.Model()
     new.name = raw.name
     new.gravity = pin.Motion(np.array([0.0, 0.0, -gravity]), np.zeros(3))
@@ -202,9 +202,9 @@ def _joint_id(model: pin.Model, name: str) -> int:
 def _as_angles(x, name: str, n: int = 4) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+        raise InvalidInputError(f"{name} must have shape ({n},), got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
+        raise InvalidInputError(f"{name} must be finite, got {a}")
     return a
 
 
@@ -246,7 +246,7 @@ class CompleteModel:
         self._idx_u1_q, self._idx_u2_q = np.array(u1), np.array(u2)  # limb-major, SIDES order
         ff = _joint_id(m, FREE_FLYER_JOINT)
         if m.nqs[ff] != 7:
-            raise ValueError(f"{FREE_FLYER_JOINT} is not a free-flyer")
+            raise InvalidInputError(f"{FREE_FLYER_JOINT} is not a free-flyer")
         self.idx_ff_q = int(m.idx_qs[ff])
         self.idx_phi_q = int(m.idx_qs[_joint_id(m, PHI_JOINT)])
         self.idx_helix_q = int(m.idx_qs[_joint_id(m, HELIX_JOINT)])
@@ -535,7 +535,7 @@ class CompleteModel:
         th = np.asarray(theta, dtype=float)
         single = th.ndim == 1
         if th.ndim not in (1, 2) or th.shape[-1] != 4:
-            raise ValueError(f"theta must have shape (4,) or (N, 4), got {th.shape}")
+            raise InvalidInputError(f"theta must have shape (4,) or (N, 4), got {th.shape}")
         th = np.atleast_2d(th)
         n = th.shape[0]
         arrs = []
@@ -545,15 +545,15 @@ class CompleteModel:
                 continue
             x = np.asarray(x, dtype=float)
             if x.shape != th.shape and not (single and x.shape == (4,)):
-                raise ValueError(
+                raise InvalidInputError(
                     f"{name} must have the shape of theta, {np.shape(theta)}, got {x.shape}"
                 )
             arrs.append(np.atleast_2d(x))
         if arrs[0] is None or arrs[1] is None:
-            raise ValueError("dtheta and ddtheta are required")
+            raise InvalidInputError("dtheta and ddtheta are required")
         for name, x in zip(("theta", "dtheta", "ddtheta", "chi"), (th, *arrs)):
             if x is not None and not np.all(np.isfinite(x)):
-                raise ValueError(f"{name} must be finite")
+                raise InvalidInputError(f"{name} must be finite")
         chis = arrs[2]
         out = []
         guess = None

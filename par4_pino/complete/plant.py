@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..errors import DriftError
+from ..errors import DriftError, InvalidInputError
 from .constraints import LoopClosures
 from .urdf import closure_pairs
 
@@ -85,9 +85,9 @@ class CompletePlant:
         t0: float = 0.0,
     ) -> None:
         if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+            raise InvalidInputError(f"substeps must be a positive integer, got {substeps!r}")
         if not (math.isfinite(drift_tol) and drift_tol > 0):
-            raise ValueError(f"drift_tol must be finite and positive, got {drift_tol!r}")
+            raise InvalidInputError(f"drift_tol must be finite and positive, got {drift_tol!r}")
         self.complete_model = model
         self.substeps = int(substeps)
         self.drift_tol = float(drift_tol)
@@ -168,11 +168,11 @@ class CompletePlant:
         """
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (4,):
-            raise ValueError(f"tau must have shape (4,), got {tau.shape}")
+            raise InvalidInputError(f"tau must have shape (4,), got {tau.shape}")
         if not (np.isfinite(tau).all() and math.isfinite(dt) and dt > 0.0):
             if not np.isfinite(tau).all():
-                raise ValueError(f"tau must be finite, got {tau}")
-            raise ValueError(f"dt must be finite and positive, got {dt!r}")
+                raise InvalidInputError(f"tau must be finite, got {tau}")
+            raise InvalidInputError(f"dt must be finite and positive, got {dt!r}")
         cl, data = self._closures, self._data
         change = tau - self._tau_full[self._iv]
         if change.any():  # the held torque changed: update the stored a exactly (affine in τ)
@@ -208,7 +208,7 @@ class CompletePlant:
         """
         tau = np.asarray(tau, dtype=float)
         if tau.ndim != 2 or tau.shape[1] != 4:
-            raise ValueError(f"tau must have shape (N, 4), got {tau.shape}")
+            raise InvalidInputError(f"tau must have shape (N, 4), got {tau.shape}")
         out = np.empty_like(tau)
         for k in range(tau.shape[0]):
             self.step(tau[k], dt)

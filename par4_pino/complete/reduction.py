@@ -42,6 +42,7 @@ from functools import cached_property
 
 import casadi as ca
 
+from ..errors import InvalidInputError
 from .generator import TreeFunctions
 
 __all__ = ["ClosedChain", "PassiveSolver", "ReducedDynamics", "reduce_closed_chain"]
@@ -74,13 +75,13 @@ class PassiveSolver:
     def __init__(self, Kp: ca.SX):
         rows, cols = Kp.shape
         if rows % _ROWS:
-            raise ValueError(f"K_p has {rows} rows, not a multiple of {_ROWS}")
+            raise InvalidInputError(f"K_p has {rows} rows, not a multiple of {_ROWS}")
         sp = Kp.sparsity()
         colind, row = sp.colind(), sp.row()
         touched = [{row[i] // _ROWS for i in range(colind[c], colind[c + 1])} for c in range(cols)]
         empty = [c for c in range(cols) if not touched[c]]
         if empty:
-            raise ValueError(
+            raise InvalidInputError(
                 f"passive columns {empty} of K_p are structurally zero: no closure moves them"
             )
         n_groups = rows // _ROWS
@@ -116,7 +117,7 @@ class PassiveSolver:
         n_eq = sum(int(b.size1()) for b, _ in eq_rows)
         n_sh = len(self.shared)
         if n_sh and n_eq < n_sh:
-            raise ValueError(
+            raise InvalidInputError(
                 f"the closures leave {n_eq} equations for {n_sh} shared passive coordinates "
                 f"(columns {self.shared}): the passive coordinates are not determined"
             )
@@ -259,11 +260,13 @@ class ClosedChain:
         self.tree = tree
         self.pairs = tuple((str(a), str(b)) for a, b in pairs)
         if not self.pairs:
-            raise ValueError("a closed chain needs at least one closure pair")
+            raise InvalidInputError("a closed chain needs at least one closure pair")
         self._cols = [(tree.frame_column(a), tree.frame_column(b)) for a, b in self.pairs]
         act = [int(i) for i in actuated]
         if len(set(act)) != len(act) or not all(0 <= i < tree.nv for i in act) or not act:
-            raise ValueError(f"actuated must be distinct indices in [0, {tree.nv}), got {act}")
+            raise InvalidInputError(
+                f"actuated must be distinct indices in [0, {tree.nv}), got {act}"
+            )
         self.actuated = tuple(act)
         self.passive = tuple(i for i in range(tree.nv) if i not in set(act))
 
@@ -317,7 +320,7 @@ class ClosedChain:
         """
         q, dtheta = ca.SX(q), ca.SX(dtheta)
         if q.shape != (self.tree.nq, 1) or dtheta.shape != (len(self.actuated), 1):
-            raise ValueError(
+            raise InvalidInputError(
                 f"q must be ({self.tree.nq}, 1) and dtheta ({len(self.actuated)}, 1), "
                 f"got {q.shape} and {dtheta.shape}"
             )

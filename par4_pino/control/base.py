@@ -17,7 +17,7 @@ import numpy as np
 from .._model import Model
 from .._ops import backend
 from .._registry import Registry
-from ..errors import ParameterError
+from ..errors import InvalidInputError, ParameterError
 
 __all__ = [
     "CONTROLLERS",
@@ -131,12 +131,14 @@ def make_controller(name: str, *, widths: Any = None, **options: Any) -> Control
     if widths is not None:
         if not getattr(cls, "has_widths", False):
             fuzzy = ", ".join(k for k, c in CONTROLLERS.items() if getattr(c, "has_widths", False))
-            raise ValueError(f"controller {key!r} has no fuzzy widths; widths apply to {fuzzy}")
+            raise InvalidInputError(
+                f"controller {key!r} has no fuzzy widths; widths apply to {fuzzy}"
+            )
         options["widths"] = widths
     try:
         return factory(**options)
     except TypeError as exc:
-        raise ValueError(f"controller {key!r}: {exc}") from None
+        raise InvalidInputError(f"controller {key!r}: {exc}") from None
 
 
 def gain_vector(name: str, value: Any, n: int) -> np.ndarray:
@@ -153,7 +155,7 @@ def gain_vector(name: str, value: Any, n: int) -> np.ndarray:
 def saturate(tau: Any, limit: float) -> Any:
     """The saturation block of Fig. 12: clip every torque to ±limit [N m]."""
     if not (np.isfinite(limit) and limit > 0):
-        raise ValueError(f"torque limit must be finite and positive [N m], got {limit!r}")
+        raise InvalidInputError(f"torque limit must be finite and positive [N m], got {limit!r}")
     return backend(tau).clip(tau, -limit, limit)
 
 

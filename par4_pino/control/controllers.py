@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._ops import backend, is_symbolic
+from ..errors import InvalidInputError
 from ..params import N_LIMBS
 from .base import ControlOutput, Dynamics, Reference, gain_vector, register_controller
 from .fuzzy_inference import DEFAULT_WIDTHS, _np_check_widths
@@ -46,14 +47,16 @@ class GainController:
     def __post_init__(self) -> None:
         n = int(self.n_joints)
         if n < 1:
-            raise ValueError(f"n_joints must be positive, got {self.n_joints!r}")
+            raise InvalidInputError(f"n_joints must be positive, got {self.n_joints!r}")
         object.__setattr__(self, "n_joints", n)
         object.__setattr__(self, "kp", gain_vector("kp", self.kp, n))
         object.__setattr__(self, "kd", gain_vector("kd", self.kd, n))
         m = self.model
         named = isinstance(m, str) and bool(m)
         if not (named or not isinstance(m, str) and callable(getattr(m, "inverse_dynamics", None))):
-            raise ValueError(f"model must be a model name or a model object, got {self.model!r}")
+            raise InvalidInputError(
+                f"model must be a model name or a model object, got {self.model!r}"
+            )
 
     @property
     def n_parameters(self) -> int:
@@ -68,7 +71,7 @@ class GainController:
         """Accept only an empty vector (or None)."""
         v = np.zeros(0) if values is None else np.asarray(values, dtype=float).ravel()
         if v.size:
-            raise ValueError(f"controller {self.name!r} takes no parameters, got {v.size}")
+            raise InvalidInputError(f"controller {self.name!r} takes no parameters, got {v.size}")
         return v
 
     def with_parameters(self, values: Any) -> Any:
@@ -134,7 +137,7 @@ class TFFPD(TFPD):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.tuner.n_joints != self.n_joints:
-            raise ValueError(
+            raise InvalidInputError(
                 f"the fuzzy tuner drives {self.tuner.n_joints} joints, the gains {self.n_joints}"
             )
 
@@ -220,7 +223,7 @@ class CTC(GainController):
     ) -> ControlOutput:
         """τ of eq (49) at the measured state; ``dynamics`` gives M, Cθ̇, G there."""
         if dynamics is None:
-            raise ValueError("CTC evaluates the model online: pass dynamics=")
+            raise InvalidInputError("CTC evaluates the model online: pass dynamics=")
         e, de = theta - ref.theta, dtheta - ref.dtheta
         b = backend(e)
         kp, kd = b.const(self.kp), b.const(self.kd)

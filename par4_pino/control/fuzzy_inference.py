@@ -52,7 +52,7 @@ import casadi as ca
 import numpy as np
 
 from .._ops import CASADI, NUMPY, Backend, is_symbolic
-from ..errors import Par4Error, ParameterError
+from ..errors import InvalidTypeError, Par4Error, ParameterError
 
 __all__ = [
     "CASADI_OPS",
@@ -566,7 +566,7 @@ def casadi_fuzzy_gains(e: Any, de: Any, widths: Any = DEFAULT_WIDTHS, **options:
         the vertices and centres, are shared by every element once in a Function).
     """
     if "ops" in options:
-        raise TypeError("casadi_fuzzy_gains() always uses CASADI_OPS")
+        raise InvalidTypeError("casadi_fuzzy_gains() always uses CASADI_OPS")
     e_m, de_m = _as_casadi(e, "e"), _as_casadi(de, "de")
     if e_m.shape != de_m.shape:
         raise FuzzyInputError("de", f"shape {de_m.shape} differs from e's {e_m.shape}")

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..kinematics import mode_codes
 from ._deps import scipy_module
 from .errors import IdentifiabilityError
@@ -83,7 +84,7 @@ def random_states(
         if count >= n:
             break
     else:  # pragma: no cover - the box lies in the default robot's workspace
-        raise ValueError(f"only {count} of {n} random states are reachable for {robot!r}")
+        raise InvalidInputError(f"only {count} of {n} random states are reachable for {robot!r}")
     chi, theta = np.vstack(chis)[:n], np.vstack(thetas)[:n]
     dtheta = rng.uniform(-speed, speed, theta.shape)
     ddtheta = rng.uniform(-acceleration, acceleration, theta.shape)
@@ -196,7 +197,7 @@ class BaseParameters:
         """
         names = tuple(data["parameter_names"])
         if names != parameters.names:
-            raise ValueError(
+            raise InvalidInputError(
                 "the base parameters were found for other inertial parameters "
                 f"({len(names)} named, this robot has {len(parameters)})"
             )
@@ -204,7 +205,7 @@ class BaseParameters:
         dep = np.asarray(data["dependent"], dtype=int)
         K = np.asarray(data["K"], dtype=float).reshape(ind.size, dep.size)
         if sorted([*ind.tolist(), *dep.tolist()]) != list(range(len(names))):
-            raise ValueError("independent and dependent must partition the parameters")
+            raise InvalidInputError("independent and dependent must partition the parameters")
         gap = np.asarray(data.get("rank_gap", [1.0, 0.0]), dtype=float)
         ratios = np.concatenate([np.ones(ind.size - 1), gap])
         samples, seed = int(data.get("samples", 0)), int(data.get("seed", 0))

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ForwardKinematicsError, InterferenceError, SingularityError
+from ..errors import ForwardKinematicsError, InterferenceError, InvalidInputError, SingularityError
 from ..trajectory import MAX_SAMPLES, Trajectory
 from ._deps import scipy_module, single_blas_thread
 from .errors import ExcitationError
@@ -93,35 +93,37 @@ class FourierExcitation:
         t0 = np.asarray(self.theta0, dtype=float)
         a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
         if t0.ndim != 1 or a.ndim != 2 or a.shape != b.shape or a.shape[0] != t0.size:
-            raise ValueError(
+            raise InvalidInputError(
                 f"excitation: theta0 (n,), a and b (n, H) expected, got {t0.shape}, {a.shape}, "
                 f"{b.shape}"
             )
         if a.shape[1] < 1:
-            raise ValueError("excitation: at least one harmonic")
+            raise InvalidInputError("excitation: at least one harmonic")
         for name, v in (("theta0", t0), ("a", a), ("b", b)):
             if not np.isfinite(v).all():
-                raise ValueError(f"excitation: {name} must be finite")
+                raise InvalidInputError(f"excitation: {name} must be finite")
         object.__setattr__(self, "theta0", tuple(t0.tolist()))
         object.__setattr__(self, "a", tuple(map(tuple, a.tolist())))
         object.__setattr__(self, "b", tuple(map(tuple, b.tolist())))
         for name in ("period", "dt"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"excitation: {name} must be a positive number [s], got {v!r}")
+                raise InvalidInputError(
+                    f"excitation: {name} must be a positive number [s], got {v!r}"
+                )
             object.__setattr__(self, name, v)
         if int(self.periods) != self.periods or self.periods < 1:
-            raise ValueError(
+            raise InvalidInputError(
                 f"excitation: periods must be a positive integer, got {self.periods!r}"
             )
         object.__setattr__(self, "periods", int(self.periods))
         steps = self.period / self.dt
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or steps < 2:
-            raise ValueError(
+            raise InvalidInputError(
                 f"excitation: dt = {self.dt!r} s must divide period = {self.period!r} s"
             )
         if self.periods * round(steps) + 1 > MAX_SAMPLES:
-            raise ValueError(
+            raise InvalidInputError(
                 f"excitation: {self.periods} periods at dt = {self.dt!r} s exceed "
                 f"{MAX_SAMPLES} samples"
             )
@@ -234,9 +236,13 @@ class ExcitationLimits:
     def __post_init__(self):
         for k, v in asdict(self).items():
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"excitation limit {k} must be a positive number, got {v!r}")
+                raise InvalidInputError(
+                    f"excitation limit {k} must be a positive number, got {v!r}"
+                )
         if self.singularity <= 1:
-            raise ValueError(f"excitation limit singularity must be > 1, got {self.singularity!r}")
+            raise InvalidInputError(
+                f"excitation limit singularity must be > 1, got {self.singularity!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -525,7 +531,9 @@ def design_excitation(
     theta0 = np.asarray(theta0, dtype=float)
     n, h = theta0.size, int(harmonics)
     if h < 2:
-        raise ValueError(f"harmonics must be at least 2 (one is fixed by the rest start), got {h}")
+        raise InvalidInputError(
+            f"harmonics must be at least 2 (one is fixed by the rest start), got {h}"
+        )
     kw = {"period": period, "dt": dt, "periods": periods}
     rest = FourierExcitation.from_free(theta0, np.zeros(2 * n * (h - 1)), h, **kw)  # checks kw
     t = _period_grid(rest, grid)

@@ -34,7 +34,7 @@ import numpy as np
 from .._io import atomic_write_text, parse_text_input
 from .._model import chi_keyword
 from .._version import __version__
-from ..errors import ForwardKinematicsError, ParameterError
+from ..errors import ForwardKinematicsError, InvalidInputError, ParameterError
 from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
 from .consistency import CONFIDENCE as CONSISTENCY_CONFIDENCE
@@ -157,7 +157,9 @@ class IdentifiedModel:
     ):
         beta = np.asarray(beta, dtype=float)
         if beta.shape != (base.rank,) or not np.isfinite(beta).all():
-            raise ValueError(f"beta must be {base.rank} finite numbers, got shape {beta.shape}")
+            raise InvalidInputError(
+                f"beta must be {base.rank} finite numbers, got shape {beta.shape}"
+            )
         self.dynamics = dynamics
         self.base = base
         self.beta = beta
@@ -167,13 +169,15 @@ class IdentifiedModel:
         size = friction.size if friction is not None else 0
         fv = np.zeros(size) if friction_values is None else np.asarray(friction_values, float)
         if fv.shape != (size,) or not np.isfinite(fv).all():
-            raise ValueError(f"friction_values must be {size} finite numbers, got {fv.shape}")
+            raise InvalidInputError(
+                f"friction_values must be {size} finite numbers, got {fv.shape}"
+            )
         self.friction_values = fv
         q = base.rank + size
         if covariance is not None:
             covariance = np.asarray(covariance, dtype=float)
             if covariance.shape != (q, q) or not np.isfinite(covariance).all():
-                raise ValueError(
+                raise InvalidInputError(
                     f"covariance must be a finite ({q}, {q}) matrix, got {covariance.shape}"
                 )
         self.covariance = covariance
@@ -240,7 +244,9 @@ class IdentifiedModel:
         if not with_std:
             return Prediction(tau)
         if self.covariance is None:
-            raise ValueError(f"{self.name}: no covariance to give the prediction's uncertainty")
+            raise InvalidInputError(
+                f"{self.name}: no covariance to give the prediction's uncertainty"
+            )
         Y = self.regressor(theta, dtheta, ddtheta, chi=chi)
         var = np.einsum("...jq,qp,...jp->...j", Y, self.covariance, Y)
         return Prediction(tau, np.sqrt(np.clip(var, 0.0, None)))
@@ -610,7 +616,7 @@ def _check_torques(model: IdentifiedModel, check: dict[str, Any]) -> None:
     scale = max(float(np.max(np.abs(tau))), 1e-12)
     err = float(np.max(np.abs(got - tau))) / scale
     if not err <= CHECK_RTOL:
-        raise ValueError(
+        raise InvalidInputError(
             f"identified on another robot: its check torques differ by {err:.3g} (relative) "
             "from this robot's regressor (geometry, gravity or parameter set)"
         )
@@ -747,7 +753,7 @@ def identify_states(
     if physical and s2 > 0:
         phys = physical_consistency(base, beta, sigma, information)
     elif constrained:
-        raise ValueError("constrained=True needs the physical check on noisy data (s2 > 0)")
+        raise InvalidInputError("constrained=True needs the physical check on noisy data (s2 > 0)")
     if constrained and phys is not None:
         # β fixed at the consistent estimate, the friction at its conditional least squares
         d = phys.beta - beta

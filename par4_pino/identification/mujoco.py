@@ -24,6 +24,7 @@ import numpy as np
 from ..complete.mjcf import generate_mjcf, mujoco_state, mujoco_theta
 from ..complete.model import CompleteModel
 from ..complete.urdf import ACTUATED_JOINTS
+from ..errors import InvalidInputError
 from ..optimisation.backends import MissingDependencyError
 from .data import MotionData
 from .simulate import MeasurementNoise, SimulatedMeasurement
@@ -98,15 +99,17 @@ def mujoco_measurements(
     fc = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
     fv = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
     if not (np.all(np.isfinite(fc)) and np.all(fc >= 0) and np.all(np.isfinite(fv))):
-        raise ValueError(f"coulomb and viscous must be finite and non-negative, got {fc}, {fv}")
+        raise InvalidInputError(
+            f"coulomb and viscous must be finite and non-negative, got {fc}, {fv}"
+        )
     if np.any(fv < 0):
-        raise ValueError(f"viscous must be non-negative, got {fv}")
+        raise InvalidInputError(f"viscous must be non-negative, got {fv}")
     noise = noise if noise is not None else MeasurementNoise()
     tr = trajectory
     dt = float(tr.t[1] - tr.t[0])
     step = round(sample_time / dt)
     if step < 1 or abs(step * dt - sample_time) > 1e-9 * sample_time:
-        raise ValueError(
+        raise InvalidInputError(
             f"sample_time {sample_time!r} s must be a multiple of the trajectory's step {dt!r} s"
         )
     mj = mujoco.MjModel.from_xml_string(generate_mjcf(params))

@@ -32,6 +32,7 @@ import numpy as np
 
 from .._checks import check_finite
 from ..codegen import CodegenWarning, ToolchainUnavailableError
+from ..errors import InvalidInputError
 from ..kinematics import make_function
 from .parameters import InertialParameters
 
@@ -156,7 +157,7 @@ class ParametricDynamics:
     def _pi(self, pi) -> np.ndarray:
         pi = np.asarray(pi, dtype=float)
         if pi.shape != (self.n_parameters,) or not np.isfinite(pi).all():
-            raise ValueError(
+            raise InvalidInputError(
                 f"pi must be {self.n_parameters} finite inertial parameters, got shape {pi.shape}"
             )
         return pi

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..simulation import ClosedLoop, SimulationSettings
 from .data import MotionData
 
@@ -56,9 +57,11 @@ class MeasurementNoise:
         for k in ("tau", "theta"):
             v = float(getattr(self, k))
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"noise {k} must be a non-negative number, got {v!r}")
+                raise InvalidInputError(f"noise {k} must be a non-negative number, got {v!r}")
         if int(self.encoder_bits) != self.encoder_bits or not 0 <= self.encoder_bits <= 52:
-            raise ValueError(f"encoder_bits must be an integer in 0..52, got {self.encoder_bits!r}")
+            raise InvalidInputError(
+                f"encoder_bits must be an integer in 0..52, got {self.encoder_bits!r}"
+            )
 
     def apply(self, theta: np.ndarray, tau: np.ndarray, rng: np.random.Generator):
         """Noisy copies of θ and τ."""
@@ -132,14 +135,14 @@ def simulate_measurements(
             multiple of the trajectory's.
     """
     if loop not in LOOPS:
-        raise ValueError(f"unknown loop {loop!r}; choose one of {', '.join(LOOPS)}")
+        raise InvalidInputError(f"unknown loop {loop!r}; choose one of {', '.join(LOOPS)}")
     if variation is not None and loop != "closed":
-        raise ValueError("a plant variation needs the closed loop (loop='closed')")
+        raise InvalidInputError("a plant variation needs the closed loop (loop='closed')")
     noise = noise if noise is not None else MeasurementNoise()
     dt = float(trajectory.t[1] - trajectory.t[0])
     step = round(sample_time / dt)
     if step < 1 or abs(step * dt - sample_time) > 1e-9 * sample_time:
-        raise ValueError(
+        raise InvalidInputError(
             f"sample_time {sample_time!r} s must be a multiple of the trajectory's step {dt!r} s"
         )
     tr = trajectory

@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ..errors import ForwardKinematicsError
+from ..errors import ForwardKinematicsError, InvalidInputError
 from ..params import RobotParameters
 from .modes import first_outside, pose_error
 from .symbolic import FK_STEPS_PER_CALL
@@ -98,7 +98,7 @@ def solve_fk(
     """
     theta = np.asarray(theta, dtype=float)
     if theta.ndim == 2 and theta.shape[0] == 0:
-        raise ValueError(
+        raise InvalidInputError(
             f"theta is an empty batch, shape {theta.shape}: give one sample (n,) or a batch "
             "(N, n) with N >= 1"
         )

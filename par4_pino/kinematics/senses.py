@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import Par4Error
+from ..errors import InvalidInputError, Par4Error
 from ..params import RobotParameters
 
 __all__ = [
@@ -75,7 +75,7 @@ class SenseError(Par4Error, ValueError):
 def check_convention(name: str) -> str:
     """``name`` if it is one of :data:`INITIAL_ERROR_CONVENTIONS`, else a ValueError naming them."""
     if name not in INITIAL_ERROR_CONVENTIONS:
-        raise ValueError(
+        raise InvalidInputError(
             f"unknown initial-error convention {name!r}; choose one of "
             f"{', '.join(INITIAL_ERROR_CONVENTIONS)}"
         )

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..params import POSE_DOF, RobotParameters
 
 #: Newton steps unrolled inside one call of ``fk_newton``.
@@ -175,7 +176,7 @@ class KinematicModel:
         """
         d = self.attachments(chi) - self.elbows(theta)
         if which not in ("up", "low"):
-            raise ValueError(f"which must be 'up' or 'low', got {which!r}")
+            raise InvalidInputError(f"which must be 'up' or 'low', got {which!r}")
         s = -(1 - self.sigma) if which == "up" else self.sigma
         rows = [ca.horzcat(d[:, i].T, s[i] * self.pitch * d[2, i]) for i in range(self.n_limbs)]
         return ca.vertcat(*rows)

@@ -57,7 +57,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._registry import Registry
-from ..errors import Par4Error
+from ..errors import InvalidInputError, Par4Error
 
 #: The evaluation backends by name: ``factory(workers, scheduler, timeout) -> Backend``.
 BACKENDS: Registry[Callable[..., Backend]] = Registry("backend")
@@ -225,17 +225,17 @@ def check_values(values: Any, n_rows: int, objective: Any) -> np.ndarray:
     try:
         out = np.asarray(values, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(
+        raise InvalidInputError(
             f"objective {objective_identity(objective)} returned non-numeric values: {exc}"
         ) from exc
     if out.shape != (n_rows,):
-        raise ValueError(
+        raise InvalidInputError(
             f"objective {objective_identity(objective)} returned shape {out.shape} for "
             f"{n_rows} candidates; expected ({n_rows},)"
         )
     if (out == -np.inf).any():
         k = int(np.argmax(out == -np.inf))
-        raise ValueError(
+        raise InvalidInputError(
             f"objective {objective_identity(objective)} returned -inf for candidate {k}: "
             "no minimum is -inf (NaN or +inf mark a failed evaluation)"
         )
@@ -252,7 +252,7 @@ def map_chunk(fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:
     results per row of ``X``, ``(len(X), ...)``; module-level so that it pickles."""
     out = np.asarray(fn(X), dtype=float)
     if out.ndim == 0 or out.shape[0] != len(X):
-        raise ValueError(
+        raise InvalidInputError(
             f"{objective_identity(fn)} returned shape {out.shape} for {len(X)} rows; "
             f"expected ({len(X)}, ...)"
         )
@@ -287,7 +287,7 @@ class Backend(ABC):
         """Evaluate the population ``X`` ``(P, d)``; returns ``(P,)`` in the order of ``X``."""
         X = np.ascontiguousarray(X, dtype=float)
         if X.ndim != 2:
-            raise ValueError(f"population must have shape (P, d), got {X.shape}")
+            raise InvalidInputError(f"population must have shape (P, d), got {X.shape}")
         if len(X) == 0:
             return np.empty(0, dtype=float)
         return self._evaluate(objective, X)
@@ -299,9 +299,9 @@ class Backend(ABC):
         metrics of a simulation); ``fn`` must pickle for ``process`` and ``dask``."""
         X = np.ascontiguousarray(X, dtype=float)
         if X.ndim != 2:
-            raise ValueError(f"rows must have shape (P, d), got {X.shape}")
+            raise InvalidInputError(f"rows must have shape (P, d), got {X.shape}")
         if len(X) == 0:
-            raise ValueError("no rows to map")
+            raise InvalidInputError("no rows to map")
         return self._map(fn, X)
 
     def _map(self, fn: Callable[[np.ndarray], Any], X: np.ndarray) -> np.ndarray:

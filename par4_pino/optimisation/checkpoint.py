@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_bytes
-from ..errors import Par4Error
+from ..errors import InvalidInputError, Par4Error
 from .backends import OptimisationInputError
 
 FORMAT = "par4_pino.checkpoint/1"
@@ -88,7 +88,7 @@ def write_checkpoint(
 ) -> None:
     """Atomically write ``arrays`` and the JSON-serialisable ``meta`` to ``path`` (``.npz``)."""
     if _META_KEY in arrays:
-        raise ValueError(f"array name {_META_KEY!r} is reserved")
+        raise InvalidInputError(f"array name {_META_KEY!r} is reserved")
     doc = {"format": FORMAT, **meta}
     buf = io.BytesIO()
     np.savez(buf, **{_META_KEY: np.array(json.dumps(doc))}, **dict(arrays))

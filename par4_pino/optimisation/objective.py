@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control.fuzzy import N_WIDTHS
+from ..errors import InvalidInputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import RobotParameters
@@ -56,7 +57,9 @@ def score(
     elif form == "abs_max":
         per_joint = np.max(np.abs(e), axis=1)
     else:
-        raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
+        raise InvalidInputError(
+            f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}"
+        )
     g = np.linalg.norm(per_joint, axis=1)
     return np.where(np.isfinite(g), g, np.inf)
 
@@ -100,12 +103,14 @@ class WidthsObjective:
         from ..trajectory import PickAndPlaceSpec
 
         if robot is not None and robot_file is not None:
-            raise ValueError("give the robot or its robot_file, not both")
+            raise InvalidInputError("give the robot or its robot_file, not both")
         if form not in FORMS:
-            raise ValueError(f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}")
+            raise InvalidInputError(
+                f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}"
+            )
         duration = PickAndPlaceSpec(**dict(trajectory or {})).duration
         if form == "max_after" and not 0 <= settle_time < duration:
-            raise ValueError(
+            raise InvalidInputError(
                 f"settle_time must be in [0, {duration}) s (the trajectory's duration), "
                 f"got {settle_time!r}"
             )
@@ -120,13 +125,15 @@ class WidthsObjective:
 
         self.plant = check_plant(plant)
         if PLANTS[self.plant].symbolic_step is None:
-            raise ValueError(f"the {self.plant!r} plant cannot run in the compiled loop")
+            raise InvalidInputError(f"the {self.plant!r} plant cannot run in the compiled loop")
         self.model = check_model(model)
         from ..control import CONTROLLERS
 
         self.controller = CONTROLLERS.key(controller)
         if not getattr(CONTROLLERS[self.controller], "has_widths", False):
-            raise ValueError(f"controller {self.controller!r} has no fuzzy widths to optimise")
+            raise InvalidInputError(
+                f"controller {self.controller!r} has no fuzzy widths to optimise"
+            )
         self.threads = int(threads)
         self._loop = None
 
@@ -191,7 +198,7 @@ class WidthsObjective:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         d = self.dimension
         if X.ndim != 2 or X.shape[1] != d:
-            raise ValueError(f"expected candidates of {d} widths, got shape {X.shape}")
+            raise InvalidInputError(f"expected candidates of {d} widths, got shape {X.shape}")
         ok = np.all(np.isfinite(X), axis=1) & np.all(X > 0, axis=1)
         out = np.full(X.shape[0], np.inf)
         if not ok.any():

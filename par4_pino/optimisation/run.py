@@ -21,6 +21,7 @@ import numpy as np
 from .._io import atomic_write_text
 from .._progress import progress_bar
 from .._versions import versions
+from ..errors import InvalidInputError
 from .backends import (
     Backend,
     Objective,
@@ -139,7 +140,7 @@ class OptimisationResult:
                     value = float(value)
                 kwargs[f.name] = value
         except (OSError, KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: not an optimisation result ({exc})") from exc
+            raise InvalidInputError(f"{path}: not an optimisation result ({exc})") from exc
         return cls(**kwargs)
 
     def same_as(self, other: OptimisationResult) -> bool:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._io import parse_text_input
-from ..errors import ParameterError
+from ..errors import InvalidInputError, ParameterError
 
 DEFAULT_ROBOT_FILE = Path(__file__).with_name("default_robot.toml")
 #: The home pose χ = (x, y, z, φ) [m, m, m, rad]: the centre of the paper's pick-and-place
@@ -210,7 +210,7 @@ class ActuatorParameters:
         """
         w = np.abs(np.asarray(dtheta, dtype=float))
         if w.shape[-1:] != (N_LIMBS,):
-            raise ValueError(f"dtheta must have shape (..., {N_LIMBS}), got {w.shape}")
+            raise InvalidInputError(f"dtheta must have shape (..., {N_LIMBS}), got {w.shape}")
         peak, top = np.asarray(self.peak_torque), np.asarray(self.max_speed)
         if self.knee_speed is None:
             lim = np.where(w <= top, peak, 0.0)

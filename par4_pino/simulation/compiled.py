@@ -22,7 +22,7 @@ import numpy as np
 from ..codegen import cached_library, compile_functions, symbolic_library
 from ..control import Reference
 from ..control.controllers import model_label
-from ..errors import AssemblyModeError, DriftError, InterferenceError
+from ..errors import AssemblyModeError, DriftError, InterferenceError, InvalidInputError
 from ..kinematics.modes import gaps, mode_codes
 from .period import control_period
 from .spine import ClosedLoop, register_engine
@@ -123,7 +123,7 @@ class CompiledLoop:
     def __init__(self, loop: ClosedLoop, *, compiled: bool = True) -> None:
         kind = loop.plant_kind
         if kind.symbolic_step is None:
-            raise ValueError(
+            raise InvalidInputError(
                 f"the {kind.name!r} plant has no compiled step; use the reference engine"
             )
         self.loop = loop
@@ -255,13 +255,13 @@ class CompiledLoop:
         """
         loop, lay = self.loop, self.loop.layout
         if variations is not None and loop.variation is None:
-            raise ValueError("this loop has no plant variation; build it with variation=")
+            raise InvalidInputError("this loop has no plant variation; build it with variation=")
         rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, variations) if a is not None]
         if not rows:
-            raise ValueError("give the parameter rows X, the variation rows, or both")
+            raise InvalidInputError("give the parameter rows X, the variation rows, or both")
         p = rows[0].shape[0]
         if any(r.shape[0] != p for r in rows):
-            raise ValueError(
+            raise InvalidInputError(
                 f"X and variations must have as many rows, got {[len(r) for r in rows]}"
             )
         W = np.tile(loop.parameters(), (p, 1)) if X is None else rows[0]

@@ -34,6 +34,7 @@ from ..errors import (
     AssemblyModeError,
     DriftError,
     InterferenceError,
+    InvalidInputError,
     ParameterError,
     UnstableLoopError,
     unstable_because,
@@ -140,18 +141,22 @@ class SimulationSettings:
                 check_convention(v)
             elif k == "velocity_uncertainty":
                 if not isinstance(v, bool):
-                    raise ValueError(f"simulation setting {k} must be True or False, got {v!r}")
+                    raise InvalidInputError(
+                        f"simulation setting {k} must be True or False, got {v!r}"
+                    )
             elif v is None and k == "torque_limit":
                 continue
             elif not math.isfinite(v):
-                raise ValueError(f"simulation setting {k} must be finite, got {v!r}")
+                raise InvalidInputError(f"simulation setting {k} must be finite, got {v!r}")
         if self.uncertainty < 0:
             raise ParameterError(
                 "uncertainty",
                 f"the amplitude a of eq (50) must be non-negative [N m], got {self.uncertainty!r}",
             )
         if self.torque_limit is not None and self.torque_limit <= 0:
-            raise ValueError(f"torque_limit must be positive [N m], got {self.torque_limit!r}")
+            raise InvalidInputError(
+                f"torque_limit must be positive [N m], got {self.torque_limit!r}"
+            )
 
 
 class Layout:
@@ -281,11 +286,11 @@ class ClosedLoop:
                 controller_options.setdefault("joint_controller", self.robot.params.platform_groups)
             controller = make_controller(controller, widths=widths, **controller_options)
         elif widths is not None or controller_options:
-            raise ValueError("options and widths go with a controller given by name")
+            raise InvalidInputError("options and widths go with a controller given by name")
         if not isinstance(controller, Controller):
-            raise ValueError(f"not a controller: {controller!r} (see par4_pino.control)")
+            raise InvalidInputError(f"not a controller: {controller!r} (see par4_pino.control)")
         if getattr(controller, "n_joints", n) != n:
-            raise ValueError(
+            raise InvalidInputError(
                 f"controller {controller.name!r} drives {controller.n_joints} joints, "
                 f"the robot has {n}"
             )
@@ -301,7 +306,7 @@ class ClosedLoop:
         n_var = 0
         if self.variation is not None:
             if self.plant_kind.model is None:
-                raise ValueError(
+                raise InvalidInputError(
                     f"the {self.plant!r} plant takes no variation (it has no symbolic model); "
                     f"use one of {', '.join(k for k, p in PLANTS.items() if p.model is not None)}"
                 )
@@ -393,19 +398,21 @@ class ClosedLoop:
         n = self.robot.params.n_limbs
         if self.variation is None:
             if variation is not None:
-                raise ValueError("this loop has no plant variation; build it with variation=")
+                raise InvalidInputError(
+                    "this loop has no plant variation; build it with variation="
+                )
             return np.zeros(0)
         if variation is None:
             return self.variation.vector(n)
         if isinstance(variation, PlantVariation):
             if variation.differenced_velocity != self.variation.differenced_velocity:
-                raise ValueError(
+                raise InvalidInputError(
                     "differenced_velocity is the loop's structure: build another loop to change it"
                 )
             return variation.vector(n)
         v = np.asarray(variation, dtype=float)
         if v.shape != (self.layout.n_variation,):
-            raise ValueError(
+            raise InvalidInputError(
                 f"a variation vector has {self.layout.n_variation} numbers, got shape {v.shape}"
             )
         return v

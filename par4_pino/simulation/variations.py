@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._ops import backend
-from ..errors import DriftError, ParameterError
+from ..errors import DriftError, InvalidInputError, ParameterError
 from .plants import FK_DRIFT_TOLERANCE
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -225,7 +225,7 @@ def _plant_model(robot: Robot, plant: str) -> Any:
 
     kind = PLANTS[check_plant(plant)]
     if kind.model is None:
-        raise ValueError(
+        raise InvalidInputError(
             f"the {kind.name!r} plant takes no variation (it has no symbolic model); use "
             f"one of {', '.join(k for k, p in PLANTS.items() if p.model is not None)}"
         )
@@ -378,4 +378,6 @@ def check_variation(value: Any) -> PlantVariation | None:
         return value
     if isinstance(value, dict):
         return PlantVariation(**value)
-    raise ValueError(f"variation must be a PlantVariation or a dict of its fields, got {value!r}")
+    raise InvalidInputError(
+        f"variation must be a PlantVariation or a dict of its fields, got {value!r}"
+    )

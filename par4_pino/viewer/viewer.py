@@ -34,7 +34,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from .._io import atomic_write_text
 from ..complete import AssemblyError, generate_urdf
-from ..errors import ForwardKinematicsError, InterferenceError, OutputError
+from ..errors import ForwardKinematicsError, InterferenceError, InvalidInputError, OutputError
 from ..params import POSE_DOF
 from ._scene import facing, polyline, text_label, translation, tube
 from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
@@ -125,20 +125,20 @@ def frame_indices(times: np.ndarray, rate: float) -> np.ndarray:
 def _times(times) -> np.ndarray:
     t = np.asarray(times, dtype=float)
     if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"times must have shape (N,) with N >= 1, got {t.shape}")
+        raise InvalidInputError(f"times must have shape (N,) with N >= 1, got {t.shape}")
     if not np.all(np.isfinite(t)):
-        raise ValueError("times must be finite")
+        raise InvalidInputError("times must be finite")
     if t.size > 1 and not np.all(np.diff(t) > 0):
-        raise ValueError("times must be strictly increasing")
+        raise InvalidInputError("times must be strictly increasing")
     return t
 
 
 def _series(x, name: str, n: int, width: int) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (n, width):
-        raise ValueError(f"{name} must have shape ({n}, {width}), got {a.shape}")
+        raise InvalidInputError(f"{name} must have shape ({n}, {width}), got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
+        raise InvalidInputError(f"{name} must be finite")
     return a
 
 
@@ -195,7 +195,7 @@ class RobotViewer:
         self._geom_data = pin.GeometryData(self.visual_model)
         self._ee_frame = model.getFrameId(END_EFFECTOR_FRAME)
         if self._ee_frame >= model.nframes:
-            raise ValueError(f"the model has no frame {END_EFFECTOR_FRAME!r}")
+            raise InvalidInputError(f"the model has no frame {END_EFFECTOR_FRAME!r}")
         self._nodes = [
             (f"{VISUALS_NODE}/{g.name}", k) for k, g in enumerate(self.visual_model.geometryObjects)
         ]
@@ -387,12 +387,12 @@ class RobotViewer:
         if path is not None:
             pts = np.asarray(path, dtype=float)
             if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
-                raise ValueError(f"path must have shape (M, 3) with M >= 2, got {pts.shape}")
+                raise InvalidInputError(f"path must have shape (M, 3) with M >= 2, got {pts.shape}")
             if not np.all(np.isfinite(pts)):
-                raise ValueError("path must be finite")
+                raise InvalidInputError("path must be finite")
         for name, v in (("fps", fps), ("speed", speed)):
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+                raise InvalidInputError(f"{name} must be positive and finite, got {v!r}")
 
         idx = frame_indices(t, fps / speed)
         anim = Animation(default_framerate=fps)
