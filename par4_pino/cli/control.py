@@ -352,7 +352,7 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         ("mean error [1e-3 rad]", m.mean_error * 1e3, "8.3f", None),
         ("mean |e| [1e-3 rad]", m.mean_abs_error * 1e3, "8.3f", None),
         ("RMS [1e-3 rad]", m.rms_error * 1e3, "8.3f", None),
-        (f"max |e|, t>={m.settle_time:g} s [1e-3 rad]", m.max_abs_error_after * 1e3, "8.3f", None),
+        (f"max |e|, t>={m.settle_time:g} s [1e-3 rad]", m.max_abs_error_after * 1e3, "8.3f", "n/a"),
         ("convergence time [s]", m.convergence_time, "8.4f", "not converged"),
         ("peak torque [N m]", m.peak_torque, "8.2f", None),
         ("time saturated [s]", m.saturation_time, "8.4f", None),

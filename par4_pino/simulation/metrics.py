@@ -26,7 +26,8 @@ class Metrics:
         mean_error: signed mean of e over the run (Table III) [rad].
         mean_abs_error: mean |e| [rad].
         rms_error: root mean square of e [rad].
-        max_abs_error_after: max |e| for t ≥ settle_time [rad].
+        max_abs_error_after: max |e| for t ≥ settle_time [rad]; NaN for a run that ends
+            before settle_time (None in :meth:`to_dict`, "n/a" in the CLI's text).
         convergence_time: see the module docstring [s]; NaN for a joint that never
             converged (None in :meth:`to_dict`, "not converged" in the CLI's text).
         peak_torque: max |τ| applied [N m].

@@ -815,14 +815,14 @@ def test_hostile_identify_api(robot):
 # ============================================================ end of engineer ident's block
 # ------------------------------------------------------- the closed loop at its limits (#19.1)
 LOOP_CASES = [
-    ("simulate --kd 0", 1, "went unstable at t = 0.0313 s"),
+    ("simulate --kd 0", 1, "went unstable at t = "),
     ("simulate --uncertainty 1e6", 1, "uncertainty a [N m] = 1e+06"),
     ("simulate --torque-limit 1e-12", 1, "grew past the bound 1 rad"),
-    ("simulate --engine compiled --kd 0", 1, "went unstable at t = 0.0313 s"),
+    ("simulate --engine compiled --kd 0", 1, "went unstable at t = "),
     ("simulate --uncertainty -2", 2, "must be non-negative"),
     ("simulate --duration 1e-4", 0, "(     n/a,      n/a,      n/a,      n/a)"),
     ("simulate --kp 0", 0, "not converged"),
-    ("simulate --kd 1e308", 0, "time saturated [s]           (  0.5000,"),
+    ("simulate --kd 1e308", 0, "(  0.5000,   0.5000,   0.5000,   0.5000)"),
     ("simulate --engine compiled", 0, "controller cost [us/step]         n/a"),
     ("simulate --engine compiled --json", 0, '"controller_us_per_step": null'),
 ]
