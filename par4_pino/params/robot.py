@@ -497,19 +497,19 @@ def check_home_pose(params: RobotParameters) -> None:
 
 def _check_gap(params: RobotParameters, src: str | None) -> None:
     dz0 = params.platform.height_offset
-    g_min, g_max = params.gap_limits
-    if params.interference is not None and not (g_min < dz0 < g_max):
-        raise ParameterError(
-            "interference",
-            f"the home pose's gap dz0 = platform.height_offset = {dz0:g} m must lie within "
-            f"the interference limits (min_gap = {g_min:g} m, screw_travel = {g_max:g} m)",
-            src,
-        )
-    if not (dz0 > 0 and g_min < dz0 < g_max):
+    if not (dz0 > 0 and dz0 < params.arms.rod_length):
         raise ParameterError(
             "platform.height_offset",
             f"the upper sub-platform must sit above the lower one by less than a rod length "
             f"(0 < dz0 < arms.rod_length = {params.arms.rod_length:g} m), got {dz0:g} m",
+            src,
+        )
+    g_min, g_max = params.gap_limits
+    if not (g_min < dz0 < g_max):
+        raise ParameterError(
+            "interference",
+            f"the home pose's gap dz0 = platform.height_offset = {dz0:g} m must lie within "
+            f"the interference limits (min_gap = {g_min:g} m, screw_travel = {g_max:g} m)",
             src,
         )
 
