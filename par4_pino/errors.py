@@ -18,6 +18,18 @@ def _rebuild(cls: type, state: dict, args: tuple) -> Par4Error:
     return err
 
 
+def _numbers(values) -> str:
+    """``v1, v2, ...`` to 6 significant digits: the evidence printed in messages."""
+    return ", ".join(f"{v:.6g}" for v in values)
+
+
+def _pose_evidence(theta, chi, sample, detail: str, joiner: str) -> str:
+    """``sample k, theta = (...)<joiner>chi = (...) (detail)``: where a pose failed."""
+    where = f"sample {sample}, " if sample is not None else ""
+    extra = f" ({detail})" if detail else ""
+    return f"{where}theta = ({_numbers(theta)}){joiner}chi = ({_numbers(chi)}){extra}"
+
+
 class Par4Error(Exception):
     """Base class of every par4_pino error.
 
@@ -164,7 +176,7 @@ class ForwardKinematicsError(ConvergenceError, ValueError):
         self.sample = sample
         where = f"sample {sample}, " if sample is not None else ""
         rod = f", limb {limb}" if limb is not None else ""
-        txt = ", ".join(f"{t:.6g}" for t in self.theta)
+        txt = _numbers(self.theta)
         super().__init__(
             "forward kinematics",
             residual,
@@ -199,13 +211,9 @@ class AssemblyModeError(ForwardKinematicsError):
         self.iterations = 0
         self.limb = None
         self.sample = sample
-        where = f"sample {sample}, " if sample is not None else ""
-        th = ", ".join(f"{t:.6g}" for t in self.theta)
-        pose = ", ".join(f"{v:.6g}" for v in self.chi)
-        extra = f" ({detail})" if detail else ""
+        evidence = _pose_evidence(self.theta, self.chi, sample, detail, " gives ")
         self.args = (
-            f"forward kinematics found the assembly mode '{mode}', not the working one: "
-            f"{where}theta = ({th}) gives chi = ({pose}){extra}",
+            f"forward kinematics found the assembly mode '{mode}', not the working one: {evidence}",
         )
 
 
@@ -245,14 +253,10 @@ class InterferenceError(Par4Error, ValueError):
         self.limits = tuple(float(v) for v in limits)
         self.sample = sample
         self.time = time
-        where = f"sample {sample}, " if sample is not None else ""
-        th = ", ".join(f"{t:.6g}" for t in self.theta)
-        pose = ", ".join(f"{v:.6g}" for v in self.chi)
-        extra = f" ({detail})" if detail else ""
         super().__init__(
             f"interference, {condition}: the sub-platforms are {self.gap:.6g} m apart, "
-            f"outside ({self.limits[0]:.4g}, {self.limits[1]:.4g}) m: {where}theta = ({th}), "
-            f"chi = ({pose}){extra}"
+            f"outside ({self.limits[0]:.4g}, {self.limits[1]:.4g}) m: "
+            + _pose_evidence(self.theta, self.chi, sample, detail, ", ")
         )
 
     @property

@@ -151,14 +151,22 @@ def check_magnitudes(source: str | None, t: np.ndarray, theta: np.ndarray, tau: 
         ("tau", tau, TORQUE_LIMIT, "N m"),
         ("theta", theta, ANGLE_LIMIT, "rad"),
     ):
-        big = np.abs(a) > limit
-        if big.any():
-            k, j = (int(i) for i in np.argwhere(big)[0])
-            raise DataError(
-                source,
-                f"{what}{j + 1} = {a[k, j]:.4g} {unit} at t = {t[k]:.6g} s is beyond {limit:g} "
-                f"{unit}, no drive's (are the units {unit}?)",
-            )
+        _refuse_beyond(
+            source, t, what, a, limit, unit, f"{limit:g} {unit}, no drive's (are the units {unit}?)"
+        )
+
+
+def _refuse_beyond(
+    source: str | None, t: np.ndarray, what: str, a: np.ndarray, limit: float, unit: str, why: str
+) -> None:
+    """Raise :class:`DataError` at the first sample (row-major) where ``|a| > limit``, as
+    ``{what}{j} = value unit at t = ... s is beyond {why}``."""
+    big = np.abs(a) > limit
+    if big.any():
+        k, j = (int(i) for i in np.argwhere(big)[0])
+        raise DataError(
+            source, f"{what}{j + 1} = {a[k, j]:.4g} {unit} at t = {t[k]:.6g} s is beyond {why}"
+        )
 
 
 #: The largest |θ| [rad] of an arm of this robot family: less than a turn (the limbs would
@@ -172,14 +180,8 @@ def check_arm_angles(source: str | None, t: np.ndarray, theta: np.ndarray) -> No
     Raises:
         DataError: naming the joint, the sample and the value.
     """
-    big = np.abs(theta) > ARM_ANGLE_LIMIT
-    if big.any():
-        k, j = (int(i) for i in np.argwhere(big)[0])
-        raise DataError(
-            source,
-            f"theta{j + 1} = {theta[k, j]:.4g} rad at t = {t[k]:.6g} s is beyond a turn, which "
-            "no arm reaches: are the angles in degrees? (radians expected)",
-        )
+    why = "a turn, which no arm reaches: are the angles in degrees? (radians expected)"
+    _refuse_beyond(source, t, "theta", theta, ARM_ANGLE_LIMIT, "rad", why)
 
 
 def check_cutoff(source: str | None, cutoff: float, dt: float) -> None:
