@@ -22,6 +22,7 @@ process only, so the result is reproducible and backend-independent.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -110,6 +111,35 @@ def _common(objective, lower, upper, budget, seed, batch):
     return lo, hi, budget, seed, batch, settings
 
 
+def _in_batches(
+    objective: Objective,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    budget: int,
+    batch: int,
+    backend: str | Backend,
+    progress: bool,
+    label: str,
+    step: Callable[[_Recorder, int], None],
+) -> tuple[_Recorder, float]:
+    """Call ``step(recorder, k)`` on batches of ``k <= batch`` points until ``budget``
+    evaluations, under one backend and one progress bar; return the recorder and the
+    wall-clock time [s]."""
+    t0 = time.perf_counter()
+    bar = Progress(progress, budget, 0, label, unit="eval")
+    try:
+        with resolved_backend(backend) as be:
+            rec = _Recorder(be, objective, lo, hi, bar)
+            done = 0
+            while done < budget:
+                k = min(batch, budget - done)
+                step(rec, k)
+                done += k
+    finally:
+        bar.close()
+    return rec, time.perf_counter() - t0
+
+
 def random_search(
     objective: Objective,
     lower: Any,
@@ -136,19 +166,12 @@ def random_search(
     lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
     settings = {"algorithm": "random_search", **settings}
     rng = np.random.Generator(np.random.PCG64(seed))
-    t0 = time.perf_counter()
-    bar = Progress(progress, budget, 0, "random", unit="eval")
-    try:
-        with resolved_backend(backend) as be:
-            rec = _Recorder(be, objective, lo, hi, bar)
-            done = 0
-            while done < budget:
-                k = min(batch, budget - done)
-                rec(lo + rng.random((k, lo.size)) * (hi - lo))
-                done += k
-    finally:
-        bar.close()
-    return rec.result(settings, time.perf_counter() - t0)
+
+    def step(rec: _Recorder, k: int) -> None:
+        rec(lo + rng.random((k, lo.size)) * (hi - lo))
+
+    rec, seconds = _in_batches(objective, lo, hi, budget, batch, backend, progress, "random", step)
+    return rec.result(settings, seconds)
 
 
 def nevergrad_optimize(
@@ -198,23 +221,16 @@ def nevergrad_optimize(
     param = ng.p.Array(shape=(d,), lower=0.0, upper=1.0)  # init 0.5, sigma 1/6
     param.random_state = np.random.RandomState(seed)
     opt = ng.optimizers.registry[optimizer](parametrization=param, budget=budget, num_workers=batch)
-    t0 = time.perf_counter()
-    bar = Progress(progress, budget, 0, optimizer, unit="eval")
-    try:
-        with resolved_backend(backend) as be:
-            rec = _Recorder(be, objective, lo, hi, bar)
-            done = 0
-            while done < budget:
-                k = min(batch, budget - done)
-                cands = [opt.ask() for _ in range(k)]
-                Z = np.array([c.value for c in cands], dtype=float).reshape(k, d)
-                fit = rec(lo + np.clip(Z, 0.0, 1.0) * (hi - lo))
-                for c, fv in zip(cands, fit, strict=True):
-                    opt.tell(c, float(fv) if np.isfinite(fv) else _FAILED_LOSS)
-                done += k
-    finally:
-        bar.close()
-    return rec.result(settings, time.perf_counter() - t0, {"nevergrad": ng.__version__})
+
+    def step(rec: _Recorder, k: int) -> None:
+        cands = [opt.ask() for _ in range(k)]
+        Z = np.array([c.value for c in cands], dtype=float).reshape(k, d)
+        fit = rec(lo + np.clip(Z, 0.0, 1.0) * (hi - lo))
+        for c, fv in zip(cands, fit, strict=True):
+            opt.tell(c, float(fv) if np.isfinite(fv) else _FAILED_LOSS)
+
+    rec, seconds = _in_batches(objective, lo, hi, budget, batch, backend, progress, optimizer, step)
+    return rec.result(settings, seconds, {"nevergrad": ng.__version__})
 
 
 def differential_evolution(
