@@ -13,55 +13,50 @@ import pytest
 from par4_pino.cli import build_parser, main
 from par4_pino.cli._core import REGISTRY
 
-#: command -> (bad usage argv, fragment; bad data argv, fragment). {bad} is a robot file with
-#: a negative mass, {run} a run file with an unknown key, {csv} a CSV that is not a result,
-#: {json} an identification file that is not one, {missing} a file that does not exist.
-CASES: dict[str, tuple[str, str, str, str]] = {
-    "info": ("info --bogus", "unrecognized arguments", "--robot {bad} info", "must be positive"),
-    "ik": ("ik 0 0 nan 0", "must be a finite number", "--robot {bad} ik 0 0 -0.45 0", "rod_mass"),
-    "fk": ("fk 0.1 0.2 0.3", "required: T4", "--robot {bad} fk 1 1 -1 -1", "rod_mass"),
-    "trajectory": ("trajectory --dt 0", "dt must be in", "--robot {bad} trajectory", "rod_mass"),
-    "feedforward": (
-        "feedforward --duration 1e5",
-        "MAX_SAMPLES",
-        "feedforward --model {missing}.json",
-        "cannot read",
-    ),
-    "codegen": ("codegen out --name main", "main.c", "--robot {bad} codegen out", "rod_mass"),
-    "urdf": ("urdf", "required: OUTDIR", "--robot {bad} urdf out", "rod_mass"),
-    "mjcf": ("mjcf m.xml --home 0 0", "--home", "--robot {bad} mjcf m.xml", "rod_mass"),
-    "evaluate": ("evaluate --bogus", "unrecognized", "--robot {bad} evaluate --out d", "rod_mass"),
-    "simulate": (
-        "simulate --out r.h5",
-        "unknown result format '.h5'",
-        "simulate --config {run}",
-        "run file key 'speed'",
-    ),
-    "optimize": (
-        "optimize --bats 0 --out w.json",
-        "bats must be",
-        "optimize --config {run} --out w.json",
-        "run file key 'speed'",
-    ),
-    "compare-optimizers": (
-        "compare-optimizers --population 0",
-        "population",
-        "--robot {bad} compare-optimizers --out d",
-        "rod_mass",
-    ),
-    "excite": (
-        "excite --out e.csv --periods 0",
-        "--periods",
-        "--robot {bad} excite --out e.csv",
-        "rod_mass",
-    ),
-    "identify": ("identify --out d", "give DATA.csv", "identify {missing} --out d", "cannot"),
-    "reproduce": ("reproduce --seed -5", "seed", "--robot {bad} reproduce --out d", "rod_mass"),
-    "study": ("study nope", "unknown study", "--robot {bad} study inertia --out d", "rod_mass"),
-    "view": ("view --fps -3", "must be positive", "view --result {csv} --html v.html", "CSV"),
-    "plot": ("plot", "required", "plot {csv} --out d", "not a simulation result CSV"),
-    "plan": ("plan --margin 2 --out d", "must be in (0, 1]", "plan --cycle {csv} --out d", "lacks"),
-}
+#: (command, exit status, argv, fragment of the message): one usage error (2) and one data or
+#: run error (1) per command. {bad} is a robot file with a negative mass, {run} a run file
+#: with an unknown key, {csv} a CSV that is not a result, {json} an identification file that
+#: is not one, {missing} a file that does not exist.
+CASES: list[tuple[str, int, str, str]] = [
+    ("info", 2, "info --bogus", "unrecognized arguments"),
+    ("ik", 2, "ik 0 0 nan 0", "must be a finite number"),
+    ("fk", 2, "fk 0.1 0.2 0.3", "required: T4"),
+    ("trajectory", 2, "trajectory --dt 0", "dt must be in"),
+    ("feedforward", 2, "feedforward --duration 1e5", "MAX_SAMPLES"),
+    ("codegen", 2, "codegen out --name main", "main.c"),
+    ("urdf", 2, "urdf", "required: OUTDIR"),
+    ("mjcf", 2, "mjcf m.xml --home 0 0", "--home"),
+    ("evaluate", 2, "evaluate --bogus", "unrecognized"),
+    ("simulate", 2, "simulate --out r.h5", "unknown result format '.h5'"),
+    ("optimize", 2, "optimize --bats 0 --out w.json", "bats must be"),
+    ("compare-optimizers", 2, "compare-optimizers --population 0", "population"),
+    ("excite", 2, "excite --out e.csv --periods 0", "--periods"),
+    ("identify", 2, "identify --out d", "give DATA.csv"),
+    ("reproduce", 2, "reproduce --seed -5", "seed"),
+    ("study", 2, "study nope", "unknown study"),
+    ("view", 2, "view --fps -3", "must be positive"),
+    ("plot", 2, "plot", "required"),
+    ("plan", 2, "plan --margin 2 --out d", "must be in (0, 1]"),
+    ("info", 1, "--robot {bad} info", "must be positive"),
+    ("ik", 1, "--robot {bad} ik 0 0 -0.45 0", "rod_mass"),
+    ("fk", 1, "--robot {bad} fk 1 1 -1 -1", "rod_mass"),
+    ("trajectory", 1, "--robot {bad} trajectory", "rod_mass"),
+    ("feedforward", 1, "feedforward --model {missing}.json", "cannot read"),
+    ("codegen", 1, "--robot {bad} codegen out", "rod_mass"),
+    ("urdf", 1, "--robot {bad} urdf out", "rod_mass"),
+    ("mjcf", 1, "--robot {bad} mjcf m.xml", "rod_mass"),
+    ("evaluate", 1, "--robot {bad} evaluate --out d", "rod_mass"),
+    ("simulate", 1, "simulate --config {run}", "run file key 'speed'"),
+    ("optimize", 1, "optimize --config {run} --out w.json", "run file key 'speed'"),
+    ("compare-optimizers", 1, "--robot {bad} compare-optimizers --out d", "rod_mass"),
+    ("excite", 1, "--robot {bad} excite --out e.csv", "rod_mass"),
+    ("identify", 1, "identify {missing} --out d", "cannot"),
+    ("reproduce", 1, "--robot {bad} reproduce --out d", "rod_mass"),
+    ("study", 1, "--robot {bad} study inertia --out d", "rod_mass"),
+    ("view", 1, "view --result {csv} --html v.html", "CSV"),
+    ("plot", 1, "plot {csv} --out d", "not a simulation result CSV"),
+    ("plan", 1, "plan --cycle {csv} --out d", "lacks"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -86,15 +81,17 @@ def files(tmp_path_factory) -> dict[str, str]:
 
 def test_every_command_has_its_cases():
     build_parser()  # registers every command
-    assert set(CASES) == set(REGISTRY), set(REGISTRY) ^ set(CASES)
+    for status in (2, 1):
+        commands = [c[0] for c in CASES if c[1] == status]
+        assert sorted(commands) == sorted(REGISTRY), set(REGISTRY) ^ set(commands)
 
 
 @pytest.mark.parametrize(
-    ("argv", "status", "fragment"),
-    [(c[0], 2, c[1]) for c in CASES.values()] + [(c[2], 1, c[3]) for c in CASES.values()],
-    ids=[f"usage-{n}" for n in CASES] + [f"data-{n}" for n in CASES],
+    ("status", "argv", "fragment"),
+    [c[1:] for c in CASES],
+    ids=[f"{'usage' if c[1] == 2 else 'data'}-{c[0]}" for c in CASES],
 )
-def test_exit_status(argv, status, fragment, files, tmp_path, monkeypatch, capsys):
+def test_exit_status(status, argv, fragment, files, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     rc = main([a.format(**files) for a in argv.split()])
     out, err = capsys.readouterr()
