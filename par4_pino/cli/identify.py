@@ -216,40 +216,45 @@ def _identify_arguments(p: argparse.ArgumentParser) -> None:
     )
     g = p.add_argument_group("simulated data (--simulate: on the complete plant, instead of DATA)")
     g.add_argument("--simulate", action="store_true", help="simulate DATA and VALID.csv")
-    g.add_argument("--noise", type=finite_float, metavar="SIGMA", help="torque noise [N m] (0.02)")
-    g.add_argument("--theta-noise", type=finite_float, metavar="RAD", help="angle noise (0)")
-    g.add_argument(
-        "--encoder-bits",
-        type=int,
-        metavar="B",
-        help=f"encoder resolution, {MIN_ENCODER_BITS}-52 bits per turn, 0: exact angles (18)",
-    )
-    g.add_argument("--seed", type=int, help="noise seed (0)")
-    g.add_argument(
-        "--excitation",
-        metavar="FILE",
-        help="the motion of 'par4 excite': its FILE.json, or its FILE.csv with the JSON "
-        "beside it (default: designed now)",
-    )
-    g.add_argument("--periods", type=int, help="periods simulated (5: 10 s at T = 2 s)")
-    g.add_argument(
-        "--true-robot",
-        metavar="FILE",
-        help="parameter file of the robot simulated (default --robot): identify a robot "
-        "that differs from the nominal one",
-    )
-    g.add_argument(
-        "--true-coulomb",
-        type=finite_float,
-        metavar="FC",
-        help="Coulomb friction of the simulated plant's joints [N m] (0)",
-    )
-    g.add_argument(
-        "--true-viscous",
-        type=finite_float,
-        metavar="FV",
-        help="viscous friction of the simulated plant's joints [N m s/rad] (0)",
-    )
+    for flag, kind, metavar, text in (
+        ("--noise", finite_float, "SIGMA", "torque noise [N m] (0.02)"),
+        ("--theta-noise", finite_float, "RAD", "angle noise (0)"),
+        (
+            "--encoder-bits",
+            int,
+            "B",
+            f"encoder resolution, {MIN_ENCODER_BITS}-52 bits per turn, 0: exact angles (18)",
+        ),
+        ("--seed", int, None, "noise seed (0)"),
+        (
+            "--excitation",
+            None,
+            "FILE",
+            "the motion of 'par4 excite': its FILE.json, or its FILE.csv with the JSON "
+            "beside it (default: designed now)",
+        ),
+        ("--periods", int, None, "periods simulated (5: 10 s at T = 2 s)"),
+        (
+            "--true-robot",
+            None,
+            "FILE",
+            "parameter file of the robot simulated (default --robot): identify a robot "
+            "that differs from the nominal one",
+        ),
+        (
+            "--true-coulomb",
+            finite_float,
+            "FC",
+            "Coulomb friction of the simulated plant's joints [N m] (0)",
+        ),
+        (
+            "--true-viscous",
+            finite_float,
+            "FV",
+            "viscous friction of the simulated plant's joints [N m s/rad] (0)",
+        ),
+    ):
+        g.add_argument(flag, type=kind, metavar=metavar, help=text)
     _design_arguments(p)
     add_json(p)
 

@@ -110,17 +110,24 @@ class CompiledPlant:
         chi0: ArrayLike,
         name: str = "simplified",
     ) -> None:
-        self._step = library.evaluator("plant_step")
+        self._start(library.evaluator("plant_step"), name, theta0, dtheta0, chi0)
+
+    def _start(self, step: Callable, name: str, theta0, dtheta0, chi0, *extra: Any) -> None:
+        """The state and the compiled step ``(χ, θ, θ̇, τ, h, *extra) -> (θ⁺, θ̇⁺, χ⁺, err)``."""
+        self._step, self._extra = step, extra
         self.name = name
         self.theta, self.dtheta = np.array(theta0, float), np.array(dtheta0, float)
         self.chi = np.array(chi0, float)
         self.t = 0.0
 
+    #: What the drift error names as lost ({name}: the plant's name).
+    _drift_where = "forward kinematics of the {name} plant"
+
     def step(self, tau: np.ndarray, dt: float) -> None:
         """One RK4 step; DriftError if its forward kinematics lost the pose."""
-        th, dth, chi, err = self._step(self.chi, self.theta, self.dtheta, tau, dt)
+        th, dth, chi, err = self._step(self.chi, self.theta, self.dtheta, tau, dt, *self._extra)
         if not err <= FK_DRIFT_TOLERANCE:
-            where = f"forward kinematics of the {self.name} plant"
+            where = self._drift_where.format(name=self.name)
             raise DriftError(float(err), FK_DRIFT_TOLERANCE, self.t, where)
         self.theta, self.dtheta, self.chi = th, dth, chi
         self.t += dt
@@ -128,7 +135,7 @@ class CompiledPlant:
     def advance(self, tau: np.ndarray, dt: float) -> float:
         """One RK4 step whatever its drift; returns the drift [m] (the closed loop checks it)."""
         self.theta, self.dtheta, self.chi, err = self._step(
-            self.chi, self.theta, self.dtheta, tau, dt
+            self.chi, self.theta, self.dtheta, tau, dt, *self._extra
         )
         self.t += dt
         return float(err)

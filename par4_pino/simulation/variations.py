@@ -54,8 +54,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._ops import backend
-from ..errors import DriftError, InvalidInputError, ParameterError
-from .plants import FK_DRIFT_TOLERANCE
+from ..errors import InvalidInputError, ParameterError
+from .plants import CompiledPlant
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
@@ -325,7 +325,7 @@ def varied_library(robot: Robot, plant: str, *, compiled: bool = True) -> Any:
     return _LIBRARIES[key]
 
 
-class VariedPlant:
+class VariedPlant(CompiledPlant):
     """A plant under a variation, stepped by the reference engine (the
     :class:`~par4_pino.simulation.Plant` protocol): the compiled :func:`varied_step`.
 
@@ -338,6 +338,8 @@ class VariedPlant:
         chi0: the initial pose FK(θ₀), (4,).
     """
 
+    _drift_where = "forward kinematics of the varied {name} plant"
+
     def __init__(
         self,
         robot: Robot,
@@ -347,29 +349,9 @@ class VariedPlant:
         dtheta0: ArrayLike,
         chi0: ArrayLike,
     ) -> None:
-        self._step = varied_library(robot, plant).evaluator("varied_plant_step")
-        self.name = plant
+        step = varied_library(robot, plant).evaluator("varied_plant_step")
         self.variation = np.array(variation, dtype=float)
-        self.theta, self.dtheta = np.array(theta0, float), np.array(dtheta0, float)
-        self.chi = np.array(chi0, float)
-        self.t = 0.0
-
-    def step(self, tau: np.ndarray, dt: float) -> None:
-        """One RK4 step; DriftError if its forward kinematics lost the pose."""
-        th, dth, chi, err = self._step(self.chi, self.theta, self.dtheta, tau, dt, self.variation)
-        if not err <= FK_DRIFT_TOLERANCE:
-            where = f"forward kinematics of the varied {self.name} plant"
-            raise DriftError(float(err), FK_DRIFT_TOLERANCE, self.t, where)
-        self.theta, self.dtheta, self.chi = th, dth, chi
-        self.t += dt
-
-    def advance(self, tau: np.ndarray, dt: float) -> float:
-        """One RK4 step whatever its drift; returns the drift [m] (the closed loop checks it)."""
-        self.theta, self.dtheta, self.chi, err = self._step(
-            self.chi, self.theta, self.dtheta, tau, dt, self.variation
-        )
-        self.t += dt
-        return float(err)
+        self._start(step, plant, theta0, dtheta0, chi0, self.variation)
 
 
 def check_variation(value: Any) -> PlantVariation | None:
