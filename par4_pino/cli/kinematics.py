@@ -27,9 +27,6 @@ from par4_pino.cli._core import (
 )
 from par4_pino.params import HOME_POSE
 
-#: The check value of ``par4 info``: IK at the home pose χ = (x, y, z, φ) [m, m, m, rad].
-CHECK_POSE = HOME_POSE
-
 #: Unit of every parameter of :class:`par4_pino.params.RobotParameters`, by dotted name.
 #: Angles are held in radians; the human form of ``par4 info`` shows them in degrees.
 PARAMETER_UNITS: dict[str, str] = {
@@ -139,9 +136,9 @@ def compiled_model_status(ctx: Context) -> dict[str, Any]:
 
 
 def check_value(ctx: Context) -> dict[str, Any]:
-    """IK at :data:`CHECK_POSE`: θ in radians and degrees."""
-    theta = ctx.robot.inverse_kinematics(np.array(CHECK_POSE))
-    return {"chi": list(CHECK_POSE), "theta": theta, "theta_deg": np.degrees(theta)}
+    """IK at the home pose χ = (x, y, z, φ) [m, m, m, rad]: θ in radians and degrees."""
+    theta = ctx.robot.inverse_kinematics(np.array(HOME_POSE))
+    return {"chi": list(HOME_POSE), "theta": theta, "theta_deg": np.degrees(theta)}
 
 
 def _format_value(value: Any, unit: str | None) -> str:

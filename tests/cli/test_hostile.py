@@ -140,6 +140,8 @@ def snapshot(root: Path) -> dict[str, int]:
 
 
 H = "1.7976072384939395 1.2047913874993535 -1.343985413089564 -1.9368012640013567"  # IK(home)
+#: IK(home) [rad] as the argv words {t1} ... {t4} of the cases.
+HOME_THETA = dict(zip(("t1", "t2", "t3", "t4"), H.split(), strict=True))
 
 #: (argv, exit status, fragment of the error line; for status 0, of stdout).
 CLI_CASES: list[tuple[str, int, str]] = [
@@ -160,10 +162,10 @@ CLI_CASES: list[tuple[str, int, str]] = [
     ("fk 0 0 0 0", 1, "interference, sub-platforms too close"),
     ("fk 1e300 1e300 1e300 1e300", 1, "interference, sub-platforms too close"),
     ("fk 3 0 3 0", 1, "assembly mode 'platform above the base'"),
-    (f"fk {H} --guess 0 0 0.45 0", 1, "assembly mode 'platform above the base'"),
+    ("fk {t1} {t2} {t3} {t4} --guess 0 0 0.45 0", 1, "assembly mode 'platform above the base'"),
     ("fk 0 1e300 0 0", 1, "forward kinematics did not converge"),
     ("fk nan 0 0 0", 2, "argument T1: must be a finite number"),
-    (f"fk {H} --guess 0 0 nan 0", 2, "argument --guess"),
+    ("fk {t1} {t2} {t3} {t4} --guess 0 0 nan 0", 2, "argument --guess"),
     ("fk 0.1 0.2 0.3", 2, "required: T4"),
     # ---- trajectory and feedforward: bounded, reachable
     ("trajectory --dt 1e-9", 2, "limit of 1000000 (MAX_SAMPLES)"),
@@ -244,9 +246,33 @@ CLI_CASES: list[tuple[str, int, str]] = [
     ("no-such-command", 2, "invalid choice"),
     # ---- what must succeed, and print no NaN
     ("feedforward --dt 0.5", 0, "t [s],tau1 [N m]"),
-    (f"fk {H} --json", 0, '"assembly_mode": "working"'),
+    ("fk {t1} {t2} {t3} {t4} --json", 0, '"assembly_mode": "working"'),
     ("ik 0 0 -0.45 20", 0, "theta"),
     ("trajectory --json --duration 0.1 --dt 0.01", 0, '"ddtheta"'),
+    # ---- issue 19 (ux): result formats, codegen names, run files, view/plot inputs
+    ("simulate --out res.h5", 2, "unknown result format '.h5'; use one of .npz, .csv"),
+    ("simulate --out res", 2, "unknown result format '(no suffix)'"),
+    ("simulate --out res.npz.bak", 2, "unknown result format '.bak'"),
+    ("simulate --config {ux_run_unknown_toml}", 1, "run file key 'speed'"),
+    ("simulate --config {ux_run_type_toml}", 1, "run file key 'gains.kp'"),
+    ("simulate --config {ux_run_range_toml}", 1, "torque_limit must be positive"),
+    ("simulate --config {ux_run_other_toml}", 1, "does not apply to 'par4 simulate'"),
+    ("simulate --config {ux_run_utf16_toml}", 1, "is UTF-16 text"),
+    ("simulate --config {missing}", 1, "cannot read"),
+    ("optimize --config {ux_run_unknown_toml} --out w.json", 1, "run file key 'speed'"),
+    ("codegen out --name main", 2, "main.c is the user's own program"),
+    ("codegen out --name int", 2, "it is a C keyword"),
+    ("codegen out --name math", 2, "<math.h>"),
+    ("codegen out --name m", 2, "system library"),
+    ("view --result {ux_not_result_csv} --html v.html", 1, "not a simulation result CSV"),
+    ("view --result {ux_nan_result_csv} --html v.html", 1, "not a simulation result CSV"),
+    ("view --result {ux_result_h5} --html v.html", 1, "read from .npz or .csv"),
+    ("view --result {ux_pickle_npz} --html v.html", 1, "not a par4_pino simulation result"),
+    ("plot {ux_not_result_csv} --out figs", 1, "no column 't [s]'"),
+    ("plot {missing} --out figs", 1, "read from .npz or .csv"),
+    ("plot {adir}/x.npz --out figs", 1, "not a par4_pino simulation result"),
+    ("--robot {neg_mass_toml} compare-optimizers --out d", 1, "must be positive"),
+    ("urdf {afile}", 1, "not a directory"),
 ]
 
 _NON_FINITE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
@@ -259,7 +285,7 @@ def test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, mon
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("PAR4_DASK_TIMEOUT", "1")
     before = snapshot(Path(inputs["root"]))
-    args = [a.format(**inputs, silent=silent) for a in argv.split()]
+    args = [a.format(**inputs, **HOME_THETA, silent=silent) for a in argv.split()]
     rc = main(args)
     out, err = capsys.readouterr()
     assert rc == status, err
@@ -522,7 +548,8 @@ def test_the_table_is_large():
 # contract, result formats, codegen names, run files, view/plot inputs) and the API errors
 # converted at their source. The rows that run a plant (simulate --engine compiled prints
 # "n/a", --json carries the settings, --out res.csv is a CSV, codegen into an earlier
-# export) are in tests/cli/test_ux.py, marked slow.
+# export) are in tests/cli/test_ux.py, marked slow. The CLI rows are the last of CLI_CASES;
+# these are their files.
 FILES.update(
     {
         "ux_run_unknown.toml": b"speed = 3\n",
@@ -536,41 +563,6 @@ FILES.update(
         "ux_pickle.npz": b"PK\x03\x04 not really",
     }
 )
-
-UX_CLI_CASES: list[tuple[str, int, str]] = [
-    ("simulate --out res.h5", 2, "unknown result format '.h5'; use one of .npz, .csv"),
-    ("simulate --out res", 2, "unknown result format '(no suffix)'"),
-    ("simulate --out res.npz.bak", 2, "unknown result format '.bak'"),
-    ("simulate --config {ux_run_unknown_toml}", 1, "run file key 'speed'"),
-    ("simulate --config {ux_run_type_toml}", 1, "run file key 'gains.kp'"),
-    ("simulate --config {ux_run_range_toml}", 1, "torque_limit must be positive"),
-    ("simulate --config {ux_run_other_toml}", 1, "does not apply to 'par4 simulate'"),
-    ("simulate --config {ux_run_utf16_toml}", 1, "is UTF-16 text"),
-    ("simulate --config {missing}", 1, "cannot read"),
-    ("optimize --config {ux_run_unknown_toml} --out w.json", 1, "run file key 'speed'"),
-    ("codegen out --name main", 2, "main.c is the user's own program"),
-    ("codegen out --name int", 2, "it is a C keyword"),
-    ("codegen out --name math", 2, "<math.h>"),
-    ("codegen out --name m", 2, "system library"),
-    ("view --result {ux_not_result_csv} --html v.html", 1, "not a simulation result CSV"),
-    ("view --result {ux_nan_result_csv} --html v.html", 1, "not a simulation result CSV"),
-    ("view --result {ux_result_h5} --html v.html", 1, "read from .npz or .csv"),
-    ("view --result {ux_pickle_npz} --html v.html", 1, "not a par4_pino simulation result"),
-    ("plot {ux_not_result_csv} --out figs", 1, "no column 't [s]'"),
-    ("plot {missing} --out figs", 1, "read from .npz or .csv"),
-    ("plot {adir}/x.npz --out figs", 1, "not a par4_pino simulation result"),
-    ("--robot {neg_mass_toml} compare-optimizers --out d", 1, "must be positive"),
-    ("urdf {afile}", 1, "not a directory"),
-]
-
-
-@pytest.mark.parametrize(
-    ("argv", "status", "fragment"), UX_CLI_CASES, ids=[c[0][:60] for c in UX_CLI_CASES]
-)
-def test_hostile_cli_input_ux(
-    argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys
-):
-    test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)
 
 
 UX_API_CASES = [
