@@ -36,12 +36,7 @@ def _simulate_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.trajectory import PickAndPlaceSpec
 
     s, spec = SimulationSettings(), PickAndPlaceSpec()
-    p.add_argument(
-        "--config",
-        metavar="RUN.toml",
-        help="a run file (robot, controller, plant, gains, limits, trajectory...; see "
-        "docs/cli.md): its settings, overridden by the options given here",
-    )
+    _add_config(p, "robot, controller, plant, gains, limits, trajectory")
     add_choice(p, "--controller", "controller", CONTROLLERS, None, "the control law (tffpd)")
     add_choice(
         p,
@@ -384,15 +379,20 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
     return emit(ctx, args.json, data, text)
 
 
-def _optimize_arguments(p: argparse.ArgumentParser) -> None:
-    from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
-
+def _add_config(p: argparse.ArgumentParser, contents: str) -> None:
+    """The ``--config RUN.toml`` option of a command whose run file holds ``contents``."""
     p.add_argument(
         "--config",
         metavar="RUN.toml",
-        help="a run file (robot, plant, model, limits, trajectory, budget...; see "
-        "docs/cli.md): its settings, overridden by the options given here",
+        help=f"a run file ({contents}...; see docs/cli.md): its settings, overridden by the "
+        "options given here",
     )
+
+
+def _optimize_arguments(p: argparse.ArgumentParser) -> None:
+    from par4_pino.optimisation.bat import DEFAULT_BATS, DEFAULT_ITERATIONS
+
+    _add_config(p, "robot, plant, model, limits, trajectory, budget")
     p.add_argument("--iterations", type=int, help=f"BA iterations ({DEFAULT_ITERATIONS})")
     p.add_argument("--bats", type=int, help=f"population size ({DEFAULT_BATS})")
     p.add_argument("--seed", type=int, help="random seed (0)")
