@@ -93,12 +93,16 @@ FILES: dict[str, bytes] = {
 
 
 @pytest.fixture(scope="module")
-def inputs(tmp_path_factory) -> dict[str, str]:
-    """Every hostile file, a directory, and the address of a silent TCP listener."""
+def inputs(tmp_path_factory, robot) -> dict[str, str]:
+    """Every hostile file, the motion data of ``par4 identify``, a directory, a path that
+    does not exist."""
     d = tmp_path_factory.mktemp("hostile-inputs")
     paths = {}
     for name, data in FILES.items():
         (d / name).write_bytes(data)
+        paths[name.replace(".", "_")] = str(d / name)
+    for name, (header, rows) in _identify_files(robot).items():
+        _csv(d / name, header, rows)
         paths[name.replace(".", "_")] = str(d / name)
     (d / "adir").mkdir()
     paths["adir"] = str(d / "adir")
@@ -273,6 +277,32 @@ CLI_CASES: list[tuple[str, int, str]] = [
     ("plot {adir}/x.npz --out figs", 1, "not a par4_pino simulation result"),
     ("--robot {neg_mass_toml} compare-optimizers --out d", 1, "must be positive"),
     ("urdf {afile}", 1, "not a directory"),
+    # ---- identify (issue 18.6, issue 19's identify rows): the motion data files
+    ("identify {rest_csv} --out o", 1, "the robot is at rest"),
+    ("identify {huge_tau_csv} --out o", 1, "tau1 = 1e+300 N m at t = 0 s is beyond 1e+06 N m"),
+    ("identify {huge_theta_csv} --out o", 1, "is beyond 1000 rad"),
+    ("identify {degrees_csv} --out o", 1, "are the angles in degrees?"),
+    ("identify {milliseconds_csv} --out o", 1, "reads like milliseconds"),
+    ("identify {deg_unit_csv} --out o", 1, "column theta1 is in [deg], expected [rad]"),
+    ("identify {ms_unit_csv} --out o", 1, "column t is in [ms], expected [s]"),
+    ("identify {excite_csv} --out o", 1, "--simulate --excitation"),
+    ("identify {excite_csv} --out o", 1, "needs the torques tau1..tau4"),
+    ("identify {moving_csv} --cutoff 460 --out o", 1, "below 0.9 x the Nyquist"),
+    ("identify {moving_csv} --cutoff -1 --out o", 2, "--cutoff must be a positive"),
+    ("identify {moving_csv} --no-friction --friction-velocity 0.1 --out o", 2, "applies to"),
+    ("identify {moving_csv} --friction-velocity -1 --out o", 2, "non-negative"),
+    ("identify {moving_csv} --out {moving_csv}", 1, "exists and is not a directory"),
+    ("identify {moving_csv} --out {root}", 1, "no identification's"),
+    ("identify {moving_csv} --out o", 1, "the data do not excite the parameters: cond"),
+    ("identify {moving_csv} --out nowhere/o", 1, "No such file or directory"),
+    ("identify --simulate --encoder-bits 1 --out o", 2, "--encoder-bits must be 0 (exact"),
+    ("identify --simulate --encoder-bits 60 --out o", 2, "8 to 52 bits"),
+    ("identify --simulate --cutoff -1 --out o", 2, "--cutoff must be a positive"),
+    ("identify --simulate --cutoff 1e6 --out o", 2, "Nyquist"),
+    ("identify --simulate --noise -1 --out o", 2, "--noise must be non-negative"),
+    ("identify --simulate --true-coulomb -1 --out o", 2, "--true-coulomb must be"),
+    ("identify --simulate --periods 0 --out o", 2, "--periods must be at least 1"),
+    ("identify --simulate --excitation {moving_csv} --out o", 1, "which does not exist"),
 ]
 
 _NON_FINITE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
@@ -291,7 +321,8 @@ def test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, mon
     assert rc == status, err
     assert "Traceback" not in err
     if status:
-        lines = err.splitlines()
+        # progress notes ("par4: identifying from ...") may precede; one error line ends it
+        lines = [line for line in err.splitlines() if not line.startswith("par4: identifying")]
         assert len(lines) == 1, err
         assert lines[0].startswith("par4: error: ") and fragment in lines[0], lines[0]
         assert out == ""
@@ -540,7 +571,7 @@ def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_pat
 
 def test_the_table_is_large():
     assert len(CLI_CASES) + len(API_CASES) >= 60
-    assert len({c[0] for c in CLI_CASES}) == len(CLI_CASES)  # no duplicated row
+    assert len({c[::2] for c in CLI_CASES}) == len(CLI_CASES)  # no duplicated row
 
 
 # ================================================================================ issue 19: ux
@@ -651,15 +682,13 @@ def _csv(path: Path, header: str, rows: list[list[float]]) -> None:
     path.write_text(header + "\n" + "\n".join(",".join(map(repr, r)) for r in rows) + "\n")
 
 
-@pytest.fixture(scope="module")
-def ident_inputs(tmp_path_factory, robot) -> dict[str, str]:
+def _identify_files(robot) -> dict[str, tuple[str, list[list[float]]]]:
     """Motion data files for ``par4 identify``: at rest, overflowing, in the wrong units,
     the torque-less motion of ``par4 excite``, and a small valid motion."""
     from par4_pino.cli.identify import excitation_header
     from par4_pino.identification import DATA_HEADER
     from par4_pino.identification.excitation import DEFAULT_CENTRE
 
-    d = tmp_path_factory.mktemp("hostile-identify")
     header = ",".join(DATA_HEADER)
     n = 400
     home = robot.inverse_kinematics(np.array(DEFAULT_CENTRE))
@@ -667,7 +696,7 @@ def ident_inputs(tmp_path_factory, robot) -> dict[str, str]:
     t = np.arange(n) * 1e-3
     moving = home + 0.05 * np.sin(2 * np.pi * np.outer(t, [1.0, 1.3, 0.7, 1.1]))
     tau = np.ones((n, 4))
-    files = {
+    return {
         "rest.csv": (header, _motion_rows(rest, tau)),
         "huge_tau.csv": (header, _motion_rows(moving, 1e300 * tau)),
         "huge_theta.csv": (header, _motion_rows(1e300 * moving, tau)),
@@ -681,70 +710,11 @@ def ident_inputs(tmp_path_factory, robot) -> dict[str, str]:
             [[k * 1e-3, *moving[k].tolist(), *[0.0] * 8] for k in range(n)],
         ),
     }
-    paths = {}
-    for name, (h, rows) in files.items():
-        _csv(d / name, h, rows)
-        paths[name.replace(".", "_")] = str(d / name)
-    paths["root"] = str(d)
-    return paths
-
-
-#: (argv, exit status, fragment of the error line).
-IDENTIFY_CASES: list[tuple[str, int, str]] = [
-    ("identify {rest_csv} --out o", 1, "the robot is at rest"),
-    ("identify {huge_tau_csv} --out o", 1, "tau1 = 1e+300 N m at t = 0 s is beyond 1e+06 N m"),
-    ("identify {huge_theta_csv} --out o", 1, "is beyond 1000 rad"),
-    ("identify {degrees_csv} --out o", 1, "are the angles in degrees?"),
-    ("identify {milliseconds_csv} --out o", 1, "reads like milliseconds"),
-    ("identify {deg_unit_csv} --out o", 1, "column theta1 is in [deg], expected [rad]"),
-    ("identify {ms_unit_csv} --out o", 1, "column t is in [ms], expected [s]"),
-    ("identify {excite_csv} --out o", 1, "--simulate --excitation"),
-    ("identify {excite_csv} --out o", 1, "needs the torques tau1..tau4"),
-    ("identify {moving_csv} --cutoff 460 --out o", 1, "below 0.9 x the Nyquist"),
-    ("identify {moving_csv} --cutoff -1 --out o", 2, "--cutoff must be a positive"),
-    ("identify {moving_csv} --no-friction --friction-velocity 0.1 --out o", 2, "applies to"),
-    ("identify {moving_csv} --friction-velocity -1 --out o", 2, "non-negative"),
-    ("identify {moving_csv} --out {moving_csv}", 1, "exists and is not a directory"),
-    ("identify {moving_csv} --out {root}", 1, "no identification's"),
-    ("identify {moving_csv} --out o", 1, "the data do not excite the parameters: cond"),
-    ("identify {moving_csv} --out nowhere/o", 1, "No such file or directory"),
-    ("identify --simulate --encoder-bits 1 --out o", 2, "--encoder-bits must be 0 (exact"),
-    ("identify --simulate --encoder-bits 60 --out o", 2, "8 to 52 bits"),
-    ("identify --simulate --cutoff -1 --out o", 2, "--cutoff must be a positive"),
-    ("identify --simulate --cutoff 1e6 --out o", 2, "Nyquist"),
-    ("identify --simulate --noise -1 --out o", 2, "--noise must be non-negative"),
-    ("identify --simulate --true-coulomb -1 --out o", 2, "--true-coulomb must be"),
-    ("identify --simulate --periods 0 --out o", 2, "--periods must be at least 1"),
-    ("identify --simulate --excitation {moving_csv} --out o", 1, "which does not exist"),
-]
-
-
-def _identify_row(argv, status, fragment, inputs, tmp_path, monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    before = snapshot(Path(inputs["root"]))
-    rc = main([a.format(**inputs) for a in argv.split()])
-    out, err = capsys.readouterr()
-    assert rc == status, err
-    assert "Traceback" not in err
-    # progress notes ("par4: identifying from ...") may precede; one error line ends it
-    lines = [line for line in err.splitlines() if not line.startswith("par4: identifying")]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("par4: error: ") and fragment in lines[0], lines[0]
-    assert out == ""
-    assert list(tmp_path.iterdir()) == []  # no output directory, temporary or lock left
-    assert snapshot(Path(inputs["root"])) == before
-
-
-@pytest.mark.parametrize(
-    ("argv", "status", "fragment"), IDENTIFY_CASES, ids=[c[0][:60] for c in IDENTIFY_CASES]
-)
-def test_hostile_identify(argv, status, fragment, ident_inputs, tmp_path, monkeypatch, capsys):
-    _identify_row(argv, status, fragment, ident_inputs, tmp_path, monkeypatch, capsys)
 
 
 @pytest.mark.parametrize("fault", [KeyboardInterrupt, ParameterError])
 def test_identify_interrupted_or_failed_leaves_no_directory(
-    fault, ident_inputs, tmp_path, monkeypatch, capsys
+    fault, inputs, tmp_path, monkeypatch, capsys
 ):
     """A run stopped inside the fit leaves no DIR (nor its temporary sibling), and an earlier
     identification in DIR stays as it was."""
@@ -755,13 +725,13 @@ def test_identify_interrupted_or_failed_leaves_no_directory(
 
     monkeypatch.setattr(ident, "identify", boom)
     monkeypatch.chdir(tmp_path)
-    rc = main(["identify", ident_inputs["moving_csv"], "--out", "fresh"])
+    rc = main(["identify", inputs["moving_csv"], "--out", "fresh"])
     capsys.readouterr()
     assert rc == (130 if fault is KeyboardInterrupt else 1)
     assert list(tmp_path.iterdir()) == []
     (tmp_path / "old").mkdir()
     (tmp_path / "old" / "identification.json").write_text("{}")
-    rc = main(["identify", ident_inputs["moving_csv"], "--out", "old"])
+    rc = main(["identify", inputs["moving_csv"], "--out", "old"])
     capsys.readouterr()
     assert rc != 0
     assert [p.name for p in tmp_path.iterdir()] == ["old"]
