@@ -102,6 +102,9 @@ class CompiledPlant:
         name: the plant's name (in the drift error).
     """
 
+    #: What the drift error names as lost ({name}: the plant's name).
+    _drift_where = "forward kinematics of the {name} plant"
+
     def __init__(
         self,
         library: FunctionLibrary,
@@ -119,9 +122,6 @@ class CompiledPlant:
         self.theta, self.dtheta = np.array(theta0, float), np.array(dtheta0, float)
         self.chi = np.array(chi0, float)
         self.t = 0.0
-
-    #: What the drift error names as lost ({name}: the plant's name).
-    _drift_where = "forward kinematics of the {name} plant"
 
     def step(self, tau: np.ndarray, dt: float) -> None:
         """One RK4 step; DriftError if its forward kinematics lost the pose."""
