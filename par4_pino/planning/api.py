@@ -7,6 +7,7 @@ import importlib.util
 from pathlib import Path
 from typing import Any
 
+from ..errors import InvalidInputError
 from ..trajectory import PickAndPlaceSpec
 from .errors import MethodUnavailableError
 from .limits import Limits
@@ -38,7 +39,7 @@ def make_path(cycle: Any = "paper", *, dwell: float = 0.0) -> GeometricPath:
     if isinstance(cycle, str | Path):
         if isinstance(cycle, Path) or str(cycle).lower().endswith(".csv") or Path(cycle).exists():
             return WaypointPath.from_csv(cycle, dwell=dwell)
-    raise ValueError(
+    raise InvalidInputError(
         f"unknown cycle {cycle!r}: choose {', '.join(CYCLES)}, a waypoint CSV file, a "
         "PickAndPlaceSpec or a path object"
     )
@@ -77,9 +78,11 @@ def plan(
     """
     key = str(method).lower()
     if key not in METHODS:
-        raise ValueError(f"unknown planning method {method!r}; choose one of {', '.join(METHODS)}")
+        raise InvalidInputError(
+            f"unknown planning method {method!r}; choose one of {', '.join(METHODS)}"
+        )
     if isinstance(grid, bool) or not isinstance(grid, int) or grid < 4:
-        raise ValueError(f"grid must be an integer >= 4, got {grid!r}")
+        raise InvalidInputError(f"grid must be an integer >= 4, got {grid!r}")
     lim = Limits.from_robot(robot, margin) if limits is None else limits
     path = make_path(cycle, dwell=dwell)
     if key == "scaled":

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from .limits import Limits
 from .ocp import DEFAULT_NODES, Gate, _solve
 from .paths import GeometricPath
@@ -39,7 +40,9 @@ class RoundTrip(GeometricPath):
 
     def __init__(self, path: GeometricPath):
         if len(path.legs) != 1:
-            raise ValueError(f"RoundTrip takes a one-way path (one leg), got {len(path.legs)} legs")
+            raise InvalidInputError(
+                f"RoundTrip takes a one-way path (one leg), got {len(path.legs)} legs"
+            )
         self.base = path
         self.dwell = float(path.dwell)
         self.name = f"{path.name} out and back"
@@ -77,7 +80,7 @@ def motion_energy(
     ``samples`` uniform times, τ from ``model``; with ``duration``, of the plan scaled in
     time to that duration (the same curve, every speed times r = T/duration)."""
     if duration is not None and plan.path.dwell > 0:
-        raise ValueError("time-scaling a plan with dwells is not defined here (dwell > 0)")
+        raise InvalidInputError("time-scaling a plan with dwells is not defined here (dwell > 0)")
     t, tau = _fine(robot, plan, model, samples, duration)
     return float(np.trapezoid(np.sum(tau**2, axis=1), t))
 
@@ -113,7 +116,9 @@ def min_energy(
     """
     T = float(cycle_time)
     if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"cycle_time must be a positive number of seconds, got {cycle_time!r}")
+        raise InvalidInputError(
+            f"cycle_time must be a positive number of seconds, got {cycle_time!r}"
+        )
     res = _solve(
         robot,
         cycle,
@@ -202,13 +207,13 @@ def _continuous(robot: Any, value) -> np.ndarray:
         act = getattr(robot.params, "actuators", None)
         value = getattr(act, "continuous_torque", None)
         if value is None:
-            raise ValueError(
+            raise InvalidInputError(
                 "continuous_torque: the robot's parameters have no [actuators] continuous "
                 "torque; pass continuous_torque= [N m]"
             )
     v = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
     if not (v > 0).all():
-        raise ValueError(f"continuous_torque must be positive numbers [N m], got {value!r}")
+        raise InvalidInputError(f"continuous_torque must be positive numbers [N m], got {value!r}")
     return v
 
 

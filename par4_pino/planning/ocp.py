@@ -43,6 +43,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..errors import InvalidInputError, InvalidTypeError
 from .errors import InfeasiblePlanError
 from .limits import Limits
 from .paths import GeometricPath
@@ -120,11 +121,15 @@ class Gate:
         for name in ("z0", "height", "half_span", "shoulder"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or (name != "z0" and v < 0) or (name == "shoulder" and v <= 0):
-                raise ValueError(f"gate {name} must be finite (and >= 0; shoulder > 0), got {v!r}")
+                raise InvalidInputError(
+                    f"gate {name} must be finite (and >= 0; shoulder > 0), got {v!r}"
+                )
             object.__setattr__(self, name, v)
         e = np.asarray(self.direction, dtype=float)
         if e.shape != (2,) or not np.isfinite(e).all() or np.linalg.norm(e) == 0:
-            raise ValueError(f"gate direction must be a non-zero (x, y), got {self.direction!r}")
+            raise InvalidInputError(
+                f"gate direction must be a non-zero (x, y), got {self.direction!r}"
+            )
         object.__setattr__(self, "direction", tuple(float(v) for v in e / np.linalg.norm(e)))
         object.__setattr__(self, "centre", tuple(float(v) for v in self.centre))
 
@@ -769,17 +774,17 @@ def _solve(
     method="ocp",
 ) -> PlanResult:
     if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 4:
-        raise ValueError(f"nodes must be an integer >= 4, got {nodes!r}")
+        raise InvalidInputError(f"nodes must be an integer >= 4, got {nodes!r}")
     if not isinstance(model, str):
-        raise ValueError(f"the OCP needs a model name with a CasADi form, got {model!r}")
+        raise InvalidInputError(f"the OCP needs a model name with a CasADi form, got {model!r}")
     if not isinstance(limits, Limits):
-        raise TypeError(f"limits must be a Limits, got {type(limits).__name__}")
+        raise InvalidTypeError(f"limits must be a Limits, got {type(limits).__name__}")
     if isinstance(gate, str):
         if gate != "auto":
-            raise ValueError(f"gate must be a Gate, None or 'auto', got {gate!r}")
+            raise InvalidInputError(f"gate must be a Gate, None or 'auto', got {gate!r}")
         gate = Gate.from_path(cycle)
     elif gate is not None and not isinstance(gate, Gate):
-        raise TypeError(f"gate must be a Gate, None or 'auto', got {type(gate).__name__}")
+        raise InvalidTypeError(f"gate must be a Gate, None or 'auto', got {type(gate).__name__}")
     _check_known_culprits(robot, cycle, limits, model)
     if gate is not None:
         _check_gate(robot, cycle, gate)

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from .._io import read_text_input
+from ..errors import InvalidInputError, InvalidTypeError
 from ..kinematics.modes import ASSEMBLY_MODES, POSE_CONDITIONS, describe_mode, pose_codes
 from ..trajectory import PickAndPlaceSpec, poly4567
 from .errors import PathError, WaypointError, WaypointFileError
@@ -44,6 +45,7 @@ from .errors import PathError, WaypointError, WaypointFileError
 __all__ = [
     "AdeptCycle",
     "GeometricPath",
+    "JointPath",
     "PaperPath",
     "PathCheck",
     "WaypointPath",
@@ -54,23 +56,25 @@ __all__ = [
 def _grid(s) -> np.ndarray:
     s = np.atleast_1d(np.asarray(s, dtype=float))
     if s.ndim != 1:
-        raise ValueError(f"path parameter s must be a number or (N,), got shape {s.shape}")
+        raise InvalidInputError(f"path parameter s must be a number or (N,), got shape {s.shape}")
     if not np.isfinite(s).all() or (s < 0).any() or (s > 1).any():
         k = int(np.flatnonzero(~((s >= 0) & (s <= 1)))[0])
-        raise ValueError(f"path parameter s must be in [0, 1], got s[{k}] = {s[k]!r}")
+        raise InvalidInputError(f"path parameter s must be in [0, 1], got s[{k}] = {s[k]!r}")
     return s
 
 
 def _order(order: int) -> int:
     if order not in (0, 1, 2):
-        raise ValueError(f"path derivative order must be 0, 1 or 2, got {order!r}")
+        raise InvalidInputError(f"path derivative order must be 0, 1 or 2, got {order!r}")
     return int(order)
 
 
 def _dwell(value: float) -> float:
     v = float(value)
     if not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"path dwell must be a finite number of seconds >= 0, got {value!r}")
+        raise InvalidInputError(
+            f"path dwell must be a finite number of seconds >= 0, got {value!r}"
+        )
     return v
 
 
@@ -152,7 +156,7 @@ class PaperPath(GeometricPath):
 
     def __post_init__(self) -> None:
         if not isinstance(self.spec, PickAndPlaceSpec):
-            raise TypeError(f"PaperPath spec must be a PickAndPlaceSpec, got {self.spec!r}")
+            raise InvalidTypeError(f"PaperPath spec must be a PickAndPlaceSpec, got {self.spec!r}")
         object.__setattr__(self, "dwell", _dwell(self.dwell))
 
     name = "paper"
@@ -231,22 +235,26 @@ class AdeptCycle(GeometricPath):
     def __post_init__(self) -> None:
         st = tuple(float(v) for v in self.start)
         if len(st) != 3 or not all(map(math.isfinite, st)):
-            raise ValueError(f"AdeptCycle start must be 3 finite numbers [m], got {self.start!r}")
+            raise InvalidInputError(
+                f"AdeptCycle start must be 3 finite numbers [m], got {self.start!r}"
+            )
         object.__setattr__(self, "start", st)
         for name in ("height", "width", "radius"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"AdeptCycle {name} must be a positive length [m], got {v!r}")
+                raise InvalidInputError(
+                    f"AdeptCycle {name} must be a positive length [m], got {v!r}"
+                )
             object.__setattr__(self, name, v)
         if self.radius > self.height or 2 * self.radius > self.width:
-            raise ValueError(
+            raise InvalidInputError(
                 f"AdeptCycle radius = {self.radius!r} m must be <= height ({self.height!r} m) "
                 f"and <= width / 2 ({self.width / 2!r} m)"
             )
         for name in ("rotation", "phi0"):
             v = float(getattr(self, name))
             if not math.isfinite(v):
-                raise ValueError(f"AdeptCycle {name} must be finite [rad], got {v!r}")
+                raise InvalidInputError(f"AdeptCycle {name} must be finite [rad], got {v!r}")
             object.__setattr__(self, name, v)
         object.__setattr__(self, "dwell", _dwell(self.dwell))
 
@@ -451,14 +459,13 @@ class WaypointPath(GeometricPath):
 
 # ------------------------------------------------------------------------------ checks
 @dataclass(frozen=True)
-class PathCheck:
-    """The path sampled and judged followable by :func:`check_path`.
+class JointPath:
+    """A path sampled in task and joint space; arrays path-parameter first.
 
     Attributes:
-        s: samples (N,); chi, chi_s, chi_ss: (N, 4) (χ_ss ±inf where the curve is unbounded,
-            only at stops); theta, theta_s, theta_ss: joint path and its s-derivatives
-            (θ_ss set to 0 where χ_ss is not finite) [rad].
-        cond: worst condition number of the normalised Jacobians per sample (N,).
+        s: samples (N,); chi, chi_s, chi_ss: (N, 4) [m, rad] (χ_ss ±inf where the curve is
+            unbounded, only at stops); theta, theta_s, theta_ss: the joint path and its
+            s-derivatives (θ_ss set to 0 where χ_ss is not finite) [rad].
     """
 
     s: np.ndarray
@@ -468,6 +475,16 @@ class PathCheck:
     theta: np.ndarray
     theta_s: np.ndarray
     theta_ss: np.ndarray
+
+
+@dataclass(frozen=True)
+class PathCheck(JointPath):
+    """The path sampled and judged followable by :func:`check_path`.
+
+    Attributes:
+        cond: worst condition number of the normalised Jacobians per sample (N,).
+    """
+
     cond: np.ndarray
 
 
@@ -493,7 +510,7 @@ def path_grid(path: GeometricPath, n: int) -> np.ndarray:
     break b of χ_ss replaced by the pair b ± BREAK_GAP (no interval straddles a jump)."""
     n = int(n)
     if n < 2 * len(path.legs):
-        raise ValueError(f"grid must have at least {2 * len(path.legs)} intervals, got {n}")
+        raise InvalidInputError(f"grid must have at least {2 * len(path.legs)} intervals, got {n}")
     parts = []
     for a, b in path.legs:
         k = max(2, int(round(n * (b - a))))

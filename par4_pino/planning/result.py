@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..trajectory import MAX_SAMPLES, Trajectory, poly4567
 from .limits import Limits
 from .paths import GeometricPath, finite_curvature
@@ -42,7 +43,7 @@ class GridPiece:
             dt = 2 * np.diff(self.s) / (sd[1:] + sd[:-1])
         if not np.isfinite(dt).all():
             k = int(np.argmax(~np.isfinite(dt)))
-            raise ValueError(f"time law at rest on a whole interval (s = {self.s[k]:.6g})")
+            raise InvalidInputError(f"time law at rest on a whole interval (s = {self.s[k]:.6g})")
         object.__setattr__(self, "_t", np.concatenate([[0.0], np.cumsum(dt)]))
 
     @property
@@ -237,10 +238,10 @@ class PlanResult:
         finite difference of χ̈ (the TOPP law's s̈ is piecewise constant)."""
         dt = float(dt)
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"sample dt must be a positive number of seconds, got {dt!r}")
+            raise InvalidInputError(f"sample dt must be a positive number of seconds, got {dt!r}")
         n = int(np.ceil(self.cycle_time / dt - 1e-9))
         if n + 1 > MAX_SAMPLES:
-            raise ValueError(
+            raise InvalidInputError(
                 f"sampling {self.cycle_time:.6g} s at dt = {dt!r} s would give {n + 1} "
                 f"samples, more than MAX_SAMPLES = {MAX_SAMPLES}"
             )

@@ -36,33 +36,24 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from .errors import InfeasiblePlanError
 from .limits import Limits
-from .paths import GeometricPath, check_path, finite_curvature, path_grid
+from .paths import GeometricPath, JointPath, check_path, finite_curvature, path_grid
 from .result import GridPiece, PlanResult, RestPiece, TimeLaw, build_result
 
 __all__ = ["PathCoefficients", "path_coefficients", "plan_topp", "topp_nlp", "topp_ra"]
 
 
 @dataclass(frozen=True)
-class PathCoefficients:
-    """τ = a u + b x + c along a grid, and what it came from; arrays (N,) or (N, n).
+class PathCoefficients(JointPath):
+    """τ = a u + b x + c along a grid of the :class:`~.paths.JointPath` it came from
+    (χ_ss 0 where unbounded, only at stops); arrays (N,) or (N, n).
 
     Attributes:
-        s: grid (N,).
-        chi, chi_s, chi_ss: the path and its s-derivatives (χ_ss 0 where unbounded, only at
-            stops).
-        theta, theta_s, theta_ss: the joint path [rad].
         a, b, c: [N m] coefficients.
     """
 
-    s: np.ndarray
-    chi: np.ndarray
-    chi_s: np.ndarray
-    chi_ss: np.ndarray
-    theta: np.ndarray
-    theta_s: np.ndarray
-    theta_ss: np.ndarray
     a: np.ndarray
     b: np.ndarray
     c: np.ndarray
@@ -352,7 +343,7 @@ def plan_topp(
         InfeasiblePlanError: no law within the limits.
     """
     if solver not in ("toppra", "ipopt"):
-        raise ValueError(f"TOPP solver must be 'toppra' or 'ipopt', got {solver!r}")
+        raise InvalidInputError(f"TOPP solver must be 'toppra' or 'ipopt', got {solver!r}")
     if check:
         check_path(robot, path, n=max(2000, 4 * int(grid)))
     robot.model(model)  # load (compile) it outside the timed solve, and the solver

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..._registry import Registry
+from ...errors import InvalidInputError
 from .attribution import AttributionStudy
 from .base import CHECKPOINT, Block, Study, StudyCheckpointError, StudyRun, run_study
 from .generalisation import GeneralisationStudy
@@ -61,7 +62,7 @@ def make_study(
     try:
         return STUDIES[key](robot, quick=quick, **options)
     except TypeError as exc:
-        raise ValueError(f"study {key!r}: {exc}") from None
+        raise InvalidInputError(f"study {key!r}: {exc}") from None
 
 
 #: Options every study that needs BA widths takes (the others ignore them in run_studies).

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..._io import output_lock
+from ...errors import InvalidInputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
@@ -127,7 +128,7 @@ def wilson_interval(failed: int, n: int, z: float = Z95) -> tuple[float, float]:
     because it stays inside [0, 1] and keeps its coverage at 0 or n failures."""
     k, n = int(failed), int(n)
     if n <= 0 or not 0 <= k <= n:
-        raise ValueError(f"need 0 <= failed <= n and n > 0, got failed={failed!r}, n={n!r}")
+        raise InvalidInputError(f"need 0 <= failed <= n and n > 0, got failed={failed!r}, n={n!r}")
     p = k / n
     centre = p + z * z / (2 * n)
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))

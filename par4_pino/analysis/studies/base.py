@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 from ..._io import atomic_write_text, output_dir, output_lock, to_plain
 from ..._versions import versions
-from ...errors import Par4Error
+from ...errors import InvalidInputError, Par4Error
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
@@ -360,7 +360,7 @@ def block_markdown(kind: str, value: Any, prefix: str = "") -> str:
     if kind == "figure":
         name, caption = value
         return f"![{caption}]({prefix}{Path(name).as_posix()})\n\n*{caption}*\n"
-    raise ValueError(f"unknown block kind {kind!r}")
+    raise InvalidInputError(f"unknown block kind {kind!r}")
 
 
 def section_markdown(blocks: Iterable[Block], title: str | None = None, prefix: str = "") -> str:

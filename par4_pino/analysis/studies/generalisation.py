@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...errors import InvalidInputError
 from ..figures import png_figure
 from ._common import BA_BUDGET, ba_widths, bootstrap_ci
 from .base import BatWidthsStudy, Block, fmt
@@ -59,7 +60,7 @@ def random_cycles(robot, n: int, seed: int, *, max_tries: int = 100) -> list[dic
     while len(out) < n:
         tries += 1
         if tries > max_tries * n:
-            raise ValueError(f"only {len(out)} of {n} random cycles are feasible")
+            raise InvalidInputError(f"only {len(out)} of {n} random cycles are feasible")
         centre = np.array(
             [rng.uniform(-0.08, 0.08), rng.uniform(-0.08, 0.08), rng.uniform(-0.49, -0.41)]
         )
@@ -111,7 +112,7 @@ class GeneralisationStudy(
         super().__init__(robot, **options)
         self.n_cycles = int(cycles) if cycles is not None else (5 if self.quick else 24)
         if self.n_cycles < 1:
-            raise ValueError(f"cycles must be at least 1, got {cycles!r}")
+            raise InvalidInputError(f"cycles must be at least 1, got {cycles!r}")
 
     def config(self) -> dict[str, Any]:
         return {

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...errors import InvalidInputError
 from ..optimisers import METHOD_LABELS, METHODS, OptimiserComparison, write_comparison_figure
 from ._common import BA_BUDGET, ba_widths, bootstrap_ci
 from .base import Block, Study
@@ -98,9 +99,11 @@ class OptimisersStudy(
         self.n_seeds = int(seeds) if seeds is not None else (2 if quick else 10)
         self.budget = int(budget) if budget is not None else (40 if quick else 100)
         if self.n_seeds < 1:
-            raise ValueError(f"seeds must be at least 1, got {seeds!r}")
+            raise InvalidInputError(f"seeds must be at least 1, got {seeds!r}")
         if self.budget < POPULATION or self.budget % POPULATION:
-            raise ValueError(f"budget must be a positive multiple of {POPULATION}, got {budget!r}")
+            raise InvalidInputError(
+                f"budget must be a positive multiple of {POPULATION}, got {budget!r}"
+            )
         self.long = BA_BUDGET[self.quick]
         self.ba_dir = None if ba_dir is None else Path(ba_dir)
 

@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...errors import InvalidInputError
 from ..comparison import CONTROLLER_SET
 from ..figures import png_figure
 from ._common import (
@@ -237,12 +238,12 @@ class RobustnessStudy(
         quick = self.quick
         self.runs = int(runs) if runs is not None else (20 if quick else 200)
         if self.runs < 2:
-            raise ValueError(f"runs must be at least 2, got {runs!r}")
+            raise InvalidInputError(f"runs must be at least 2, got {runs!r}")
         self.chunk = 20 if quick else 50
         self.controllers = list(CONTROLLER_SET) if controllers is None else list(controllers)
         bad = [c for c in self.controllers if c not in CONTROLLER_SET]
         if bad or not self.controllers:
-            raise ValueError(
+            raise InvalidInputError(
                 f"controllers must be a non-empty subset of {', '.join(CONTROLLER_SET)}, got "
                 f"{controllers!r}"
             )
