@@ -1,45 +1,14 @@
 """Runs as files: the TOML run file of ``par4 simulate --config`` and ``par4 optimize --config``.
 
-A run file holds the settings of one run, in the units of the command line::
+A run file holds the settings of one run, in the units of the command line (``robot``,
+``controller``, ``plant``, ``engine``, ``model``, ``widths``, ``duration``, ``[gains]``,
+``[limits]``, ``[trajectory]``, and the optimiser's keys). Every key is optional; an unknown
+key, a value of the wrong type or out of range is a :class:`RunConfigError` naming the key
+and the file. Options given on the command line override the file; the resolved settings are
+written beside the result (:func:`dumps`, a run file again).
 
-    robot = "my_robot.toml"     # relative to the run file (default: the shipped robot)
-    controller = "tffpd"        # simulate only: ctc, tfpd, tffpd
-    plant = "simplified"        # simplified, complete, pinocchio (optimize: not pinocchio)
-    engine = "reference"        # simulate only: reference, compiled
-    model = "simplified"        # model of the feedforward (or an identification.json)
-    widths = "widths.json"      # simulate only: fuzzy widths of TFFPD
-    duration = 0.5              # cycle time T [s]
-    initial_error = 0.2         # theta(0) = theta_d(0) - this [rad]
-    uncertainty = 2.0           # a of eq (50) [N m]
-
-    [gains]                     # simulate only
-    kp = 20000.0                # [N m/rad] (CTC: [1/s^2])
-    kd = 200.0                  # [N m s/rad] (CTC: [1/s])
-
-    [limits]
-    torque = 100.0              # saturation of every joint [N m]
-
-    [trajectory]                # the pick-and-place cycle (PickAndPlaceSpec), SI units
-    start = [-0.1525, 0.0, -0.45]
-    end = [0.1525, 0.0, -0.45]
-    lift = 0.025
-    rotation = 6.283185307179586
-    phi0 = 0.0
-    dt = 1e-4
-
-    # optimize only
-    objective = "max_after"
-    iterations = 50
-    bats = 20
-    seed = 0
-    backend = "batched"
-    workers = 2
-
-Every key is optional; an unknown key, a value of the wrong type or out of range is a
-:class:`RunConfigError` naming the key and the file, like the robot file's errors. Options
-given on the command line override the file. The resolved settings (file, command line and
-defaults together) are what the command reports and writes beside its result
-(:func:`dumps`, a run file again).
+An annotated example with every key: docs/cli.md, §``par4 simulate`` (Module notes:
+``par4_pino.cli.runconfig``).
 """
 
 from __future__ import annotations

@@ -1,42 +1,15 @@
 r"""Pinocchio's own algorithms on CasADi symbols, for any tree model: the tree functions.
 
-The PyPI ``pin`` wheel has no ``pinocchio.casadi`` module, but it ships Pinocchio's C++
-headers, ``pinocchio/autodiff/casadi.hpp`` included. A small C++ program shipped with the
-package, ``pinocchio_casadi.cpp``, runs the templated algorithms on ``casadi::SX`` and saves
-the resulting CasADi Functions:
+A small C++ program shipped with the package (``pinocchio_casadi.cpp``, on the headers of the
+``pin`` wheel) runs Pinocchio's templated algorithms on ``casadi::SX`` and saves them as
+CasADi Functions: ``tree_mass_matrix``, ``tree_bias``, ``tree_gravity``, ``tree_rnea``,
+``tree_frames``, ``tree_regressor``, ``tree_energy``. :func:`generator` compiles the program
+once (cached, ~2 minutes); :func:`tree_functions` runs it on a serialised model (cached by
+its bytes: a new robot needs no new C++ build). Without a compiler or the headers both raise
+:class:`~par4_pino.codegen.ToolchainUnavailableError`.
 
-==================== ================== ===============================================
-Function             inputs             outputs
-==================== ================== ===============================================
-``tree_mass_matrix`` q (nq)             M (nv×nv, both triangles; ``crba``)
-``tree_bias``        q, v (nv)          b = C(q, v)v + g(q) (nv; ``nonLinearEffects``)
-``tree_gravity``     q                  g (nv; ``computeGeneralizedGravity``)
-``tree_rnea``        q, v, a (nv)       τ = M a + b (nv; ``rnea``)
-``tree_frames``      q, v               p (3×k world positions of the k frames), J (3k×nv
-                                        linear ``LOCAL_WORLD_ALIGNED`` Jacobians,
-                                        frame-major rows), γ (3×k classical linear
-                                        accelerations at a = 0: the drift J̇v)
-``tree_regressor``   q, v, a            Y (nv×10(njoints−1); τ = Y π,
-                                        ``computeJointTorqueRegressor``)
-``tree_energy``      q, v               T, V (kinetic and potential energy [J])
-==================== ================== ===============================================
-
-They are SX Functions: called on SX symbols they inline into larger expressions (see
-:mod:`par4_pino.complete.reduction`).
-
-Two cached steps (both in the compiled-artefact cache of :mod:`par4_pino.codegen`):
-
-1. :func:`generator` compiles the program once per (source, Pinocchio and CasADi versions,
-   compiler, flags, include and library directories): ~2 minutes and ~4.4 GB on 2 cores, with
-   progress shown on stderr. The include and library directories are found from the
-   installed wheels (the cmeel prefix holding Pinocchio, the casadi package directory).
-2. :func:`tree_functions` runs it on a model serialised by ``Model.saveToBinary`` (a merged
-   helical joint or any other code-made edit included) and loads the Functions; keyed by
-   the model's bytes, the frames and the program. A new robot needs no new C++ build.
-
-Without a C++ compiler or without the headers, both raise
-:class:`~par4_pino.codegen.ToolchainUnavailableError`; callers with a numeric path take it
-(``Robot.model`` falls back to :class:`par4_pino.complete.exact.NumericModel`).
+The functions' ports and the caching: docs/theory.md, §The exact model (Module notes:
+``par4_pino.complete.generator``).
 """
 
 from __future__ import annotations

@@ -1,63 +1,16 @@
 r"""The robot as a MuJoCo model (MJCF), converted from the generated URDF.
 
-MuJoCo is the engine a user would pick instead of Pinocchio; this module writes the same
-closed chain for it. The MJCF is derived from :func:`~par4_pino.complete.urdf.generate_urdf`
-(the complete variant) by a small converter, so the bodies, their frames, masses, centres of
-mass, inertias and visual shapes are those of the URDF by construction:
+The MJCF is derived from :func:`~par4_pino.complete.urdf.generate_urdf` (the complete variant),
+so its bodies, frames, masses and inertias are the URDF's by construction: the eight loop
+closures are ``<connect>`` equalities, the screw a joint equality (the URDF's ``<mimic>``),
+the actuators ``<motor>`` elements limited to the peak torque, the reflected rotor inertia
+each joint's ``armature``; a keyframe ``home`` is assembled. Options are chosen for accuracy
+(RK4 at 1e-4 s, Newton solver, nearly hard equalities). :func:`mujoco_state` and
+:func:`mujoco_theta` convert states. The writer needs no MuJoCo; :mod:`mujoco` loads the file.
 
-* every link with mass becomes a body (its ``<inertial>`` copied: ``pos``, ``mass``,
-  ``diaginertia``, orientation); the massless links that only stand between two joints
-  (``rod{i}_{s}_cross`` of the universal joints, ``helix_nut`` of the screw) are merged into
-  the body below them, whose body then carries both joints in order (MuJoCo applies the joints
-  of one body in sequence, exactly as the URDF chain does, and rejects massless moving
-  bodies);
-* massless leaf links on fixed joints (``B1``, ``rod1_plus_end``, ``C1_plus``, ...) become
-  sites of the same names; a fixed link with children or visuals (``A{i}``) becomes a body
-  without joint (welded to its parent);
-* the free-flyer ``platform_free`` becomes the ``<freejoint>`` of ``lower_platform``;
-* the eight loop closures are ``<connect site1="rod{i}_{s}_end" site2="C{i}_{s}"/>`` equality
-  constraints (3-D points, like the Pinocchio model's), the screw is a joint equality
-  ``helix_lift = −(h/2π) · helix`` (``polycoef``, the URDF's ``<mimic>``);
-* the four actuators are ``<motor>`` elements on ``theta1`` … ``theta4`` (control = torque
-  [N m]) limited to the peak torque of ``params.actuators``: ``ctrlrange`` clips the command
-  and ``forcerange`` the force, both ±``peak_torque`` (MuJoCo has no speed-dependent limit;
-  the torque-speed envelope is the planner's, not the MJCF's); the reflected rotor inertia
-  N² J_r is each ``theta{i}`` joint's ``armature`` (the URDF's ``rotor{i}`` links are left
-  out, MuJoCo adds the armature to the joint's diagonal of M); a payload is the URDF's
-  ``payload`` link, a body welded to the shaft; contacts are disabled (the geoms are visual only,
-  ``inertiafromgeom="false"``);
-* a keyframe ``home`` holds an assembled configuration (loops closed), so a user's
-  ``mj_resetDataKeyframe(model, data, 0)`` starts consistent.
-
-Options, chosen for accuracy rather than speed (MuJoCo's defaults are tuned for contact-rich
-robotics at a 2 ms step; here the closures must hold to micrometres):
-
-* ``timestep = 1e-4`` s, the paper's control sample, and ``integrator = "RK4"``: there is no
-  contact or damping to need an implicit scheme, and fourth order keeps the free dynamics far
-  more accurate than the semi-implicit Euler default;
-* ``solver = "Newton"``, ``tolerance = 1e-12``, ``iterations = 100``, ``jacobian = "dense"``:
-  the 25 equality rows are solved to round-off at every step (the chain is small);
-* equality ``solref = "-1e8 -2e4"`` (negative: direct stiffness [1/s²] and damping [1/s],
-  critically damped, time constant 0.1 ms) and ``solimp = "0.99999 0.99999 0.001 0.5 2"``:
-  MuJoCo's constraints are soft by design; an impedance of 1 − 1e-5 makes the equality
-  nearly hard and the reference acceleration pulls a drift back within a few steps.
-
-Measured against :class:`~par4_pino.complete.plant.CompletePlant`
-(``tests/complete/test_mujoco.py``, ``benchmarks/bench_mujoco.py``): from one assembled state
-at mid-cycle, under the same
-feedforward torques held for 1e-4 s each, θ(t) of MuJoCo stays within 8e-9 rad of the plant's
-over 0.1 s, the loops closed to 2e-8 m; a step costs 55 µs against the plant's 43 µs (RK4
-solves the constraints four times). With semi-implicit Euler the stiff equalities diverge
-within 5 ms; with MuJoCo's default equality softness (``solref = "0.02 1"``, ``solimp =
-"0.9 0.95 ..."``) θ misses by 1.3e-2 rad.
-
-Converting states: :func:`mujoco_state` maps a Pinocchio :class:`~par4_pino.complete.model.
-Assembly` (tree q, v) to MuJoCo's ``qpos``/``qvel`` (quaternion order (w, x, y, z); the
-free joint's linear velocity in the world frame, its angular velocity in the body frame;
-Pinocchio's free-flyer velocity is all in the body frame), and :func:`mujoco_theta` reads
-the actuated angles back.
-
-The writer needs no MuJoCo; :mod:`mujoco` (the ``mujoco-core`` distribution) loads the file.
+The conversion rules, the options and their measured agreement with
+:class:`~par4_pino.complete.plant.CompletePlant`: docs/theory.md, §The complete model
+(Module notes: ``par4_pino.complete.mjcf``).
 """
 
 from __future__ import annotations

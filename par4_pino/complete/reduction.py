@@ -1,37 +1,16 @@
 r"""A closed chain in actuated coordinates, from the tree functions: symbolic and exact.
 
-A tree model (nq, nv) is closed by k 3-D point constraints p_{1,c}(q) = p_{2,c}(q), and m of
-its velocity coordinates are actuated (θ̇). With the tree functions of
-:mod:`par4_pino.complete.generator` (world-aligned frame Jacobians J and drifts γ):
+A tree model closed by k 3-D point constraints (Jacobian K, drift γ; K v = 0, K a + γ = 0),
+m of its velocity coordinates actuated. With K = [K_a K_p], v = S θ̇ and a = S θ̈ + s, and
+the closure forces drop out (K S = 0):
 
 .. math::
-    K(q) = \begin{bmatrix}\vdots\\ J_{1,c} - J_{2,c}\\ \vdots\end{bmatrix}\ (3k×nv),\qquad
-    γ(q, v) = \begin{bmatrix}\vdots\\ γ_{1,c} - γ_{2,c}\\ \vdots\end{bmatrix},\qquad
-    K v = 0,\quad K a + γ = 0.
+    τ = S^T \mathrm{rnea}(q, v, S\ddotθ + s),\qquad M_{red} = S^T M S.
 
-Splitting K = [K_a K_p] into actuated and passive columns (P reorders them to tree order):
-
-.. math::
-    S = P\begin{bmatrix} I_m \\ -K_p^{-1} K_a\end{bmatrix},\quad v = S\dotθ,\qquad
-    s = P\begin{bmatrix} 0 \\ -K_p^{-1} γ(q, v)\end{bmatrix},\quad a = S\ddotθ + s.
-
-Every admissible (v, a) has this form, and KS = 0, so the closure forces Kᵀλ drop out of
-Sᵀ(M a + b − Kᵀλ) = Sᵀ τ_tree = τ (the actuators act on the actuated coordinates, and S's
-actuated rows are I):
-
-.. math::
-    M_{red} = S^T M S,\quad h_{red} = S^T \mathrm{rnea}(q, v, s),\quad G_{red} = S^T g(q),
-    \qquad τ = M_{red}\ddotθ + h_{red} = S^T \mathrm{rnea}(q, v, S\ddotθ + s),\qquad
-    \ddotθ = M_{red}^{-1}(τ - h_{red}).
-
-No approximation is made: at a closed configuration these are the closed chain's dynamics
-(the same as ``constraintDynamics`` with the closures exact). World-aligned rows p₁ − p₂ have
-the null space of Pinocchio's LOCAL rows R₁ᵀ(p₁ − p₂) at a closed configuration.
-
-Cost. K_p is block sparse: a passive coordinate that moves one closure point only (a rod's
-universal joint) is eliminated inside that closure's 3 rows (:class:`PassiveSolver`), leaving
-a small dense system on the coordinates shared between closures (a free-flyer, a shaft): for
-the four-limb robot 8×8 instead of 24×24, 6.5k instead of 25k instructions for τ.
+No approximation is made. :class:`PassiveSolver` eliminates the passive coordinates
+closure by closure (8×8 instead of 24×24 for this robot). The derivation and the cost:
+docs/theory.md, §The reduction to actuated coordinates (Module notes:
+``par4_pino.complete.reduction``).
 """
 
 from __future__ import annotations

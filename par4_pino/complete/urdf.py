@@ -1,57 +1,17 @@
 r"""URDF of the robot as an open-chain tree, generated from the parameters.
 
 The closed chain is cut at the platform end of every parallelogram rod; the eight cuts are
-closed again by 3-D point constraints, listed in a sidecar (``*.closures.json``, in the
-spirit of Gepetto's example-parallel-robots) together with the actuated joints.
+closed again by 3-D point constraints, listed in a sidecar (``*.closures.json``) with the
+actuated joints. Each rod hangs from its arm by a universal joint (two revolutes); the screw
+(eq 6) is a revolute ``helix`` and a prismatic ``helix_lift`` that mimics it with multiplier
+−h/2π. Two variants share every name and frame: complete (solid bodies) and ``lumped`` (the
+simplified model's masses, Fig. 3, eq 16). A payload and rotor inertias are written only
+when non-zero.
 
-Tree (joint names in ``code``; limb ``i`` = 1..4, rod side ``s`` = ``plus``/``minus``)::
-
-    base ─┬─ A{i}_mount (fixed, at A_i, rpy = (0, β_i, α_i) so that R = R_z(α_i) R_y(β_i) = R_i)
-          │   └─ theta{i}  revolute about z = u_i             → arm{i}   (x along the arm)
-          │       ├─ fixed → B{i} (b, 0, 0), B{i}_s (b, 0, ±w/2)
-          │       └─ rod{i}_s_u1 revolute about z (= u_i)     → rod{i}_s_cross (massless)
-          │           └─ rod{i}_s_u2 revolute about y          → rod{i}_s   (x along the rod)
-          │               └─ fixed → rod{i}_s_end (l, 0, 0)
-          └─ platform_free  floating                          → lower_platform
-              ├─ fixed → lower_centre, C{i}, C{i}_s          (limbs on the lower sub-platform)
-              └─ phi  revolute about z                         → shaft (end-effector, angle φ)
-                  ├─ fixed → end_effector
-                  └─ helix  revolute about z, at (0, 0, Δz0)   → helix_nut (massless)
-                      └─ helix_lift  prismatic along z, mimic helix × (−h/2π) → upper_platform
-                          └─ fixed → upper_centre, C{i}, C{i}_s   (limbs on the upper one)
-
-With a payload (``params.payload``) a link ``payload`` hangs on a fixed joint at the shaft's
-tip (0, 0, −shaft_length); with rotor inertias (``params.actuators``) a massless link
-``rotor{i}`` sits on a fixed joint at the origin of each ``arm{i}`` with I_zz = N² J_r about
-the joint axis. Both are written only when non-zero, so the files of a robot without them are
-unchanged; Pinocchio's parser merges them into the shaft and the arms.
-
-Each rod hangs from its arm by a universal joint written as two revolutes (u1 about u_i, the
-parallelogram's hinge direction; u2 about the rotated y), so a rod cannot spin about its own
-axis and the loops close with 3-D points at ``rod{i}_s_end`` ≡ ``C{i}_s`` (C_i ± (w/2) u_i).
-
-URDF has no helical joint. The screw is written exactly with standard elements: a revolute
-``helix`` (angle ψ of the upper sub-platform relative to the shaft) and a prismatic
-``helix_lift`` that mimics it with multiplier −h/2π, so that with ψ = −φ (upper sub-platform
-not rotating) z_up − z_low = Δz0 + (h/2π) φ, the paper's eq (6). Tools that honour
-``<mimic>`` get the right kinematics; :mod:`par4_pino.complete.model` merges the pair into one
-Pinocchio ``JointModelHZ`` of pitch −h/2π (Pinocchio's constraint dynamics refuses mimics).
-
-Two variants share every name and frame:
-
-* complete: rods and inner arm are uniform solid cylinders, sub-platforms thin discs, the shaft
-  a solid cylinder whose radius gives the shaft's I_zz;
-* ``lumped``: the simplified model's assumptions in full (paper Fig. 3, eq 16): each rod has
-  inertia m_l l²/4 transverse and 0 axial about its centre (two point masses m_l/2 at its
-  ends), the inner arm is a thin rod (m_b b²/3 about its actuated axis), the shaft has no
-  inertia.
-
-The generated files of the default robot are committed twice in a source checkout: in
-``urdf/`` at the repository's top (:data:`TOP_URDF_DIR`, where the design card draws them)
-and in ``par4_pino/urdf/`` (package data, so a wheel carries them: :data:`URDF_DIR`);
-``par4 urdf OUTDIR`` writes them for any robot. In a source checkout,
-``python -m par4_pino.complete.urdf`` regenerates both copies (``--check`` compares); from an
-installed package it needs ``--out DIR``, it never writes into the installation.
+The default robot's files are committed in ``urdf/`` (:data:`TOP_URDF_DIR`) and as package
+data (:data:`URDF_DIR`); ``python -m par4_pino.complete.urdf [--check]`` regenerates them.
+The tree, the joints and the variants: docs/theory.md, §The complete model (Module notes:
+``par4_pino.complete.urdf``).
 """
 
 from __future__ import annotations

@@ -1,44 +1,15 @@
 """Fuzzy inference of the PD gains (§IV-B: eqs 33-40, Table II; widths of eq 47).
 
 Each joint i gets adjustable gains (Δk_pi, Δk_di) of eqs 33-34 from a two-input fuzzy
-controller fed with the tracking error e_i [rad] and its derivative ė_i [rad/s] (eq 27).
-The maths is written once, in :func:`fuzzy_gains`, against a small namespace of array
-primitives (:class:`Ops`), and runs either on numpy arrays of any shape (elementwise, one
-call for a batch of samples × joints) or on CasADi ``SX``/``MX`` scalars, symbolic in the
-inputs *and* in the 21 widths (so a compiled simulation can take the widths as a parameter).
+controller fed with e_i [rad] and ė_i [rad/s] (eq 27): input scaling, fuzzification by seven
+triangles whose 21 widths are the gaps between vertices (eqs 35-37, 47), min rules (Table II,
+eq 38), weighted-average defuzzification (eqs 39-40), a linear output map clipped to the
+ranges of §V. The maths is written once, in :func:`fuzzy_gains`, against :class:`Ops`: it
+runs on numpy arrays of any shape or on CasADi symbols (symbolic in the widths too).
 
-Pipeline and the decisions taken where the paper is silent:
-
-1. **Input scaling** (open in the paper): ẽ = s_e·e, ė̃ = s_ė·ė. Defaults s_e = 1.5 rad⁻¹
-   (the initial error 0.2 rad of §V lands on the outer vertex 0.3) and s_ė = 0.015 s/rad
-   (20 rad/s lands on 0.3).
-2. **Fuzzification** (eq 37, eqs 35-36): seven terms NB..PB per input. The widths vector L
-   (eq 47; 0-based here, L[0] is the paper's L(i,1)) holds the *gaps between adjacent
-   vertices*, ordered NB→PB; Z sits at 0, so for e
-   q = [-(L[0]+L[1]+L[2]), -(L[1]+L[2]), -L[2], 0, L[3], L[3]+L[4], L[3]+L[4]+L[5]]
-   (L[6:12] likewise for ė). Every
-   triangle runs from its left neighbour's vertex to its right neighbour's (eq 37 with the
-   sign typo of its first case fixed is the special case of equal gaps), so the
-   memberships are a partition of unity; the end terms are shoulders (membership 1 beyond
-   the outer vertex). This saturates the inputs to the universe [q_NB, q_PB]: an input
-   beyond it gives the same output as the outer vertex, and some rule always fires.
-3. **Rules** (Table II, eq 38): :data:`KP_RULES` and :data:`KD_RULES`, firing strength
-   w = min(μ_A(ẽ), μ_B(ė̃)).
-4. **Defuzzification** (eqs 39-40): weighted average of the centres of the rules' output
-   terms, y = Σ w h / Σ w. Only the centres of the output sets matter: C = {Z..PB} at
-   [0, L[12], L[12]+L[13], L[12]+L[13]+L[14]], D = {NB..PB} from L[15:21] like the inputs.
-   Σ w ≥ 1/2 always (two adjacent terms at most per input, one of them ≥ 1/2), so the
-   division is safe without a guard.
-5. **Output mapping** (open in the paper): linear through zero, Δk_p = (k_p range / 0.3)·y_p,
-   Δk_d = (k_d range / 0.3)·y_d (0.3 is the *default* outer vertex, so "Z" always means
-   no change and optimised widths move the centres), clipped to ±range, ranges
-   Δk_p ∈ [-4000, 4000], Δk_d ∈ [-40, 40] (§V). Table II has no negative Δk_p term, so
-   Δk_p ≥ 0 always.
-
-Widths must be finite and > 0; numeric widths are checked (:class:`~par4_pino.errors.
-ParameterError` naming the index), symbolic ones cannot be: whoever optimises them
-(the bat algorithm's search box) must keep them positive, or the CasADi expression
-divides by zero.
+Numeric widths must be finite and > 0 (:class:`~par4_pino.errors.ParameterError`); symbolic
+ones cannot be checked. The pipeline and the choices where the paper is silent:
+docs/theory.md, §Eqs (33)–(40) (Module notes: ``par4_pino.control.fuzzy_inference``).
 """
 
 from __future__ import annotations

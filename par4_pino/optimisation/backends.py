@@ -1,41 +1,14 @@
 """Evaluation backends: where a population of candidate vectors is evaluated.
 
-An *objective* is a picklable callable (a module-level class instance) that evaluates a
-whole population in one call::
+An objective is a picklable callable, ``objective(X (P, d)) -> (P,)``, smaller is better; it
+must be deterministic and batch-invariant, so every backend gives bit-identical results, and
+may provide ``fingerprint()`` for the checkpoints. Backends (:class:`Backend`, made by
+:func:`make_backend`): ``serial``, ``batched``, ``process`` and ``dask``. A bad argument is
+an :class:`OptimisationInputError`, a missing optional package a
+:class:`MissingDependencyError`, an unreachable Dask scheduler a :class:`SchedulerError`.
 
-    objective(X: np.ndarray  # (P, d) float64
-              ) -> np.ndarray  # (P,) float64, smaller is better
-
-Two contracts make every backend give bit-identical results for the same seed:
-
-* **Determinism** — the objective draws no random numbers of its own (the optimiser owns the
-  only RNG and never sends one to a worker).
-* **Batch invariance** — the value of a row depends on that row only, never on which other
-  rows share the call. Row-wise numpy reductions (``np.sum(..., axis=1)``) satisfy it;
-  a BLAS product across the batch may not.
-
-An objective may provide ``fingerprint() -> str`` naming everything that changes its values;
-the checkpoints use it to refuse a resume against a different objective.
-
-Backends (one interface, :class:`Backend`; make them with :func:`make_backend`):
-
-========== =============================================================================
-``serial``  each row in its own objective call, in-process, via an inline executor
-``batched`` the whole population in one objective call, in-process (no copies, no IPC)
-``process`` :class:`concurrent.futures.ProcessPoolExecutor`; the population is split into
-            ``workers`` contiguous chunks, one task per chunk (bats travel in groups)
-``dask``    ``dask.distributed.Client(scheduler).get_executor()``, same chunking; without a
-            scheduler address a ``LocalCluster(processes=True, threads_per_worker=1)``
-========== =============================================================================
-
-Errors: a bad argument (to :func:`make_backend`, the optimisers or the baselines) raises
-:class:`OptimisationInputError`; a missing optional package raises
-:class:`MissingDependencyError` naming the extra to install; a Dask scheduler that cannot be
-reached, does not complete its handshake within :func:`dask_connect_timeout` or does not speak
-Dask raises :class:`SchedulerError`. All are :class:`~par4_pino.errors.Par4Error` (one line
-from the CLI) and also the builtin a caller would catch (``ValueError``, ``ImportError``,
-``ConnectionError``). A local cluster's workers ignore SIGINT, so a Ctrl-C interrupts the
-calling process, which closes them quietly.
+The contracts, the backends and their errors: docs/paper-notes.md, §Bat algorithm
+(Module notes: ``par4_pino.optimisation.backends``).
 """
 
 from __future__ import annotations

@@ -1,66 +1,15 @@
 """The bat algorithm (BA) of §IV-C, eqs (41)-(46) and Fig. 11, vectorised over the population.
 
-One iteration ``n = 1, 2, …`` for all bats ``i`` at once (``x_*``/``g_*``: best so far):
+One iteration for all bats at once: frequency (41), velocity (42), global move (43), local
+walk around the best (44), acceptance with loudness and pulse-rate updates (45, 46). One
+evaluation per bat per iteration, in one backend call: a budget of
+``n_bats * (n_iterations + 1)`` evaluations. Only the optimiser draws random numbers, so every
+backend gives bit-identical results and a resumed run equals an uninterrupted one. NaN from
+the objective counts as ``+inf``.
 
-.. math::
-
-    f_i &= f_{min} + (f_{max} - f_{min})\\,\\beta_i                         && (41)\\\\
-    v_i &\\leftarrow v_i + (x_i - x_*)\\,f_i                               && (42)\\\\
-    c_i &= x_i - v_i                                                     && (43)\\\\
-    c_i &= x_* + \\varepsilon_i\\,\\bar A\\,s\\,(u - l)
-          \\quad\\text{if } \\rho_i > r_i                                  && (44)\\\\
-    \\text{accept } c_i &\\text{ if } \\lambda_i < A_i \\text{ and } g(c_i) < g_{ref,i}:\\;
-          x_i \\leftarrow c_i,\\; A_i \\leftarrow \\alpha A_i,\\;
-          r_i \\leftarrow r_i^0 (1 - e^{-\\gamma n})                       && (45, 46)
-
-starting from ``A_i = A^0`` and ``r_i = r_i^0 (1 - e^0) = 0`` ((46) at ``n = 0``), so the
-loudness only decreases and the pulse rate only increases, towards ``r_i^0``.
-
-with ``β_i, ρ_i, λ_i ~ U[0, 1)``, ``ε_i ~ U[-1, 1)^d`` (per coordinate), ``Ā`` the mean
-loudness before the iteration, ``s = local_scale`` and ``(u - l)`` the box widths. Then
-``x_*, g_*`` take the best candidate of the iteration if it beats ``g_*`` (greedy: the best
-ever evaluated point). Choices (also in ``BatResult.settings`` and docs/paper-notes.md):
-
-* **(42) uses the previous position** ``x_i^{n-1}``: the paper prints ``x_i^n``, which is the
-  quantity being computed; Yang's reference code uses the current (previous-step) solution.
-* **(43) keeps the paper's minus sign.** With ``e = x - x_*`` and ``v`` from (42), a first
-  step from rest is ``c - x_* = (1 - f) e``: towards the best for ``f`` in (0, 2). More
-  generally ``e^n = (2 - f) e^{n-1} - e^{n-2}``, whose roots have modulus 1 for ``f`` in
-  [0, 4] — an undamped oscillation around ``x_*``. Yang's ``x + v`` with the same (42) gives
-  ``e^n = (2 + f) e^{n-1} - e^{n-2}``: exponential flight *away* from ``x_*``.
-* **(44) is scaled by the box width** ``(u - l)`` times ``local_scale`` (default 0.1): the
-  paper's ``ε A^n`` is in the objective's units, meaningless when coordinates have ranges
-  as different as the paper's membership-function widths. The walk is centred on ``x_*``
-  ("a local solution around the selected best", Fig. 11) and replaces the global move.
-* **Acceptance** compares with the bat's own fitness (``acceptance="own"``, default; Yang's
-  reference implementation and most BA literature) or with the global best
-  (``"global"``, the literal Fig. 11 ``g(e) < g(e_*)``, also Yang's 2010 pseudo-code). The
-  comparison is strict (``<``). Velocities are updated every iteration, positions only on
-  acceptance.
-* **One evaluation per bat per iteration**: (43) and (44) produce one candidate per bat,
-  evaluated for the whole population in one backend call. Fig. 11's two "Run the simulation"
-  boxes are the fitness of the current positions (known from the previous iteration) and of
-  the candidates. Budget: ``n_bats * (n_iterations + 1)`` evaluations.
-* **Synchronous update**: ``x_*`` is updated once per iteration, after the population is
-  evaluated (Yang's code updates it bat by bat, which forbids batching).
-* **Bounds**: every candidate is clipped (``bounds="clip"``, default) or reflected
-  (``"reflect"``) into ``[l, u]`` before evaluation, so no evaluated point violates them;
-  velocities are left as (42) makes them.
-* **Pulse rate**: ``r_i`` starts at ``0``, the value of (46) at ``n = 0``, and each acceptance
-  sets it to ``r_i^0 (1 - e^{-γ n})`` with ``n`` the 1-based iteration in which the bat
-  accepts: it grows towards ``r_i^0`` as Fig. 11 says ("increase r_i and reduce A_i") and as
-  in Yang's BA (``r_i^n → r_i^0`` as ``n → ∞``). Starting at ``r_i^0`` instead would make
-  every acceptance *lower* the rate. A bat with ``r_i = 0`` always takes the local walk (44)
-  (``ρ_i > 0`` almost surely), so the first iteration searches around the initial best, and a
-  bat flies the global move (43) only after it has accepted (with probability ``r_i``).
-  Recorded as ``settings["initial_pulse_rate"] = "eq46_n0 (0)"``, so a checkpoint written
-  with the earlier rule (``r_i = r_i^0`` at start) is refused on resume.
-* **NaN** from the objective (a failed simulation) counts as ``+inf``: never accepted, never
-  best. ``values`` keep the NaN; ``n_nan`` counts them.
-* **RNG**: ``Generator(PCG64(seed))``; initial positions ``l + U[0,1)^{P×d} (u - l)``,
-  velocities 0; then per iteration, in this order, ``β (P,)``, ``ρ (P,)``, ``ε (P, d)``,
-  ``λ (P,)``, all drawn whether used or not. Only the optimiser draws, so every backend gives
-  bit-identical results, and a resumed run equals an uninterrupted one.
+The choices where the paper is open (the sign of (43), the pulse rate's start, the scale of
+(44), acceptance, bounds, the RNG's order) are recorded in ``BatResult.settings`` and
+explained in docs/paper-notes.md, §Bat algorithm (Module notes: ``par4_pino.optimisation.bat``).
 """
 
 from __future__ import annotations

@@ -1,36 +1,15 @@
 r"""Free-path minimum-time optimal control (issue 20, item 4) on the exact closed chain.
 
-The fixed-path planners (:mod:`.topp`) time a given curve; here the curve itself is free
-between pick and place, only the obstacle (:class:`Gate`) and the limits constrain it.
+Here the curve itself is free between pick and place; only the obstacle (:class:`Gate`) and
+the limits constrain it. Per leg, in normalised time on K intervals: the task pose χ and its
+σ-derivatives, and the duration T; the joints follow by the closed-form IK (eq 1 holds at
+every node). Hermite–Simpson collocation of χ'' = u; the exact model's inverse dynamics at
+every node (:mod:`._ocp_model`); torque, speed, torque-speed envelope, workspace and gate
+constraints; objective Σ T. An infeasible problem is one :class:`OcpInfeasibleError` naming
+the limit family and joint that must give.
 
-Decision variables. Per leg (pick → place, and back for a round trip; legs meet at rest,
-so they are independent), in normalised time σ = t/T ∈ [0, 1] on K uniform intervals:
-the task pose X_k = χ(σ_k) (4), X'_k = dχ/dσ, X''_k = d²χ/dσ², and the leg's duration T.
-The joints follow by the closed-form IK, θ = IK(χ) (elbow-out branch): the loop closure
-(eq 1) then holds identically at every node, instead of as 16 equality constraints on a
-(χ, θ) pair, and the gate, the stops and the rotation are bounds on χ itself.
-
-Collocation. The kinematic chain χ'' = u is integrated by Hermite–Simpson with u linear on
-each interval, which is exact for it (χ cubic on each interval):
-
-.. math::
-    X_{k+1} = X_k + Δ X'_k + \tfrac{Δ^2}{6}(2X''_k + X''_{k+1}),\qquad
-    X'_{k+1} = X'_k + \tfrac{Δ}{2}(X''_k + X''_{k+1}),\qquad Δ = 1/K,
-
-linear constraints (T appears only through χ̇ = X'/T, χ̈ = X''/T²). The dynamics enter as
-path constraints: τ_k = ID(χ, θ, θ̇, θ̈) of the exact model at every node
-(:mod:`._ocp_model`, compiled with exact first and second derivatives).
-
-Constraints. |τ_i| ≤ margin·τ_peak,i; |θ̇_i| ≤ margin·ω_max,i; the torque-speed envelope
-±τ_i ± κ_i θ̇_i ≤ κ_i margin·ω_max,i (four linear inequalities in (τ, θ̇)); χ and χ̇ = 0 fixed
-at the stops (the end-effector rotation reached); φ within the working assembly mode's
-range and the IK's reach margin ≥ 0 at every node; the gate's clearance ≥ 0 at every node
-and interval midpoint. Objective: Σ T (minimum time).
-
-Infeasibility. Known culprits are checked first (gravity alone at a stop above the limit;
-a stop or the rotation outside the workspace); if IPOPT still fails, an elastic copy of the
-problem (each limit family relaxed by a slack, the slacks minimised) names the family and
-joint that must give: one :class:`OcpInfeasibleError`, never a solver log.
+The transcription and the constraints: docs/cycle-time.md (Module notes:
+``par4_pino.planning.ocp``).
 """
 
 from __future__ import annotations

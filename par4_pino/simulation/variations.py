@@ -1,47 +1,16 @@
 r"""How the simulated robot departs from the nominal one: payload, friction, rotor inertia,
 encoder, actuator lag (the robustness study's perturbations), as blocks of the closed loop.
 
-A :class:`PlantVariation` changes the **plant** (and what the controller measures of it),
-never the controller's model: the controllers keep their nominal feedforward and online terms,
-so a variation is a model error they have to reject. Written once, the blocks run in both
-engines (numpy in the reference loop, CasADi in the compiled one), and in the compiled engine
-the variation's numbers are an input, so :meth:`~par4_pino.simulation.CompiledLoop.population`
-runs a whole Monte-Carlo sample of variations in one call.
+A :class:`PlantVariation` changes the plant (and what the controller measures of it), never
+the controller's model. The blocks run in both engines; in the compiled one the variation's
+numbers are an input, so :meth:`~par4_pino.simulation.CompiledLoop.population` runs a
+Monte-Carlo sample in one call. Plant: M', (Cθ̇)', G' with a payload and rotor inertias
+(through eq 5's J), friction τ_f = F_c tanh(θ̇/v_s) + F_v θ̇ inside the RK4 step;
+measurement: an encoder of resolution q, optionally differenced velocity; actuator: a
+first-order torque lag. Eq (50)'s uncertainty still acts, at the true state.
 
-**Plant.** The plant's own model (its ``PlantKind.model``: the simplified or the exact
-closed-chain model) with, exactly,
-
-.. math::
-    M' &= M + m_p J_t^T J_t + I_p\, j_φ^T j_φ + \operatorname{diag}(I_r),\\
-    (Cθ̇)' &= Cθ̇ + m_p J_t^T (\dot Jθ̇)_t + I_p\, j_φ^T (\dot Jθ̇)_φ,\qquad
-    G' = G + m_p\, g\, j_z^T,
-
-where χ̇ = Jθ̇ (eq 5), J_t its rows x, y, z, j_z its z row and j_φ its φ row. A payload of mass
-m_p on the end-effector's axis moves with the lower sub-platform's centre (that sub-platform only
-translates, and a point on the φ axis does not move when the shaft turns), so its kinetic
-energy is ½ m_p |J_t θ̇|² and its potential m_p g z; I_p adds to the end-effector's I_zz about
-the φ axis (``platform.shaft_inertia``), ½ I_p φ̇²; I_r = I_m N² is a motor rotor reflected
-at its joint. The tests check M', (Cθ̇)', G' against the complete model rebuilt with the
-payload in ``platform.lower_mass`` and ``platform.shaft_inertia``. The friction torque
-
-.. math::
-    τ_f = F_c \tanh(θ̇ / v_s) + F_v θ̇
-
-(a smooth Coulomb law, width v_s, plus viscous friction, per joint) acts inside the RK4 step:
-M'θ̈ = τ − f − τ_f − (Cθ̇)' − G'.
-
-**Measurement.** An encoder of resolution q reports θ_m = q·round(θ/q); with
-``differenced_velocity`` the velocity is the backward difference of the reported angles over
-one control period, θ̇_m,k = (θ_m,k − θ_m,k−1)/Δt (θ̇_m,0 = 0: the robot starts at rest).
-A velocity quantum is q/Δt: at 2²⁰ counts per joint revolution and Δt = 10⁻⁴ s, 0.06 rad/s,
-which K_d = 200 N m s/rad turns into 12 N m steps.
-
-**Actuator.** A first-order torque lag of time constant T_a, discretised at the control rate:
-τ_a,k = τ_a,k−1 + (1 − e^{−Δt/T_a})(sat(τ_k) − τ_a,k−1), held over the period; τ_a,−1 = 0
-(the drives are enabled at t = 0). T_a = 0 is no lag (τ_a = sat(τ) exactly).
-
-eq (50)'s uncertainty f still acts (set ``SimulationSettings.velocity_uncertainty=False`` to
-drop its −a sin θ̇ term when a friction law replaces it) and is evaluated at the true state.
+The equations and the numbers: docs/results-depend-on.md, §Robustness (Module notes:
+``par4_pino.simulation.variations``).
 """
 
 from __future__ import annotations
