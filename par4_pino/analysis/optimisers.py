@@ -1,29 +1,14 @@
 r"""Does the bat algorithm earn its place? BA against random search, CMA-ES and DE on eq (48).
 
-Every method minimises the same objective (default: :class:`~par4_pino.optimisation.objective.
-WidthsObjective`, eq 48 on the compiled TFFPD closed loop) over the same box (default:
-:func:`~par4_pino.optimisation.objective.default_bounds`) with the same number of evaluations,
-in batches of the same size ``population`` (the paper's 20 bats), on the same backend:
+Every method (``bat``, ``random``, ``cma``, ``de``) minimises the same objective (default:
+:class:`~par4_pino.optimisation.objective.WidthsObjective`, eq 48) over the same box with the
+same number of evaluations (the budget rounded down to a multiple of ``population``), in
+batches of the same size, on the same backend. The closed loop is compiled before the first
+run, and the default widths of Figs 9/10 are the reference. Convergence curves are the best
+value so far per evaluation, summarised over seeds by the median and the min–max band.
 
-======== =============================================================================
-``bat``   :func:`~par4_pino.optimisation.bat_optimize`, ``n_bats = population`` and
-          ``n_iterations = budget / population − 1`` (BA spends ``n_bats·(n_iterations+1)``)
-``random`` :func:`~par4_pino.optimisation.random_search`, uniform in the box
-``cma``   :func:`~par4_pino.optimisation.nevergrad_optimize` with nevergrad's ``"CMA"``
-``de``    :func:`~par4_pino.optimisation.differential_evolution` (scipy), population
-          ``population``, ``budget / population − 1`` generations
-======== =============================================================================
-
-The budget is rounded down to a multiple of ``population`` (so that every method spends
-exactly the same number of evaluations; the requested value is kept in
-:attr:`OptimiserComparison.requested_budget`). Before the first run the objective is
-evaluated once on a full population (not counted), so the one-off cost of building and
-compiling the closed loop is not charged to whichever method runs first. The default widths
-of Figs 9/10 are evaluated once as the reference every method should beat.
-
-Convergence curves are the best value so far after each evaluation, in evaluation order
-(NaN counts as ``+inf``, as in the optimisers); across seeds they are summarised by the
-median and the min–max band.
+The methods' settings: docs/results-depend-on.md, §Optimisers (Module notes:
+``par4_pino.analysis.optimisers``).
 """
 
 from __future__ import annotations

@@ -1,27 +1,14 @@
 """The CLI's machinery: the command registry, the argument parser, the per-run context.
 
-A command module registers its commands at import time::
-
-    from par4_pino.cli._core import Context, command
-
-    def _arguments(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--json", action="store_true", help="machine-readable output")
-
-    @command("hello", _arguments)
-    def hello(args: argparse.Namespace, ctx: Context) -> int:
-        '''Say hello (the first paragraph is the help line of ``par4 --help``).'''
-        ctx.stdout.write(f"hello from {ctx.robot.params.name}\\n")
-        return 0
-
+A command module registers its commands with the :func:`command` decorator at import time
 and is listed in :data:`par4_pino.cli.COMMAND_MODULES`. A command reports a user error by
 raising :class:`UsageError` (exit 2), a :class:`par4_pino.errors.Par4Error` or an
-``OSError`` (exit 1); :func:`par4_pino.cli.main` turns it into one line on stderr.
+``OSError`` (exit 1); :func:`par4_pino.cli.main` turns it into one line on stderr. Exit 0
+means finite numbers: a missing figure is printed by :func:`fmt_num` / :func:`fmt_vec` as
+its ``missing`` text and written as ``null`` (:func:`dump_json`); :class:`FiniteGate` refuses
+a ``nan`` or ``inf`` token.
 
-Exit 0 means finite numbers: a figure that does not exist (a joint that never converged, the
-controller cost of the compiled engine) is printed by :func:`fmt_num` / :func:`fmt_vec` as
-their ``missing`` text (``"n/a"``, ``"not converged"``) and written as ``null`` in JSON
-(:func:`dump_json`); everything else a command prints passes :class:`FiniteGate`, which
-refuses a ``nan`` or ``inf`` token (exit 1, one line) instead of printing it.
+A worked example of a command: docs/contributing.md (Module notes: ``par4_pino.cli._core``).
 """
 
 from __future__ import annotations

@@ -1,34 +1,14 @@
 """Call any :class:`casadi.Function` with numpy arrays, one sample or a batch (time first).
 
-Shape convention, the same for every argument and result. A CasADi port declared ``(r, c)``:
+A port declared ``(1, 1)``, ``(r, 1)`` or ``(r, c)`` takes ``()``, ``(r,)`` or ``(r, c)`` for
+one sample and ``(N,)``, ``(N, r)`` or ``(N, r, c)`` for a batch of N; a call is a batch as
+soon as one argument carries the leading axis, one-sample arguments are broadcast, results
+follow the same convention and never share memory. CasADi is fed through
+:meth:`casadi.Function.buffer`; batches use ``fn.map`` (and a compiled ``block`` kernel for
+the bulk). CasADi's own errors propagate unchanged.
 
-=================  ==============  ==================
-declared shape     one sample      batch of N
-=================  ==============  ==================
-``(1, 1)`` scalar  ``()``          ``(N,)``
-``(r, 1)`` column  ``(r,)``        ``(N, r)``
-``(r, c)`` matrix  ``(r, c)``      ``(N, r, c)``
-=================  ==============  ==================
-
-A call is a batch as soon as one argument carries the extra leading axis; arguments given as
-one sample are then broadcast to all N samples. Every batch argument must have the same N.
-Results follow the same convention (one sample in, one sample out).
-
-Speed: CasADi is fed through :meth:`casadi.Function.buffer`. A one-sample call copies its
-arguments into arrays bound once to a buffer and copies the results out (binding costs
-~2 µs per port, a small copy ~0.3 µs). A batch binds the caller's arrays as memoryviews, so
-C-contiguous float64 column-vector batches are not copied (CasADi is column-major: a
-C-contiguous ``(N, r)`` array *is* the ``(r, N)`` matrix ``fn.map(N)`` expects); matrix
-arguments are transposed into column-major order (one copy), and batched matrix results are
-transposed views of column-major buffers (not C-contiguous). Results never share memory
-with the evaluator or with the results of another call.
-Batches use ``fn.map(count, "serial")``, cached per count; with a ``block`` kernel (``fn``
-mapped over ``block_size`` samples, compiled into the same C library) the bulk of a batch
-runs through ``block.map(N // block_size)`` and only the remainder through
-``fn.map(N % block_size)``, which removes CasADi's per-sample call overhead (~0.12 µs) for
-compiled code.
-
-Errors raised by CasADi during evaluation (e.g. a failed assertion) propagate unchanged.
+The shape table and the copies avoided: docs/conventions.md, §Units and shapes (Module
+notes: ``par4_pino.codegen.evaluator``).
 """
 
 from __future__ import annotations

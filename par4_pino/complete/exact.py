@@ -1,34 +1,16 @@
 r"""The robot's exact closed-chain dynamics in actuated coordinates, as CasADi expressions.
 
-:class:`ExactModel` is the complete (Pinocchio) model of :mod:`par4_pino.complete.model`
-written symbolically: Pinocchio's own RNEA on ``casadi::SX``
-(:mod:`~par4_pino.complete.generator`), composed with the analytic closed configuration
-q(χ, θ) and reduced to the actuated coordinates (:mod:`~par4_pino.complete.reduction`). It has
-the interface of :class:`par4_pino.simplified.SimplifiedModel` — expressions of a known pair
-(χ, θ), χ = FK(θ), and :meth:`ExactModel.functions` with the same names and ports — so that a
-controller, a feedforward or a compiled plant can take either.
+:class:`ExactModel` is the complete model of :mod:`par4_pino.complete.model` written
+symbolically: Pinocchio's RNEA on ``casadi::SX`` (:mod:`~par4_pino.complete.generator`),
+composed with the analytic closed configuration q(χ, θ) and reduced to the actuated
+coordinates (:mod:`~par4_pino.complete.reduction`). It has the interface of
+:class:`par4_pino.simplified.SimplifiedModel`. Two exact velocity maps (``velocity_map``):
+``"assembly"`` (default, the tangent of the analytic assembly, with eq 5) and ``"closures"``
+(the point closures' Jacobians). Without a C++ compiler ``Robot.model("complete")`` is a
+:class:`NumericModel` instead, after one :class:`~par4_pino.codegen.CodegenWarning`.
 
-Velocity map. Two exact ways, chosen by ``velocity_map``:
-
-* ``"assembly"`` (default): the tangent of the analytic assembly. With x = (χ, θ) and
-  χ̇ = Jθ̇ (eq 5), v = V(x)ẋ with V = ∂q/∂x in tangent coordinates, so
-
-  .. math::
-      S = V\begin{bmatrix}J\\ I\end{bmatrix},\qquad
-      s = V\begin{bmatrix}\dot J\dotθ\\ 0\end{bmatrix} + \big(∂_x(V w)\big)\,w\big|_{w=\dot x};
-
-  exact because q(χ(θ), θ) closes every loop identically (the lower sub-platform keeps the
-  identity orientation, so its linear velocity is ṗ and its angular velocity 0);
-* ``"closures"``: S = P[I; −K_p⁻¹K_a] and s from the drift γ of the eight point closures
-  through Pinocchio's frame Jacobians, the generic path any closed chain takes.
-
-Both give the same numbers (tests: ≤ 1e-12); the first costs 2.8k instructions for τ
-(0.73 µs per sample compiled, batched), the second 6.5k (2.2 µs); the numeric model ~190 µs.
-
-``Robot.model("complete")`` compiles :meth:`ExactModel.functions` (numpy entry points, one
-sample or a batch, time first); where no C++ compiler or no Pinocchio headers exist it is a
-:class:`NumericModel` over the numeric :class:`CompleteModel` instead, after one
-:class:`~par4_pino.codegen.CodegenWarning`.
+The velocity maps and their costs: docs/theory.md, §The robot: q(χ, θ) and the tangent of
+the assembly (Module notes: ``par4_pino.complete.exact``).
 """
 
 from __future__ import annotations

@@ -6,30 +6,11 @@ The closed-chain dynamics are solved with Baumgarte stabilisation (Pinocchio
 .. math::
     M a + b = τ + K^T λ,\qquad K a = -γ(q, v) - K_p\,e(q) - K_d\,K v,
 
-and integrated by velocity Verlet with a predicted velocity (the "modified velocity
-Verlet" of Groot & Warren 1997 with λ = 1, needed because a depends on v):
-
-.. math::
-    q_{k+1} = q_k ⊕ (h v_k + \tfrac{h^2}{2} a_k),\quad
-    \tilde v = v_k + h a_k,\quad
-    a_{k+1} = f(q_{k+1}, \tilde v, τ),\quad
-    v_{k+1} = v_k + \tfrac{h}{2}(a_k + a_{k+1}),
-
-⊕ being Pinocchio's ``integrate`` (exact on the free-flyer's SE(3)). It is second order and
-needs one dynamics solve per substep (a_{k+1} is reused as the next a_k; its O(h²) velocity
-mismatch keeps the method second order). When the held torque changes between calls the
-stored a_k is corrected exactly by the affine response Δa = (∂a/∂τ)Δτ from the factorised
-KKT system (~3 µs) instead of a second solve.
-
-Measured on the default robot, gravity off, zero torque, θ̇ ~ 6 rad/s, 0.2 s (probe and
-``tests/complete/test_complete_model.py``): relative energy error 7e-9 at h = 1e-4 s and 1.7e-9 at
-5e-5 s (second order), loop drift ≤ 2e-9 m; semi-implicit Euler at the same cost gave 9e-5
-and 4e-6 m (first order, the position step ignores the constraint manifold's curvature).
-
-The torques are held over a call of :meth:`CompletePlant.step` (zero-order hold: the
-controller samples every ``dt``, e.g. 1e-4 s). The loop drift max_k ‖p₂ − p₁‖ is read from the
-constraint data after every solve, i.e. at every new state, and a :class:`DriftError` is
-raised above ``drift_tol``.
+and integrated by a second-order velocity Verlet with a predicted velocity (Groot & Warren
+1997), one dynamics solve per substep, the torque held over a call of
+:meth:`CompletePlant.step` (zero-order hold). A loop drift above ``drift_tol`` raises
+:class:`DriftError`. The integrator, its measured accuracy and the torque-change correction:
+docs/theory.md, §The complete model (Module notes: ``par4_pino.complete.plant``).
 """
 
 from __future__ import annotations

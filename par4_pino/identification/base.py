@@ -1,28 +1,16 @@
 r"""Base parameters: the identifiable combinations of π, by QR with column pivoting.
 
-The closed chain's regressor Y (n × p) has dependent columns: bodies that never move a
-joint torque (the sub-platforms' rotational inertia: they only translate), parameters that
-act only in fixed combinations (a parallelogram's two rods move alike; a rod's mass and
-first moment move with the arm's end), and zero columns. Stack Y over random states
-(W, nN × p), scale every column to unit norm (D = diag‖W_j‖) and factor with column
-pivoting, W D⁻¹ P = Q R. The rank r is the number of |R_kk| above ``tol``·|R_00| (the gap
-is ~10⁻² against ~10⁻¹⁵ for this robot). Which r columns to keep is then fixed without
-pivoting, so that it does not depend on the random sample: going through π in a fixed order
-(the arms, then the sub-platforms and the shaft, then the rods; each in tree order:
-:meth:`InertialParameters.priority`), a column is kept when it is not a combination of the
-earlier ones (|R_kk| of the unpivoted QR is its distance from their span). The arms and
-platforms then absorb the rods, as in the classical grouping rules: an arm's m x and Izz
-take its rods' masses, a sub-platform's mass the inertia its rods have about their hinges
-(I_zz / l², a point mass at the rods' far ends).
-With W = [W₁ W₂] (kept, dependent columns),
+The closed chain's regressor Y stacked over random states (W) has dependent columns. The rank
+comes from a pivoted QR of W with unit columns; which columns to keep is then fixed in a set
+order (:meth:`InertialParameters.priority`: arms, platforms and shaft, then rods), so that it
+does not depend on the sample. With W = [W₁ W₂] (kept, dependent columns),
 
 .. math::
     W_2 = W_1 K,\qquad τ = Y π = Y_1 β,\qquad β = π_1 + K π_2.
 
-Each base parameter β_k is its independent parameter plus the dependent ones it absorbs;
-its name is that sum, e.g. ``rod1_minus.mx + rod1_plus.mx + 0.55 upper_platform.m + …``.
-Dependent parameters with a zero column of K act on no torque at all: they are not
-identifiable, in any combination.
+Each β_k is named by the sum it stands for; parameters with a zero column of K are not
+identifiable. The grouping and the rank: docs/theory.md, §Base parameters (Module notes:
+``par4_pino.identification.base``).
 """
 
 from __future__ import annotations

@@ -1,30 +1,14 @@
 r"""Physical consistency of identified base parameters.
 
-A body's ten parameters are physically consistent (a non-negative mass density realises
-them) exactly when its 4×4 pseudo-inertia J = [[Σ, h], [hᵀ, m]] is positive semidefinite
-(Wensing, Kim, Slotine 2017; :func:`~par4_pino.identification.parameters.pseudo_inertia`).
-The base parameters β = E π are combinations: β̂ is consistent if *some* consistent π maps
-to it. Two checks:
+A body's ten parameters are consistent exactly when its pseudo-inertia J is positive
+semidefinite (Wensing, Kim, Slotine 2017); β̂ = E π̂ is consistent if some consistent π maps
+to it. Two checks: a necessary one (base parameters that are positive combinations of masses
+and diagonal inertias must be positive, against their σ) and a sufficient one, the nearest
+consistent π in the fit's information metric through a log-Cholesky factor of every J
+(Rucker and Wensing 2022), judged by a χ² test at 99.9 %.
 
-* necessary: a base parameter that is a positive combination of masses and diagonal
-  inertias only (``rod1_minus.Ixx + rod1_plus.Ixx``, ``shaft.Izz``, a sub-platform's mass
-  with its rods' hinge inertias) must be positive; each is tested against its σ (reported:
-  a significantly negative one says which combination the data contradict);
-* sufficient (a constrained fit): the consistent π nearest to β̂ in the metric of the fit's
-  information A = σ⁻² W̃ᵀW̃,
-
-  .. math::
-      \min_{u}\ \big(Eπ(u) - \hatβ\big)^T A \big(Eπ(u) - \hatβ\big)
-      + λ\,\big\|(π(u) - π_0)/s\big\|^2,\qquad J_b(u) = U_b U_b^T,
-
-  over every body's pseudo-inertia written through an upper-triangular factor U_b with an
-  exponential diagonal (the log-Cholesky parametrisation of Rucker and Wensing 2022: every
-  u is consistent, every consistent PD J has one u). π₀ is the robot's parameter file, the
-  tiny λ picks, among the consistent π that fit equally, the one nearest to it (the
-  unidentifiable parameters stay there). β̂ is consistent (within the noise) when the
-  minimum χ² is below the 99.9 % quantile of χ²_r: a consistent π then lies inside the
-  confidence ellipsoid of the fit. This joint test is the verdict. Its E π is the
-  constrained estimate.
+The constrained fit and the test: docs/theory.md, §Base parameters (Module notes:
+``par4_pino.identification.consistency``).
 """
 
 from __future__ import annotations

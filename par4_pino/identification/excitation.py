@@ -1,30 +1,14 @@
 r"""An exciting trajectory: a periodic Fourier joint motion optimised for cond(Y_base).
 
-Every joint follows a finite Fourier series of base frequency ω = 2π/T (Swevers, Ganseman,
-Tükel, De Schutter, Van Brussel 1997), written to start at θ₀ at rest:
+Every joint follows a finite Fourier series of base frequency ω = 2π/T (Swevers et al.
+1997) that starts at θ₀ at rest; its free coefficients are chosen by SLSQP to minimise the
+condition number of the base regressor (columns scaled to unit norm) over a grid of the
+period, within reach, singularity, torque and speed limits checked with the package's own
+kinematics and the complete model. :func:`check_excitation` checks the result again on the
+sample time's grid, shrinking the amplitudes where it fails.
 
-.. math::
-    θ_i(t) = θ_{0,i} + \sum_{k=1}^{H} a_{ik}\sin(kωt) + b_{ik}\big(\cos(kωt) - 1\big),
-    \qquad a_{i1} = -\sum_{k\ge2} k\,a_{ik},\quad b_{i1} = -\sum_{k\ge2} k^2 b_{ik},
-
-so θ̇(0) = θ̈(0) = 0 and the motion is periodic with every derivative: measured over whole
-periods it holds no frequency above H/T (the cut-off of the data filter is chosen above it).
-The free coefficients a_{ik}, b_{ik} (k ≥ 2) are chosen by SLSQP to minimise the condition
-number of the base regressor stacked over a grid of the period, its columns scaled to unit
-norm, under constraints checked at
-every grid sample with the package's own kinematics and the complete model: forward
-kinematics converges in the working assembly mode (reach), both singularity measures stay
-below a limit (away from singularities), the complete model's torques within a torque limit
-and the joint rates within a speed limit. The result is checked again on the fine grid of
-the sample time (:func:`check_excitation`); where it fails between grid samples its amplitudes
-are shrunk until it passes.
-
-Why the columns are scaled: the raw condition number depends on the parameters' units (kg,
-kg m, kg m²). Minimised in SI units it balances the columns of masses against those of
-inertias by shrinking the motion against gravity, and measured worse: on the same budget
-(30 iterations) the raw objective gave a motion whose identified model erred by 0.7–1.1·10⁻³
-N m RMS on the pick-and-place cycle (median σ 4.3·10⁻⁴), the scaled one 0.2–0.5·10⁻³ N m
-(median σ 2.1·10⁻⁴). Both numbers are reported.
+The series, the constraints and why the columns are scaled (measured): docs/theory.md,
+§Identification (Module notes: ``par4_pino.identification.excitation``).
 """
 
 from __future__ import annotations

@@ -1,33 +1,15 @@
 r"""The working assembly mode and the interference limits: which poses are the robot's.
 
-Two different things make a solution χ = (x, y, z, φ) of eq (1) not the robot's motion:
+A solution χ of eq (1) is the robot's motion when it is on the working branch (the lower
+sub-platform's centre below the base, z < 0, else
+:class:`~par4_pino.errors.AssemblyModeError`) and within the interference limits
+g_min < Δz0 + pφ < g_max (the robot file's ``[interference]``: else
+:class:`~par4_pino.errors.InterferenceError`), i.e. φ within
+:attr:`~par4_pino.params.RobotParameters.phi_limits`. Every forward kinematics, the robot's
+inverse kinematics, the home pose and a simulation's samples are checked.
 
-**Assembly mode** (a branch of eq 1). For one θ, eq (1) (four rod lengths) has several
-solutions χ; Newton's method converges to the one nearest its start. The robot as built
-hangs below its base, the **working mode**: the lower sub-platform's centre has z < 0 (else
-``"platform above the base"``, :class:`~par4_pino.errors.AssemblyModeError`).
-
-**Interference** (the mechanism's own limits, not a branch). Along the working branch the
-helical pair lifts the upper sub-platform's centre by g = Δz0 + pφ above the lower's. The
-robot as built keeps
-
-1. g > g_min, the minimum gap between the sub-platforms (else ``"sub-platforms too
-   close"``: they touch or pass through each other);
-2. g < g_max, the end of the screw's travel (else ``"screw beyond its travel"``).
-
-Neither limit is given by any source: they are the robot file's ``[interference]``
-parameters ``min_gap`` and ``screw_travel`` (:class:`~par4_pino.params.InterferenceParameters`;
-defaults g_min = Δz0/100 and g_max = l, one rod length), documented as assumptions. They
-change no model, only which motions are refused
-(:class:`~par4_pino.errors.InterferenceError`). In φ they read φ_min < φ < φ_max with
-(φ_min, φ_max) = :attr:`~par4_pino.params.RobotParameters.phi_limits` (−7.78 to 78.5 rad for
-the default robot).
-
-Every forward kinematics of the package checks its result (:func:`~par4_pino.kinematics.
-solve_fk`: a converged start outside is abandoned for the next, and the error names which
-condition the last one failed), the :class:`~par4_pino.Robot`'s inverse kinematics checks the
-pose it is given, :func:`~par4_pino.params.load_robot` the home pose, and a simulation its
-start (refused at t = 0) and every sample of its plant (stopped there).
+The two conditions and where they are checked: docs/theory.md, §Eq (1) (Module notes:
+``par4_pino.kinematics.modes``); the limits: docs/parameters.md.
 """
 
 from __future__ import annotations

@@ -1,29 +1,14 @@
 r"""The physical sense of each actuated joint, and the initial error of §V in both conventions.
 
-With B_i = A_i + R_i R_z(θ_i)(b, 0, 0)ᵀ and R_i = R_z(α_i) R_y(β_i), the height of elbow i is
-B_z,i = −b sin β_i cos θ_i, so
+The height of elbow i changes with θ_i as ∂B_z,i/∂θ_i = b sin β_i sin θ_i; its sign s_i is
+the joint's physical sense (+1 if a positive step raises the elbow). On the default robot
+s = (−, +, −, +) along the cycle, while eq (14) gives every θ_i the same sense. The initial
+error θ(0) = θ_d(0) − e0 of §V is therefore applied in one of
+:data:`INITIAL_ERROR_CONVENTIONS`: ``"physical"`` (default, every elbow moves the same way,
+θ_i(0) = θ_d,i(0) + e0 s_i) or ``"coordinates"`` (θ_i(0) = θ_d,i(0) − e0 on every joint).
 
-.. math::
-    ∂B_{z,i}/∂θ_i = b\, (R_i\, (−\sin θ_i, \cos θ_i, 0)ᵀ)_z = b \sin β_i \sin θ_i .
-
-Its sign s_i is the joint's physical sense: s_i = +1 if a positive step of θ_i raises elbow
-i, −1 if it lowers it. On the default robot (β = (−45, +45, +45, −45)°, θ_d along the
-paper's cycle in (1.35, 2.09), (0.96, 1.41), (−1.63, −1.13), (−2.19, −1.73) rad) s = (−, +,
-−, +) everywhere on the cycle: a uniform step of all four θ_i raises two elbows and lowers
-the other two, which turns the end-effector (a screw motion), while the paper's eq (14) uses
-the same cos θ_i gravity term on every arm, i.e. gives every θ_i the same physical sense.
-
-The initial error θ(0) = θ_d(0) − e0 of §V is therefore applied in one of two conventions
-(:data:`INITIAL_ERROR_CONVENTIONS`):
-
-* ``"physical"`` (the paper's protocol, the default): θ_i(0) = θ_d,i(0) + e0 s_i, every
-  elbow moves the same physical way: up for e0 > 0. That is θ(0) = θ_d(0) − e0 in joint
-  coordinates that all share the sense of our θ_1 and θ_3 (a positive step lowers the
-  elbow); it is the direction that reproduces the sign pattern (−, +, −, +) of Table III in
-  our coordinates (a start with every elbow lowered gives (+, −, +, −));
-* ``"coordinates"``: θ_i(0) = θ_d,i(0) − e0 on every coordinate, whatever its sense (the
-  package's convention before issue 18; on the default cycle it starts the end-effector
-  turned by ≈ 21.8 rad).
+The derivation and the default robot's figures: docs/theory.md, §Eq (50) and the closed
+loop (Module notes: ``par4_pino.kinematics.senses``).
 """
 
 from __future__ import annotations

@@ -1,27 +1,13 @@
 r"""Geometric paths χ(s), s ∈ [0, 1], free of any time law: what the planners time.
 
-A path gives χ = (x, y, z, φ) [m, m, m, rad] and its derivatives with respect to the path
-parameter s (``path(s, order)``, (N, 4)). Its ``stops`` are the parameters where the tool
-must be at rest (always 0 and 1; the place point of a round trip, where the path turns
-back on itself). ``dwell`` [s] is the time at rest at the end of every leg (at place, and
-at pick again for a round trip), counted in the cycle time.
+A path gives χ = (x, y, z, φ) [m, m, m, rad] and its s-derivatives (``path(s, order)``,
+(N, 4)), its ``stops`` (where the tool is at rest) and a ``dwell`` [s] at the end of every
+leg. Paths are parameterised geometrically, since a time law's parameter has dχ/ds = 0 at
+both ends. :class:`PaperPath` (the paper's cycle, §III-C, by stroke fraction),
+:class:`AdeptCycle` (25 mm up, 305 mm across, rounded corners) and :class:`WaypointPath`
+(a cubic spline through waypoints); :func:`check_path` names the first bad s.
 
-Parameterise geometrically (``docs/paper-notes.md``): a time law's parameter (s = t/T on
-the 4-5-6-7 polynomial) has dχ/ds = 0 at both ends, and time-optimal planners cannot start
-on it. Here:
-
-- :class:`PaperPath`: the paper's cycle (§III-C, Figs 4–5) one way, or any
-  :class:`~par4_pino.trajectory.PickAndPlaceSpec`, by its stroke fraction u = s(τ): the
-  lower centre moves linearly in u from start to end, φ = φ₀ + Δφ u, and the lift bump
-  b(τ(u)) rides on z. The curve itself has unbounded curvature at pick and place
-  (z − z₀ ≈ 16 lift u − 38.4 lift u^{5/4}); its χ_ss is ±inf there, where every plan is at
-  rest.
-- :class:`AdeptCycle`: 25 mm up, 305 mm across, 25 mm down and back, gate corners rounded
-  by quarter circles, by arc-length fraction of each leg.
-- :class:`WaypointPath`: a not-a-knot cubic spline through user waypoints, by normalised
-  time.
-
-:func:`check_path` refuses a path the robot cannot follow, naming the first bad s.
+The parameterisations: docs/cycle-time.md, §Paths (Module notes: ``par4_pino.planning.paths``).
 """
 
 from __future__ import annotations

@@ -1,30 +1,15 @@
 r"""Time-optimal parameterisation of a fixed path (TOPP) under joint torque, speed and the
 torque-speed envelope, two independent ways.
 
-On a grid s_0 < … < s_N of each leg, with x = ṡ² and u = s̈ (constant on an interval, so
-x_{k+1} = x_k + 2Δs_k u_k), the joint torques are linear in (u, x) (eq 22, or the exact
-closed chain):
+With x = ṡ² and u = s̈ on a grid of each leg, the torques are linear in (u, x) (eq 22, or
+the exact closed chain): τ(s) = a(s) u + b(s) x + c(s), computed in one batched call of the
+model's ``terms``. :func:`topp_ra` feeds them to TOPP-RA (``toppra``), the envelope through
+a tangent of √x re-solved until the cycle time settles; :func:`topp_nlp` solves the convex
+program of Verscheure et al. (2009) by IPOPT, with the torques at the ends and the midpoint
+of every interval and the envelope exactly.
 
-.. math::
-    τ(s) = a(s)\,u + b(s)\,x + c(s),\quad a = M θ_s,\ b = M θ_{ss} + C(θ, θ_s)\,θ_s,\ c = G,
-
-computed for the whole grid in one batched call of the model's ``terms`` (M, C θ_s and G
-at velocity θ_s, since C θ̇ is quadratic in θ̇). The speed limit is x ≤ min_i
-(ω_i/|θ_s,i|)². The envelope |τ_i| + κ_i |θ_s,i| √x ≤ κ_i ω_max,i is concave in x.
-
-- :func:`topp_ra`: TOPP-RA (Pham and Pham 2018, ``toppra``), fed these coefficients
-  through its canonical linear constraint, torques enforced at both ends of every interval
-  (its "interpolation" discretisation). The envelope enters through the tangent of √x at
-  the previous iterate (√x ≤ (x + x̄)/(2√x̄), so every iterate is feasible), re-solved until
-  the cycle time settles.
-- :func:`topp_nlp`: our own formulation, the convex program in b = x of Verscheure et al.
-  (2009): minimise Σ 2Δs_k/(√x_k + √x_{k+1}) subject to the torques at both ends *and the
-  midpoint* of every interval (three points, a second batched model call at the
-  midpoints), the envelope exactly, solved by IPOPT through CasADi.
-
-Both meet the torques at the grid ends of every interval; the midpoint rows make the NLP's
-law slightly slower, by a few 1e-4 of the cycle time at 500 grid points (see
-``docs/paper-notes.md``).
+The coefficients, both methods and how they differ: docs/cycle-time.md, §Three ways to time
+a fixed path (Module notes: ``par4_pino.planning.topp``).
 """
 
 from __future__ import annotations

@@ -1,31 +1,17 @@
 r"""The paper's simplified dynamic model (§III-B, eqs 13–25) in CasADi.
 
-Assumptions of the paper, kept exactly:
-
-* each parallelogram rod (mass m_l) is two point masses m_l/2 at its ends (Fig. 3): an elbow
-  carries m_l (two rods), a sub-platform carries n_k m_l for its n_k limbs (2 m_l by default);
-* the inner arm is a uniform thin rod of mass m_b rotating about u_i: I_b = (m_b b²/3 + m_l b²) I₄
-  (eq 16);
-* the sub-platforms translate; their masses are m_up + 2m_l and m_low + 2m_l (eqs 15, 17);
-  the end-effector's rotational inertia is ignored.
-
-Payload and actuators (``params.payload``, ``params.actuators``; both zero by default, the
-paper's model). A payload m_p moves with the end-effector, which translates with the lower
-sub-platform: m_low' gains m_p. Its I_zz,p turns with φ: the lower sub-platform's weight
-becomes m_low' diag(1, 1, 1, 0) + I_zz,p e₄e₄ᵀ (the robot's own shaft inertia stays ignored,
-as in the paper). A rotor of inertia J_r behind a gear N spins about the fixed joint axis at
-N θ̇_i: N² J_r adds to the diagonal of M, beside I_b.
-
-Then (eqs 22–25), with M_k = m_k' diag(1, 1, 1, 0) and J_k from eq (11):
+The paper's assumptions are kept exactly (rods as two point masses, Fig. 3; thin inner arms,
+eq 16; translating sub-platforms of masses m + 2m_l, eqs 15, 17); a payload and reflected
+rotor inertias (``params.payload``, ``params.actuators``, zero by default) add to them. Then
+(eqs 22–25), with M_k = m_k' diag(1, 1, 1, 0) and J_k from eq (11):
 
 .. math::
     τ = M(θ)θ̈ + C(θ, θ̇)θ̇ + G(θ),\quad
-    M = J_{low}^T M_{low} J_{low} + J_{up}^T M_{up} J_{up} + I_b,\quad
-    C = J_{low}^T M_{low} \dot J_{low} + J_{up}^T M_{up} \dot J_{up}.
+    M = J_{low}^T M_{low} J_{low} + J_{up}^T M_{up} J_{up} + I_b,
 
-G = ∂V/∂θ with V the potential of the platforms and of the arm and elbow masses. Eq (14)
-gives the arm term (m_b/2 + m_l) g b cos θ_i for horizontal actuated axes; our axes are tilted,
-so it is derived from the potential: G_b,i = (m_b/2 + m_l) g [u_i × (b_i − a_i)]_z.
+with G = ∂V/∂θ derived from the potential (our actuated axes are tilted, eq 14's are not).
+The assumptions, the payload and the gravity term: docs/theory.md, §Eqs (22)–(25) (Module
+notes: ``par4_pino.simplified.model``).
 """
 
 from __future__ import annotations
