@@ -1,21 +1,12 @@
 """Files in and out: atomic outputs, output locks, our temporaries, and text inputs.
 
-Outputs are written to a temporary file beside the target, then ``os.replace``-d. A failure at
-any point (an exception while writing, a full disk, an unwritable directory) leaves the target
-as it was and no temporary file behind. Every failure to write is an :class:`OutputError`
-naming the target path, which the CLI reports as one line.
+Outputs go to a temporary file beside the target, then ``os.replace``: a failure leaves the
+target as it was and no temporary behind, and is an :class:`OutputError` naming the target.
+Our temporaries are named so that :func:`clean_stale_temporaries` recognises those of a dead
+writer; a long run holds :func:`output_lock` on its output; text inputs are read by
+:func:`read_text_input` (a failure is a :class:`~par4_pino.errors.ParameterError`).
 
-Our temporaries are named ``.<target name>.par4.<pid>.<host>.<random>.tmp`` (files, and the
-code generator's build directories), so a writer killed by SIGKILL leaves a file the next
-writer of the same target recognises: :func:`clean_stale_temporaries` removes those whose
-writer is dead, and any of ours older than :data:`STALE_AGE`.
-
-A run that writes an output for a long time (``par4 optimize``, ``reproduce``) holds
-:func:`output_lock` on it, so a second run writing the same output is refused at once.
-
-Text inputs (parameter files, widths files) are read by :func:`read_text_input`: one decoding
-path, bounded in size, whose every failure is a :class:`~par4_pino.errors.ParameterError`
-naming the file.
+The naming and the rules: docs/failure-modes.md, §Outputs (Module notes: ``par4_pino._io``).
 """
 
 from __future__ import annotations

@@ -1,20 +1,10 @@
 r"""CasADi SX expressions as SymPy expressions and LaTeX, for reading the model's terms.
 
-The notebooks show the kinematic and dynamic terms (J, M, C, G) as formulas rather than as
-instruction counts. CasADi prints an expression graph with its shared subexpressions
-(``@1=0.2049, ...``); this module walks the graph once (shared nodes converted once) into
-SymPy, which prints LaTeX::
-
-    from par4_pino._pretty import latex
-    latex(model.potential(theta, chi=chi))   # 'V = ...' ready for $$ ... $$
-
-Symbols are renamed to the paper's notation: ``chi_0..3`` → x, y, z, φ; ``theta_k`` →
-θ_{k+1}; ``dtheta_k`` → θ̇_{k+1}; an ``SX.sym("J", 4, 4)`` entry ``J_k`` (column-major) →
-J_{row,col}. Numbers are shown with ``digits`` significant digits and round-off residues
-below 1e-12 of the largest number are dropped (display only: the conversion itself is
-exact, see ``tests/base/test_pretty.py``).
-
-Needs SymPy (in the ``notebooks`` and ``test`` extras), imported on first use.
+The notebooks show J, M, C, G as formulas: the expression graph is walked once into SymPy
+(``latex(expr)``), symbols renamed to the paper's notation (x, y, z, φ, θ_k, θ̇_k, J_{row,col}),
+numbers shown with ``digits`` significant digits (display only: the conversion is exact).
+Needs SymPy (``notebooks`` and ``test`` extras), imported on first use. Details:
+docs/contributing.md (Module notes: ``par4_pino._pretty``).
 """
 
 from __future__ import annotations

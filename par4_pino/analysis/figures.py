@@ -1,19 +1,10 @@
 """Shared plotting helpers: one matplotlib style, Agg rendering, atomic PNG files.
 
-Every figure of the package is drawn on a :class:`matplotlib.figure.Figure` with its own Agg
-canvas: pyplot is never imported, so no GUI backend is selected, no global figure list grows
-and headless runs (CI, notebooks under ``MPLBACKEND=Agg``) behave like interactive ones. The
-figure is rendered into memory and written with :func:`par4_pino._io.atomic_write_bytes`
-(temporary file beside the target, then ``os.replace``), so a reader sees the old file or the
-new one, never half of one, and a failed drawing leaves nothing behind.
-
-A new figure function looks like::
-
-    def write_my_figure(data, path) -> Path:
-        with png_figure(path, 2, 1, size=(8, 5), sharex=True) as (fig, axes):
-            axes[0].plot(data.t, data.y)
-            axes[0].set(xlabel="t [s]", ylabel="y [m]", title="...")
-        return Path(path)
+Every figure is drawn on a :class:`matplotlib.figure.Figure` with its own Agg canvas (pyplot
+is never imported) and written with :func:`par4_pino._io.atomic_write_bytes`, so a reader
+sees the old file or the new one and a failed drawing leaves nothing behind. A new figure
+function uses :func:`png_figure`: docs/contributing.md (Module notes:
+``par4_pino.analysis.figures``).
 """
 
 from __future__ import annotations

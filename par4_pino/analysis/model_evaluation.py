@@ -1,22 +1,14 @@
 r"""Evaluation of the simplified dynamic model against the complete one (§III-C, Figs 4–7).
 
-The paper compares the actuator torques of its simplified model (eq 22, rods as two lumped
-masses) with a Simscape model "built completely and without any simplification" along the
-pick-and-place cycle, and reports max absolute errors of 0.8, 1.7, 0.9 and 2.3 N m for joints
-1–4, "at the point of max acceleration of each joint". Here the complete model is the
-Pinocchio closed chain of :mod:`par4_pino.complete` (exact reduced inverse dynamics), and the
-same comparison is made on our robot:
+Along the pick-and-place cycle: τ_simplified (eq 22), τ_complete (the Pinocchio closed
+chain's exact inverse dynamics) and τ_lumped (the complete model with the simplified mass
+distribution, equal to τ_simplified to ≤ 1e-8 relative), each (N, 4) [N m].
+:func:`evaluate_models` returns a :class:`ModelEvaluation`, :func:`write_evaluation_figures`
+draws Figs 4–7, :func:`error_budget` splits τ_complete − τ_lumped exactly into its physical
+sources.
 
-* τ_simplified = ``robot.feedforward(trajectory)`` (eq 22), (N, 4) [N m];
-* τ_complete = the complete model's inverse dynamics along the same (χ, θ, θ̇, θ̈), (N, 4);
-* τ_lumped = the complete model with the simplified model's mass distribution; it must equal
-  τ_simplified to round-off (max |τ_lumped − τ_simplified| / max |τ_simplified| ≤ 1e-8), which
-  checks both models at once.
-
-:func:`evaluate_models` returns a :class:`ModelEvaluation`; :func:`write_evaluation_figures`
-draws Figs 4–7 from it (the CLI ``par4 evaluate`` and notebook 03 both call it);
-:func:`error_budget` splits τ_complete − τ_lumped into its physical sources. The inverse
-dynamics are linear in the inertial parameters, so that split is exact.
+What the paper compares and reports: docs/results-depend-on.md, §Inertia (Module notes:
+``par4_pino.analysis.model_evaluation``) and docs/paper-notes.md.
 """
 
 from __future__ import annotations

@@ -1,20 +1,12 @@
 """Generic code-generation layer: compile CasADi functions, cache them, evaluate them on numpy.
 
-* :func:`compile_functions` generates one C file for a set of functions, compiles it into a
-  cached shared library and returns a :class:`FunctionLibrary` of ``casadi.external``
-  functions, or, with a :class:`CodegenWarning`, the symbolic functions when no compiler is
-  available (or ``PAR4_NO_COMPILE=1``).
-* :func:`symbolic_library` wraps the uncompiled functions behind the same interface.
-* :class:`BatchEvaluator` calls any :class:`casadi.Function` with numpy arrays, one sample
-  ``(r,)`` or a batch ``(N, r)``, time first; ``lib.evaluator(name)`` gives a cached one.
-* :func:`export_c_library` writes a standalone C library (source, header, build script,
-  README).
-* :func:`build_program` compiles a one-file C++ program once into the same cache (content
-  key, lock, atomic install, progress on stderr); :class:`ToolchainUnavailableError` says
-  that nothing can be compiled here.
-
-This package depends only on casadi, numpy, the standard library and the leaf modules
-:mod:`par4_pino.errors` and ``par4_pino._io`` (temporary files).
+:func:`compile_functions` → :class:`FunctionLibrary` (a cached shared library, or the
+symbolic functions with a :class:`CodegenWarning` where nothing compiles);
+:func:`symbolic_library`; :class:`BatchEvaluator` (numpy in, time first);
+:func:`export_c_library`; :func:`build_program` (a cached C++ program);
+:class:`ToolchainUnavailableError`. It depends only on casadi, numpy, the standard library,
+:mod:`par4_pino.errors` and ``par4_pino._io``. Details: docs/contributing.md, §The layers
+(Module notes: ``par4_pino.codegen``).
 """
 
 from par4_pino.codegen.build import (

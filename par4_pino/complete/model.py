@@ -2,24 +2,16 @@ r"""The complete multibody model (the paper's Simscape "complete" model) in Pino
 
 The URDF tree of :mod:`par4_pino.complete.urdf` is parsed, its mimic pair ``helix`` /
 ``helix_lift`` is merged into one ``JointModelHZ`` of pitch −h/2π, and the eight rod tips are
-closed on the sub-platforms by 3-D point constraints (:mod:`par4_pino.complete.constraints`).
-
-Coordinates. The tree has ``nv = 28`` velocity coordinates (``nq = 29``: the free-flyer's
-orientation is a quaternion): four actuated θ_i, sixteen universal-joint angles, the
-free-flyer of the lower sub-platform (6), the shaft angle φ and the helical coordinate ψ
-(= −φ when the upper sub-platform does not rotate). The 24 closure rows have rank 24 away
-from singularities, leaving the robot's four degrees of freedom.
-
-Reduced dynamics in actuated coordinates (exact for the closed chain). With the constraint
-Jacobian K = [K_a K_p] split into actuated and passive columns,
+closed on the sub-platforms by 3-D point constraints (:mod:`par4_pino.complete.constraints`):
+nv = 28 tree coordinates, 24 closure rows, four degrees of freedom. The reduced dynamics in
+actuated coordinates are exact:
 
 .. math::
     v = S\dot θ,\quad S = P\begin{bmatrix} I_4 \\ -K_p^{-1} K_a \end{bmatrix},\qquad
-    τ = S^T\,(M a + b)\quad\text{with}\quad K a = -γ(q, v),\ a_θ = \ddot θ,
+    τ = S^T\,(M a + b)\quad\text{with}\quad K a = -γ(q, v),\ a_θ = \ddot θ.
 
-where P reorders (actuated, passive) into tree order and γ = K̇v is the constraint drift.
-Since SᵀKᵀ = 0 the closure forces drop out. The consistent a is a = a₀ + S(θ̈ − a₀,θ), a₀
-being the constrained acceleration at zero actuation (one ``constraintDynamics`` call).
+The coordinates and the reduction: docs/theory.md, §The complete model (Module notes:
+``par4_pino.complete.model``).
 """
 
 from __future__ import annotations

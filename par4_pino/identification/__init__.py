@@ -1,23 +1,15 @@
 """Dynamic identification: the closed-chain regressor, base parameters, an exciting
 trajectory, identification from motion data, and the identified model.
 
-* :class:`ParametricDynamics`: τ = Y(χ, θ, θ̇, θ̈) π, Pinocchio's joint-torque regressor of
-  the tree reduced by Sᵀ, compiled (numeric Pinocchio where the generator is missing), and
-  the model functions of any π;
-* :func:`base_parameters` → :class:`BaseParameters`: the identifiable combinations, named by
-  the physical bodies;
-* :func:`design_excitation` → :class:`ExcitationDesign`: a periodic Fourier joint motion
-  minimising cond(Y_base) within reach, singularity, torque and speed limits;
-* :func:`read_motion`, :class:`MotionData`, :func:`estimate_states`: the data and its states;
-* :func:`identify` → :class:`Identification`: weighted least squares of the base
-  parameters and the joint friction (:class:`FrictionModel`), σ, physical consistency, the
-  fit's quality (:class:`FitQuality`); :class:`IdentifiedModel`: the ``Model`` protocol of
-  the result, and its predictions with their uncertainty (:class:`Prediction`);
-* :func:`simulate_measurements`: data recorded on the complete plant (optionally varied:
-  payload, joint friction), with sensor noise; :func:`mujoco_measurements`: data recorded
-  on MuJoCo's own engine, with its joint friction (a model that is not ours).
-
+:class:`ParametricDynamics` (τ = Y π), :func:`base_parameters` → :class:`BaseParameters`,
+:func:`design_excitation` → :class:`ExcitationDesign`, :func:`read_motion` /
+:class:`MotionData` / :func:`estimate_states`, :func:`identify` → :class:`Identification`
+(with :class:`FrictionModel`, :class:`FitQuality`, :class:`IdentifiedModel`,
+:class:`Prediction`), :func:`simulate_measurements` and :func:`mujoco_measurements`.
 This layer sits with ``analysis``: it uses the complete model and the simulation.
+
+What each part does: docs/theory.md, §Identification (Module notes:
+``par4_pino.identification``).
 """
 
 from __future__ import annotations

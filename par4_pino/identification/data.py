@@ -1,26 +1,15 @@
 r"""Measured motion: the CSV format, its checks, and the states estimated from it.
 
-Format. A CSV file with the header ``t,theta1,theta2,theta3,theta4,tau1,tau2,tau3,tau4`` (a
-unit in brackets after a name, ``t [s]``, is accepted), then one row per sample: time [s],
-the actuated angles θ [rad] and the actuator torques τ [N m], uniformly sampled (every step
-within :data:`UNIFORM_TOLERANCE` of the median step). A unit other than these (``[deg]``,
-``[ms]``) is refused, as are torques and angles beyond any drive's (:data:`TORQUE_LIMIT`,
-:data:`ANGLE_LIMIT`), and the motion ``par4 excite`` writes (no torques) is named as such.
-Velocities and accelerations are not given: :func:`estimate_states` computes them.
+Format: a CSV file with the header ``t,theta1,theta2,theta3,theta4,tau1,tau2,tau3,tau4``
+(optional SI units in brackets), one row per uniform sample: t [s], θ [rad], τ [N m].
+Other units, non-uniform steps and values beyond any drive's (:data:`TORQUE_LIMIT`,
+:data:`ANGLE_LIMIT`) are refused. :func:`estimate_states` filters θ with a zero-phase
+Butterworth filter (order 4, forwards and backwards; cut-off :data:`DEFAULT_CUTOFF`) and
+differentiates it by central differences; the torques are used as measured, and the first
+and last :data:`TRIM_PERIODS` cut-off periods are dropped.
 
-Estimation. θ is low-pass filtered with a Butterworth filter of order 4 run forwards and
-backwards (``scipy.signal.sosfiltfilt``: zero phase, so the filtered angles are not delayed
-against the torques, and an effective order 8 with gain |H|² = 1/(1 + (f/f_c)⁸)), then
-differentiated by central differences: θ̇_k = (θ_{k+1} − θ_{k−1})/2Δt,
-θ̈_k = (θ_{k+1} − 2θ_k + θ_{k−1})/Δt². The cut-off f_c (default :data:`DEFAULT_CUTOFF`,
-20 Hz) must lie well above the motion's bandwidth and well below the noise: the default
-exciting trajectory holds nothing above 2.5 Hz (5 harmonics of 0.5 Hz), where the filter's
-gain differs from 1 by 2·10⁻⁸, while the second derivative amplifies white angle noise by
-(2πf)², 1.6·10⁴ at 20 Hz against 9.9·10⁶ at 500 Hz, the Nyquist frequency of 1 kHz
-sampling. The torques are
-used as measured: their noise stays white, which is what the least-squares covariance
-assumes. The first and last :data:`TRIM_PERIODS` cut-off periods (0.1 s at 20 Hz) are
-dropped, where the filter's start-up transient sits.
+The format, the filter and the choice of its cut-off: docs/theory.md, §Exciting trajectory,
+data, fit (Module notes: ``par4_pino.identification.data``).
 """
 
 from __future__ import annotations

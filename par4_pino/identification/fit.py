@@ -1,24 +1,15 @@
 r"""Identification from motion data, and the identified model.
 
-Fit (Gautier's weighted least squares). With the base regressor Y₁ at the estimated states
-stacked over the M samples (W, nM × r) and the torques stacked alike (y):
+Gautier's weighted least squares of the base parameters: ordinary least squares for the
+residual variance per joint, then least squares weighted by 1/σ_j, with the covariance of
+β̂. The condition numbers of W (SI units, and with unit columns) are reported; physical
+consistency is checked (:mod:`~par4_pino.identification.consistency`; ``constrained=True``
+uses the nearest consistent β). The identified model is the closed chain with an equivalent
+π (:meth:`BaseParameters.embed`), the :class:`~par4_pino.control.Model` protocol through
+:class:`~par4_pino.identification.ParametricDynamics`.
 
-1. ordinary least squares, β₀ = argmin ‖Wβ − y‖; residual variance per joint,
-   σ_j² = ‖r_j‖² / (M − r/n);
-2. weighted least squares with the weights 1/σ_j on joint j's rows (W̃, ỹ):
-   β̂ = argmin ‖W̃β − ỹ‖, covariance C = s²(W̃ᵀW̃)⁻¹ with s² = ‖W̃β̂ − ỹ‖² / (nM − r), the
-   standard deviations σ_k = √C_kk.
-
-The condition number reported is that of W (2-norm; the raw regressor, parameters in SI
-units), beside that of W with unit columns (scale-free). Physical consistency is checked on
-β̂ (:mod:`~par4_pino.identification.consistency`); ``constrained=True`` uses the nearest
-physically consistent β instead.
-
-The identified model is the closed chain with any π whose base parameters are β̂ (the
-equivalent π of :meth:`BaseParameters.embed`: τ = Y π = Y₁ β̂): the
-:class:`~par4_pino.control.Model` protocol through
-:class:`~par4_pino.identification.ParametricDynamics`, so ``Robot.feedforward(traj,
-model=identified)``, TFPD's feedforward and CTC (reference engine) take it.
+The steps and their formulas: docs/theory.md, §Exciting trajectory, data, fit (Module notes:
+``par4_pino.identification.fit``).
 """
 
 from __future__ import annotations

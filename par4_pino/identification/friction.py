@@ -1,23 +1,14 @@
 r"""Joint friction in the identification: Coulomb and viscous, per actuated joint.
 
-The actuators' torque is the rigid body's plus what the joints' friction takes,
-
 .. math::
     τ_j = (Y_1 β)_j + F_{c,j}\,\tanh(\dotθ_j / v_s) + F_{v,j}\,\dotθ_j ,
 
-linear in the 2n coefficients F_c [N m] (Coulomb) and F_v [N m s/rad] (viscous), so they
-join the base parameters as 2n more columns of the regressor (49 + 8 = 57 for this robot).
-The Coulomb law is smoothed: tanh(θ̇/v_s) with v_s = :data:`DEFAULT_FRICTION_VELOCITY`
-(0.01 rad/s, the width of the plant variation's law in the robustness study); v_s = 0 gives
-the plain sign(θ̇). The smoothing only matters within a few v_s of a velocity reversal: at
-1 kHz the exciting trajectory spends ~1 % of its samples below 3 v_s. It is a modelling
-choice (docs/paper-notes.md): a real drive's friction at reversal (stiction, Stribeck,
-pre-sliding) is not this law, and the data there are the fit's least explained.
+linear in F_c [N m] and F_v [N m s/rad], so they are 2n more regressor columns; v_s =
+:data:`DEFAULT_FRICTION_VELOCITY` (0.01 rad/s; 0 gives sign(θ̇)). The identified model's
+inverse dynamics include the friction, as part of the Cθ̇ term of the ``Model`` protocol.
 
-The identified model's inverse dynamics includes the friction, since that is what the
-actuator must supply: the feedforward τ_ff = Y₁β̂ + τ_f(θ̇_d) compensates it, and in the
-``Model`` protocol the friction is part of the velocity-dependent term Cθ̇ (so that
-Mθ̈ + Cθ̇ + G is still the inverse dynamics, and computed-torque control compensates it too).
+The smoothing and its limits (a modelling choice): docs/theory.md, §Exciting trajectory,
+data, fit (Module notes: ``par4_pino.identification.friction``) and docs/paper-notes.md.
 """
 
 from __future__ import annotations

@@ -1,21 +1,14 @@
 r"""The robot's inertial parameters π, as the closed-chain regressor sees them, by body name.
 
-Pinocchio's joint-torque regressor of the tree is linear in ten parameters per joint,
-``model.inertias[j].toDynamicParameters()``:
+Ten parameters per joint (``model.inertias[j].toDynamicParameters()``):
 
 .. math::
     π_j = (m,\ m c_x,\ m c_y,\ m c_z,\ I_{xx},\ I_{xy},\ I_{yy},\ I_{xz},\ I_{yz},\ I_{zz})
 
-with c the centre of mass and I the rotational inertia about the *joint frame's origin*
-(I = I_c + m S(c)ᵀS(c)), both in the joint frame [kg, kg m, kg m²]. A joint's inertia is the
-sum of every body fixed to it: the named frames are massless links, and the helical merge
-(:func:`~par4_pino.complete.build_pinocchio_model`) puts the upper sub-platform on the ``HZ``
-joint. The parameters here are named by those physical bodies (``arm1.Izz``,
-``rod2_plus.mx``, ``upper_platform.m``, ``shaft.Izz``): one block of ten per joint that carries
-a body of :func:`~par4_pino.complete.urdf.body_inertias` (15 joints: four arms, eight rods,
-the lower sub-platform, the shaft and the upper sub-platform). The universal joints' cross
-pieces are massless in the model; their 10 parameters are left out (they would add columns
-to the regressor, not change the others).
+about the joint frame's origin, in the joint frame [kg, kg m, kg m²], named by the
+physical bodies fixed to the joint (``arm1.Izz``, ``rod2_plus.mx``, ``upper_platform.m``):
+15 joints, the massless cross pieces left out. Details: docs/theory.md, §The closed-chain
+regressor (Module notes: ``par4_pino.identification.parameters``).
 """
 
 from __future__ import annotations

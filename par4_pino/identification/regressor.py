@@ -1,24 +1,16 @@
 r"""The closed-chain regressor τ = Y(χ, θ, θ̇, θ̈) π and the dynamics of any parameter vector π.
 
-Pinocchio's joint-torque regressor of the tree, Y_tree(q, v, a) (nv × 10(njoints − 1)), is
-reduced to the actuated coordinates like the inverse dynamics
-(:meth:`~par4_pino.complete.exact.ExactModel.regressor`):
+Pinocchio's joint-torque regressor of the tree is reduced to the actuated coordinates like
+the inverse dynamics (:meth:`~par4_pino.complete.exact.ExactModel.regressor`):
 
 .. math::
     Y(χ, θ, \dotθ, \ddotθ) = S^T\,Y_{tree}\big(q(χ, θ),\ S\dotθ,\ S\ddotθ + s\big),
-    \qquad τ = Y π,
+    \qquad τ = Y π.
 
-since every admissible motion is v = Sθ̇, a = Sθ̈ + s and Sᵀ removes the closure forces.
-Only the columns of the physical bodies are kept (:class:`InertialParameters`).
-
-:class:`ParametricDynamics` compiles, through :mod:`par4_pino.codegen` (block kernels, the
-robot's cache), the regressor and the model functions of a parameter vector given as an
-input: τ = Yπ; M(π) = ∂(Yπ)/∂θ̈ (exact: Y is affine in θ̈); G(π) = Y(θ, 0, 0)π;
-C θ̇ = Y(θ, θ̇, 0)π − G; θ̈ = M⁻¹(τ − Y(θ, θ̇, 0)π). One compiled library serves every π,
-so the identified model and the nominal one share it. Where the Pinocchio-CasADi generator
-cannot be built (:class:`~par4_pino.codegen.ToolchainUnavailableError`) the same functions
-are evaluated through numeric Pinocchio (``computeJointTorqueRegressor`` at the numeric
-assembly, ~200 µs per sample), after one warning.
+:class:`ParametricDynamics` compiles it, with M(π), C θ̇, G(π) and θ̈ of a parameter vector
+given as an input (one library for every π); without the Pinocchio-CasADi generator it runs
+on numeric Pinocchio, after one warning. Details: docs/theory.md, §The closed-chain regressor
+(Module notes: ``par4_pino.identification.regressor``).
 """
 
 from __future__ import annotations

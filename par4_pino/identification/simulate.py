@@ -1,19 +1,12 @@
 r"""Simulated measurements: motion data recorded on a plant, with sensor noise.
 
-Closed loop (default): the reference (an exciting trajectory, the pick-and-place cycle) is
-tracked on the plant (``complete``: the exact closed chain, compiled, RK4 at the reference's
-control period) by TFPD with the feedforward of a model (the paper's simplified one by
-default: the robot is not known yet), in the §V setting without the un-modelled uncertainty
-of eq (50) and without the initial offset (the reference starts at rest). The angles are the
-plant's at the sample instants. The torque is held over each control period (zero-order
-hold), so at a sample instant it jumps from τ_{k−1} to τ_k; the torque recorded is their
-mean, the torque the motion around t_k integrates (the command τ_k alone leads the motion by
-half a control period, a bias of 2·10⁻³ N m in the fit's residual, ten times the error of the
-state estimation). Both are decimated to the sample time. Open loop: the torques are the
-plant model's inverse dynamics along the reference itself.
-
-Sensor noise (:class:`MeasurementNoise`): θ through an encoder of 2^bits counts per turn
-(rounded to its step) plus Gaussian noise, τ plus Gaussian noise; seeded.
+Closed loop (default): the reference is tracked on the plant (``complete``, RK4) by TFPD with
+a model's feedforward, without eq (50)'s uncertainty or an initial offset; the torque recorded
+at a sample is the mean of the two held torques around it. Open loop: the plant model's
+inverse dynamics along the reference. :class:`MeasurementNoise`: an encoder of 2^bits counts
+per turn plus Gaussian noise on θ and τ, seeded. Why the mean torque (measured):
+docs/theory.md, §Exciting trajectory, data, fit (Module notes:
+``par4_pino.identification.simulate``).
 """
 
 from __future__ import annotations

@@ -1,22 +1,14 @@
 """Baselines for the bat algorithm under the same evaluation budget and the same backends.
 
-* :func:`random_search` — uniform sampling of the box (the floor any optimiser must beat).
-* :func:`nevergrad_optimize` — an established optimiser from nevergrad (default ``"CMA"``,
-  CMA-ES) through ask/tell in batches, so one backend call evaluates one batch.
-* :func:`differential_evolution` — ``scipy.optimize.differential_evolution`` with a population
-  of ``batch`` rows, ``vectorized=True`` and deferred updating (one backend call per
-  generation), no polishing (it would spend evaluations outside the budget).
+:func:`random_search` (uniform in the box), :func:`nevergrad_optimize` (default CMA-ES,
+ask/tell in batches) and :func:`differential_evolution` (scipy, vectorised, one backend call
+per generation, no polishing). They share the bat algorithm's conventions (the box checked
+by :func:`~par4_pino.optimisation.bat.check_box`, points clipped into it, NaN as ``+inf``,
+an :class:`~par4_pino.optimisation.bat.OptimisationResult`) and draw their random numbers
+in the main process only, so results are reproducible and backend-independent.
 
-Conventions shared with :func:`~par4_pino.optimisation.bat.bat_optimize`: the box is validated
-by :func:`~par4_pino.optimisation.bat.check_box`; every evaluated point is clipped into it; NaN
-counts as ``+inf`` (``values`` keep the NaN); the result is an
-:class:`~par4_pino.optimisation.bat.OptimisationResult` whose ``history_best`` has one entry
-per backend call (``history_evaluations`` gives the evaluations spent at each). A bat run of
-``n_bats`` and ``n_iterations`` spends ``n_bats * (n_iterations + 1)`` evaluations: pass that
-as ``budget`` and ``batch=n_bats`` for a like-for-like comparison.
-
-nevergrad and scipy draw their own random numbers from the seed given here, in the main
-process only, so the result is reproducible and backend-independent.
+A like-for-like budget: docs/paper-notes.md, §Bat algorithm (Module notes:
+``par4_pino.optimisation.baselines``).
 """
 
 from __future__ import annotations

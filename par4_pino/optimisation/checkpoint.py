@@ -1,24 +1,14 @@
 """Atomic checkpoints for resumable optimisation runs.
 
-A checkpoint is one ``.npz`` file (numpy's zip of ``.npy`` arrays, read with
-``allow_pickle=False``, so loading one never executes code) holding the optimiser's arrays and
-a JSON document ``__meta__`` (format tag, settings, objective fingerprint, RNG state, counters).
+A checkpoint is one ``.npz`` file (read with ``allow_pickle=False``) holding the optimiser's
+arrays and a JSON ``__meta__`` (format, settings, objective fingerprint, RNG state,
+counters), written atomically (temporary file, ``fsync``, ``os.replace``). Policy
+(:func:`prepare_checkpoint`): an existing file is never overwritten without
+``overwrite=True``; a resume validates it (a mismatch is a :class:`CheckpointError` naming
+the file, left untouched); a resume without a file starts fresh.
 
-Writes are atomic: the data go to a temporary file in the same directory (see
-:mod:`par4_pino._io`), are flushed and ``fsync``-ed, then ``os.replace``-d over the checkpoint
-and the directory is ``fsync``-ed. A run killed at any instant therefore leaves either the
-previous checkpoint or the new one, never a torn file; a temporary left by a kill is removed
-by the next write.
-
-Policy (enforced by the optimisers, see :func:`prepare_checkpoint`):
-
-* ``resume=False`` and the file exists: refused (:class:`CheckpointError`) unless
-  ``overwrite=True`` — a finished or interrupted run is never destroyed by accident.
-* ``resume=True`` and the file exists: it is loaded and validated; a corrupt file, another
-  format, other settings or another objective fingerprint raise :class:`CheckpointError`
-  naming the file, and the file is left untouched.
-* ``resume=True`` and no file: a fresh run starts (so one command line can be re-submitted
-  to a preemptible queue unchanged).
+The write sequence and the policy: docs/paper-notes.md, §Bat algorithm, Checkpoints (Module
+notes: ``par4_pino.optimisation.checkpoint``).
 """
 
 from __future__ import annotations

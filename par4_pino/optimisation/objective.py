@@ -1,20 +1,12 @@
 r"""The objective of the bat-algorithm search (eq 48), on the compiled closed loop.
 
-Eq (48) reads g = ‖max(e)‖₂. Read with |e| it is degenerate in the paper's own setting:
-every candidate starts with |e_i(0)| = 0.2 rad, so max|e| = 0.2 rad for all widths and the
-search sees a flat objective. Forms offered (``form``):
+Eq (48), g = ‖max(e)‖₂, read with |e| is flat in the paper's setting (every candidate starts
+at |e_i(0)| = 0.2 rad). Forms (``form``): ``"max_after"`` (default, the max-norm after
+``settle_time``), ``"signed_max"``, ``"iae"`` and ``"abs_max"`` (the degenerate reading). A
+run whose simulation fails or is non-finite scores +inf.
 
-* ``"max_after"`` (default): g = ‖(max_{t ≥ t_s} |e_i(t)|)_i‖₂, the sup-norm of the tracking
-  error per joint once the initial transient is over (t_s = ``settle_time``, 0.1 s): the
-  max-norm of eq (48), measured where it discriminates;
-* ``"signed_max"``: g = ‖(max_t e_i(t))_i‖₂, MATLAB's ``max(e)`` taken literally (column-wise,
-  signed): with e(0) = −0.2 it measures the largest positive excursion (overshoot); it
-  rewards a response that stays below the reference, so it is offered, not advised;
-* ``"iae"``: g = ‖(∫|e_i| dt)_i‖₂, the integral of absolute error, which Table III's mean
-  errors follow;
-* ``"abs_max"``: g = ‖(max_t |e_i|)_i‖₂, the degenerate reading, for demonstration.
-
-A run whose simulation fails or produces non-finite values scores +inf.
+The forms and why: docs/theory.md, §Eqs (41)–(48) (Module notes:
+``par4_pino.optimisation.objective``), docs/paper-notes.md (v).
 """
 
 from __future__ import annotations

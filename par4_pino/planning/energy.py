@@ -1,20 +1,11 @@
 r"""Energy and heat (issue 20, item 5): the least ∫τᵀτ at a given cycle time, and the
 sustained rate under the actuators' continuous (RMS) torque.
 
-* :func:`min_energy`: the free-path problem of :mod:`.ocp` with the cycle time fixed and
-  the objective ∫τᵀτ dt (trapezoidal on the nodes), under the same peak, speed, envelope and
-  gate constraints.
-* :func:`sustained_rate`: the shortest repeated cycle whose per-joint RMS torque over the
-  cycle, dwells included (at rest the motor holds gravity, τ = G),
-
-  .. math::
-      τ_{rms,i} = \Bigl(\frac{1}{T_c}\Bigl[\sum_{legs}\int τ_i^2\,dt
-      + t_{dwell}\sum_{stops} G_i^2\Bigr]\Bigr)^{1/2} ≤ τ_{cont,i},
-
-  is again a minimum-time problem, the four RMS bounds added as integral constraints. A
-  one-way path (the paper's) is repeated as out and back (:class:`RoundTrip`): a cycle that
-  can be repeated has to return.
-* Picks per minute = 60 / cycle time, peak-limited and sustained (:class:`Throughput`).
+:func:`min_energy` is the free-path problem of :mod:`.ocp` with the cycle time fixed and the
+objective ∫τᵀτ dt; :func:`sustained_rate` the shortest repeated cycle (dwells included, at
+rest the motor holds G) whose per-joint RMS torque is within the continuous torque, a
+one-way path repeated out and back (:class:`RoundTrip`); :class:`Throughput` gives picks per
+minute. The RMS bound: docs/cycle-time.md (Module notes: ``par4_pino.planning.energy``).
 """
 
 from __future__ import annotations

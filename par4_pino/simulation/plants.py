@@ -1,20 +1,11 @@
 r"""The plants of the closed loop: the :class:`Plant` protocol and the registry :data:`PLANTS`.
 
-A plant is the simulated robot: it holds the measured state (θ, θ̇) and its pose χ, and
-advances under a torque held over one control period (zero-order hold). Each kind in
-:data:`PLANTS` says how to start one for a robot (the reference engine steps it) and, if it
-can be written in CasADi, its symbolic step (the compiled engine inlines it):
-
-* ``simplified``: the simplified model (eqs 22–25), compiled, integrated by one classical
-  RK4 step per control period with forward kinematics re-solved at every stage
-  (:func:`par4_pino.kinematics.rk4_step`);
-* ``complete``: the exact closed chain of the complete model (Pinocchio's algorithms on CasADi
-  symbols, reduced to θ: :class:`~par4_pino.complete.ExactModel`), compiled, integrated the
-  same way: the honest "real robot" at the simplified plant's cost. Where its generator cannot
-  be built it is the ``pinocchio`` plant, after one warning line;
-* ``pinocchio``: the numeric closed-chain model (:class:`~par4_pino.complete.CompletePlant`,
-  velocity Verlet on ``constraintDynamics`` with Baumgarte stabilisation), the reference the
-  ``complete`` plant is checked against. Reference engine only.
+A plant holds the measured state (θ, θ̇) and its pose χ and advances under a torque held over
+one control period. Kinds: ``simplified`` (eqs 22–25, RK4 per period), ``complete`` (the
+exact closed chain, :class:`~par4_pino.complete.ExactModel`, compiled, RK4; the ``pinocchio``
+plant where its generator cannot be built) and ``pinocchio``
+(:class:`~par4_pino.complete.CompletePlant`, reference engine only). Details:
+docs/contributing.md, §The closed loop has one owner (Module notes: ``par4_pino.simulation.plants``).
 """
 
 from __future__ import annotations

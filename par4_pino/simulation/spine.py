@@ -1,22 +1,15 @@
 r"""The closed loop of §V, owned once: its setup, its signal layout, its checks, its result.
 
-:class:`ClosedLoop` holds one controller, plant, robot, reference and setting; the two
-engines run it and give the same numbers (tested to ≤ 1e-9 rad):
+:class:`ClosedLoop` holds one controller, plant, robot, reference and setting; the reference
+engine (:mod:`.reference`, a Python loop) and the compiled engine (:mod:`.compiled`, a
+CasADi step repeated by ``mapaccum``, compiled to C) run it and give the same numbers
+(tested to ≤ 1e-9 rad). Setting (:class:`SimulationSettings`): zero-order hold at the
+trajectory's sample time, saturation at the actuators' limits, τ_plant = sat(τ) − f (eqs 26,
+50), θ(0) = θ_d(0) − 0.2 rad in the ``"physical"`` convention
+(:mod:`par4_pino.kinematics.senses`), θ̇(0) = 0.
 
-* the reference engine (:mod:`.reference`): a Python loop over numpy controllers and a
-  :class:`~par4_pino.simulation.plants.Plant` object;
-* the compiled engine (:mod:`.compiled`): one control period as a CasADi step function of
-  the state, repeated over the N samples by ``mapaccum`` and compiled to C.
-
-Setting (defaults of :class:`SimulationSettings`): the controller samples at the
-trajectory's sample time (10⁻⁴ s) and holds its torque over the period (zero-order hold);
-the torque is saturated at the actuators' limits (the default robot's ±100 N m, Fig. 12);
-the un-modelled uncertainty f of eq (50),
-evaluated at the sample, acts on the plant as τ_plant = sat(τ) − f (eq 26);
-θ(0) = θ_d(0) − 0.2 rad, every elbow moved the same physical way (the ``"physical"``
-initial-error convention, :mod:`par4_pino.kinematics.senses`; ``"coordinates"`` subtracts
-0.2 rad from every coordinate), θ̇(0) = 0. A start outside the interference limits
-(:mod:`par4_pino.kinematics.modes`) is refused at t = 0.
+The defaults in full: docs/contributing.md, §The closed loop has one owner (Module notes:
+``par4_pino.simulation.spine``).
 """
 
 from __future__ import annotations

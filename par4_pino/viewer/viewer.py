@@ -1,19 +1,11 @@
 """A Meshcat viewer of the complete robot: every body of the closed chain, animated in the page.
 
-The scene is the complete model's Pinocchio tree (:class:`par4_pino.complete.CompleteModel`)
-with the visual geometry of its generated URDF (``<visual>`` elements: inner arms, the eight
-parallelogram rods and their joints, both sub-platforms, the shaft, the motors and the base),
-drawn by ``pinocchio.visualize.MeshcatVisualizer``. Every configuration shown is a closed one
-(:meth:`CompleteModel.assemble`). An animation is sent once as a meshcat ``Animation``
-(three.js keyframes, interpolated and played by the browser), so it plays without Python and
-survives in an exported page.
-
-Scene paths (under meshcat's ``/meshcat``): ``par4/robot/visuals/<link>_<k>`` for the robot's
-geometry (``arm1_0``, ``rod2_plus_0``, ``upper_platform_0``, ``shaft_0``, …),
-``par4/end_effector`` (a triad on the end-effector frame), ``par4/path`` (the end-effector
-path, a line) and ``par4/tracking_error/theta{i}`` (one bar per joint whose height is
-|e_i(t)| / max |e|). The whole ``par4`` group is lifted so that the robot, which hangs below
-its base plane z = 0, is centred on the camera's target.
+The scene is the complete model's Pinocchio tree with its URDF's visual geometry, drawn by
+``pinocchio.visualize.MeshcatVisualizer``; every configuration shown is a closed one
+(:meth:`CompleteModel.assemble`). An animation is sent once as a meshcat ``Animation``, so it
+plays without Python and survives in an exported page. The scene paths (``par4/robot``,
+``par4/end_effector``, ``par4/path``, ``par4/tracking_error``): docs/cli.md, §``par4 view``
+(Module notes: ``par4_pino.viewer.viewer``).
 """
 
 from __future__ import annotations
