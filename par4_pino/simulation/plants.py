@@ -4,8 +4,9 @@ A plant holds the measured state (θ, θ̇) and its pose χ and advances under a
 one control period. Kinds: ``simplified`` (eqs 22–25, RK4 per period), ``complete`` (the
 exact closed chain, :class:`~par4_pino.complete.ExactModel`, compiled, RK4; the ``pinocchio``
 plant where its generator cannot be built) and ``pinocchio``
-(:class:`~par4_pino.complete.CompletePlant`, reference engine only). Details:
-docs/contributing.md, §The closed loop has one owner (Module notes: ``par4_pino.simulation.plants``).
+(:class:`~par4_pino.complete.CompletePlant`, reference engine only).
+Details: docs/contributing.md, §The closed loop has one owner (Module notes:
+``par4_pino.simulation.plants``).
 """
 
 from __future__ import annotations
