@@ -186,7 +186,7 @@ def _tree_function(key: str, doc: str) -> property:
 
 @dataclass(frozen=True, eq=False)
 class TreeFunctions:
-    """The CasADi Functions of one tree model (see the module docstring for their ports).
+    """The CasADi Functions of one tree model (their ports: docs/theory.md, §The exact model).
 
     Attributes:
         model_name: the Pinocchio model's name.

@@ -56,7 +56,8 @@ __all__ = [
 #: Pose (x, y, z, φ) [m, m, m, rad] of the keyframe ``home``: the robot's home pose.
 HOME_CHI = HOME_POSE
 
-#: ``<option>`` attributes of the written model (see the module docstring).
+#: ``<option>`` attributes of the written model (why: docs/theory.md, Module notes:
+#: ``par4_pino.complete.mjcf``).
 MJCF_OPTIONS: dict[str, str] = {
     "timestep": "0.0001",
     "integrator": "RK4",

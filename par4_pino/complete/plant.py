@@ -44,7 +44,7 @@ class CompletePlant:
         dtheta0: initial actuated rates [rad/s], (4,); zeros if None.
         chi0: a pose consistent with ``theta0`` (skips forward kinematics), or None.
         substeps: integrator substeps per :meth:`step` (h = dt / substeps; 1 is enough at
-            dt = 1e-4 s, see the module docstring).
+            dt = 1e-4 s, see docs/theory.md, Module notes: ``par4_pino.complete.plant``).
         baumgarte: (K_p [1/s²], K_d [1/s]) of the constraint stabilisation.
         drift_tol: largest loop drift accepted [m].
         t0: initial time [s].

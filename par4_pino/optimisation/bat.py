@@ -52,7 +52,8 @@ from .run import (  # noqa: F401 - check_budget, check_box, fitness_from_values:
 DEFAULT_BATS = 20
 DEFAULT_ITERATIONS = 50
 ACCEPTANCE_RULES = ("own", "global")
-#: How r_i starts (module docstring, "Pulse rate"); part of the settings, so of the checkpoints.
+#: How r_i starts (docs/paper-notes.md, §Bat algorithm, "Pulse rate"); in the settings and
+#: so in the checkpoints.
 INITIAL_PULSE_RATE = "eq46_n0 (0)"
 BOUND_RULES = ("clip", "reflect")
 
@@ -109,7 +110,8 @@ def bat_optimize(
     """Minimise ``objective`` over the box ``[lower, upper]`` with the bat algorithm.
 
     Defaults are the paper's §V settings (20 bats, α = γ = 0.9, A⁰ = 0.25, r⁰ = 0.5,
-    f ∈ [0, 2]); see the module docstring for the equations and every interpretation made.
+    f ∈ [0, 2]); see the module docstring for the equations and
+    docs/paper-notes.md, §Bat algorithm, for every interpretation made.
 
     Args:
         objective: batched objective ``(P, d) -> (P,)``, deterministic and batch-invariant
@@ -254,7 +256,7 @@ def bat_optimize(
             fit, A, r = state["fitness"], state["loudness"], state["pulse_rate"]
             best_x, best_f = state["best_x"], state["best_f"]
             for n in range(state["iteration"] + 1, N + 1):
-                # Fixed draw order (module docstring): beta, rho, eps, lambda.
+                # Fixed draw order (docs/paper-notes.md, §Bat algorithm): beta, rho, eps, lambda.
                 beta = rng.random(P)
                 rho = rng.random(P)
                 eps = rng.uniform(-1.0, 1.0, (P, d))
