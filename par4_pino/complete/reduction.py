@@ -7,8 +7,9 @@ the closure forces drop out (K S = 0):
 .. math::
     τ = S^T \mathrm{rnea}(q, v, S\ddotθ + s),\qquad M_{red} = S^T M S.
 
-No approximation is made. :class:`PassiveSolver` eliminates the passive coordinates
-closure by closure (8×8 instead of 24×24 for this robot). The derivation and the cost:
+No approximation is made. :class:`PassiveSolver` eliminates a passive coordinate that moves
+one closure point only inside that closure's rows, leaving a dense system on the shared
+coordinates (8×8 instead of 24×24 for this robot). The derivation and the cost:
 docs/theory.md, §The reduction to actuated coordinates (Module notes:
 ``par4_pino.complete.reduction``).
 """
