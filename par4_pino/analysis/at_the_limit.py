@@ -1,5 +1,5 @@
-r"""The controllers at the limit (issue 20, item 7): CTC, TFPD and TFFPD on the complete plant
-along the time-optimal cycle of :mod:`par4_pino.planning`.
+r"""The controllers at the limit (issue 20, item 7): CTC, TFPD, TFFPD and BA-TFFPD on the
+complete plant along the time-optimal cycle of :mod:`par4_pino.planning`.
 
 The cycle is planned by TOPP-RA on the exact model at a fraction ``margin`` of the actuator
 limits (90 %, 80 %): the rest is what feedback may use. Each controller then tracks it on
@@ -8,6 +8,13 @@ limits (:class:`~par4_pino.simulation.period.TorqueLimits`), with eq (50)'s unce
 rest on the reference (θ(0) = θ_d(0): the paper's 0.2 rad start would measure the transient,
 not the tracking). The figure is the end-effector's error along the whole cycle: the max of
 |p − p_d| [mm] and of |φ − φ_d| [mrad], against the 0.1 mm the issue asks.
+
+BA-TFFPD (§IV-C) is TFFPD with its 21 fuzzy widths re-optimised by the bat algorithm on the
+fast cycle itself: the objective (eq 48, ``"max_after"`` form with t_s = 0, the sup-norm of the
+joint error over the whole cycle, as the run starts on the reference) runs every candidate
+on the same closed loop as the table (the planned cycle, the complete plant, the
+controllers' model, the saturation, eq (50)'s uncertainty), with a stated, modest budget
+(:data:`BA_BUDGET`). Its widths' objective value is reported beside the default widths'.
 """
 
 from __future__ import annotations
@@ -17,10 +24,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LimitRun", "TRACKING_TARGET_MM", "controllers_at_the_limit", "table_markdown"]
+__all__ = [
+    "BA_BUDGET",
+    "LimitRun",
+    "TRACKING_TARGET_MM",
+    "controllers_at_the_limit",
+    "table_markdown",
+]
 
 #: The tracking asked for along the fast cycle [mm] (issue 20; the IRB 360 quotes 1.0 mm).
 TRACKING_TARGET_MM = 0.1
+#: BA-TFFPD's default search budget on the fast cycle: (bats, iterations), seed 0.
+BA_BUDGET = (10, 10)
 
 
 @dataclass(frozen=True)
@@ -36,6 +51,10 @@ class LimitRun:
         peak_torque_ratio: max |τ_i| / τ_peak,i over the run (1: at the limit).
         saturation_time: the longest time a joint spent at its limit [s].
         holds: max_position_mm ≤ :data:`TRACKING_TARGET_MM`.
+        widths_objective: BA-TFFPD's best eq (48) value [rad] (None for the others).
+        default_objective: the same objective at the default widths [rad] (BA-TFFPD only).
+        budget: BA-TFFPD's (bats, iterations) (None for the others).
+        widths: BA-TFFPD's 21 widths (None for the others).
     """
 
     controller: str
@@ -48,6 +67,10 @@ class LimitRun:
     peak_torque_ratio: float
     saturation_time: float
     holds: bool
+    widths_objective: float | None = None
+    default_objective: float | None = None
+    budget: tuple[int, int] | None = None
+    widths: tuple[float, ...] | None = None
 
 
 def controllers_at_the_limit(
@@ -60,6 +83,8 @@ def controllers_at_the_limit(
     dt: float = 1e-4,
     grid: int = 500,
     engine: str = "reference",
+    ba_budget: tuple[int, int] = BA_BUDGET,
+    seed: int = 0,
 ) -> list[LimitRun]:
     """Every controller on the cycle planned at every margin (see the module docstring).
 
@@ -67,11 +92,14 @@ def controllers_at_the_limit(
         robot: the robot (its ``[actuators]`` are the limits of the plan and the loop).
         cycle: the planner's cycle (``"paper"``, ``"adept"``, a waypoint file).
         margins: fractions of the limits the plans use.
-        controllers: names of :data:`~par4_pino.control.CONTROLLERS`.
+        controllers: names of :data:`~par4_pino.control.CONTROLLERS`, or ``"ba-tffpd"``
+            (TFFPD with widths re-optimised on the planned cycle, see the module docstring).
         model: the controllers' model (the paper's simplified one by default).
         dt: the control period and the plan's sampling [s].
         grid: TOPP grid intervals.
         engine: the simulation engine.
+        ba_budget: BA-TFFPD's (bats, iterations).
+        seed: BA-TFFPD's random seed.
     """
     from ..simulation import SimulationSettings, simulate
 
@@ -82,9 +110,14 @@ def controllers_at_the_limit(
         planned = robot.plan(cycle, "topp", margin=float(margin), grid=grid)
         tr = planned.sample(dt)
         for name in controllers:
+            ba: dict[str, Any] = {}
+            widths = None
+            if name == "ba-tffpd":
+                ba = _bat_widths(robot, tr, model, ba_budget, seed)
+                widths = np.asarray(ba["widths"])
             r = simulate(
-                name, "complete", robot=robot, trajectory=tr, settings=settings,
-                engine=engine, model=model,
+                "tffpd" if name == "ba-tffpd" else name, "complete", robot=robot,
+                trajectory=tr, settings=settings, engine=engine, model=model, widths=widths,
             )  # fmt: skip
             m = r.metrics()
             dp = 1e3 * float(np.max(r.ee_position_error))
@@ -100,9 +133,32 @@ def controllers_at_the_limit(
                     peak_torque_ratio=float(np.max(np.abs(r.tau) / peak)),
                     saturation_time=float(np.max(m.saturation_time)),
                     holds=dp <= TRACKING_TARGET_MM,
+                    **ba,
                 )
             )
     return out
+
+
+def _bat_widths(
+    robot: Any, tr: Any, model: str, budget: tuple[int, int], seed: int
+) -> dict[str, Any]:
+    """BA-TFFPD's widths on the sampled cycle ``tr``, their objective and the default's."""
+    from ..control import DEFAULT_WIDTHS
+    from ..optimisation.objective import WidthsObjective
+    from ..optimisation.widths import optimize_widths
+
+    bats, iterations = (int(v) for v in budget)
+    objective = WidthsObjective(
+        "max_after", 0.0, robot=robot.params, trajectory=tr,
+        settings={"initial_offset": 0.0}, plant="complete", model=model,
+    )  # fmt: skip
+    found = optimize_widths(bats=bats, iterations=iterations, seed=seed, objective=objective)
+    return {
+        "widths": tuple(float(v) for v in found.x),
+        "widths_objective": float(found.f),
+        "default_objective": float(objective(DEFAULT_WIDTHS[None])[0]),
+        "budget": (bats, iterations),
+    }
 
 
 def table_markdown(runs: list[LimitRun]) -> str:
@@ -119,7 +175,15 @@ def table_markdown(runs: list[LimitRun]) -> str:
             f"{r.peak_torque_ratio:.2f} | {1e3 * r.saturation_time:.1f} | "
             f"{'yes' if r.holds else 'no'} |"
         )
-    return "\n".join(lines) + "\n"
+    notes = [
+        f"- {r.controller} at {r.margin:.0%}: widths re-optimised on this cycle by the bat "
+        f"algorithm ({r.budget[0]} bats × {r.budget[1]} iterations, seed fixed), eq (48) "
+        f"g = {1e3 * r.widths_objective:.4f} mrad against {1e3 * r.default_objective:.4f} mrad "
+        f"at the default widths"
+        for r in runs
+        if r.budget is not None
+    ]
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
 def to_dict(runs: list[LimitRun]) -> list[dict[str, Any]]:

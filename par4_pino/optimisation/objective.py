@@ -31,6 +31,7 @@ from ..errors import InvalidInputError
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import RobotParameters
     from ..simulation import CompiledLoop
+    from ..trajectory import Trajectory
 
 FORMS = ("max_after", "signed_max", "iae", "abs_max")
 #: Compiled closed loops of this process, by objective fingerprint: a worker that receives
@@ -75,7 +76,9 @@ class WidthsObjective:
         settle_time: t_s of ``"max_after"`` [s].
         robot: the robot's parameters (default: ``robot_file``'s, or the default robot).
         robot_file: parameter file of the robot, read once here.
-        trajectory: options of :class:`~par4_pino.trajectory.PickAndPlaceSpec`.
+        trajectory: options of :class:`~par4_pino.trajectory.PickAndPlaceSpec`, or any
+            sampled :class:`~par4_pino.trajectory.Trajectory` (a planned cycle, a file's):
+            the reference every candidate tracks, at its own sample time.
         settings: options of :class:`~par4_pino.simulation.SimulationSettings`.
         plant: the plant the candidates run on (``"simplified"``, or ``"complete"``: the
             exact closed chain, compiled — the plant Table III scores).
@@ -92,7 +95,7 @@ class WidthsObjective:
         *,
         robot: RobotParameters | None = None,
         robot_file: str | None = None,
-        trajectory: dict | None = None,
+        trajectory: dict | Trajectory | None = None,
         settings: dict | None = None,
         plant: str = "simplified",
         model: str = "simplified",
@@ -100,7 +103,7 @@ class WidthsObjective:
         controller: str = "tffpd",
     ):
         from ..params import load_robot
-        from ..trajectory import PickAndPlaceSpec
+        from ..trajectory import PickAndPlaceSpec, Trajectory
 
         if robot is not None and robot_file is not None:
             raise InvalidInputError("give the robot or its robot_file, not both")
@@ -108,7 +111,19 @@ class WidthsObjective:
             raise InvalidInputError(
                 f"unknown objective form {form!r}; choose one of {', '.join(FORMS)}"
             )
-        duration = PickAndPlaceSpec(**dict(trajectory or {})).duration
+        if isinstance(trajectory, Trajectory):
+            #: the sampled reference, or None for a PickAndPlaceSpec's options
+            self.reference: Trajectory | None = trajectory
+            duration = float(trajectory.t[-1] - trajectory.t[0])
+            trajectory = None
+        elif trajectory is None or isinstance(trajectory, dict):
+            self.reference = None
+            duration = PickAndPlaceSpec(**dict(trajectory or {})).duration
+        else:
+            raise InvalidInputError(
+                f"trajectory must be PickAndPlaceSpec options (a dict) or a Trajectory, "
+                f"got {type(trajectory).__name__}"
+            )
         if form == "max_after" and not 0 <= settle_time < duration:
             raise InvalidInputError(
                 f"settle_time must be in [0, {duration}) s (the trajectory's duration), "
@@ -144,7 +159,7 @@ class WidthsObjective:
             "settle_time": self.settle_time,
             "robot": self.robot.name,
             "robot_fingerprint": self.robot.fingerprint(),
-            "trajectory": self.trajectory,
+            "trajectory": self.trajectory if self.reference is None else _identity(self.reference),
             "settings": self.settings,
             # the default changed (issue 18): a checkpoint of the other start is refused
             "initial_error_convention": self._convention(),
@@ -181,7 +196,11 @@ class WidthsObjective:
                 self.controller,
                 self.plant,
                 robot=Robot(self.robot),
-                trajectory=PickAndPlaceSpec(**self.trajectory),
+                trajectory=(
+                    PickAndPlaceSpec(**self.trajectory)
+                    if self.reference is None
+                    else self.reference
+                ),
                 settings=SimulationSettings(**self.settings),
                 model=self.model,
             ).compiled()
@@ -209,6 +228,19 @@ class WidthsObjective:
         # a run whose plant lost its forward kinematics is a failed simulation: +inf
         out[ok] = np.where(runs.ok, g, np.inf)
         return out
+
+
+def _identity(tr: Trajectory) -> dict[str, Any]:
+    """Plain-data identity of a sampled reference: its size, span and a hash of its samples."""
+    h = hashlib.sha256()
+    for name in ("t", "theta", "dtheta", "ddtheta"):
+        h.update(np.ascontiguousarray(getattr(tr, name), dtype=float).tobytes())
+    return {
+        "sampled": True,
+        "n_samples": int(len(tr.t)),
+        "duration": float(tr.t[-1] - tr.t[0]),
+        "sha256": h.hexdigest(),
+    }
 
 
 def default_bounds() -> tuple[np.ndarray, np.ndarray]:

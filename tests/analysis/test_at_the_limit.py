@@ -8,6 +8,7 @@ exact model's feedforward tracks the exact plant better than with the simplified
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from par4_pino.analysis.at_the_limit import controllers_at_the_limit, table_markdown
@@ -28,3 +29,29 @@ def test_tfpd_on_the_fast_cycle(robot):
         assert run.holds == (run.max_position_mm <= 0.1)
     assert exact.max_position_mm < paper.max_position_mm
     assert "| tfpd | 90% |" in table_markdown([exact])
+
+
+@pytest.mark.slow
+def test_ba_tffpd_on_the_fast_cycle(robot):
+    """BA-TFFPD's search (a tiny budget) runs on the planned cycle's own closed loop.
+
+    The oracle: its objective (the compiled loop's ‖per-joint max|e|‖₂) and the reference
+    engine's run of the same widths agree: max_j max|e_j| ≤ g ≤ 2 max_j max|e_j| (4 joints),
+    to the engines' agreement (1e-9 rad).
+    """
+    from par4_pino.optimisation.objective import WidthsObjective
+
+    kw = {"margins": (0.9,), "grid": 200, "model": "complete", "ba_budget": (2, 1)}
+    (ba,) = controllers_at_the_limit(robot, controllers=("ba-tffpd",), **kw)
+    assert ba.controller == "ba-tffpd" and ba.budget == (2, 1) and len(ba.widths) == 21
+    assert ba.max_joint_error - 1e-9 <= ba.widths_objective <= 2 * ba.max_joint_error + 1e-9
+    assert ba.default_objective > 0 and ba.peak_torque_ratio <= 1 + 1e-12
+    assert ba.holds == (ba.max_position_mm <= 0.1)
+    # the objective is the planned cycle's: re-evaluated at the widths found, it gives g
+    tr = robot.plan("paper", "topp", margin=0.9, grid=200).sample(1e-4)
+    g = WidthsObjective(
+        "max_after", 0.0, robot=robot.params, trajectory=tr,
+        settings={"initial_offset": 0.0}, plant="complete", model="complete",
+    )(np.array([ba.widths]))[0]  # fmt: skip
+    assert g == pytest.approx(ba.widths_objective, rel=1e-12)
+    assert "| ba-tffpd | 90% |" in table_markdown([ba])
