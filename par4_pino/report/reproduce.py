@@ -46,6 +46,10 @@ class ReproduceSettings:
         extended: also run the studies of what the results depend on
             (:data:`~par4_pino.analysis.studies.STUDIES`) and add their sections to the report.
         quick_studies: the studies' reduced configurations.
+        cycle_time_payloads: payloads [kg] of the "Cycle time" section (issue 20 item 6:
+            the scaled 4-5-6-7 law and TOPP-RA on the paper's path and the Adept cycle,
+            about a second per row; the free-path OCP, whose first compile takes minutes,
+            is not run here); empty: no section.
 
     Raises:
         OptimisationInputError: a budget or seed the bat algorithm would refuse (checked
@@ -60,9 +64,17 @@ class ReproduceSettings:
     backend: str = "batched"
     extended: bool = False
     quick_studies: bool = False
+    cycle_time_payloads: tuple[float, ...] = (0.0, 0.1, 1.0, 2.0)
 
     def __post_init__(self) -> None:
         check_budget(bats=self.bats, iterations=self.iterations, seed=self.seed)
+        from ..errors import InvalidInputError
+
+        for m in self.cycle_time_payloads:
+            if isinstance(m, bool) or not isinstance(m, int | float) or not m >= 0:
+                raise InvalidInputError(
+                    f"cycle_time_payloads: a payload must be a finite mass ≥ 0 kg, got {m!r}"
+                )
 
     @classmethod
     def quick(cls) -> ReproduceSettings:
@@ -96,7 +108,8 @@ def reproduce(
     clock = {}
 
     t0 = time.perf_counter()
-    say("1/4 model evaluation (Figs 4-7): simplified vs complete model torques")
+    n = 4 + bool(s.extended) + bool(s.cycle_time_payloads)
+    say(f"1/{n} model evaluation (Figs 4-7): simplified vs complete model torques")
     evaluation = evaluate_models(robot=robot)
     evaluation.save(out / "evaluation")
     eval_figs = write_evaluation_figures(evaluation, figs)
@@ -104,7 +117,7 @@ def reproduce(
 
     t0 = time.perf_counter()
     say(
-        f"2/4 bat-algorithm optimisation on the {s.optimise_on} plant: {s.bats} bats x "
+        f"2/{n} bat-algorithm optimisation on the {s.optimise_on} plant: {s.bats} bats x "
         f"{s.iterations} iterations"
     )
     objective = WidthsObjective(robot=robot.params, plant=s.optimise_on)
@@ -125,7 +138,7 @@ def reproduce(
     clock["optimisation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    say(f"3/4 controller comparison on the {' and '.join(s.plants)} plants (Table III)")
+    say(f"3/{n} controller comparison on the {' and '.join(s.plants)} plants (Table III)")
     comparison = compare_controllers(
         robot, widths=ba.x, plants=s.plants, progress=lambda lab, pl: say(f"    {lab} on {pl}")
     )
@@ -143,7 +156,7 @@ def reproduce(
         from ..analysis.studies import STUDIES, run_studies
 
         t0 = time.perf_counter()
-        say(f"4/5 what the results depend on: {', '.join(STUDIES)}")
+        say(f"4/{n} what the results depend on: {', '.join(STUDIES)}")
         studies = run_studies(
             list(STUDIES),
             out / "studies",
@@ -155,15 +168,91 @@ def reproduce(
         )
         clock["studies"] = time.perf_counter() - t0
 
-    say("5/5 report" if s.extended else "4/4 report")
+    cycle_blocks: list[Block] = []
+    if s.cycle_time_payloads:
+        t0 = time.perf_counter()
+        say(f"{n - 1}/{n} cycle time: scaled 4-5-6-7 and TOPP-RA, paper's path and Adept cycle")
+        cycle_blocks = _cycle_time_section(robot, s.cycle_time_payloads, out, figs, say)
+        clock["cycle time"] = time.perf_counter() - t0
+
+    say(f"{n}/{n} report")
     blocks = _report_blocks(
         robot, s, evaluation, ba, comparison, clock, [*eval_figs, conv_fig, *ctrl_figs], out
     )
     if studies:
         blocks = _with_studies(blocks, studies, out)
+    if cycle_blocks:
+        k = next(i for i, b in enumerate(blocks) if b == ("h2", "Figures"))
+        blocks = [*blocks[:k], *cycle_blocks, *blocks[k:]]
     md = _write(out / "report.md", render_markdown(blocks))
     _write(out / "report.html", render_html(blocks, out))
     return md
+
+
+def _cycle_time_section(robot, payloads, out: Path, figs: Path, say) -> list[Block]:
+    """The "Cycle time" section (issue 20 item 6): the side-by-side table of
+    :func:`~par4_pino.analysis.cycle_time.cycle_time_table` (scaled and TOPP-RA only), beside
+    the published figures, and the cycle-time-vs-payload figure; cycle_time.json/.md."""
+    import matplotlib.pyplot as plt
+
+    from ..analysis.cycle_time import PUBLISHED, cycle_time_table, payload_figure
+
+    table = cycle_time_table(
+        robot.params,
+        payloads=payloads,
+        methods=("scaled", "topp"),
+        robot_factory=lambda p: _robot_for(robot, p),
+        progress=lambda line: say(f"    {line}"),
+    )
+    md = table.markdown()
+    _write(out / "cycle_time.md", md + "\n")
+    _write(out / "cycle_time.json", json.dumps(table.rows, indent=1, allow_nan=False) + "\n")
+    fig = payload_figure(table)
+    path = figs / "cycle_time_payload.png"
+    _write(path, _png(fig))
+    plt.close(fig)
+    published = "; ".join(
+        f"{name} {t:.3g} s" + (f" at {m:g} kg" if m is not None else "") + f" ({note})"
+        for name, m, t, note in PUBLISHED
+    )
+    return [
+        ("h2", "Cycle time (issue 20)"),
+        (
+            "p",
+            "The shortest cycle under the actuators' limits (the parameter file's [actuators]: "
+            "peak torque, joint speed, envelope), on the exact compiled model: the paper's "
+            "4-5-6-7 law scaled in time to its shortest feasible duration (scaled) and the "
+            "time-optimal parameterisation of the same path by TOPP-RA (topp, 500 grid "
+            "intervals), on the paper's path (one way, pick to place) and the Adept cycle "
+            "(25 mm up, 305 mm across, 25 mm down and back), per payload; cycle time [s] and "
+            "picks per minute. The free-path optimum (OCP, planning/ocp.py) is not run here "
+            "(its first compile takes minutes): its rows are in docs/cycle-time.md and "
+            "par4 plan --method ocp gives them.",
+        ),
+        ("md", md),
+        (
+            "p",
+            f"Published Adept-cycle figures: {published}. Their actuators, gears, arms and "
+            "tooling are not ours (ours: the parameter file's limits), and vendors' cycles "
+            "differ in detail: they place these numbers, they do not validate them.",
+        ),
+        ("img", path),
+    ]
+
+
+def _robot_for(robot, params):
+    """The report's robot for its own parameters, else a new robot of ``params``."""
+    from ..robot import Robot
+
+    return robot if params.fingerprint() == robot.params.fingerprint() else Robot(params)
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    return buf.getvalue()
 
 
 def checkpoint_name(settings: ReproduceSettings, fingerprint: str) -> str:
@@ -213,6 +302,9 @@ FIGURE_CAPTIONS: dict[str, str] = {
     "reference, per joint.",
     "fig14_tracking": "Fig. 14: joint angles of every controller against the reference, per "
     "joint, on the {plant} plant.",
+    "cycle_time_payload": "Cycle time against payload: scaled 4-5-6-7 law and TOPP-RA on "
+    "the paper's path (one way) and the Adept cycle (round trip), beside the published "
+    "Adept-cycle figures (stars; other actuators).",
     "fig15_error": "Fig. 15: tracking error e = θ − θ_d of every controller, per joint, on "
     "the {plant} plant (axis clipped to ±10·10⁻³ rad).",
 }
@@ -388,11 +480,21 @@ def _discussion(rows: list[dict], comparison, robot) -> str:
             + " ×10⁻³ rad (paper: BA-TFFPD < CTC < TFPD). CTC multiplies its gains by M(θ): "
             f"with a mean diagonal of M of {m0:.3f} kg m² its stiffness M·K_cp is "
             f"{stiff_ratio:.1f} times below TFPD's K_p, so it rejects the uncertainty f less and "
-            "tracks worse after the transient; its online cost is "
-            f"{ctc['controller_us_per_step']:.0f} µs per step against "
-            f"{tf['controller_us_per_step']:.0f} µs for TFPD in our Python loop."
+            "tracks worse after the transient"
+            + _online_cost(ctc["controller_us_per_step"], tf["controller_us_per_step"])
         )
     return " ".join(parts)
+
+
+def _online_cost(ctc_us: float | None, tfpd_us: float | None) -> str:
+    """The sentence's end on CTC's and TFPD's online cost per step [µs], or that it was not
+    measured (a run on the compiled engine has no Python controller to time)."""
+    if ctc_us is None or tfpd_us is None:
+        return "; its online cost was not measured (compiled engine)."
+    return (
+        f"; its online cost is {ctc_us:.0f} µs per step against {tfpd_us:.0f} µs for TFPD "
+        "in our Python loop."
+    )
 
 
 def _with_studies(blocks: list[Block], studies, out: Path) -> list[Block]:

@@ -14,11 +14,15 @@ import pytest
 from par4_pino.cli import main
 from par4_pino.report import ReproduceSettings, reproduce
 
+#: The tiny budget of these tests; the cycle-time section on two payloads (the default
+#: robot's and one other, ~1 s per row) instead of four.
+TINY = {"bats": 4, "iterations": 1, "cycle_time_payloads": (0.0, 1.0)}
+
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, robot):
     out = tmp_path_factory.mktemp("repro")
-    reproduce(out, ReproduceSettings(bats=4, iterations=1), robot=robot)
+    reproduce(out, ReproduceSettings(**TINY), robot=robot)
     return out
 
 
@@ -41,6 +45,7 @@ def test_reproduce_writes_every_product(run_dir):
         "fig13_uncertainty.png",
         "fig15_error_complete.png",
         "bat_convergence.png",
+        "cycle_time_payload.png",
     ):
         assert expected in figs
     raw = sorted((run_dir / "raw").glob("*.npz"))
@@ -54,6 +59,20 @@ def test_reproduce_writes_every_product(run_dir):
     assert re.search(r"\| 1 \| [0-9.]+ \| 0\.8 \|", md) and re.search(
         r"\| 4 \| [0-9.]+ \| 2\.3 \|", md
     )
+    # the cycle-time section: real plans, TOPP shorter than the scaled law on every row
+    rows = json.loads((run_dir / "cycle_time.json").read_text())
+    assert {(r["payload"], r["cycle"], r["method"]) for r in rows} == {
+        (m, c, meth) for m in (0.0, 1.0) for c in ("paper", "adept") for meth in ("scaled", "topp")
+    }
+    by = {(r["payload"], r["cycle"], r["method"]): r["cycle_time"] for r in rows}
+    for m in (0.0, 1.0):
+        for c in ("paper", "adept"):
+            assert 0 < by[m, c, "topp"] < by[m, c, "scaled"]
+        assert by[1.0, "paper", "topp"] > by[0.0, "paper", "topp"]  # a payload slows it
+    section = md.split("## Cycle time")[1].split("\n## ")[0]
+    row = f"| 0 | paper | {by[0.0, 'paper', 'scaled']:.4f} s"
+    assert row in section and "Quattro s650 0.26 s at 0.1 kg" in section
+    assert "not ours" in section and "docs/cycle-time.md" in section
     html = (run_dir / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(figs)
     assert "http://" not in html and "https://" not in html  # opens offline
@@ -68,7 +87,7 @@ def test_reproduce_writes_every_product(run_dir):
 def test_rerun_into_the_same_directory_resumes_and_replaces(run_dir, robot):
     from par4_pino.report.reproduce import checkpoint_name
 
-    settings = ReproduceSettings(bats=4, iterations=1)
+    settings = ReproduceSettings(**TINY)
     name = checkpoint_name(settings, robot.params.fingerprint())
     assert (run_dir / name).is_file()  # the name the docs give is the name written
     before = json.loads((run_dir / "widths.json").read_text())
@@ -199,7 +218,7 @@ def test_report_figures_have_real_captions(run_dir):
     stems = {p.stem for p in pngs}
     for cap in captions:
         assert cap not in stems and len(cap) > 30, cap  # a sentence, not a file stem
-        assert cap.startswith(("Fig. ", "Bat algorithm")), cap
+        assert cap.startswith(("Fig. ", "Bat algorithm", "Cycle time")), cap
     assert len(set(captions)) == len(captions)  # each figure its own caption
     assert "complete plant" in figure_caption("fig15_error_complete.png")
     assert "simplified plant" in figure_caption("fig14_tracking_simplified.png")
