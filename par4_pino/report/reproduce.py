@@ -3,8 +3,10 @@
 Stages: model evaluation (Figs 4–7), bat-algorithm optimisation of the fuzzy widths
 (checkpointed in the output directory, so a killed run resumes), the controller comparison
 on both plants (Table III, Figs 13–15), with ``extended`` the five studies of what the results
-depend on (:mod:`par4_pino.analysis.studies`, each checkpointed in ``studies/<name>``), and
-the report (``report.md`` and a self-contained ``report.html`` with the figures embedded).
+depend on (:mod:`par4_pino.analysis.studies`, each checkpointed in ``studies/<name>``), the
+cycle time under the actuators' limits (issue 20: the scaled 4-5-6-7 law and TOPP-RA on the
+paper's path and the Adept cycle per payload, ``cycle_time.md``/``.json``), and the report
+(``report.md`` and a self-contained ``report.html`` with the figures embedded).
 Every file is written to a temporary name and renamed, so re-running into an existing
 directory never leaves a half-written file.
 """
