@@ -16,6 +16,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 import re
 import time
 from collections.abc import Callable
@@ -73,14 +74,15 @@ class ReproduceSettings:
         from ..errors import InvalidInputError
 
         for m in self.cycle_time_payloads:
-            if isinstance(m, bool) or not isinstance(m, int | float) or not m >= 0:
+            if isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < math.inf:
                 raise InvalidInputError(
                     f"cycle_time_payloads: a payload must be a finite mass ≥ 0 kg, got {m!r}"
                 )
 
     @classmethod
     def quick(cls) -> ReproduceSettings:
-        """A short budget (≤ 60 s here): 10 bats × 3 iterations."""
+        """A short budget (≤ 60 s here): 10 bats × 3 iterations (the cycle-time section as
+        in the full run, about 10 s more once the payloads' models are compiled)."""
         return cls(bats=10, iterations=3)
 
 

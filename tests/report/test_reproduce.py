@@ -317,3 +317,13 @@ def test_fig15_curves_can_be_told_apart_and_share_one_legend(run_dir, tmp_path, 
                 assert len({ln.get_marker() for ln in lines}) == len(shown)
                 starts = {ln.get_markevery()[0] for ln in lines}
                 assert len(starts) == len(shown)  # markers staggered, not on the same samples
+
+
+@pytest.mark.parametrize("mass", [-0.1, float("nan"), float("inf"), True, "1"])
+def test_bad_cycle_time_payloads_are_refused_before_any_stage(mass, tmp_path):
+    from par4_pino.errors import Par4Error
+
+    with pytest.raises(ValueError, match="cycle_time_payloads") as err:
+        ReproduceSettings(cycle_time_payloads=(0.0, mass))
+    assert isinstance(err.value, Par4Error)
+    assert ReproduceSettings(cycle_time_payloads=()).cycle_time_payloads == ()  # no section
