@@ -233,7 +233,7 @@ def _cycle_time_section(robot, payloads, out: Path, figs: Path, say) -> list[Blo
             "(its first compile takes minutes): its rows are in docs/cycle-time.md and "
             "par4 plan --method ocp gives them.",
         ),
-        ("md", md),
+        ("md", md + "\n"),
         (
             "p",
             f"Published Adept-cycle figures: {published}. Their actuators, gears, arms and "
