@@ -78,7 +78,7 @@ def controllers_at_the_limit(
     *,
     cycle: str = "paper",
     margins: tuple[float, ...] = (0.9, 0.8),
-    controllers: tuple[str, ...] = ("ctc", "tfpd", "tffpd"),
+    controllers: tuple[str, ...] = ("ctc", "tfpd", "tffpd", "ba-tffpd"),
     model: str = "simplified",
     dt: float = 1e-4,
     grid: int = 500,
