@@ -88,7 +88,7 @@ def _command_of(argv: Sequence[str]) -> str | None:
     _load_commands()
     words = iter(argv)
     for word in words:
-        if word == "--robot":
+        if word in ("--robot", "--payload"):  # the global options that take a value
             next(words, None)
         elif not word.startswith("-"):
             return word if word in REGISTRY else None

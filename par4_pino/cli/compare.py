@@ -52,6 +52,14 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         default=PickAndPlaceSpec().duration,
         help="duration of the pick-and-place cycle [s]",
     )
+    from par4_pino.kinematics import INITIAL_ERROR_CONVENTIONS
+
+    p.add_argument(
+        "--initial-error-convention",
+        choices=tuple(INITIAL_ERROR_CONVENTIONS),
+        default="physical",
+        help="the sense of the initial error of every run (see par4 simulate; default physical)",
+    )
     p.add_argument(
         "--out",
         metavar="DIR",
@@ -88,7 +96,11 @@ def compare_optimizers_command(args: argparse.Namespace, ctx: Context) -> int:
         default = args.duration == PickAndPlaceSpec().duration  # the paper's cycle as it is
         trajectory = None if default else {"duration": args.duration}
         objective = WidthsObjective(
-            args.objective, args.settle_time, robot=robot.params, trajectory=trajectory
+            args.objective,
+            args.settle_time,
+            robot=robot.params,
+            trajectory=trajectory,
+            settings={"initial_error_convention": args.initial_error_convention},
         )
     with output_directory(args.out) as (stage, final):  # one run per output directory
         return _compare(args, ctx, objective, methods, seeds, population, budget, stage, final)

@@ -11,8 +11,7 @@ from pathlib import Path
 import casadi
 
 from par4_pino.codegen.errors import CodegenError
-
-from ..errors import InvalidInputError, InvalidTypeError
+from par4_pino.errors import InvalidInputError, InvalidTypeError
 
 #: Options given to :class:`casadi.CodeGenerator`. ``casadi_int`` is spelled out so the
 #: exported header documents the integer type a C caller must use.

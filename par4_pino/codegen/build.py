@@ -44,8 +44,7 @@ from par4_pino.codegen.cache import (
 from par4_pino.codegen.errors import CodegenWarning, ToolchainUnavailableError
 from par4_pino.codegen.library import FunctionLibrary, digest, symbolic_library
 from par4_pino.codegen.toolchain import Compiler, find_compiler, run_compiler
-
-from ..errors import InvalidInputError, InvalidTypeError
+from par4_pino.errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
     "BLOCK_MAX_IO",

@@ -21,7 +21,7 @@ from typing import Any
 import casadi
 import numpy as np
 
-from ..errors import InvalidInputError, InvalidTypeError
+from par4_pino.errors import InvalidInputError, InvalidTypeError
 
 __all__ = ["BatchEvaluator"]
 
@@ -263,8 +263,6 @@ class BatchEvaluator:
         )
 
     def _not_finite(self, port: _Port, a: np.ndarray) -> ValueError:
-        from par4_pino.errors import InvalidInputError
-
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
         return InvalidInputError(
             f"{self.name}(): argument {port.name!r} is not finite "

@@ -935,7 +935,7 @@ def validate(
     if std is not None:
         out["prediction_std_rms"] = np.sqrt(np.mean(std**2, axis=0)).tolist()
     if isinstance(model, IdentifiedModel) and model.ranges is not None:
-        out["coverage"] = coverage(model.ranges, *args[:3])
+        out["coverage"] = coverage(model.ranges, chi, states.theta, states.dtheta)
     return out
 
 

@@ -205,11 +205,13 @@ def test_cli_writes_its_files(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_comparison_where_every_run_fails_says_so(tmp_path, capsys):
-    """The cycle in 0.05 s: every candidate's loop drives the sub-platforms into each other
-    (the plant leaves the working assembly mode), so no objective value is finite; the
-    comparison stops with one line instead of ranking infinities."""
+    """The cycle in 0.05 s from the coordinates start (a 3.5-turn screw motion): every
+    candidate's loop drives the sub-platforms into each other (the interference limits), so
+    no objective value is finite; the comparison stops with one line instead of ranking
+    infinities. (From the physical start, the default, even a 0.02 s cycle fails none.)"""
     argv = ["compare-optimizers", "--budget", "10", "--seeds", "1", "--population", "5"]
     argv += ["--duration", "0.05", "--settle-time", "0.02", "--out", str(tmp_path / "x")]
+    argv += ["--initial-error-convention", "coordinates"]
     rc = main(argv)
     out, err = capsys.readouterr()
     assert rc == 1 and out == "" and len(err.splitlines()) == 1

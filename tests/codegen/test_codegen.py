@@ -1125,7 +1125,8 @@ def test_codegen_imports_only_generic_modules():
             for n in names:
                 root = n.split(".")[0]
                 if root == "par4_pino":
-                    leaf = n in ("par4_pino.errors", "par4_pino._io")  # import only errors
+                    # only the base layer's generic leaves: errors, file output, progress
+                    leaf = n in ("par4_pino.errors", "par4_pino._io", "par4_pino._progress")
                     assert leaf or n.startswith("par4_pino.codegen"), (path, n)
                 else:
                     assert (

@@ -17,6 +17,7 @@ from par4_pino import simulate
 from par4_pino.errors import (
     AssemblyModeError,
     DriftError,
+    InterferenceError,
     ParameterError,
     UnstableLoopError,
 )
@@ -34,13 +35,20 @@ def _both(loop):
     return errors[0]
 
 
-def test_undamped_loop_is_unstable_and_still_a_mode_error(robot):
-    err = _both(ClosedLoop("tffpd", robot=robot, kd=0.0))
-    assert isinstance(err, AssemblyModeError) and err.mode == "sub-platforms inverted"
+def test_undamped_loop_is_unstable_and_still_an_interference_error(robot):
+    """From the coordinates start (a 3.5-turn screw motion) the undamped loop grows past its
+    initial error as the sub-platforms meet: both errors at once. From the physical start
+    (the default) it oscillates near e(0) until they meet, later: an interference error."""
+    coordinates = SimulationSettings(initial_error_convention="coordinates")
+    err = _both(ClosedLoop("tffpd", robot=robot, kd=0.0, settings=coordinates))
+    assert isinstance(err, InterferenceError) and err.mode == "sub-platforms too close"
     assert err.time == pytest.approx(0.0313) and err.inputs["kd"] == [0.0] * 4
     assert err.error > err.bound == pytest.approx(0.2)
     back = pickle.loads(pickle.dumps(err))  # crosses process boundaries with its evidence
     assert type(back) is type(err) and back.mode == err.mode and str(back) == str(err)
+    for engine in ("reference", "compiled"):  # physical: the sub-platforms meet (≈ 0.32 s)
+        with pytest.raises(InterferenceError, match="sub-platforms too close"):
+            ClosedLoop("tffpd", robot=robot, kd=0.0).run(engine)
 
 
 def test_huge_uncertainty_loses_the_pose_at_once(robot):
@@ -77,6 +85,7 @@ def test_figures_that_do_not_exist(robot):
     assert np.all(np.isnan(m.convergence_time))
     assert m.to_dict()["convergence_time"] == [None] * 4
     np.testing.assert_allclose(m.saturation_time, 0.5, rtol=1e-12)  # 5000 periods, not 5001
-    assert simulate("tffpd", robot=robot).metrics().controller_us_per_step > 0
+    timed = simulate("tffpd", robot=robot, engine="reference")  # the engine that times it
+    assert timed.metrics().controller_us_per_step > 0
     with pytest.raises(ParameterError, match="uncertainty"):
         SimulationSettings(uncertainty=-2.0)
