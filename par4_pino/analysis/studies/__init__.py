@@ -1,20 +1,7 @@
 """What the paper's results depend on: five studies, each checkpointed and resumable.
 
-======================= ==================================================================
-``attribution``          Table III's mean errors and the convergence times attributed: the
-                         identity ∫e dt = (K_d/K_p)e₀, what saturation adds, the least
-                         convergence time at ±100 N m, the signed mean's bias
-``inertia``              the model evaluation (Fig. 7) against the end-effector's I_zz, the
-                         rods' inertia model and radius
-``robustness``           a seeded Monte-Carlo over payload, I_zz, friction, encoder, rotor
-                         inertia and torque bandwidth, for every controller
-``generalisation``       widths optimised on the paper's cycle on random cycles, and a
-                         smooth start beside the paper's protocol
-``optimisers``           BA, DE, CMA-ES and random search at equal budget, seeds and CIs
-======================= ==================================================================
-
-Run one with :func:`run_study` (or ``par4 study NAME``); every study writes ``NAME.json``,
-PNG figures and ``NAME.md`` (its section of the report) into its output directory.
+See docs/results-depend-on.md, §How the studies are built
+(Module notes: `par4_pino.analysis.studies`).
 """
 
 from __future__ import annotations

@@ -1,36 +1,9 @@
 r"""What sets Table III's mean errors and the convergence times (``par4 study attribution``).
 
-**The two contradictions that hold whatever the unknowns.** (1) CTC's own error dynamics,
-ë + K_cd ė + K_cp e = 0 with §V's gains (roots −58.6 and −341.4 s⁻¹), need 82 ms to bring
-an error into its 1 % band and leave 71 % of it at the paper's 8.9 ms: no plant, cycle time or
-initial error changes that. (2) The identity below puts CTC's mean error at twice TFPD's
-((K_cd/K_cp)/(K_d/K_p) = 0.02/0.01), for any cycle time T and any e₀, where Table III puts CTC
-below TFPD.
-
-**The identity.** TFPD with exact feedforward on an exact, unsaturated plant without eq (50):
-M(θ)θ̈ + c(θ, θ̇) + G(θ) = τ_d − K_p e − K_d ė with τ_d the same terms at θ_d. With
-Mθ̈ + c = d(Mθ̇)/dt − ½ θ̇ᵀ(∂M/∂θ)θ̇ (Lagrange), integrated over the cycle:
-
-.. math::
-    K_p\int_0^T e\,dt = K_d\,(e_0 - e(T)) - \big[M(θ)\dot θ - M(θ_d)\dot θ_d\big]_0^T
-    + \int_0^T \Big(\tfrac12 \dot θ^T \frac{∂M}{∂θ} \dot θ
-    - \tfrac12 \dot θ_d^T \frac{∂M}{∂θ}\Big|_{θ_d} \dot θ_d - G(θ) + G(θ_d)\Big) dt .
-
-The bracket vanishes (rest at both ends), e(T) ≈ 0, and the remainder is, while the error
-lasts and the reference has barely moved, ≈ ½ ėᵀ(∂M/∂θ)ė plus G(θ_d) − G(θ): measured at
-most about 1.2 % of K_d e₀. So ∫e dt ≈ (K_d/K_p) e₀ and ē = (K_d/K_p) e₀/T. For CTC on its
-exact model the error dynamics are linear and exact: ē = (K_cd/K_cp) e₀/T. The identity holds
-for CTC and TFPD only, not for TFFPD, whose gains vary in time. It scales with T: the e₀ that
-would give Table III's values scales with the (unknown) cycle time, and only the CTC/TFPD
-ratio of 2 is independent of T. With |e₀| = 0.2 rad, T = 0.5 s and §V's gains: 4.0·10⁻³ rad
-for TFPD and 8.0·10⁻³ rad for CTC — 4–13× Table III, and in the opposite order.
-
-The study checks the identity numerically (unsaturated runs without eq (50), exact model),
-measures what saturation and eq (50) add on top, estimates the least convergence time (the
-saturated actuators moving the error by e₀, with the complete model's effective inertia: an
-estimate, not a bound), puts the paper's convergence times beside it, and shows the signed
-mean beside the mean of |e|. The initial error is applied in the ``"physical"`` convention
-(every elbow raised by 0.2 rad: the paper's protocol, :mod:`par4_pino.kinematics.senses`).
+The identity ∫e dt = (K_d/K_p)e₀ of TFPD (eq 31) and CTC (eq 49), what saturation
+adds, the least-convergence-time estimates, the signed mean beside the mean |e|.
+See docs/results-depend-on.md, §Attribution
+(Module notes: `par4_pino.analysis.studies.attribution`).
 """
 
 from __future__ import annotations

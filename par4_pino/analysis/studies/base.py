@@ -1,19 +1,7 @@
 r"""What every study shares: the :class:`Study` protocol, the checkpointed runner, the section.
 
-A study is a list of **tasks** (named, deterministic from the study's configuration), each
-computing plain data, and a **finish** step that turns the results of every task into the
-study's outputs: ``<name>.json`` (strict JSON: the configuration, our numbers and the paper's,
-provenance), PNG figures and ``<name>.md``, the Markdown section that ``par4 reproduce
---extended`` gathers into the report.
-
-Resume. :func:`run_study` holds :func:`~par4_pino._io.output_lock` on the output directory
-and rewrites ``checkpoint.json`` there (atomically) after every task: the configuration and
-its hash, and each finished task's result. A re-run with the same configuration skips the
-tasks done and continues; a finished study recomputes nothing (it re-renders its outputs from
-the checkpoint). A checkpoint of another configuration is refused
-(:class:`StudyCheckpointError`, naming the file and the first differing setting) unless
-``restart``. Results are JSON, which round-trips every float exactly, so an interrupted and
-resumed study writes the same numbers as an uninterrupted one (tested).
+See docs/results-depend-on.md, §How the studies are built
+(Module notes: `par4_pino.analysis.studies.base`).
 """
 
 from __future__ import annotations

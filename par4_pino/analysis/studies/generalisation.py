@@ -1,18 +1,8 @@
 r"""Generalisation: widths optimised on the paper's cycle, tested on other cycles and on a
 smooth start (``par4 study generalisation``).
 
-The bat algorithm tunes the 21 widths on one cycle and one initial condition (the paper's,
-θ(0) = θ_d(0) − 0.2 rad). This study draws seeded random pick-and-place cycles — a horizontal
-move of 0.20–0.35 m in any direction about a centre in the workspace, a 10–40 mm lift, an
-end-effector turn of up to ±2π, all in 0.5 s — keeps those the robot can follow (reachable,
-away from singularities and branch switches, feedforward within 80 % of the torque limit,
-and an initial pose that assembles), and runs BA-TFFPD (the optimised widths), TFFPD (the
-default widths), TFPD and CTC on each, on the complete plant, under two protocols:
-
-* the paper's: θ(0) = θ_d(0) − 0.2 rad, scored after the transient (t ≥ 0.1 s, the eq 48
-  objective the widths were optimised for);
-* a smooth start: θ(0) = θ_d(0), θ̇(0) = 0 — the robot at rest on its reference, as a real
-  cycle starts — scored over the whole cycle and after 0.1 s.
+See docs/results-depend-on.md, §Generalisation
+(Module notes: `par4_pino.analysis.studies.generalisation`).
 """
 
 from __future__ import annotations

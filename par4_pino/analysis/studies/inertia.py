@@ -1,24 +1,10 @@
 r"""The model evaluation (§III-C, Fig. 7) against what the paper does not give
 (``par4 study inertia``): the end-effector's I_zz, the rods' inertia model, the rods' radius.
 
-The complete model's inverse dynamics are linear in its inertial parameters, so one
-evaluation per source along the cycle gives the torque difference Δτ = τ_complete −
-τ_simplified for any combination, exactly:
-
-.. math::
-    τ(I, f, r) = τ_0 + f\,(τ_L − τ_0) + \frac{I}{I_1}(τ_{I_1} − τ_0)
-    + \Big(\frac{r}{r_1}\Big)^2 (τ_{r_1} − τ_0) + (τ_a − τ_0),
-
-with τ_0 the complete model without shaft inertia and radii (uniform thin rods), τ_L the
-lumped model (each rod two point masses: the paper's Fig. 3), τ_{I_1} and τ_{r_1} the same
-with only I_zz = I_1 or the rods' radius r_1 switched on, τ_a with the arms' radius. f is the
-fraction of each rod's mass at its ends (a transverse central inertia of
-((1 − f)/12 + f/4) m_l l²: f = 0 a uniform rod, f = 1 the paper's two lumped masses), I the
-end-effector's I_zz (``platform.shaft_inertia``), r the rods' radius. The study checks the
-formula against direct evaluations of the complete model and reports the residual.
-
-The helix turns I_zz into an apparent mass I_zz (2π/h)² on the sub-platforms' relative
-vertical motion (h the screw lead): 0.12 kg at our default 5·10⁻⁶ kg m², 7.4 kg at 3·10⁻⁴.
+The torque differences of Fig. 7 (eq 22 against the complete model), linear in I_zz, the
+rods' mass distribution and radius.
+See docs/results-depend-on.md, §Inertia
+(Module notes: `par4_pino.analysis.studies.inertia`).
 """
 
 from __future__ import annotations

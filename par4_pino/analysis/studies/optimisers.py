@@ -1,19 +1,8 @@
 r"""Does the bat algorithm earn its place? (``par4 study optimisers``)
 
-BA, differential evolution, CMA-ES and random search (:mod:`par4_pino.analysis.optimisers`)
-run at equal budget, in populations of the paper's 20, on the same objective and box, for
-many seeds, on the complete plant (the plant Table III scores), in three configurations:
-
-* ``default``: eq (48) in its ``max_after`` form (t ≥ 0.1 s), box [0.01, 0.3]²¹;
-* ``iae``: the integral of |e| (what Table III's means follow), same box;
-* ``wide``: ``max_after`` in a wider box, [0.001, 1]²¹ (BA's best widths sit on the bounds).
-
-Per method: the median best value with a bootstrap 95 % interval, the paired difference to
-BA seed by seed (BA, DE and random search start from the same population for a seed) with a
-sign test, the value of the default widths and of plain TFPD under the same objective (the
-floor the fuzzy tuning has to beat), and, for BA, when it last improved and how many of its
-widths end on the box's bounds — also for one long run at the paper's budget (20 bats × 50
-iterations).
+Eq (48) (and the IAE) minimised by BA (eqs 41–46), DE, CMA-ES and random search.
+See docs/results-depend-on.md, §Optimisers
+(Module notes: `par4_pino.analysis.studies.optimisers`).
 """
 
 from __future__ import annotations

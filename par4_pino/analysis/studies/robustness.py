@@ -1,41 +1,9 @@
 r"""Robustness: a seeded Monte-Carlo over what a real robot adds (``par4 study robustness``).
 
-Every controller — BA-TFFPD (widths by the bat algorithm on the nominal complete plant),
-TFFPD, TFPD, CTC, and TFPD and CTC on the exact model — runs on the same sample of plants
-(common random numbers: run k of every controller sees the same robot). The controllers keep
-their nominal models; the plant (the exact closed chain, compiled) departs from them through a
-:class:`~par4_pino.simulation.PlantVariation`:
-
-=========================== ===================================================================
-payload mass                U[0, 0.5] kg on the end-effector's axis
-end-effector I_zz           + U[0, 3·10⁻⁴] kg m² (payload and tool; the default is 5·10⁻⁶)
-Coulomb friction            U[0.5, 3] N m per joint, smooth (tanh, 0.01 rad/s)
-viscous friction            U[0, 0.5] N m s/rad per joint
-encoder                     2^b counts per joint revolution, b ~ U[20, 26]; velocity by
-                            differencing the counts over one 10⁻⁴ s period
-motor rotor inertia         U[0, 0.02] kg m² per joint, reflected (I_m N²)
-torque bandwidth            first-order lag, T_a log-uniform in [5·10⁻⁵, 10⁻³] s
-=========================== ===================================================================
-
-The friction takes the place of eq (50)'s −2 sin θ̇ term; its 2 sin θ term stays. Three
-protocols (:data:`PROTOCOLS`): the paper's (a 0.2 rad initial error, every elbow raised: the
-``"physical"`` convention of :mod:`par4_pino.kinematics.senses`; metrics for t ≥ 0.2 s, after
-the transient), the same error in the ``"coordinates"`` convention (−0.2 rad on every joint
-coordinate, which turns the end-effector ≈ 21.8 rad), and a smooth start (θ(0) = θ_d(0);
-metrics over the whole cycle). Per run: RMS and maximum of |e| and the peak |τ| applied in the
-window, per joint, and the range of the sub-platforms' gap. The runs go through the
-optimisation backends (``map_rows``: a chunk of plants per worker, each worker's compiled loop
-built once).
-
-**Statistics over every run.** A run fails where its plant drifts off its constraints, leaves
-the working assembly mode or breaks the interference limits (the sub-platforms meet, the screw
-runs out). Every figure counts every run: failure rates with their 95 % Wilson score interval;
-quantiles over all runs with a failed run scored +inf (worse than any run that did not fail,
-inverted-CDF order statistics, so a quantile among the failures reads "failed"); the paired
-comparison over all plants (a failure loses to a run, two failures tie); rankings by the median
-over all runs, then by the failure rate, in every protocol. The interference limits
-(``[interference]`` of the robot file: assumptions) are swept after the fact from each run's
-gap range (:data:`MIN_GAPS`, :data:`SCREW_TRAVELS`).
+Eq (50)'s friction term replaced by a Coulomb-viscous law; failure rates with Wilson
+intervals, quantiles over every run (a failure scored +inf).
+See docs/results-depend-on.md, §Robustness
+(Module notes: `par4_pino.analysis.studies.robustness`).
 """
 
 from __future__ import annotations
