@@ -2,19 +2,13 @@ r"""The controllers at the limit (issue 20, item 7): CTC, TFPD, TFFPD and BA-TFF
 complete plant along the time-optimal cycle of :mod:`par4_pino.planning`.
 
 The cycle is planned by TOPP-RA on the exact model at a fraction ``margin`` of the actuator
-limits (90 %, 80 %): the rest is what feedback may use. Each controller then tracks it on
-the complete plant (the exact closed chain, compiled, RK4), saturating at the actuators'
-limits (:class:`~par4_pino.simulation.period.TorqueLimits`), with eq (50)'s uncertainty, from
-rest on the reference (θ(0) = θ_d(0): the paper's 0.2 rad start would measure the transient,
-not the tracking). The figure is the end-effector's error along the whole cycle: the max of
-|p − p_d| [mm] and of |φ − φ_d| [mrad], against the 0.1 mm the issue asks.
-
-BA-TFFPD (§IV-C) is TFFPD with its 21 fuzzy widths re-optimised by the bat algorithm on the
-fast cycle itself: the objective (eq 48, ``"max_after"`` form with t_s = 0, the sup-norm of the
-joint error over the whole cycle, as the run starts on the reference) runs every candidate
-on the same closed loop as the table (the planned cycle, the complete plant, the
-controllers' model, the saturation, eq (50)'s uncertainty), with a stated, modest budget
-(:data:`BA_BUDGET`). Its widths' objective value is reported beside the default widths'.
+limits (90 %, 80 %): the rest is what feedback may use. Each controller tracks it on the
+complete plant, saturating at the actuators (:class:`~par4_pino.simulation.period.TorqueLimits`),
+with eq (50)'s uncertainty, from rest on the reference (θ(0) = θ_d(0)). The figure is the
+end-effector's max error over the cycle, |p − p_d| [mm] and |φ − φ_d| [mrad], against 0.1 mm.
+BA-TFFPD is TFFPD with its 21 widths re-optimised by the bat algorithm (§IV-C, eq 48 in its
+``"max_after"`` form with t_s = 0) on that same closed loop, with the budget
+:data:`BA_BUDGET`. See docs/cycle-time.md, §The controllers at the limit.
 """
 
 from __future__ import annotations
