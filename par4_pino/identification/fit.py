@@ -948,6 +948,8 @@ def load_identified_model(
         ParameterError: naming the file: unreadable, not UTF-8 or not JSON, not an
             identification, or identified on another robot geometry.
     """
+    # a file that cannot be read fails before the robot's regressor is built (it compiles)
+    parse_text_input(path, json.loads, kind="JSON", field="identification")
     dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     ident = Identification.load(path, dynamics)
     model = ident.model(dynamics)

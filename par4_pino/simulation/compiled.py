@@ -203,9 +203,10 @@ class CompiledLoop:
             loop.check_drift(drift)
         except (DriftError, AssemblyModeError, InterferenceError) as exc:
             failure = exc
-        if k is not None:  # the first failure is at sample k + 1 or later
+        first = int(np.argmax(failed)) if failed.any() else None  # x_{first+1} failed first
+        if k is not None and (first is None or k <= first):  # diverged before (or as) it failed
             loop.raise_unstable(k + 1, theta[k], failure if failed[k] else None)
-        if failure is not None:
+        if failure is not None:  # the plant failed before the loop diverged
             raise failure
 
     def run(self, parameters: Any = None, variation: Any = None) -> SimulationResult:

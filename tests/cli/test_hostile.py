@@ -777,10 +777,10 @@ def test_hostile_identify_api(robot):
 # ============================================================ end of engineer ident's block
 # ------------------------------------------------------- the closed loop at its limits (#19.1)
 LOOP_CASES = [
-    ("simulate --kd 0", 1, "went unstable at t = "),
+    ("simulate --kd 0", 1, "sub-platforms too close"),  # physical start: they meet at 0.315 s
     ("simulate --uncertainty 1e6", 1, "uncertainty a [N m] = 1e+06"),
     ("simulate --torque-limit 1e-12", 1, "grew past the bound 1 rad"),
-    ("simulate --engine compiled --kd 0", 1, "went unstable at t = "),
+    ("simulate --engine compiled --kd 0", 1, "at t = 0.3154 s left the robot's poses"),
     ("simulate --uncertainty -2", 2, "must be non-negative"),
     ("simulate --duration 1e-4", 0, "(     n/a,      n/a,      n/a,      n/a)"),
     ("simulate --kp 0", 0, "not converged"),

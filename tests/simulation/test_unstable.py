@@ -46,9 +46,13 @@ def test_undamped_loop_is_unstable_and_still_an_interference_error(robot):
     assert err.error > err.bound == pytest.approx(0.2)
     back = pickle.loads(pickle.dumps(err))  # crosses process boundaries with its evidence
     assert type(back) is type(err) and back.mode == err.mode and str(back) == str(err)
-    for engine in ("reference", "compiled"):  # physical: the sub-platforms meet (≈ 0.32 s)
-        with pytest.raises(InterferenceError, match="sub-platforms too close"):
+    physical = []  # the sub-platforms meet before |e| passes e(0): the same sample on both
+    for engine in ("reference", "compiled"):
+        with pytest.raises(InterferenceError, match="sub-platforms too close") as info:
             ClosedLoop("tffpd", robot=robot, kd=0.0).run(engine)
+        physical.append(info.value)
+    assert not any(isinstance(e, UnstableLoopError) for e in physical)
+    assert str(physical[0]) == str(physical[1]) and physical[0].time == pytest.approx(0.3154)
 
 
 def test_huge_uncertainty_loses_the_pose_at_once(robot):
