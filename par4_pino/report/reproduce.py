@@ -195,19 +195,20 @@ def reproduce(
 
 def _cycle_time_section(robot, payloads, out: Path, figs: Path, say) -> list[Block]:
     """The "Cycle time" section (issue 20 item 6): the side-by-side table of
-    :func:`~par4_pino.analysis.cycle_time.cycle_time_table` (scaled and TOPP-RA only), beside
-    the published figures, and the cycle-time-vs-payload figure; cycle_time.json/.md."""
+    :func:`~par4_pino.analysis.cycle_time.cycle_time_table` (scaled and TOPP-RA at every
+    payload, the free-path OCP at the first: each payload's OCP compiles once, minutes),
+    beside the published figures, and the cycle-time-vs-payload figure; cycle_time.json/.md."""
     import matplotlib.pyplot as plt
 
-    from ..analysis.cycle_time import PUBLISHED, cycle_time_table, payload_figure
+    from ..analysis.cycle_time import PUBLISHED, CycleTimeTable, cycle_time_table, payload_figure
 
-    table = cycle_time_table(
-        robot.params,
-        payloads=payloads,
-        methods=("scaled", "topp"),
-        robot_factory=lambda p: _robot_for(robot, p),
-        progress=lambda line: say(f"    {line}"),
-    )
+    options = {
+        "robot_factory": lambda p: _robot_for(robot, p),
+        "progress": lambda line: say(f"    {line}"),
+    }
+    fixed = cycle_time_table(robot.params, payloads=payloads, methods=("scaled", "topp"), **options)
+    free = cycle_time_table(robot.params, payloads=payloads[:1], methods=("ocp",), **options)
+    table = CycleTimeTable(fixed.rows + free.rows, fixed.results + free.results)
     md = table.markdown()
     _write(out / "cycle_time.md", md + "\n")
     _write(out / "cycle_time.json", json.dumps(table.rows, indent=1, allow_nan=False) + "\n")
@@ -229,9 +230,11 @@ def _cycle_time_section(robot, payloads, out: Path, figs: Path, say) -> list[Blo
             "time-optimal parameterisation of the same path by TOPP-RA (topp, 500 grid "
             "intervals), on the paper's path (one way, pick to place) and the Adept cycle "
             "(25 mm up, 305 mm across, 25 mm down and back), per payload; cycle time [s] and "
-            "picks per minute. The free-path optimum (OCP, planning/ocp.py) is not run here "
-            "(its first compile takes minutes): its rows are in docs/cycle-time.md and "
-            "par4 plan --method ocp gives them.",
+            f"picks per minute; the free-path optimum (ocp: minimum time by collocation on the "
+            f"exact model, clearing a gate of the lift height, planning/ocp.py) at "
+            f"{payloads[0]:g} kg (each payload's OCP compiles once, for minutes: the other "
+            "payloads' rows are in docs/cycle-time.md, and par4 --payload KG plan --method ocp "
+            "gives them).",
         ),
         ("md", md + "\n"),
         (

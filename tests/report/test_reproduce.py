@@ -61,16 +61,23 @@ def test_reproduce_writes_every_product(run_dir):
     )
     # the cycle-time section: real plans, TOPP shorter than the scaled law on every row
     rows = json.loads((run_dir / "cycle_time.json").read_text())
-    assert {(r["payload"], r["cycle"], r["method"]) for r in rows} == {
+    fixed = {
         (m, c, meth) for m in (0.0, 1.0) for c in ("paper", "adept") for meth in ("scaled", "topp")
+    }  # and the free-path OCP at the first payload
+    assert {(r["payload"], r["cycle"], r["method"]) for r in rows} == fixed | {
+        (0.0, "paper", "ocp"),
+        (0.0, "adept", "ocp"),
     }
     by = {(r["payload"], r["cycle"], r["method"]): r["cycle_time"] for r in rows}
     for m in (0.0, 1.0):
         for c in ("paper", "adept"):
             assert 0 < by[m, c, "topp"] < by[m, c, "scaled"]
+    for c in ("paper", "adept"):  # the free path can only gain on the fixed one
+        assert by[0.0, c, "ocp"] < by[0.0, c, "topp"]
         assert by[1.0, "paper", "topp"] > by[0.0, "paper", "topp"]  # a payload slows it
     section = md.split("## Cycle time")[1].split("\n## ")[0]
     row = f"| 0 | paper | {by[0.0, 'paper', 'scaled']:.4f} s"
+    assert f"{by[0.0, 'adept', 'ocp']:.4f} s" in section and "| 1 | adept |" in section
     assert row in section and "Quattro s650 0.26 s at 0.1 kg" in section
     assert "not ours" in section and "docs/cycle-time.md" in section
     html = (run_dir / "report.html").read_text()
