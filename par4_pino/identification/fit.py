@@ -613,8 +613,8 @@ def _check_torques(model: IdentifiedModel, check: dict[str, Any]) -> None:
         )
 
 
-def _excitation_check(states: StateEstimate, Y: np.ndarray, names: tuple[str, ...]) -> None:
-    """Refuse data that do not excite the parameters (before fitting them)."""
+def _rest_check(states: StateEstimate) -> None:
+    """Refuse data of a robot at rest (from the data alone: before the regressor is built)."""
     motion = float(np.max(np.ptp(states.theta, axis=0)))
     speed = float(np.max(np.abs(states.dtheta)))
     if motion < REST_MOTION or speed < REST_SPEED:
@@ -625,6 +625,11 @@ def _excitation_check(states: StateEstimate, Y: np.ndarray, names: tuple[str, ..
             "trajectory (par4 excite)",
             np.inf,
         )
+
+
+def _excitation_check(states: StateEstimate, Y: np.ndarray, names: tuple[str, ...]) -> None:
+    """Refuse data whose regressor does not excite the parameters (before fitting them; a
+    robot at rest is refused earlier, by :func:`_rest_check`)."""
     W = Y.reshape(-1, Y.shape[-1])
     norms = np.linalg.norm(W, axis=0)
     dead = [names[k] for k in np.flatnonzero(norms == 0)]
@@ -691,6 +696,10 @@ def identify_states(
             its condition number (unit columns) is above :data:`COND_REFUSE`.
     """
     start = time.perf_counter()
+    # what the data alone refuse, before the regressor is built (it compiles on a cold cache)
+    check_magnitudes(states.source, states.t, states.theta, states.tau)
+    check_arm_angles(states.source, states.t, states.theta)
+    _rest_check(states)
     dynamics = dynamics if dynamics is not None else dynamics_of(robot)
     base = base if base is not None else base_parameters(dynamics)
     n, r, m = states.theta.shape[1], base.rank, len(states)
@@ -702,8 +711,6 @@ def identify_states(
             f"too few samples: {m} samples give {n * m} equations for {q} parameters "
             f"(need at least {-(-4 * q // n)} samples)",
         )
-    check_magnitudes(states.source, states.t, states.theta, states.tau)
-    check_arm_angles(states.source, states.t, states.theta)
     if chi is None:
         try:
             chi = robot.forward_kinematics(states.theta)

@@ -321,8 +321,11 @@ def test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, mon
     assert rc == status, err
     assert "Traceback" not in err
     if status:
-        # progress notes ("par4: identifying from ...") may precede; one error line ends it
-        lines = [line for line in err.splitlines() if not line.startswith("par4: identifying")]
+        # progress notes ("par4: identifying from ...", and on a cold cache the one-off
+        # build of the regressor, "par4_pino: compiling ...") may precede; one error line
+        # ends it
+        notes = ("par4: identifying", "par4_pino: compiling")
+        lines = [line for line in err.splitlines() if not line.startswith(notes)]
         assert len(lines) == 1, err
         assert lines[0].startswith("par4: error: ") and fragment in lines[0], lines[0]
         assert out == ""

@@ -426,9 +426,8 @@ def test_identification_saves_and_loads_for_the_same_geometry_only(
 
 def test_too_few_samples_for_the_base_parameters(robot, dynamics, base, excitation):
     tr = excitation
-    st = StateEstimate.given(
-        tr.t[:10], tr.theta[:10], tr.dtheta[:10], tr.ddtheta[:10], tr.theta[:10]
-    )
+    k = np.linspace(0, len(tr.t) - 1, 10).astype(int)  # 10 samples of a moving robot
+    st = StateEstimate.given(tr.t[k], tr.theta[k], tr.dtheta[k], tr.ddtheta[k], tr.theta[k])
     with pytest.raises(DataError, match="too few samples"):
         identify_states(st, robot, dynamics=dynamics, base=base)
 
