@@ -50,27 +50,15 @@ class PathCoefficients(JointPath):
             return np.min((limits.speed / np.abs(self.theta_s)) ** 2, axis=1)
 
 
-def model_terms(model: Any, chi, theta, dtheta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, C θ̇, G) of any model, batched: its ``terms`` if it has one (compiled models:
-    one call), else its three methods."""
-    if callable(getattr(model, "terms", None)):
-        M, cd, g = model.terms(theta, dtheta, chi=chi)
-    else:
-        M = model.mass_matrix(theta, chi=chi)
-        cd = model.coriolis_dtheta(theta, dtheta, chi=chi)
-        g = model.gravity(theta, chi=chi)
-    return np.asarray(M), np.asarray(cd), np.asarray(g)
-
-
 def path_coefficients(robot: Any, model: Any, path: GeometricPath, s) -> PathCoefficients:
     """The torque coefficients a, b, c at ``s``: one batched joint-motion call (θ, θ_s,
-    θ_ss by the chain rule through J, eqs 5 and 18, with s as time) and one batched model
-    call (M, C(θ, θ_s)θ_s, G)."""
+    θ_ss by the chain rule through J, eqs 5 and 18, with s as time) and one batched call of
+    the model's ``terms`` (M, C(θ, θ_s)θ_s, G; every model of the protocol has it)."""
     s = np.asarray(s, dtype=float)
     chi, chi_s = path(s, 0), path(s, 1)
     chi_ss = finite_curvature(path, s, path(s, 2))
     th, th_s, th_ss, _ = robot._eval("joint_motion", chi, chi_s, chi_ss)
-    M, cd, g = model_terms(robot.model(model), chi, th, th_s)
+    M, cd, g = (np.asarray(v) for v in robot.model(model).terms(th, th_s, chi=chi))
     a = np.einsum("kij,kj->ki", M, th_s)
     b = np.einsum("kij,kj->ki", M, th_ss) + cd
     return PathCoefficients(s, chi, chi_s, chi_ss, th, th_s, th_ss, a, b, g)
