@@ -427,9 +427,8 @@ def _build(
         what=f"library {name!r}",
         show=f"par4_pino: compiling {name} (once per model and robot; cached after)",
         show_after=SHOW_PROGRESS_AFTER,
+        failure=f"compiling library {name!r} failed",
     )
-    if run.returncode != 0:
-        raise run.error(f"compiling library {name!r} failed")
     if not out.is_file() or out.stat().st_size == 0:
         raise run.error(f"the compiler exited 0 but wrote no shared library for {name!r}")
     if run.stderr.strip():

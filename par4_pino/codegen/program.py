@@ -147,9 +147,10 @@ def build_program(
             timeout=PROGRAM_TIMEOUT,
             what=f"program {name!r}",
             show=label if show_progress else None,
+            failure=f"compiling program {name!r} failed",
         )
-        if run.returncode != 0 or not out.is_file():
-            raise run.error(f"compiling program {name!r} failed")
+        if not out.is_file():
+            raise run.error(f"compiling program {name!r} wrote no executable")
         meta = {
             "format": _FORMAT,
             "key": key,

@@ -208,6 +208,7 @@ def run_compiler(
     what: str,
     show: str | None = None,
     show_after: float = 0.0,
+    failure: str | None = None,
 ) -> CompilerRun:
     """Run a compiler (or any build step's) command, measured, and return what it did.
 
@@ -218,11 +219,13 @@ def run_compiler(
         what: what is compiled, for error messages (e.g. ``"library 'par4_model'"``).
         show: a progress label to show on stderr while it runs, or None for none.
         show_after: show it only once the command has run this long [s].
+        failure: if given, a non-zero exit raises ``CompilerRun.error(failure)``.
 
     Raises:
         ToolchainUnavailableError: the executable cannot be started.
         CodegenError: it ran longer than ``timeout`` (a hung compiler must not hold a build
-            lock, and every process waiting on it, forever).
+            lock, and every process waiting on it, forever), or exited non-zero with
+            ``failure`` given.
     """
     cmd = [str(c) for c in cmd]
     files = {"mode": "w+", "encoding": "utf-8", "errors": "replace"}
@@ -252,7 +255,10 @@ def run_compiler(
         err.seek(0)
         text_out, text_err = out.read(), err.read()
     code = os.waitstatus_to_exitcode(status)
-    return CompilerRun(tuple(cmd), code, text_out, text_err, seconds, usage.ru_maxrss / 1024.0)
+    run = CompilerRun(tuple(cmd), code, text_out, text_err, seconds, usage.ru_maxrss / 1024.0)
+    if failure is not None and code != 0:
+        raise run.error(failure)
+    return run
 
 
 def _wait(proc: subprocess.Popen, deadline: float):

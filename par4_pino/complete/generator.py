@@ -296,9 +296,8 @@ def tree_functions(
                 what=f"the tree functions of {model.name!r}",
                 show=f"par4_pino: generating the complete model of {model.name!r} (once per robot)",
                 show_after=5.0,
+                failure=f"the generator failed on model {model.name!r}",
             )
-            if run.returncode != 0:
-                raise run.error(f"the generator failed on model {model.name!r}")
             counts = {}
             for line in run.stdout.splitlines():
                 parts = line.split()

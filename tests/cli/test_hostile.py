@@ -19,18 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from par4_pino import errors
 from par4_pino.cli import main
-from par4_pino.errors import (
-    AssemblyModeError,
-    ForwardKinematicsError,
-    InterferenceError,
-    NonFiniteError,
-    OutputError,
-    OutputLockedError,
-    Par4Error,
-    ParameterError,
-    WorkspaceError,
-)
 from par4_pino.optimisation import OptimisationInputError, SchedulerError
 from par4_pino.optimisation.checkpoint import CheckpointError
 from par4_pino.params.robot import DEFAULT_ROBOT_FILE, HOME_POSE
@@ -422,16 +412,16 @@ HUGE = np.full(4, 1e200)
 
 #: (id, call(inputs, robot, tmp dir), exception type, message fragment).
 API_CASES = [
-    ("load utf16", _load("utf16_toml"), ParameterError, "is UTF-16 text"),
-    ("load latin1", _load("latin1_toml"), ParameterError, "not UTF-8 text"),
-    ("load nested", _load("nested_toml"), ParameterError, "nested too deeply"),
-    ("load 1e300", _load("huge_len_toml"), ParameterError, "must be at most 1e+06"),
-    ("load mm", _load("mm_toml"), ParameterError, "limb 1 cannot reach the home pose"),
-    ("load b=l=0.01", _load("tiny_arms_toml"), ParameterError, "is too short"),
-    ("load binary", _load("binary_toml"), ParameterError, "not UTF-8 text"),
-    ("widths utf16", _widths("w_utf16_json"), ParameterError, "is UTF-16 text"),
-    ("widths nested", _widths("w_nested_json"), ParameterError, "nested too deeply"),
-    ("widths 1e400", _widths("w_huge_json"), ParameterError, "finite"),
+    ("load utf16", _load("utf16_toml"), errors.ParameterError, "is UTF-16 text"),
+    ("load latin1", _load("latin1_toml"), errors.ParameterError, "not UTF-8 text"),
+    ("load nested", _load("nested_toml"), errors.ParameterError, "nested too deeply"),
+    ("load 1e300", _load("huge_len_toml"), errors.ParameterError, "must be at most 1e+06"),
+    ("load mm", _load("mm_toml"), errors.ParameterError, "limb 1 cannot reach the home pose"),
+    ("load b=l=0.01", _load("tiny_arms_toml"), errors.ParameterError, "is too short"),
+    ("load binary", _load("binary_toml"), errors.ParameterError, "not UTF-8 text"),
+    ("widths utf16", _widths("w_utf16_json"), errors.ParameterError, "is UTF-16 text"),
+    ("widths nested", _widths("w_nested_json"), errors.ParameterError, "nested too deeply"),
+    ("widths 1e400", _widths("w_huge_json"), errors.ParameterError, "finite"),
     (
         "fk empty batch",
         lambda inp, r, tmp: r.forward_kinematics(np.zeros((0, 4))),
@@ -441,37 +431,37 @@ API_CASES = [
     (
         "fk zeros",
         lambda inp, r, tmp: r.forward_kinematics(np.zeros(4)),
-        InterferenceError,
+        errors.InterferenceError,
         "interference, sub-platforms too close",
     ),
     (
         "fk guess above base",
         lambda inp, r, tmp: r.forward_kinematics(_home(r), guess=np.array([0, 0, 0.45, 0.0])),
-        AssemblyModeError,
+        errors.AssemblyModeError,
         "'platform above the base'",
     ),
     (
         "fk unreachable",
         lambda inp, r, tmp: r.forward_kinematics(np.array([0, 1e300, 0, 0])),
-        ForwardKinematicsError,
+        errors.ForwardKinematicsError,
         "did not converge",
     ),
     (
         "complete fk zeros",
         lambda inp, r, tmp: r.complete_model().forward_kinematics(np.zeros(4)),
-        InterferenceError,
+        errors.InterferenceError,
         "interference, sub-platforms too close",
     ),
     (
         "ik above base",
         lambda inp, r, tmp: r.inverse_kinematics(np.array([0, 0, 0.45, 0.0])),
-        WorkspaceError,
+        errors.WorkspaceError,
         "'platform above the base'",
     ),
     (
         "ik batch, one above base",
         lambda inp, r, tmp: r.inverse_kinematics(np.array([HOME_POSE, (0, 0, 0.1, 0)])),
-        WorkspaceError,
+        errors.WorkspaceError,
         "chi = (0, 0, 0.1, 0)",
     ),
     (
@@ -483,31 +473,31 @@ API_CASES = [
     (
         "forward_dynamics 1e200",
         lambda inp, r, tmp: r.forward_dynamics(_home(r), HUGE, np.zeros(4)),
-        NonFiniteError,
+        errors.NonFiniteError,
         "forward_dynamics is not finite",
     ),
     (
         "jdot_dtheta 1e200",
         lambda inp, r, tmp: r.jdot_dtheta(_home(r), HUGE),
-        NonFiniteError,
+        errors.NonFiniteError,
         "jdot_dtheta is not finite",
     ),
     (
         "coriolis 1e307",
         lambda inp, r, tmp: r.coriolis(_home(r), np.full(4, 1e307)),
-        NonFiniteError,
+        errors.NonFiniteError,
         "coriolis is not finite",
     ),
     (
         "complete inverse_dynamics 1e200",
         lambda inp, r, tmp: r.complete_model().inverse_dynamics(_home(r), HUGE, np.zeros(4)),
-        NonFiniteError,
+        errors.NonFiniteError,
         "complete inverse_dynamics is not finite",
     ),
     (
         "feedforward of a 1e307 kg robot",
         lambda inp, r, tmp: _heavy(r).feedforward(_heavy(r).trajectory(dt=0.01)),
-        NonFiniteError,
+        errors.NonFiniteError,
         "inverse_dynamics is not finite",
     ),
     ("spec dt 1e-9", _spec(dt=1e-9), ValueError, "MAX_SAMPLES"),
@@ -515,13 +505,13 @@ API_CASES = [
     (
         "trajectory lift 1",
         lambda inp, r, tmp: r.trajectory(lift=1.0),
-        WorkspaceError,
+        errors.WorkspaceError,
         "at t = ",
     ),
     (
         "simulate 5 widths",
         lambda inp, r, tmp: __import__("par4_pino").simulate("tffpd", widths=[0.1] * 5),
-        ParameterError,
+        errors.ParameterError,
         "expected 21 numbers",
     ),
     ("bat bounds 1e308", _bat([-1e308], [1e308]), OptimisationInputError, "box too wide"),
@@ -542,8 +532,8 @@ API_CASES = [
         SchedulerError,
         "no Dask handshake within 1 s",
     ),
-    ("full disk", lambda inp, r, tmp: _full_disk(tmp), OutputError, "No space left"),
-    ("two locks", lambda inp, r, tmp: _locked_twice(tmp), OutputLockedError, "another run"),
+    ("full disk", lambda inp, r, tmp: _full_disk(tmp), errors.OutputError, "No space left"),
+    ("two locks", lambda inp, r, tmp: _locked_twice(tmp), errors.OutputLockedError, "another run"),
 ]
 
 
@@ -565,7 +555,7 @@ def test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_pat
     with pytest.raises(error) as info:
         call({**inputs, "silent": silent}, robot, work)
     exc = info.value
-    assert isinstance(exc, Par4Error) or type(exc) is ValueError, type(exc)
+    assert isinstance(exc, errors.Par4Error) or type(exc) is ValueError, type(exc)
     message = str(exc)
     assert fragment in message and "\n" not in message, message
     assert list(work.iterdir()) == []
@@ -669,7 +659,7 @@ def _export(robot, out, name):
 @pytest.mark.parametrize(("call", "error", "fragment"), _cases(UX_API_CASES))
 def test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path):
     test_hostile_api_input(call, error, fragment, inputs, silent, robot, tmp_path)
-    with pytest.raises(Par4Error):  # every one of them a Par4Error too (issue 19, item 2)
+    with pytest.raises(errors.Par4Error):  # every one of them a Par4Error too (issue 19, item 2)
         call({**inputs, "silent": silent}, robot, tmp_path / "again")
 
 
@@ -715,7 +705,7 @@ def _identify_files(robot) -> dict[str, tuple[str, list[list[float]]]]:
     }
 
 
-@pytest.mark.parametrize("fault", [KeyboardInterrupt, ParameterError])
+@pytest.mark.parametrize("fault", [KeyboardInterrupt, errors.ParameterError])
 def test_identify_interrupted_or_failed_leaves_no_directory(
     fault, inputs, tmp_path, monkeypatch, capsys
 ):
@@ -765,7 +755,7 @@ def test_hostile_identify_api(robot):
             DataError,
             "are the angles in degrees?",
         ),
-        (lambda: FrictionModel(4, -1.0), ParameterError, "'friction_velocity'"),
+        (lambda: FrictionModel(4, -1.0), errors.ParameterError, "'friction_velocity'"),
     ]
     for call, error, fragment in cases:
         if error is None:
@@ -773,7 +763,7 @@ def test_hostile_identify_api(robot):
             continue
         with pytest.raises(error) as info:
             call()
-        assert isinstance(info.value, Par4Error) and isinstance(info.value, ValueError)
+        assert isinstance(info.value, errors.Par4Error) and isinstance(info.value, ValueError)
         assert fragment in str(info.value) and "\n" not in str(info.value), str(info.value)
 
 
