@@ -314,12 +314,44 @@ class StateEstimate:
         if self.order == 0:
             return {"states": "given (exact)", "sample_time_s": self.dt}
         return {
-            "filter": f"Butterworth order {self.order}, zero-phase (sosfiltfilt), on theta only",
+            "filter": f"Butterworth order {self.order}, zero-phase (sosfiltfilt), on theta",
             "cutoff_hz": self.cutoff,
             "derivatives": "central differences of the filtered theta",
             "trim_samples": self.trim,
+            "parallel_filter": "tau and the regressor's columns through the same filter, "
+            "trimmed again",
+            "covariance_lag_samples": self.correlation_lag,
             "sample_time_s": self.dt,
         }
+
+    @property
+    def correlation_lag(self) -> int:
+        """Samples over which the filter correlates its outputs: one cut-off period,
+        ⌈1/(f_c Δt)⌉ (0 for given states)."""
+        return 0 if self.order == 0 else int(math.ceil(1.0 / (self.cutoff * self.dt)))
+
+    def parallel_filter(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``arrays`` (time first, M samples) through the filter that estimated the states,
+        then trimmed by :attr:`trim` at each end again: Gautier's parallel filtering of both
+        sides of τ = Y β, so that the torques lose the same bands as the states. Given
+        states pass unchanged.
+
+        Raises:
+            DataError: fewer than :data:`MIN_SAMPLES` samples left after the second trim.
+        """
+        if self.order == 0:
+            return arrays
+        if len(self) - 2 * self.trim < MIN_SAMPLES:
+            raise DataError(
+                self.source,
+                f"too few samples: {len(self)} states, of which {2 * self.trim} are dropped "
+                f"again at the ends by the parallel filter; need at least "
+                f"{MIN_SAMPLES + 2 * self.trim}",
+            )
+        signal = scipy_module("signal", "the parallel filtering")
+        sos = signal.butter(self.order, self.cutoff, fs=1.0 / self.dt, output="sos")
+        keep = slice(self.trim, len(self) - self.trim)
+        return tuple(signal.sosfiltfilt(sos, a, axis=0)[keep] for a in arrays)
 
 
 def estimate_states(

@@ -1,8 +1,8 @@
 r"""Identification from motion data, and the identified model.
 
-Gautier's weighted least squares of the base parameters: ordinary least squares for the
-residual variance per joint, then least squares weighted by 1/σ_j, with the covariance of
-β̂. The condition numbers of W (SI units, and with unit columns) are reported; physical
+Gautier's weighted least squares of the base parameters on parallel-filtered equations
+(τ and Y through the states' filter): ordinary least squares for the residual variance per
+joint, then least squares weighted by 1/σ_j, with Newey–West's covariance of β̂. The condition numbers of W (SI units, and with unit columns) are reported; physical
 consistency is checked (:mod:`~par4_pino.identification.consistency`; ``constrained=True``
 uses the nearest consistent β). The identified model is the closed chain with an equivalent
 π (:meth:`BaseParameters.embed`), the :class:`~par4_pino.control.Model` protocol through
@@ -727,17 +727,18 @@ def identify_states(
         names = names + fr.names
     _excitation_check(states, Y, names)
     tau = states.tau
-    est, _ = _lstsq(Y, tau, np.ones(n))
+    Yf, tauf = states.parallel_filter(Y, tau)
+    est, _ = _lstsq(Yf, tauf, np.ones(n))
     res = tau - np.einsum("kjr,r->kj", Y, est)
     noise = np.sqrt(np.sum(res**2, axis=0) / max(m - q / n, 1.0))
     w = 1.0 / np.where(noise > 0, noise, 1.0) if weighted else np.ones(n)
     if weighted and not np.all(noise > 0):  # an exact fit: nothing to weigh
         w = np.ones(n)
-    est, info = _lstsq(Y, tau, w)
+    est, info = _lstsq(Yf, tauf, w)
+    scores = np.einsum("kjq,kj->kq", Yf * w[None, :, None], (tauf - Yf @ est) * w)
     res = tau - np.einsum("kjr,r->kj", Y, est)
-    dof = max(n * m - q, 1)
-    s2 = float(np.sum((res * w) ** 2)) / dof
-    cov = _covariance(info, s2, states.source)
+    s2 = float(np.sum((res * w) ** 2)) / max(n * m - q, 1)
+    cov = _covariance(info, scores, states.correlation_lag, tauf.size, states.source)
     information = np.linalg.inv(cov[:r, :r]) if s2 > 0 else info[:r, :r] * np.inf
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     beta, sigma = est[:r], sd[:r]
@@ -794,12 +795,21 @@ def identify_states(
     )
 
 
-def _covariance(info: np.ndarray, s2: float, source: str | None) -> np.ndarray:
-    """C = s² (W̃ᵀW̃)⁻¹, or a DataError saying why the normal matrix cannot be inverted."""
+def _covariance(
+    info: np.ndarray, scores: np.ndarray, lag: int, equations: int, source: str | None
+) -> np.ndarray:
+    """Newey–West's sandwich C = (W̃ᵀW̃)⁻¹ S (W̃ᵀW̃)⁻¹, S = Σ_|l|≤L (1 − |l|/(L+1)) Σ_k g_k g_{k−l}ᵀ
+    over the scores g_k = W̃_kᵀ ε̃_k, scaled by N/(N − q) for N equations and q parameters;
+    or a DataError saying why the normal matrix cannot be inverted.
+
+    The residuals of filtered states are correlated over the filter's memory (L, one
+    cut-off period) and their size follows the motion (friction at reversals, model error):
+    s²(W̃ᵀW̃)⁻¹ assumes neither and was measured 1.3–1.9x too small on data not from our
+    model (docs/theory.md, §fit)."""
     q = info.shape[0]
-    if not s2 > 0:
+    if not np.any(scores):
         return np.zeros((q, q))
-    if not np.isfinite(info).all() or not np.isfinite(s2):
+    if not np.isfinite(info).all() or not np.isfinite(scores).all():
         raise DataError(
             source, "the normal equations overflow float64: torques or angles too large"
         )
@@ -816,7 +826,12 @@ def _covariance(info: np.ndarray, s2: float, source: str | None) -> np.ndarray:
             float(np.sqrt(w[-1] / max(w[0], 1e-300))),
         )
     inv = np.linalg.inv(scaled) / np.outer(d, d)
-    return s2 * 0.5 * (inv + inv.T)
+    S = scores.T @ scores
+    for lag_l in range(1, min(lag, len(scores) - 1) + 1):
+        G = scores[lag_l:].T @ scores[:-lag_l]
+        S += (1.0 - lag_l / (lag + 1.0)) * (G + G.T)
+    C = inv @ S @ inv * (equations / max(equations - q, 1))
+    return 0.5 * (C + C.T)
 
 
 def _quality(

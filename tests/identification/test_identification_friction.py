@@ -16,13 +16,14 @@ Data and oracles:
   merit is the torque RMS on it against the nominal simplified model's; the check that must
   hold (issue 18): at least 5x better on every joint.
 
-Tolerances (stated, with the measured values in the asserts' comments): rigid-body z-scores
-RMS ≤ 3 on MuJoCo, ≤ 2.5 on varied plants (the MuJoCo engine's soft closures and its dry
-friction's stick phases at reversals are not our model: a little bias is expected and
-measured); on MuJoCo the friction within 6 σ or 2 % of its value, whichever is larger
-(MuJoCo's dry friction sticks at reversals, our law is a tanh of 0.01 rad/s); on varied
-plants the friction torque within 5 % over the data's speeds (see the test); the validation
-RMS within 2.5x the 0.02 N m torque noise on MuJoCo, 0.12 N m on varied plants.
+Tolerances (stated, with the measured values in the asserts' comments): every parameter,
+rigid body and friction, within its reported uncertainty: z-scores RMS ≤ 1.5 and
+|z| ≤ 3.5 (57 parameters: a normal sample's largest |z| is about 2.9, and the MuJoCo
+engine's soft closures and its dry friction's stick phases at reversals are not our model);
+the validation RMS within 2.5x the 0.02 N m torque noise on MuJoCo, 0.12 N m on varied
+plants. The σ are Newey–West's on parallel-filtered equations (docs/theory.md, §fit): the
+textbook s²(WᵀW)⁻¹ on unfiltered torques gave rigid-body |z| up to 3.9 (MuJoCo) and
+friction z up to 10 (varied plants), the bias of the state filter at reversals.
 """
 
 from __future__ import annotations
@@ -131,13 +132,12 @@ def test_mujoco_data_identified_with_friction(robot, dynamics, base, mujoco_iden
     assert ident.quality.ok, ident.quality.reasons  # residual/noise measured 1.3-2.3
     assert np.all(ident.quality.residual_ratio <= 3.0)
     z_rigid = _z(ident.beta, base.beta(dynamics.parameters.values), ident.sigma)
-    assert np.sqrt(np.mean(z_rigid**2)) <= 3.0, np.sqrt(np.mean(z_rigid**2))
+    # measured RMS 1.02, max 1.87
+    assert np.sqrt(np.mean(z_rigid**2)) <= 1.5 and np.max(np.abs(z_rigid)) <= 3.5, z_rigid
     truth = np.r_[np.full(4, FC), np.full(4, FV)]
-    err = np.abs(ident.friction_values - truth)
-    assert np.all(err <= np.maximum(6 * ident.friction_sigma, 0.02 * truth)), (
-        ident.friction_values,
-        ident.friction_sigma,
-    )
+    z_friction = _z(ident.friction_values, truth, ident.friction_sigma)
+    assert np.max(np.abs(z_friction)) <= 3.5, z_friction  # measured ≤ 1.46; F_c within 1.2 %, F_v 6.4 %
+    assert np.allclose(ident.friction_values, truth, rtol=0.1), ident.friction_values
 
 
 @pytest.mark.slow
@@ -238,17 +238,15 @@ def test_varied_plant_with_friction(robot, dynamics, base, excitation, payload, 
     ident = identify(meas.data, robot, dynamics=dynamics, base=base)
     assert ident.quality.ok, ident.quality.reasons
     z = _z(ident.beta, base.beta(_truth(robot, variation)), ident.sigma)
-    # measured RMS 1.64-1.94, max 4.35-4.61
-    assert np.sqrt(np.mean(z**2)) <= 2.5 and np.max(np.abs(z)) <= 6.0, (z, base.symbols)
-    # F_c and F_v are correlated and biased by the state estimation at reversals (the same
-    # on noise-free data: the 20 Hz filter smooths the motion's kink where the friction
-    # steps), F_c 1-4 % low, F_v 1-17 % high, z up to 10; the friction torque they give over
-    # the speeds of the data is within 5 % (measured ≤ 3 %)
-    fr = ident.friction
-    speeds = np.linspace(0.1, 4.0, 40)[:, None] * np.ones(4)
+    # measured RMS 1.01-1.28, max 2.07-2.86
+    assert np.sqrt(np.mean(z**2)) <= 1.5 and np.max(np.abs(z)) <= 3.5, (z, base.symbols)
+    # the friction within its σ too (measured |z| ≤ 1.8) and within 2 % (measured ≤ 0.5 %):
+    # without the parallel filter F_v came out up to 17 % high (the state filter smooths the
+    # motion's kink where the friction steps, the torques kept it)
     truth = np.r_[np.broadcast_to(coulomb, 4), np.broadcast_to(viscous, 4)]
-    got, want = fr.torque(speeds, ident.friction_values), fr.torque(speeds, truth)
-    assert np.max(np.abs(got - want) / want) <= 0.05, (ident.friction_values, truth)
+    z_friction = _z(ident.friction_values, truth, ident.friction_sigma)
+    assert np.max(np.abs(z_friction)) <= 3.5, z_friction
+    assert np.allclose(ident.friction_values, truth, rtol=0.02), (ident.friction_values, truth)
     cycle = simulate_measurements(
         robot, robot.trajectory(), noise=NOISE, seed=4, variation=variation
     )
@@ -265,7 +263,7 @@ def test_shaft_inertia_of_a_real_screw_is_recovered_under_friction(
 ):
     """The shaft's I_zz of a real screw shaft and flange (1e-5 to 1e-4 kg m², against the
     default 5e-6: a choice, docs/parameters.md), with 1.5 N m of Coulomb friction (where
-    the rigid-body fit made it negative): recovered within 4σ, positive, and told apart from
+    the rigid-body fit made it negative): recovered within 3σ, positive, and told apart from
     the default."""
     p = robot.params
     true = Robot(replace(p, platform=replace(p.platform, shaft_inertia=shaft_izz)))
@@ -274,7 +272,7 @@ def test_shaft_inertia_of_a_real_screw_is_recovered_under_friction(
     ident = identify(meas.data, robot, dynamics=dynamics, base=base)
     k = base.symbols.index("shaft.Izz")
     assert ident.quality.ok, ident.quality.reasons
-    assert abs(ident.beta[k] - shaft_izz) <= 4 * ident.sigma[k], (ident.beta[k], ident.sigma[k])
+    assert abs(ident.beta[k] - shaft_izz) <= 3 * ident.sigma[k], (ident.beta[k], ident.sigma[k])
     assert ident.beta[k] > 0
     assert abs(ident.beta[k] - p.platform.shaft_inertia) >= 3 * ident.sigma[k]
 
