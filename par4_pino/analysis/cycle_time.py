@@ -201,7 +201,9 @@ def torque_envelope_figure(result: PlanResult, *, dt: float | None = None):
     import matplotlib.pyplot as plt
 
     tr = result.sample(dt or result.cycle_time / (10 * max(result.s.size, 100)))
-    tau = result.robot.model(result.model).inverse_dynamics(tr.chi, tr.theta, tr.dtheta, tr.ddtheta)
+    tau = result.robot.model(result.model).inverse_dynamics(
+        tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi
+    )
     fig, axes = plt.subplots(1, 4, figsize=(11, 3), sharey=True)
     lim = result.limits
     for j, ax in enumerate(axes):

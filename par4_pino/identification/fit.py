@@ -2,10 +2,11 @@ r"""Identification from motion data, and the identified model.
 
 Gautier's weighted least squares of the base parameters on parallel-filtered equations
 (τ and Y through the states' filter): ordinary least squares for the residual variance per
-joint, then least squares weighted by 1/σ_j, with Newey–West's covariance of β̂. The condition numbers of W (SI units, and with unit columns) are reported; physical
-consistency is checked (:mod:`~par4_pino.identification.consistency`; ``constrained=True``
-uses the nearest consistent β). The identified model is the closed chain with an equivalent
-π (:meth:`BaseParameters.embed`), the :class:`~par4_pino.control.Model` protocol through
+joint, then least squares weighted by 1/σ_j, with Newey–West's covariance of β̂. The
+condition numbers of W (SI units, and with unit columns) are reported; physical consistency
+is checked (:mod:`~par4_pino.identification.consistency`; ``constrained=True`` uses the
+nearest consistent β). The identified model is the closed chain with an equivalent π
+(:meth:`BaseParameters.embed`), the :class:`~par4_pino.control.Model` protocol through
 :class:`~par4_pino.identification.ParametricDynamics`.
 
 The steps and their formulas: docs/theory.md, §Exciting trajectory, data, fit (Module notes:

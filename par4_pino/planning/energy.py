@@ -55,7 +55,7 @@ def _fine(robot: Any, plan: PlanResult, model: str, samples: int, duration: floa
     m = plan.evaluate(t)
     chi, dchi, ddchi = m["chi"], m["dchi"] * r, m["ddchi"] * r**2
     th, dth, ddth, _ = robot._eval("joint_motion", chi, dchi, ddchi)
-    tau = np.asarray(robot.model(model).inverse_dynamics(chi, th, dth, ddth))
+    tau = np.asarray(robot.model(model).inverse_dynamics(th, dth, ddth, chi=chi))
     return t / r, tau
 
 

@@ -84,11 +84,11 @@ def _simplified(params):
     sm = SimplifiedModel(params)
     x, t, dt, ddt = sm.chi, sm.theta, sm.dtheta, sm.ddtheta
     return {
-        "model_terms": ca.Function("terms", [x, t, dt], list(sm.terms(x, t, dt))),
+        "model_terms": ca.Function("terms", [x, t, dt], list(sm.terms(t, dt, chi=x))),
         "inverse_dynamics": ca.Function(
-            "id", [x, t, dt, ddt], [sm.inverse_dynamics(x, t, dt, ddt)]
+            "id", [x, t, dt, ddt], [sm.inverse_dynamics(t, dt, ddt, chi=x)]
         ),
-        "mass_matrix": ca.Function("M", [x, t], [sm.mass_matrix(x, t)]),
+        "mass_matrix": ca.Function("M", [x, t], [sm.mass_matrix(t, chi=x)]),
     }
 
 

@@ -136,7 +136,8 @@ def test_mujoco_data_identified_with_friction(robot, dynamics, base, mujoco_iden
     assert np.sqrt(np.mean(z_rigid**2)) <= 1.5 and np.max(np.abs(z_rigid)) <= 3.5, z_rigid
     truth = np.r_[np.full(4, FC), np.full(4, FV)]
     z_friction = _z(ident.friction_values, truth, ident.friction_sigma)
-    assert np.max(np.abs(z_friction)) <= 3.5, z_friction  # measured ≤ 1.46; F_c within 1.2 %, F_v 6.4 %
+    # measured |z| ≤ 1.46; F_c within 1.2 %, F_v within 6.4 %
+    assert np.max(np.abs(z_friction)) <= 3.5, z_friction
     assert np.allclose(ident.friction_values, truth, rtol=0.1), ident.friction_values
 
 
