@@ -30,7 +30,7 @@ def _symbolic(robot: Any, model: str) -> ca.Function:
     dyn = robot.symbolic_model(model)
     x, dx, ddx = (ca.SX.sym(n, 4) for n in ("chi", "dchi", "ddchi"))
     th, dth, ddth, _ = kin.joint_motion(x, dx, ddx)
-    tau = dyn.inverse_dynamics(x, th, dth, ddth)
+    tau = dyn.inverse_dynamics(th, dth, ddth, chi=x)
     return ca.Function(
         NODE_FUNCTION,
         [x, dx, ddx],

@@ -244,14 +244,14 @@ def test_exact_model_with_payload_and_rotors_equals_numeric_pinocchio(
     cm = CompleteModel(loaded)
     chi = np.array([s[0] for s in states])
     th, dth, ddth = (np.array([s[k] for s in states]) for k in (1, 2, 3))
-    tau = exact.inverse_dynamics(chi, th, dth, ddth)
+    tau = exact.inverse_dynamics(th, dth, ddth, chi=chi)
     ref = cm.inverse_dynamics(th, dth, ddth, chi=chi)
     assert np.abs(tau - ref).max() <= 1e-10 * np.abs(ref).max()
-    M = exact.mass_matrix(chi, th)
+    M = exact.mass_matrix(th, chi=chi)
     M0 = Robot(dataclasses.replace(loaded, actuators=ActuatorParameters()), compiled=False).model(
         "complete"
     )
-    dM = M - M0.mass_matrix(chi, th)
+    dM = M - M0.mass_matrix(th, chi=chi)
     np.testing.assert_allclose(
         dM, np.broadcast_to(np.diag(loaded.actuators.reflected_inertia), dM.shape), atol=1e-13
     )
