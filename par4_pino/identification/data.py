@@ -330,6 +330,13 @@ class StateEstimate:
         ⌈1/(f_c Δt)⌉ (0 for given states)."""
         return 0 if self.order == 0 else int(math.ceil(1.0 / (self.cutoff * self.dt)))
 
+    @property
+    def independent_fraction(self) -> float:
+        """The share of the samples that the filter leaves independent: a record
+        band-limited to f_c holds 2 f_c T independent values (Nyquist), min(1, 2 f_c Δt)
+        of its samples (1 for given states)."""
+        return 1.0 if self.order == 0 else min(1.0, 2.0 * self.cutoff * self.dt)
+
     def parallel_filter(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
         """``arrays`` (time first, M samples) through the filter that estimated the states,
         then trimmed by :attr:`trim` at each end again: Gautier's parallel filtering of both

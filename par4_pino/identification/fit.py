@@ -739,7 +739,8 @@ def identify_states(
     scores = np.einsum("kjq,kj->kq", Yf * w[None, :, None], (tauf - Yf @ est) * w)
     res = tau - np.einsum("kjr,r->kj", Y, est)
     s2 = float(np.sum((res * w) ** 2)) / max(n * m - q, 1)
-    cov = _covariance(info, scores, states.correlation_lag, tauf.size, states.source)
+    equations = tauf.size * states.independent_fraction
+    cov = _covariance(info, scores, states.correlation_lag, equations, states.source)
     information = np.linalg.inv(cov[:r, :r]) if s2 > 0 else info[:r, :r] * np.inf
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     beta, sigma = est[:r], sd[:r]
@@ -797,11 +798,12 @@ def identify_states(
 
 
 def _covariance(
-    info: np.ndarray, scores: np.ndarray, lag: int, equations: int, source: str | None
+    info: np.ndarray, scores: np.ndarray, lag: int, equations: float, source: str | None
 ) -> np.ndarray:
     """Newey–West's sandwich C = (W̃ᵀW̃)⁻¹ S (W̃ᵀW̃)⁻¹, S = Σ_|l|≤L (1 − |l|/(L+1)) Σ_k g_k g_{k−l}ᵀ
-    over the scores g_k = W̃_kᵀ ε̃_k, scaled by N/(N − q) for N equations and q parameters;
-    or a DataError saying why the normal matrix cannot be inverted.
+    over the scores g_k = W̃_kᵀ ε̃_k, scaled by N/(N − q) for N independent equations
+    (:attr:`StateEstimate.independent_fraction` of them) and q parameters; or a DataError
+    saying why the normal matrix cannot be inverted.
 
     The residuals of filtered states are correlated over the filter's memory (L, one
     cut-off period) and their size follows the motion (friction at reversals, model error):
@@ -827,12 +829,19 @@ def _covariance(
             float(np.sqrt(w[-1] / max(w[0], 1e-300))),
         )
     inv = np.linalg.inv(scaled) / np.outer(d, d)
-    S = scores.T @ scores
-    for lag_l in range(1, min(lag, len(scores) - 1) + 1):
-        G = scores[lag_l:].T @ scores[:-lag_l]
-        S += (1.0 - lag_l / (lag + 1.0)) * (G + G.T)
-    C = inv @ S @ inv * (equations / max(equations - q, 1))
+    C = inv @ _bartlett(scores, lag) @ inv * (equations / max(equations - q, 1.0))
     return 0.5 * (C + C.T)
+
+
+def _bartlett(scores: np.ndarray, lag: int) -> np.ndarray:
+    """Σ_|l|≤L (1 − |l|/(L+1)) Σ_k g_k g_{k−l}ᵀ, exactly, as (1/(L+1)) Σ_t B_t B_tᵀ over the
+    sums B_t of the L + 1 scores in every window of the zero-padded series (a pair at lag l
+    shares L + 1 − l windows): one product of K + L rows whatever L."""
+    k = len(scores)
+    c = np.concatenate([np.zeros((1, scores.shape[1])), np.cumsum(scores, axis=0)])
+    t = np.arange(-lag, k)
+    b = c[np.clip(t + lag + 1, 0, k)] - c[np.clip(t, 0, k)]
+    return b.T @ b / (lag + 1.0)
 
 
 def _quality(

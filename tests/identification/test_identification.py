@@ -548,3 +548,35 @@ def test_cli_identify_simulate(capsys, tmp_path, design):
     assert (tmp_path / "sim" / "data.csv").is_file() and (
         tmp_path / "sim" / "validation.csv"
     ).is_file()
+
+
+@pytest.mark.slow
+def test_reported_sigma_is_the_spread_over_noise_draws(robot, dynamics, base, design):
+    """A Monte-Carlo oracle of the covariance, sharing nothing with its formula: exact
+    torques along 4 s of the excitation at 1 kHz plus coloured noise (white noise of
+    0.02 N m through a 5 ms first-order lag), 40 draws; every draw's states go through the
+    20 Hz filter's parallel filtering as measured data do. The spread of β̂ and of the
+    friction over the draws against the σ each fit reports: measured median ratio 1.20,
+    0.93-1.46 over the 57 parameters (a 40-draw SD is good to ±11 %): the σ are about 20 %
+    small on such noise (the Bartlett kernel's leakage and the residuals' lost low
+    frequencies), where the textbook s²(W̃ᵀW̃)⁻¹ on the same equations is about 6x small."""
+    traj = excitation_trajectory(robot, replace(design.spec, dt=1e-3, periods=2))
+    state = (traj.theta, traj.dtheta, traj.ddtheta)
+    tau = dynamics.inverse_dynamics(traj.chi, *state, dynamics.parameters.values)
+    a = math.exp(-1e-3 / 5e-3)
+    rng = np.random.default_rng(7)
+    est, sig = [], []
+    for _ in range(40):
+        w = rng.normal(0.0, 0.02 * math.sqrt(1 - a * a), tau.shape)
+        noise = np.zeros_like(w)
+        for k in range(1, len(w)):
+            noise[k] = a * noise[k - 1] + w[k]
+        st = StateEstimate(traj.t, *state, tau + noise, cutoff=20.0, order=4, trim=100, dt=1e-3)
+        ident = identify_states(
+            st, robot, dynamics=dynamics, base=base, physical=False, chi=traj.chi
+        )
+        est.append(np.r_[ident.beta, ident.friction_values])
+        sig.append(np.r_[ident.sigma, ident.friction_sigma])
+    ratio = np.std(est, axis=0, ddof=1) / np.median(sig, axis=0)
+    assert 0.8 <= np.median(ratio) <= 1.35, np.median(ratio)
+    assert np.all((ratio >= 0.6) & (ratio <= 1.8)), ratio

@@ -132,11 +132,11 @@ def test_mujoco_data_identified_with_friction(robot, dynamics, base, mujoco_iden
     assert ident.quality.ok, ident.quality.reasons  # residual/noise measured 1.3-2.3
     assert np.all(ident.quality.residual_ratio <= 3.0)
     z_rigid = _z(ident.beta, base.beta(dynamics.parameters.values), ident.sigma)
-    # measured RMS 1.02, max 1.87
+    # measured RMS 0.97, max 1.77
     assert np.sqrt(np.mean(z_rigid**2)) <= 1.5 and np.max(np.abs(z_rigid)) <= 3.5, z_rigid
     truth = np.r_[np.full(4, FC), np.full(4, FV)]
     z_friction = _z(ident.friction_values, truth, ident.friction_sigma)
-    # measured |z| ≤ 1.46; F_c within 1.2 %, F_v within 6.4 %
+    # measured |z| ≤ 1.39; F_c within 1.2 %, F_v within 6.4 %
     assert np.max(np.abs(z_friction)) <= 3.5, z_friction
     assert np.allclose(ident.friction_values, truth, rtol=0.1), ident.friction_values
 
@@ -239,9 +239,9 @@ def test_varied_plant_with_friction(robot, dynamics, base, excitation, payload, 
     ident = identify(meas.data, robot, dynamics=dynamics, base=base)
     assert ident.quality.ok, ident.quality.reasons
     z = _z(ident.beta, base.beta(_truth(robot, variation)), ident.sigma)
-    # measured RMS 1.01-1.28, max 2.07-2.86
+    # measured RMS 0.97-1.22, max 1.97-2.71
     assert np.sqrt(np.mean(z**2)) <= 1.5 and np.max(np.abs(z)) <= 3.5, (z, base.symbols)
-    # the friction within its σ too (measured |z| ≤ 1.8) and within 2 % (measured ≤ 0.5 %):
+    # the friction within its σ too (measured |z| ≤ 1.73) and within 2 % (measured ≤ 0.5 %):
     # without the parallel filter F_v came out up to 17 % high (the state filter smooths the
     # motion's kink where the friction steps, the torques kept it)
     truth = np.r_[np.broadcast_to(coulomb, 4), np.broadcast_to(viscous, 4)]
