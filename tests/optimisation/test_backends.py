@@ -622,16 +622,30 @@ def test_cli_with_a_scheduler_that_is_not_dask_exits_with_one_line(listener, tmp
 
 
 _INTERRUPTED = """
+import os
 import sys
+import time
 import numpy as np
 from par4_pino.optimisation import make_backend
-from par4_pino.optimisation.testfunctions import Slow, Sphere
+
+
+class Started:
+    \"\"\"Marks its chunk as running (a file per chunk), then works for 30 s.\"\"\"
+
+    def __init__(self, marks):
+        self.marks = marks
+
+    def __call__(self, X):
+        open(os.path.join(self.marks, f"chunk-{int(X[0, 0])}"), "w").close()
+        time.sleep(30.0)
+        return np.zeros(len(X))
+
 
 if __name__ == "__main__":
     backend = make_backend("dask", workers=2)
     print("ready", flush=True)
     try:
-        backend.evaluate(Slow(Sphere(0.2), 30.0), np.zeros((4, 3)))
+        backend.evaluate(Started(sys.argv[1]), np.arange(4.0)[:, None] * np.ones((4, 3)))
     except KeyboardInterrupt:
         backend.close()
         print("interrupted", flush=True)
@@ -643,8 +657,10 @@ if __name__ == "__main__":
 def test_ctrl_c_during_a_local_dask_run_prints_no_worker_traceback(tmp_path):
     script = tmp_path / "interrupted.py"
     script.write_text(_INTERRUPTED)
+    marks = tmp_path / "marks"
+    marks.mkdir()
     proc = subprocess.Popen(
-        [sys.executable, str(script)],
+        [sys.executable, str(script), str(marks)],
         cwd=REPO,
         env={**os.environ, "PYTHONPATH": str(REPO)},
         stdout=subprocess.PIPE,
@@ -654,7 +670,10 @@ def test_ctrl_c_during_a_local_dask_run_prints_no_worker_traceback(tmp_path):
     )
     try:
         assert proc.stdout.readline().strip() == "ready"
-        time.sleep(1.0)  # the chunks are running on the workers
+        deadline = time.monotonic() + 60.0  # both chunks running on the workers, not a guess
+        while len(list(marks.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(list(marks.iterdir())) == 2, "the chunks never started"
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
         out, err = proc.communicate(timeout=120)
     finally:
