@@ -738,10 +738,10 @@ def identify_states(
     est, info = _lstsq(Yf, tauf, w)
     scores = np.einsum("kjq,kj->kq", Yf * w[None, :, None], (tauf - Yf @ est) * w)
     res = tau - np.einsum("kjr,r->kj", Y, est)
-    s2 = float(np.sum((res * w) ** 2)) / max(n * m - q, 1)
     equations = tauf.size * states.independent_fraction
     cov = _covariance(info, scores, states.correlation_lag, equations, states.source)
-    information = np.linalg.inv(cov[:r, :r]) if s2 > 0 else info[:r, :r] * np.inf
+    noisy = bool(np.any(cov))  # else an exact fit: no uncertainty, nothing to test
+    information = np.linalg.inv(cov[:r, :r]) if noisy else info[:r, :r] * np.inf
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     beta, sigma = est[:r], sd[:r]
     fvals, fsig = est[r:], sd[r:]
@@ -751,10 +751,12 @@ def identify_states(
     svs = np.linalg.svd(W / np.where(norms > 0, norms, 1.0), compute_uv=False)
     cond_scaled = float(svs[0] / svs[-1]) if svs[-1] > 0 else np.inf
     phys = None
-    if physical and s2 > 0:
+    if physical and noisy:
         phys = physical_consistency(base, beta, sigma, information)
     elif constrained:
-        raise InvalidInputError("constrained=True needs the physical check on noisy data (s2 > 0)")
+        raise InvalidInputError(
+            "constrained=True needs the physical check on noisy data (a nonzero residual)"
+        )
     if constrained and phys is not None:
         # β fixed at the consistent estimate, the friction at its conditional least squares
         d = phys.beta - beta
