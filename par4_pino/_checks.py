@@ -1,4 +1,5 @@
-"""The finiteness gate: every public output passes here, so no result is silently NaN or inf.
+"""The finiteness gate: every public output passes here, so no result is silently NaN or inf;
+and the check of a positive scalar argument (:func:`positive_number`).
 
 Finite inputs can still give non-finite results: float64 overflows past 1.8e308 (a huge
 velocity squared, a huge mass times an acceleration), and 0/0 gives NaN. The public entry
@@ -10,14 +11,15 @@ naming the quantity, the first bad entry and the inputs of that sample.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from .errors import NonFiniteError
+from .errors import InvalidInputError, NonFiniteError
 
-__all__ = ["check_finite"]
+__all__ = ["check_finite", "positive_number"]
 
 
 def check_finite(
@@ -51,3 +53,24 @@ def check_finite(
             arr = arr[index[0]]  # the offending sample of a batch
         shown[name] = tuple(arr.ravel().tolist()) if arr.ndim else float(arr)
     raise NonFiniteError(quantity, index, a[index], shown, hint)
+
+
+def positive_number(
+    name: str, value: Any, unit: str = "", *, error: type[Exception] = InvalidInputError
+) -> float:
+    """``value`` as a float if it is a finite number > 0; else ``error`` naming ``name``.
+
+    Args:
+        name: the argument, for the message (``"cycle_time"``).
+        value: anything ``float()`` accepts (a bool is refused).
+        unit: how the message says the unit (``"seconds"``: "a positive number of seconds").
+        error: the exception class, called with the message (a subclass of ValueError).
+    """
+    try:
+        x = math.nan if isinstance(value, bool) else float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if not (math.isfinite(x) and x > 0):
+        of = f" of {unit}" if unit else ""
+        raise error(f"{name} must be a positive number{of}, got {value!r}")
+    return x

@@ -17,7 +17,6 @@ import asyncio
 import contextlib
 import importlib
 import logging
-import math
 import os
 import signal
 import threading
@@ -29,6 +28,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._checks import positive_number
 from .._registry import Registry
 from ..errors import InvalidInputError, Par4Error
 
@@ -97,15 +97,7 @@ def dask_connect_timeout(timeout: float | None = None) -> float:
     if timeout is None:
         env = os.environ.get("PAR4_DASK_TIMEOUT", "").strip()
         timeout, source = (env, "PAR4_DASK_TIMEOUT") if env else (DASK_CONNECT_TIMEOUT, "")
-    try:
-        value = float(timeout)
-    except (TypeError, ValueError):
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise OptimisationInputError(
-            f"{source or 'timeout'} must be a positive number of seconds, got {timeout!r}"
-        )
-    return value
+    return positive_number(source or "timeout", timeout, "seconds", error=OptimisationInputError)
 
 
 def require(module: str, *, package: str, extra: str, needed_by: str) -> ModuleType:

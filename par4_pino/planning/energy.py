@@ -2,10 +2,11 @@ r"""Energy and heat (issue 20, item 5): the least ∫τᵀτ at a given cycle ti
 sustained rate under the actuators' continuous (RMS) torque.
 
 :func:`min_energy` is the free-path problem of :mod:`.ocp` with the cycle time fixed and the
-objective ∫τᵀτ dt; :func:`sustained_rate` the shortest repeated cycle (dwells included, at
-rest the motor holds G) whose per-joint RMS torque is within the continuous torque, a
-one-way path repeated out and back (:class:`RoundTrip`); :class:`Throughput` gives picks per
-minute. The RMS bound: docs/cycle-time.md (Module notes: ``par4_pino.planning.energy``).
+objective ∫τᵀτ dt (``solve_ocp(objective="energy")``); :func:`sustained_rate` the shortest
+repeated cycle (dwells included, at rest the motor holds G) whose per-joint RMS torque is
+within the continuous torque (``rms_limit``), a one-way path repeated out and back
+(:class:`RoundTrip`); :class:`Throughput` gives picks per minute. The RMS bound:
+docs/cycle-time.md (Module notes: ``par4_pino.planning.energy``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from .limits import Limits
-from .ocp import DEFAULT_NODES, Gate, _solve
+from .ocp import DEFAULT_NODES, Gate, solve_ocp
 from .paths import GeometricPath
 from .result import PlanResult
 
@@ -85,47 +86,13 @@ def rms_torque(
 
 
 def min_energy(
-    robot: Any,
-    cycle: GeometricPath,
-    limits: Limits,
-    cycle_time: float,
-    *,
-    warm_start: PlanResult | None = None,
-    nodes: int = DEFAULT_NODES,
-    model: str = "complete",
-    gate: Gate | None | str = "auto",
+    robot: Any, cycle: GeometricPath, limits: Limits, cycle_time: float, **options: Any
 ) -> PlanResult:
-    """The free-path motion of least ∫τᵀτ dt taking ``cycle_time`` [s] (dwells included).
-
-    Returns:
-        A :class:`PlanResult` (method "ocp-energy"); ``settings["energy"]`` is ∫τᵀτ dt on
-        the nodes [N² m² s].
-
-    Raises:
-        OcpInfeasibleError: ``cycle_time`` below the shortest feasible one (constraint
-            "cycle time") or a limit that no motion meets.
+    """The free-path motion of least ∫τᵀτ dt taking ``cycle_time`` [s] (dwells included):
+    :func:`~par4_pino.planning.ocp.solve_ocp` with ``objective="energy"``, whose keyword
+    options it takes; method "ocp-energy", ``settings["energy"]`` = ∫τᵀτ dt [N² m² s].
     """
-    T = float(cycle_time)
-    if not (np.isfinite(T) and T > 0):
-        raise InvalidInputError(
-            f"cycle_time must be a positive number of seconds, got {cycle_time!r}"
-        )
-    res = _solve(
-        robot,
-        cycle,
-        limits,
-        warm_start=warm_start,
-        nodes=nodes,
-        model=model,
-        gate=gate,
-        max_iter=1000,
-        objective="energy",
-        fixed_time=T,
-        method="ocp-energy",
-    )
-    tau = res.tau
-    res.settings["energy"] = float(np.trapezoid(np.sum(tau**2, axis=1), res.times))
-    return res
+    return solve_ocp(robot, cycle, limits, objective="energy", cycle_time=cycle_time, **options)
 
 
 #: An RMS within this fraction of its bound counts as binding (quadrature difference).
@@ -237,11 +204,9 @@ def sustained_rate(
     if isinstance(gate, str) and gate == "auto":
         gate = Gate.from_path(cycle)
     path = RoundTrip(cycle) if len(cycle.legs) == 1 else cycle
-    kw = {"nodes": nodes, "model": model, "gate": gate, "max_iter": 1000, "objective": "time"}
-    peak = _solve(robot, path, limits, warm_start=warm_start, **kw)
-    sustained = _solve(
-        robot, path, limits, warm_start=peak, rms_limit=cont, method="ocp-sustained", **kw
-    )
+    kw = {"nodes": nodes, "model": model, "gate": gate}
+    peak = solve_ocp(robot, path, limits, warm_start=warm_start, **kw)
+    sustained = solve_ocp(robot, path, limits, warm_start=peak, rms_limit=cont, **kw)
     return Throughput(
         peak,
         sustained,

@@ -5,8 +5,9 @@ the limits constrain it. Per leg, in normalised time on K intervals: the task po
 σ-derivatives, and the duration T; the joints follow by the closed-form IK (eq 1 holds at
 every node). Hermite–Simpson collocation of χ'' = u; the exact model's inverse dynamics at
 every node (:mod:`._ocp_model`); torque, speed, torque-speed envelope, workspace and gate
-constraints; objective Σ T. An infeasible problem is one :class:`OcpInfeasibleError` naming
-the limit family and joint that must give.
+constraints; objective Σ T, or ∫τᵀτ dt at a fixed cycle time (and optionally a bound on the
+RMS torque). An infeasible problem is one :class:`OcpInfeasibleError` naming the limit family
+and joint that must give.
 
 The transcription and the constraints: docs/cycle-time.md (Module notes:
 ``par4_pino.planning.ocp``).
@@ -21,7 +22,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .._checks import positive_number
 from ..errors import InvalidInputError, InvalidTypeError
 from .errors import InfeasiblePlanError
 from .limits import Limits
@@ -694,20 +697,29 @@ def solve_ocp(
     cycle: GeometricPath,
     limits: Limits,
     *,
+    objective: str = "time",
+    cycle_time: float | None = None,
+    rms_limit: ArrayLike | None = None,
     warm_start: PlanResult | None = None,
     nodes: int = DEFAULT_NODES,
     model: str = "complete",
     gate: Gate | None | str = "auto",
     max_iter: int = 1000,
 ) -> PlanResult:
-    """The minimum-time motion from stop to stop of ``cycle`` on a free path (module
-    docstring), under ``limits``, clearing ``gate``.
+    """The optimal motion from stop to stop of ``cycle`` on a free path (module docstring),
+    under ``limits``, clearing ``gate``: the shortest, or the least ∫τᵀτ dt in a given time.
 
     Args:
         robot: the :class:`~par4_pino.Robot`.
         cycle: the path whose stops (pick, place, ...), dwell and lift are kept; its curve
             between stops is only the cold initial guess.
         limits: the actuator limits (margin applied).
+        objective: "time" (Σ T, the cycle time free) or "energy" (∫τᵀτ dt over the
+            moving time, ``cycle_time`` fixed).
+        cycle_time: the fixed cycle time, dwells included [s]; only with "energy".
+        rms_limit: the bound on each joint's RMS torque over the cycle repeated, dwells
+            included (the motor holds G at rest) [N m], one number or (4,): the actuators'
+            continuous torque (see :func:`~par4_pino.planning.energy.sustained_rate`).
         warm_start: a plan of the same cycle (TOPP's) to start from, resampled at the nodes.
         nodes: collocation intervals per leg (K).
         model: the dynamic model's name (the exact closed chain by default).
@@ -715,43 +727,24 @@ def solve_ocp(
         max_iter: IPOPT's iteration limit.
 
     Returns:
-        A :class:`PlanResult` (method "ocp") whose ``path`` is the optimum's
-        :class:`FreePath`; ``binding`` adds the torque multipliers and the gate's contact;
-        ``settings`` records nodes, scheme, gate, tolerances and IPOPT's iterations.
+        A :class:`PlanResult` whose ``path`` is the optimum's :class:`FreePath` and whose
+        method is "ocp", "ocp-energy" or, with ``rms_limit``, "ocp-sustained"; ``binding``
+        adds the torque multipliers and the gate's contact; ``settings`` records nodes,
+        scheme, gate, tolerances and IPOPT's iterations (and ``energy``, ∫τᵀτ dt on the
+        nodes [N² m² s], for "energy").
 
     Raises:
         OcpInfeasibleError: naming the constraint (and joint) that makes the problem
-            infeasible.
-        ValueError: bad ``nodes``, ``model`` or ``gate``.
+            infeasible; constraint "cycle time" where ``cycle_time`` is below the shortest
+            feasible one.
+        InvalidInputError: bad ``objective``, ``cycle_time``, ``rms_limit``, ``nodes``,
+            ``model`` or ``gate``.
     """
-    return _solve(
-        robot,
-        cycle,
-        limits,
-        warm_start=warm_start,
-        nodes=nodes,
-        model=model,
-        gate=gate,
-        max_iter=max_iter,
-        objective="time",
-    )
-
-
-def _solve(
-    robot,
-    cycle,
-    limits,
-    *,
-    warm_start,
-    nodes,
-    model,
-    gate,
-    max_iter,
-    objective,
-    fixed_time=None,
-    rms_limit=None,
-    method="ocp",
-) -> PlanResult:
+    fixed_time, rms_limit = _check_objective(objective, cycle_time, rms_limit)
+    if objective == "energy":
+        method = "ocp-energy"
+    else:
+        method = "ocp" if rms_limit is None else "ocp-sustained"
     if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 4:
         raise InvalidInputError(f"nodes must be an integer >= 4, got {nodes!r}")
     if not isinstance(model, str):
@@ -861,7 +854,36 @@ def _solve(
         "x": np.asarray(sol.value(prob.opti.x)).ravel(),
         "lam_g": np.asarray(sol.value(prob.opti.lam_g)).ravel(),
     }
+    if objective == "energy":
+        res.settings["energy"] = float(np.trapezoid(np.sum(res.tau**2, axis=1), res.times))
     return res
+
+
+def _check_objective(objective, cycle_time, rms_limit) -> tuple[float | None, np.ndarray | None]:
+    """The fixed time [s] and the RMS bound (4,) [N m] of :func:`solve_ocp`, checked."""
+    if objective not in ("time", "energy"):
+        raise InvalidInputError(f"objective must be 'time' or 'energy', got {objective!r}")
+    if cycle_time is None:
+        if objective == "energy":
+            raise InvalidInputError("objective 'energy' needs cycle_time= [s]")
+        fixed = None
+    else:
+        if objective == "time":
+            raise InvalidInputError(
+                "cycle_time fixes the time that objective 'time' minimises: use objective='energy'"
+            )
+        fixed = positive_number("cycle_time", cycle_time, "seconds")
+    if rms_limit is None:
+        return fixed, None
+    try:
+        rms = np.broadcast_to(np.asarray(rms_limit, dtype=float), (4,)).copy()
+    except (TypeError, ValueError):
+        rms = np.full(4, np.nan)
+    if not (np.isfinite(rms) & (rms > 0)).all():
+        raise InvalidInputError(
+            f"rms_limit must be one or 4 positive numbers [N m], got {rms_limit!r}"
+        )
+    return fixed, rms
 
 
 def _violations(robot, prob: _Problem, legs: list, model: str) -> tuple[dict, dict]:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import positive_number
 from ..errors import InvalidInputError
 from ..trajectory import MAX_SAMPLES, Trajectory, poly4567
 from .limits import Limits
@@ -236,9 +237,7 @@ class PlanResult:
         :class:`~par4_pino.trajectory.Trajectory` with ``spec=None``. The last sample is at
         ceil(T/dt)·dt: the robot rests at the end for the remainder (< dt). The jerk is the
         finite difference of χ̈ (the TOPP law's s̈ is piecewise constant)."""
-        dt = float(dt)
-        if not (np.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"sample dt must be a positive number of seconds, got {dt!r}")
+        dt = positive_number("sample dt", dt, "seconds")
         n = int(np.ceil(self.cycle_time / dt - 1e-9))
         if n + 1 > MAX_SAMPLES:
             raise InvalidInputError(

@@ -24,6 +24,7 @@ from meshcat.animation import Animation
 from numpy.typing import ArrayLike
 from pinocchio.visualize import MeshcatVisualizer
 
+from .._checks import positive_number
 from .._io import atomic_write_text
 from ..complete import AssemblyError, generate_urdf
 from ..errors import ForwardKinematicsError, InterferenceError, InvalidInputError, OutputError
@@ -382,9 +383,7 @@ class RobotViewer:
                 raise InvalidInputError(f"path must have shape (M, 3) with M >= 2, got {pts.shape}")
             if not np.all(np.isfinite(pts)):
                 raise InvalidInputError("path must be finite")
-        for name, v in (("fps", fps), ("speed", speed)):
-            if not (math.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name} must be positive and finite, got {v!r}")
+        positive_number("fps", fps), positive_number("speed", speed)
 
         idx = frame_indices(t, fps / speed)
         anim = Animation(default_framerate=fps)

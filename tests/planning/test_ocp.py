@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from par4_pino import Robot
-from par4_pino.planning import Limits, make_path, plan_topp
+from par4_pino.planning import Limits, make_path, plan, plan_topp
 from par4_pino.planning.energy import RoundTrip, min_energy, motion_energy, sustained_rate
 from par4_pino.planning.ocp import FreePath, Gate, OcpInfeasibleError, solve_ocp
 
@@ -180,13 +180,17 @@ def test_impossible_gate_is_named_by_relaxation(robot, limits, paper):
 
 
 def test_min_energy_beats_scaled_topp(robot, limits, paper):
-    """At T = 1.3 T_topp the least-∫τᵀτ motion costs less than TOPP's plan scaled in time
-    to T (same obstacle; both integrated alike on 4001 samples)."""
+    """At T = 1.3 T_topp the least-∫τᵀτ motion (the OCP's "energy" objective, through
+    ``plan``) costs less than TOPP's plan scaled in time to T (same obstacle; both
+    integrated alike on 4001 samples); its own figure, the trapezoid on the nodes, is that
+    integral to 1 % (0.2 % measured)."""
     path, topp, _ = paper
     T = 1.3 * topp.cycle_time
-    res = min_energy(robot, path, limits, T, warm_start=topp, nodes=NODES)
+    res = plan(robot, path, "ocp", objective="energy", cycle_time=T, nodes=NODES)
+    assert res.method == "ocp-energy"
     assert res.cycle_time == pytest.approx(T, rel=1e-9)
     e_opt = motion_energy(robot, res)
+    assert res.settings["energy"] == pytest.approx(e_opt, rel=1e-2)
     e_topp = motion_energy(robot, topp, duration=T)
     assert e_opt < e_topp, (e_opt, e_topp)
     _, m = _fine(res)

@@ -31,6 +31,7 @@ from par4_pino.planning import (
     plan,
     plan_topp,
 )
+from par4_pino.planning.ocp import solve_ocp
 from par4_pino.planning.result import PolynomialPiece, TimeLaw, build_result
 from par4_pino.trajectory import PickAndPlaceSpec
 
@@ -218,6 +219,29 @@ def test_bad_plan_arguments(robot):
         plan(robot, "zigzag")
     with pytest.raises(ValueError, match="grid"):
         plan(robot, "paper", grid=2)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"objective": "jerk"}, "objective must be 'time' or 'energy', got 'jerk'"),
+        ({"objective": "energy"}, "objective 'energy' needs cycle_time"),
+        ({"cycle_time": 0.5}, "cycle_time fixes the time that objective 'time' minimises"),
+        ({"objective": "energy", "cycle_time": 0.0}, "cycle_time must be a positive number"),
+        ({"objective": "energy", "cycle_time": "fast"}, "cycle_time must be .*'fast'"),
+        ({"objective": "energy", "cycle_time": math.nan}, "cycle_time must be"),
+        ({"objective": "energy", "cycle_time": True}, "cycle_time must be"),
+        ({"rms_limit": -1.0}, "rms_limit must be one or 4 positive numbers"),
+        ({"rms_limit": [1.0, 2.0]}, "rms_limit must be one or 4"),
+        ({"rms_limit": "hot"}, "rms_limit must be"),
+        ({"rms_limit": [1.0, 1.0, math.inf, 1.0]}, "rms_limit must be"),
+    ],
+)
+def test_bad_ocp_objective(robot, kwargs, match):
+    """Each bad objective option is refused, by name, before any problem is built."""
+    with pytest.raises(Par4Error, match=match) as exc:
+        solve_ocp(robot, PaperPath(), Limits.from_robot(robot), **kwargs)
+    assert isinstance(exc.value, ValueError)
 
 
 # ------------------------------------------------------------------------------ TOPP
