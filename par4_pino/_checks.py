@@ -1,5 +1,6 @@
 """The finiteness gate: every public output passes here, so no result is silently NaN or inf;
-and the check of a positive scalar argument (:func:`positive_number`).
+and the checks of an argument: a positive number (:func:`positive_number`), an array of real
+numbers (:func:`real_array`).
 
 Finite inputs can still give non-finite results: float64 overflows past 1.8e308 (a huge
 velocity squared, a huge mass times an acceleration), and 0/0 gives NaN. The public entry
@@ -19,7 +20,7 @@ import numpy as np
 
 from .errors import InvalidInputError, NonFiniteError
 
-__all__ = ["check_finite", "positive_number"]
+__all__ = ["check_finite", "positive_number", "real_array"]
 
 
 def check_finite(
@@ -74,3 +75,31 @@ def positive_number(
         of = f" of {unit}" if unit else ""
         raise error(f"{name} must be a positive number{of}, got {value!r}")
     return x
+
+
+def real_array(
+    name: str, value: Any, trailing: tuple[int, ...] | None = None, *, finite: bool = True
+) -> np.ndarray:
+    """``value`` as a float64 array, checked; else InvalidInputError naming ``name``.
+
+    Args:
+        name: the argument, for the message (``"chi"``).
+        value: real numbers (bool and integer arrays are numbers; strings and complex are
+            not).
+        trailing: the shape of one sample, ``(4,)``: the array must be that or
+            ``(N, *trailing)``; None: any shape.
+        finite: refuse NaN and inf entries.
+    """
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged lists and the like
+        raise InvalidInputError(f"{name} must be an array of numbers: {exc}") from None
+    if a.dtype.kind not in "biuf":
+        raise InvalidInputError(f"{name} must be real numbers, got {value!r:.80}")
+    a = a.astype(np.float64, copy=False)
+    if trailing is not None and a.shape != trailing and a.shape[1:] != trailing:
+        want = ", ".join(map(str, trailing))
+        raise InvalidInputError(f"{name} must have shape ({want},) or (N, {want}), got {a.shape}")
+    if finite and not np.isfinite(a).all():
+        raise InvalidInputError(f"{name} must be finite, got {value!r:.80}")
+    return a

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import check_finite
+from ._checks import check_finite, real_array
 from ._source import source_key
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
 from .errors import (
@@ -51,7 +51,7 @@ from .models import (  # noqa: F401 - public names of this module before models.
     resolve_model,
     symbolic_model,
 )
-from .params import RobotParameters, load_robot
+from .params import POSE_DOF, RobotParameters, load_robot
 from .simplified import SimplifiedModel
 from .trajectory import PickAndPlaceSpec, Trajectory
 
@@ -280,7 +280,9 @@ class Robot:
         """θ and each limb's reach margin at χ (4,) or (N, 4) [m, m, m, rad], never raising
         for an unreachable pose or another assembly mode: for sampling a workspace or
         finding its boundary. :meth:`inverse_kinematics` is the same θ, checked."""
-        theta, margin = self._eval("ik", np.asarray(chi, dtype=float))
+        chi = real_array("chi", chi, (POSE_DOF,))
+        theta, margin = self._eval("ik", chi)
+        check_finite("reach margin", margin, inputs={"chi": chi})  # float64 overflow
         return Reach(theta=theta, margin=margin)
 
     def assembly_mode(self, chi: np.ndarray) -> str:
@@ -331,8 +333,16 @@ class Robot:
                 of a batch, its θ and the limb that misses most.
             ValueError: non-finite values, a wrong shape or an empty batch.
         """
-        theta = np.asarray(theta, dtype=float)
-        start = self._eval("fk_guess", theta) if guess is None else np.asarray(guess, dtype=float)
+        theta = real_array("theta", theta, (self.params.n_limbs,))
+        if guess is None:
+            start = self._eval("fk_guess", theta)
+        else:
+            start = real_array("guess", guess, (POSE_DOF,))
+            if start.shape not in ((POSE_DOF,), theta.shape[:-1] + (POSE_DOF,)):
+                raise InvalidInputError(
+                    f"guess must be one pose ({POSE_DOF},) or one per sample of theta, got "
+                    f"{start.shape} for theta {theta.shape}"
+                )
         return solve_fk(
             self.library.evaluator("fk_newton"),
             theta,
@@ -350,7 +360,8 @@ class Robot:
         and, if ``working``, to be in the working assembly mode."""
         if chi is None:
             return self.forward_kinematics(theta)
-        chi, theta = np.asarray(chi, dtype=float), np.asarray(theta, dtype=float)
+        chi = real_array("chi", chi, (POSE_DOF,))
+        theta = real_array("theta", theta, (self.params.n_limbs,))
         if chi.shape != theta.shape:
             raise InvalidInputError(
                 f"chi must have the shape of theta {theta.shape} (one pose per sample), "

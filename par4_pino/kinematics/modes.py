@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import AssemblyModeError, InterferenceError
+from .._checks import real_array
+from ..errors import AssemblyModeError, InterferenceError, InvalidInputError
 from ..params import RobotParameters
 
 __all__ = [
@@ -67,7 +68,10 @@ mode_codes = pose_codes
 def assembly_mode(params: RobotParameters, chi) -> str:
     """The condition of one pose χ (4,): a name of :data:`POSE_CONDITIONS` (``"working"``:
     the working assembly mode within the interference limits)."""
-    return POSE_CONDITIONS[int(pose_codes(params, np.asarray(chi, dtype=float).reshape(4)))]
+    c = real_array("chi", chi, (4,))
+    if c.shape != (4,):
+        raise InvalidInputError(f"chi must be one pose (4,), got shape {c.shape}")
+    return POSE_CONDITIONS[int(pose_codes(params, c))]
 
 
 def describe_mode(params: RobotParameters, chi) -> str:

@@ -81,8 +81,10 @@ def plan(
         raise InvalidInputError(
             f"unknown planning method {method!r}; choose one of {', '.join(METHODS)}"
         )
-    if isinstance(grid, bool) or not isinstance(grid, int) or grid < 4:
-        raise InvalidInputError(f"grid must be an integer >= 4, got {grid!r}")
+    if options and key != "ocp":
+        raise InvalidInputError(
+            f"options {', '.join(sorted(options))} apply to method 'ocp' only, not {key!r}"
+        )
     lim = Limits.from_robot(robot, margin) if limits is None else limits
     path = make_path(cycle, dwell=dwell)
     if key == "scaled":

@@ -30,14 +30,15 @@ FALLBACK_PEAK_TORQUE = 100.0
 FALLBACK_MAX_SPEED = 30.0
 
 
-def _positive(name: str, value: Any, n: int) -> np.ndarray:
+def _positive(name: str, value: Any, n: int, *, finite: bool = False) -> np.ndarray:
     try:
         v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     except (TypeError, ValueError):
         raise LimitError(name, f"must be one number or {n}, got {value!r}") from None
     for k, x in enumerate(v):
-        if not (x > 0):  # NaN too
-            raise LimitError(name, f"must be a positive number, got {x!r}", joint=k + 1)
+        if not (x > 0) or (finite and not np.isfinite(x)):  # NaN too
+            what = "positive finite" if finite else "positive"
+            raise LimitError(name, f"must be a {what} number, got {float(x)!r}", joint=k + 1)
     return v
 
 
@@ -60,11 +61,15 @@ class Limits:
 
     def __post_init__(self) -> None:
         n = np.size(self.peak_torque)
-        m = float(self.margin) if np.ndim(self.margin) == 0 else float("nan")
-        if not (0 < m <= 1):
+        try:
+            m = float(self.margin) if np.ndim(self.margin) == 0 else float("nan")
+        except (TypeError, ValueError):
+            m = float("nan")
+        if isinstance(self.margin, bool) or not (0 < m <= 1):
             raise LimitError("margin", f"must be in (0, 1], got {self.margin!r}")
         object.__setattr__(self, "margin", m)
-        object.__setattr__(self, "peak_torque", _positive("peak_torque", self.peak_torque, n))
+        tau = _positive("peak_torque", self.peak_torque, n, finite=True)
+        object.__setattr__(self, "peak_torque", tau)
         object.__setattr__(self, "max_speed", _positive("max_speed", self.max_speed, n))
         if self.knee_speed is not None:
             knee = _positive("knee_speed", self.knee_speed, n)
@@ -83,7 +88,7 @@ class Limits:
         or, for parameters without actuators, the paper's 100 N m and
         :data:`FALLBACK_MAX_SPEED` on every joint."""
         act = getattr(robot.params, "actuators", None)
-        n = 4
+        n = robot.params.n_limbs
         if act is None:
             return cls(
                 np.full(n, FALLBACK_PEAK_TORQUE), np.full(n, FALLBACK_MAX_SPEED), None, margin
@@ -135,9 +140,15 @@ class Limits:
             t = np.where(lim > 0, np.abs(tau) / lim, np.inf)
         return t, np.abs(np.asarray(dtheta)) / self.speed
 
+    def check_joints(self, n: int) -> None:
+        """Raise LimitError unless these are the limits of ``n`` joints (the robot's)."""
+        if self.n != n:
+            raise LimitError("peak_torque", f"has {self.n} joints, the robot has {n}")
+
     def check_gravity(self, s: np.ndarray, gravity: np.ndarray) -> None:
         """Raise LimitError if gravity alone, |G_i(s)|, reaches the usable torque somewhere
         (naming the joint and the first such s): no motion at all would respect the limit."""
+        self.check_joints(np.shape(gravity)[-1])
         bad = ~(np.abs(gravity) < self.torque)
         if bad.any():
             k, j = np.argwhere(bad)[0]

@@ -751,6 +751,7 @@ def solve_ocp(
         raise InvalidInputError(f"the OCP needs a model name with a CasADi form, got {model!r}")
     if not isinstance(limits, Limits):
         raise InvalidTypeError(f"limits must be a Limits, got {type(limits).__name__}")
+    limits.check_joints(robot.params.n_limbs)
     if isinstance(gate, str):
         if gate != "auto":
             raise InvalidInputError(f"gate must be a Gate, None or 'auto', got {gate!r}")

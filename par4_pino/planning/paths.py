@@ -516,12 +516,17 @@ def _joint_path(robot, chi, chi_s, chi_ss):
     return robot._eval("joint_motion", chi, chi_s, chi_ss)
 
 
+#: A leg whose |θ_s| stays at or below this everywhere [rad per unit s] does not move.
+STILL_LEG = 1e-12
+
+
 def check_path(robot: Any, path: GeometricPath, n: int = 2000) -> PathCheck:
     """Sample ``path`` at n + 1 points (stops included) and refuse it before any planning
     if any sample leaves the workspace (a limb cannot reach), the working assembly mode or the
     sub-platforms' interference limits (:mod:`par4_pino.kinematics.modes`), or comes within
     ``robot.singularity_limit`` of a singular pose (condition numbers of the normalised
-    J_χ, J_θ), or if the elbow-out IK branch switches between samples.
+    J_χ, J_θ), if the elbow-out IK branch switches between samples, or if a leg does not
+    move the joints (:data:`STILL_LEG`: no time law to plan).
 
     Raises:
         PathError: naming the first bad s and why (``WaypointError`` naming the row for a
@@ -571,6 +576,10 @@ def check_path(robot: Any, path: GeometricPath, n: int = 2000) -> PathCheck:
         if jump.any():
             k = int(np.argmax(jump)) + 1
             problems.append((s[k], "the elbow-out IK branch switches (theta jumps)"))
+    for j, (a, b) in enumerate(path.legs):
+        leg = (s >= a) & (s <= b)
+        if np.all(np.abs(th_s[leg]) <= STILL_LEG):
+            problems.append((a, f"leg {j + 1} (s in [{a:.6g}, {b:.6g}]) does not move the joints"))
     if problems:
         where, why = min(problems, key=lambda p: p[0])
         if isinstance(path, WaypointPath):

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 
 from .._checks import positive_number
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, InvalidTypeError
 from ..trajectory import MAX_SAMPLES, Trajectory, poly4567
 from .limits import Limits
-from .paths import GeometricPath, finite_curvature
+from .paths import GeometricPath, check_path, finite_curvature
 
 __all__ = ["GridPiece", "PlanResult", "PolynomialPiece", "RestPiece", "TimeLaw"]
 
@@ -88,7 +88,8 @@ class PolynomialPiece:
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         p, dp, ddp, _ = poly4567(np.clip(t / self.T, 0, 1))
         d = self.s1 - self.s0
-        return self.s0 + d * p, d * dp / self.T, d * ddp / self.T**2
+        lo, hi = sorted((self.s0, self.s1))  # p(τ) rounds up to 1.5e-14 past 1 below τ = 1
+        return np.clip(self.s0 + d * p, lo, hi), d * dp / self.T, d * ddp / self.T**2
 
     def knots(self):
         t = np.linspace(0, self.T, self.samples)
@@ -238,7 +239,7 @@ class PlanResult:
         ceil(T/dt)·dt: the robot rests at the end for the remainder (< dt). The jerk is the
         finite difference of χ̈ (the TOPP law's s̈ is piecewise constant)."""
         dt = positive_number("sample dt", dt, "seconds")
-        n = int(np.ceil(self.cycle_time / dt - 1e-9))
+        n = max(1, int(np.ceil(self.cycle_time / dt - 1e-9)))  # both ends, even for dt > T
         if n + 1 > MAX_SAMPLES:
             raise InvalidInputError(
                 f"sampling {self.cycle_time:.6g} s at dt = {dt!r} s would give {n + 1} "
@@ -340,6 +341,32 @@ def binding_constraints(
 def model_name(model: Any) -> str:
     """A model's name for results: the name itself, or the object's ``name``."""
     return model if isinstance(model, str) else str(getattr(model, "name", type(model).__name__))
+
+
+def prepare(
+    robot: Any, path: GeometricPath, limits: Limits, *, model: Any, grid: Any, check: bool
+) -> int:
+    """What every planner on a fixed path does before its timed solve: the arguments
+    checked, the path too (:func:`~par4_pino.planning.paths.check_path`, unless ``check``
+    is False), the model loaded (compiled). Returns the grid.
+
+    Raises:
+        InvalidTypeError: ``path`` or ``limits`` of the wrong type.
+        InvalidInputError: a grid that is not an integer >= 4.
+        LimitError: limits for another number of joints.
+        PathError: see :func:`~par4_pino.planning.paths.check_path`.
+    """
+    if not isinstance(path, GeometricPath):
+        raise InvalidTypeError(f"path must be a GeometricPath, got {type(path).__name__}")
+    if not isinstance(limits, Limits):
+        raise InvalidTypeError(f"limits must be a Limits, got {type(limits).__name__}")
+    limits.check_joints(robot.params.n_limbs)
+    if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 4:
+        raise InvalidInputError(f"grid must be an integer >= 4, got {grid!r}")
+    if check:
+        check_path(robot, path, n=max(2000, 4 * int(grid)))
+    robot.model(model)  # load (compile) it outside the timed solve
+    return int(grid)
 
 
 def build_result(

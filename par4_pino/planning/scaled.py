@@ -21,8 +21,8 @@ import numpy as np
 
 from ..trajectory import poly4567
 from .limits import Limits
-from .paths import GeometricPath, check_path
-from .result import PlanResult, PolynomialPiece, RestPiece, TimeLaw, build_result
+from .paths import GeometricPath
+from .result import PlanResult, PolynomialPiece, RestPiece, TimeLaw, build_result, prepare
 from .topp import path_coefficients
 
 __all__ = ["first_root", "plan_scaled"]
@@ -64,9 +64,7 @@ def plan_scaled(
     Raises:
         PathError, LimitError: as :func:`~par4_pino.planning.topp.plan_topp`.
     """
-    if check:
-        check_path(robot, path, n=max(2000, 4 * int(grid)))
-    robot.model(model)  # load (compile) it outside the timed solve
+    grid = prepare(robot, path, limits, model=model, grid=grid, check=check)
     t0 = time.perf_counter()
     n = max(4001, 8 * int(grid) + 1)
     sigma = np.linspace(0.0, 1.0, n)

@@ -24,8 +24,8 @@ import numpy as np
 from ..errors import InvalidInputError
 from .errors import InfeasiblePlanError
 from .limits import Limits
-from .paths import GeometricPath, JointPath, check_path, finite_curvature, path_grid
-from .result import GridPiece, PlanResult, RestPiece, TimeLaw, build_result
+from .paths import GeometricPath, JointPath, finite_curvature, path_grid
+from .result import GridPiece, PlanResult, RestPiece, TimeLaw, build_result, prepare
 
 __all__ = ["PathCoefficients", "path_coefficients", "plan_topp", "topp_nlp", "topp_ra"]
 
@@ -317,9 +317,7 @@ def plan_topp(
     """
     if solver not in ("toppra", "ipopt"):
         raise InvalidInputError(f"TOPP solver must be 'toppra' or 'ipopt', got {solver!r}")
-    if check:
-        check_path(robot, path, n=max(2000, 4 * int(grid)))
-    robot.model(model)  # load (compile) it outside the timed solve, and the solver
+    grid = prepare(robot, path, limits, model=model, grid=grid, check=check)
     importlib.import_module("toppra.algorithm" if solver == "toppra" else "casadi")
     t0 = time.perf_counter()
     s_all = path_grid(path, grid)

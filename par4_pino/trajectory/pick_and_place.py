@@ -15,8 +15,9 @@ time-first: ``(N, 4)`` for χ = (x, y, z, φ) and its derivatives.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -139,13 +140,14 @@ class Trajectory:
         t: sample times (N,) [s].
         chi, dchi, ddchi, jerk: χ and its derivatives (N, 4) [m, rad, /s, /s², /s³].
         theta, dtheta, ddtheta: joint angles and derivatives (N, 4) [rad, rad/s, rad/s²].
-        spec: the :class:`PickAndPlaceSpec` that produced it, or None (a trajectory read
-            from a file, planned, or built by hand).
+        spec: the :class:`PickAndPlaceSpec` (or excitation) that produced it, whose times
+            ``t`` must be; None (the default) for a trajectory read from a file, planned, or
+            built by hand.
 
     Raises:
         NonFiniteError: a joint motion that is not finite.
-        TrajectoryError: times that are not (N,) and strictly increasing, or arrays of
-            another length.
+        TrajectoryError: times that are not (N,) and strictly increasing (or not the
+            spec's), or arrays of another length.
     """
 
     t: np.ndarray
@@ -156,7 +158,7 @@ class Trajectory:
     theta: np.ndarray
     dtheta: np.ndarray
     ddtheta: np.ndarray
-    spec: PickAndPlaceSpec | None = field(default_factory=PickAndPlaceSpec)
+    spec: Any = None
 
     def __post_init__(self) -> None:
         from ..errors import TrajectoryError
@@ -178,6 +180,28 @@ class Trajectory:
             raise TrajectoryError(
                 f"trajectory times must increase strictly: t[{k + 1}] = {t[k + 1]!r} s after "
                 f"t[{k}] = {t[k]!r} s"
+            )
+        if self.spec is not None:
+            self._check_spec(t)
+
+    def _check_spec(self, t: np.ndarray) -> None:
+        """The times must be the spec's: N = T/dt + 1 samples k·dt (its dt and duration are
+        the trajectory's)."""
+        from ..errors import TrajectoryError
+
+        times = getattr(self.spec, "times", None)
+        if not callable(times):
+            raise TrajectoryError(
+                f"trajectory spec must be the PickAndPlaceSpec (or excitation) that produced "
+                f"it, or None, got {type(self.spec).__name__}"
+            )
+        want = times()
+        tol = 1e-9 * max(1.0, float(self.spec.duration))
+        if t.shape != want.shape or np.max(np.abs(t - want)) > tol:
+            raise TrajectoryError(
+                f"trajectory times are not its spec's ({want.size} samples k·dt, dt = "
+                f"{self.spec.dt!r} s; got {t.size} from {float(t[0])!r} to "
+                f"{float(t[-1])!r} s): pass spec=None for a trajectory built by hand"
             )
 
     def __len__(self) -> int:

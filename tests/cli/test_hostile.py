@@ -786,3 +786,129 @@ LOOP_CASES = [
 @pytest.mark.parametrize(("argv", "status", "fragment"), LOOP_CASES, ids=[c[0] for c in LOOP_CASES])
 def test_hostile_loop_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys):
     test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)
+
+
+# ================================================================= hostile library input, again
+# Found by probing the public API with input no earlier row shows: each was a raw numpy or
+# Python error, or a silently wrong answer, before.
+def _hand_built(robot, spec):
+    from par4_pino.trajectory import Trajectory
+
+    tr = robot.trajectory(dt=1e-3)
+    fields = ("t", "chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
+    return Trajectory(**{f: getattr(tr, f)[::10] for f in fields}, spec=tr.spec if spec else None)
+
+
+def _plan(robot, cycle="paper", method="topp", **kw):
+    from par4_pino.planning import plan
+
+    return plan(robot, cycle, method, grid=50, **kw)
+
+
+def _limits(*args, **kw):
+    from par4_pino.planning import Limits
+
+    return Limits(*args, **kw)
+
+
+def _still_spec():
+    from par4_pino.trajectory import PickAndPlaceSpec
+
+    return PickAndPlaceSpec(start=(0.0, 0.0, -0.45), end=(0.0, 0.0, -0.45), lift=0.0, rotation=0.0)
+
+
+_POSE = np.array(HOME_POSE)
+PROBE_API_CASES = [
+    (
+        "reach beyond float64",
+        lambda inp, r, tmp: r.reach([0.0, 0.0, -1e300, 0.0]),
+        errors.NonFiniteError,
+        "reach margin is not finite",
+    ),
+    (
+        "assembly mode of an infinite pose",
+        lambda inp, r, tmp: r.assembly_mode([0.0, 0.0, -np.inf, 0.0]),
+        ValueError,
+        "chi must be finite",
+    ),
+    (
+        "assembly mode of a batch",
+        lambda inp, r, tmp: r.assembly_mode(np.zeros((2, 4))),
+        ValueError,
+        "chi must be one pose (4,)",
+    ),
+    (
+        "forward kinematics of a string",
+        lambda inp, r, tmp: r.forward_kinematics("abc"),
+        ValueError,
+        "theta must be real numbers",
+    ),
+    (
+        "forward kinematics from an empty guess",
+        lambda inp, r, tmp: r.forward_kinematics(np.zeros(4), guess=np.zeros((0, 4))),
+        ValueError,
+        "guess must be one pose (4,) or one per sample of theta",
+    ),
+    (
+        "mass matrix at a ragged chi",
+        lambda inp, r, tmp: r.mass_matrix(r.inverse_kinematics(_POSE), chi=[[1.0, 2.0], [3.0]]),
+        ValueError,
+        "chi must be an array of numbers",
+    ),
+    (
+        "trajectory whose times are not its spec's",
+        lambda inp, r, tmp: _hand_built(r, spec=True),
+        errors.TrajectoryError,
+        "trajectory times are not its spec's (501 samples",
+    ),
+    (
+        "limits of an infinite torque",
+        lambda inp, r, tmp: _limits(np.inf, 30.0),
+        ValueError,
+        "peak_torque of joint 1: must be a positive finite number, got inf",
+    ),
+    (
+        "limits of a margin that is no number",
+        lambda inp, r, tmp: _limits(100.0, 30.0, margin="x"),
+        ValueError,
+        "margin: must be in (0, 1], got 'x'",
+    ),
+    (
+        "plan with limits of five joints",
+        lambda inp, r, tmp: _plan(r, limits=_limits([100.0] * 5, [30.0] * 5)),
+        ValueError,
+        "has 5 joints, the robot has 4",
+    ),
+    (
+        "plan with limits of a string",
+        lambda inp, r, tmp: _plan(r, limits="x"),
+        TypeError,
+        "limits must be a Limits, got str",
+    ),
+    (
+        "plan TOPP with an option of the OCP",
+        lambda inp, r, tmp: _plan(r, nodes=10),
+        ValueError,
+        "options nodes apply to method 'ocp' only, not 'topp'",
+    ),
+    (
+        "plan a path that does not move",
+        lambda inp, r, tmp: _plan(r, _still_spec()),
+        ValueError,
+        "leg 1 (s in [0, 1]) does not move the joints",
+    ),
+]
+
+
+@pytest.mark.parametrize(("call", "error", "fragment"), _cases(PROBE_API_CASES))
+def test_hostile_api_input_probed(call, error, fragment, inputs, silent, robot, tmp_path):
+    test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path)
+
+
+def test_a_hand_built_trajectory_takes_its_sampling_from_its_times(robot):
+    """No spec by default: dt and duration are the times' (0.01 s, 0.5 s), not the paper's
+    (1e-4 s), and repeating it re-times by its own step."""
+    h = _hand_built(robot, spec=False)
+    assert h.spec is None
+    assert h.dt == pytest.approx(0.01, rel=1e-12) and h.duration == pytest.approx(0.5)
+    assert h.repeated(2).t[-1] == pytest.approx(1.0, rel=1e-12)

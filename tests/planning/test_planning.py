@@ -453,3 +453,21 @@ def test_limits_from_the_actuators_section():
     # the envelope at the joint speeds agrees with the parameters' own torque_limit
     w = np.array([[0.0, 8.0, 12.0, 19.0], [5.0, 10.0, 15.0, 30.0]])
     assert np.allclose(Limits.from_robot(robot).torque_limit(w), act.torque_limit(w))
+
+
+def test_a_scaled_plan_evaluates_up_to_its_end(robot):
+    """The 4-5-6-7 polynomial rounds past 1 (up to 1.5e-14) just below τ = 1; the plan is
+    still defined at every time up to its end (s clipped to its leg), ends at the path's
+    end, and sampling at any dt keeps both ends."""
+    res = plan(robot, "paper", "scaled", model="simplified", grid=50)
+    t = np.linspace(res.cycle_time - 1e-6, res.cycle_time, 400)
+    m = res.evaluate(t)
+    np.testing.assert_allclose(m["chi"][-1], PaperPath().spec.task_motion(0.5)[0][0], atol=1e-12)
+    tr = res.sample()
+    assert tr.t[-1] >= res.cycle_time
+    big = res.sample(1e9)
+    np.testing.assert_array_equal(big.t, [0.0, 1e9])
+    np.testing.assert_allclose(big.chi[-1], m["chi"][-1], atol=1e-12)
+    assert plan(robot, "paper", "scaled", model="simplified", grid=np.int64(50)).cycle_time == (
+        res.cycle_time
+    )
