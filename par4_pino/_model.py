@@ -11,7 +11,6 @@ terms for a new model.
 from __future__ import annotations
 
 import functools
-import warnings
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -66,7 +65,8 @@ class Model(Protocol):
         """θ̈ = M⁻¹(τ − C θ̇ − G) [rad/s²]."""
 
 
-#: The methods :func:`chi_keyword` adapts: the protocol's and the models' other quantities.
+#: The methods :func:`chi_keyword` guards (their number of state arguments): the
+#: protocol's and the models' other quantities.
 _LEGACY = {**MODEL_METHODS, "coriolis": 2, "potential": 1, "kinetic_energy": 2, "regressor": 3}
 
 
@@ -80,28 +80,27 @@ def require_chi(model: Any, chi: Any) -> Any:
 
 
 def chi_keyword(cls: type) -> type:
-    """Class decorator: the protocol's methods of ``cls`` also accept the former call form
-    with χ first, ``method(chi, theta, ...)``, with a DeprecationWarning (public model
-    classes only; new code passes ``chi=``)."""
+    """Class decorator: the protocol's methods of ``cls`` refuse χ passed by position, with
+    an error that shows the call. ``method(theta, chi)`` would otherwise read as the former
+    χ-first form ``method(chi, theta)``, removed because the two cannot be told apart."""
     for name, n in _LEGACY.items():
         method = cls.__dict__.get(name)
         if method is not None:
-            setattr(cls, name, _legacy(method, n))
+            setattr(cls, name, _keyword_chi(method, n))
     return cls
 
 
-def _legacy(method, n: int):
+def _keyword_chi(method, n: int):
     @functools.wraps(method)
-    def call(self, *args, chi=None, **kwargs):
-        if len(args) == n + 1 and chi is None:
-            warnings.warn(
-                f"{type(self).__name__}.{method.__name__}(chi, theta, ...) is deprecated: "
-                f"pass chi= after the state ({method.__name__}(theta, ..., chi=chi))",
-                DeprecationWarning,
-                stacklevel=2,
+    def call(self, *args, **kwargs):
+        if len(args) > n:
+            name = f"{type(self).__name__}.{method.__name__}"
+            raise InvalidTypeError(
+                f"{name}() takes {n} state argument{'s' if n > 1 else ''} and chi as a "
+                f"keyword, got {len(args)} positional: call {method.__name__}(theta, ..., "
+                "chi=chi) (the former chi-first form was removed: it cannot be told apart)"
             )
-            chi, args = args[0], args[1:]
-        return method(self, *args, chi=chi, **kwargs)
+        return method(self, *args, **kwargs)
 
     return call
 

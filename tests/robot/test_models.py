@@ -2,7 +2,7 @@
 order (the state, then ``chi=``), the registry resolves names, and ``Robot`` delegates to it.
 
 Oracles: the same numbers with and without ``chi`` (forward kinematics solved by the model),
-the former χ-first call form, C θ̇ as the product of ``Robot.coriolis``'s matrix and θ̇, and
+C θ̇ as the product of ``Robot.coriolis``'s matrix and θ̇, and
 τ = M θ̈ + C θ̇ + G assembled from ``terms``. Tolerances: 1e-12 relative where both sides
 evaluate the same compiled functions at poses equal to ~1e-15 (FK by Newton to 1e-12 m
 shifts the pose, so the χ-free forms are compared at 1e-9).
@@ -18,7 +18,7 @@ import pytest
 from par4_pino._model import MODEL_METHODS, Model, ModelBase
 from par4_pino.complete.exact import ExactModel, NumericModel
 from par4_pino.control import Model as ControlModel
-from par4_pino.errors import Par4Error, UnknownNameError
+from par4_pino.errors import InvalidTypeError, Par4Error, UnknownNameError
 from par4_pino.identification import IdentifiedModel
 from par4_pino.models import MODELS, CompiledModel, resolve_model
 from par4_pino.simplified import SimplifiedModel
@@ -100,15 +100,18 @@ def test_the_numeric_fallback_implements_the_protocol(robot, states):
     assert _rel(np.einsum("kij,kj->ki", M, ddtheta) + c + g, want) <= 1e-9
 
 
-def test_the_former_chi_first_form_still_works_with_a_warning(robot, states):
-    chi, theta, dtheta, ddtheta = states
-    model = robot.model("simplified")
-    want = model.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
-    with pytest.warns(DeprecationWarning, match="chi="):
-        old = model.inverse_dynamics(chi, theta, dtheta, ddtheta)
-    np.testing.assert_array_equal(old, want)
-    with pytest.warns(DeprecationWarning):
-        np.testing.assert_array_equal(model.gravity(chi, theta), model.gravity(theta, chi=chi))
+def test_chi_by_position_is_refused_by_name(robot, states):
+    """``method(theta, chi)`` and the former χ-first ``method(chi, theta)`` cannot be told
+    apart: both are refused, showing the call, on the compiled and the symbolic model."""
+    chi, theta, dtheta, ddtheta = (a[0] for a in states)
+    for m in (robot.model("simplified"), robot.symbolic_model("simplified")):
+        with pytest.raises(InvalidTypeError, match=r"takes 3 state arguments .*chi=chi\)"):
+            m.inverse_dynamics(theta, dtheta, ddtheta, chi)
+        with pytest.raises(InvalidTypeError, match=r"gravity\(\) takes 1 state argument and"):
+            m.gravity(chi, theta)
+    np.testing.assert_array_equal(
+        robot.model("simplified").gravity(theta, chi=chi), robot.gravity(theta, chi)
+    )
 
 
 def test_a_symbolic_model_needs_the_pose(robot):
