@@ -41,7 +41,11 @@ def pick_and_place(robot: Robot | None = None, **spec) -> Trajectory:
         **spec: fields of :class:`PickAndPlaceSpec` (start, end, lift, rotation, phi0,
             duration, dt).
     """
-    return (robot if robot is not None else Robot.default()).trajectory(PickAndPlaceSpec(**spec))
+    if robot is not None and not isinstance(robot, Robot):
+        from .errors import InvalidTypeError
+
+        raise InvalidTypeError(f"robot must be a Robot or None, got {type(robot).__name__}")
+    return (robot if robot is not None else Robot.default()).trajectory(spec)
 
 
 __all__ = [

@@ -469,16 +469,14 @@ class Robot:
         if isinstance(spec, Mapping):
             spec, changes = None, {**spec, **changes}
         if spec is None:
-            spec = PickAndPlaceSpec(**changes)
+            spec = PickAndPlaceSpec().with_fields(**changes)
         elif not isinstance(spec, PickAndPlaceSpec):
             raise InvalidTypeError(
                 f"trajectory spec must be a PickAndPlaceSpec or a mapping of its fields, "
                 f"got {type(spec).__name__}"
             )
         elif changes:
-            from dataclasses import replace
-
-            spec = replace(spec, **changes)
+            spec = spec.with_fields(**changes)
         t = spec.times()
         chi, dchi, ddchi, jerk = spec.task_motion(t)
         theta, dtheta, ddtheta, margin = self._eval("joint_motion", chi, dchi, ddchi)

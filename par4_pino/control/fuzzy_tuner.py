@@ -11,6 +11,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._checks import real_array
 from .._ops import is_symbolic
 from ..errors import ParameterError
 from .fuzzy_inference import (
@@ -84,7 +85,7 @@ class FuzzyTuner:
                     f"joint_controller[{j}]",
                     f"controller {c} does not exist ({n_c} input scales given)",
                 )
-        w = np.asarray(self.widths, dtype=float) if not is_symbolic(self.widths) else None
+        w = None if is_symbolic(self.widths) else real_array("widths", self.widths, finite=False)
         if w is None:
             raise ParameterError(
                 "widths",

@@ -21,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._checks import real_array
 from .._io import atomic_open, read_text_input
+from ..errors import InvalidTypeError
 from ._deps import scipy_module
 from .errors import DataError
 
@@ -84,8 +86,11 @@ class MotionData:
 
     def __post_init__(self):
         src = self.source
-        t = np.asarray(self.t, dtype=float)
-        th, tau = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (self.theta, self.tau))
+        t = real_array("motion data t", self.t, finite=False)
+        th, tau = (
+            np.atleast_2d(real_array(f"motion data {k}", a, finite=False))
+            for k, a in (("theta", self.theta), ("tau", self.tau))
+        )
         if t.ndim != 1 or th.shape != tau.shape or th.shape[0] != t.size:
             raise DataError(
                 src,
@@ -181,7 +186,8 @@ def check_cutoff(source: str | None, cutoff: float, dt: float) -> None:
             reads like milliseconds).
     """
     nyquist = 0.5 / dt
-    if not (math.isfinite(cutoff) and 0 < cutoff < 0.9 * nyquist):
+    ok = isinstance(cutoff, int | float | np.integer | np.floating) and not isinstance(cutoff, bool)
+    if not (ok and math.isfinite(cutoff) and 0 < cutoff < 0.9 * nyquist):
         hint = " (is t in seconds? the step reads like milliseconds)" if dt >= 0.5 else ""
         raise DataError(
             source,
@@ -369,12 +375,17 @@ def estimate_states(
     Args:
         data: the motion.
         cutoff: the filter's cut-off [Hz], below the Nyquist frequency 1/(2Δt).
-        order: the filter's order (per pass).
+        order: the filter's order (per pass), a positive integer.
 
     Raises:
-        DataError: the cut-off is not below the Nyquist frequency, or too few samples are
-            left after dropping :data:`TRIM_PERIODS` cut-off periods at each end.
+        DataError: the cut-off is not below the Nyquist frequency, an order that is not a
+            positive integer, or too few samples are left after dropping
+            :data:`TRIM_PERIODS` cut-off periods at each end.
     """
+    if not isinstance(data, MotionData):
+        raise InvalidTypeError(f"data must be a MotionData, got {type(data).__name__}")
+    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
+        raise DataError(data.source, f"filter order must be a positive integer, got {order!r}")
     signal = scipy_module("signal", "the state estimation (zero-phase filtering)")
     dt = data.dt
     check_cutoff(data.source, cutoff, dt)

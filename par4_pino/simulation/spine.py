@@ -28,6 +28,7 @@ from ..errors import (
     DriftError,
     InterferenceError,
     InvalidInputError,
+    InvalidTypeError,
     ParameterError,
     UnstableLoopError,
     unstable_because,
@@ -139,6 +140,8 @@ class SimulationSettings:
                     )
             elif v is None and k == "torque_limit":
                 continue
+            elif isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise InvalidInputError(f"simulation setting {k} must be a number, got {v!r}")
             elif not math.isfinite(v):
                 raise InvalidInputError(f"simulation setting {k} must be finite, got {v!r}")
         if self.uncertainty < 0:
@@ -268,8 +271,10 @@ class ClosedLoop:
         **controller_options: Any,
     ) -> None:
         from ..robot import Robot
-        from .variations import PlantVariation, check_variation
+        from .variations import PlantVariation, check_conditioning, check_variation
 
+        if robot is not None and not isinstance(robot, Robot):
+            raise InvalidTypeError(f"robot must be a Robot or None, got {type(robot).__name__}")
         self.robot = robot if robot is not None else Robot.shared()
         n = self.robot.params.n_limbs
         if isinstance(controller, str):
@@ -292,6 +297,10 @@ class ClosedLoop:
         check_model(controller.model)  # the feedforward's or the online terms' model
         self.controller = controller
         self.plant_kind: PlantKind = PLANTS[check_plant(plant)]
+        if settings is not None and not isinstance(settings, SimulationSettings):
+            raise InvalidTypeError(
+                f"settings must be a SimulationSettings or None, got {type(settings).__name__}"
+            )
         self.settings = settings if settings is not None else SimulationSettings()
         tr = trajectory
         self.trajectory = tr if isinstance(tr, Trajectory) else _reference(self.robot, tr)
@@ -304,6 +313,8 @@ class ClosedLoop:
                     f"use one of {', '.join(k for k, p in PLANTS.items() if p.model is not None)}"
                 )
             self.variation.vector(n)  # sized to the robot
+            tr = self.trajectory
+            check_conditioning(self.variation, self.robot, plant, tr.chi[0], tr.theta[0])
             n_var = PlantVariation.size(n)
         self.layout = LoopLayout.of(n, POSE_DOF, controller.n_parameters, n_var)
 

@@ -229,6 +229,35 @@ def varied_terms(robot: Robot, plant: str):
     return terms
 
 
+#: Largest condition number of the varied mass matrix M' at the reference's start: past it
+#: float64 keeps fewer than four digits of the robot's own dynamics beside a payload's (a
+#: payload of ~1e12 kg on the default robot; its M' is rank-deficient in the limit).
+MAX_CONDITION = 1e12
+
+
+def check_conditioning(
+    variation: PlantVariation, robot: Robot, plant: str, chi: Any, theta: Any
+) -> None:
+    """Refuse a variation whose M'(θ) at the pose (χ, θ) float64 cannot solve.
+
+    Raises:
+        ParameterError: naming the payload, the condition number and the bound.
+    """
+    if variation.payload_mass == 0 and variation.payload_inertia == 0:
+        return  # rotor inertias add a positive diagonal: M' no worse conditioned than M
+    v = variation.vector(robot.params.n_limbs)
+    zero = np.zeros(robot.params.n_limbs)
+    M = varied_terms(robot, plant)(ca.DM(chi), ca.DM(theta), ca.DM(zero), ca.DM(v))[0]
+    cond = float(np.linalg.cond(np.array(M)))
+    if not cond <= MAX_CONDITION:
+        raise ParameterError(
+            "payload_mass" if variation.payload_mass else "payload_inertia",
+            f"m_p = {variation.payload_mass:g} kg, I_p = {variation.payload_inertia:g} kg m² "
+            f"make the plant's mass matrix singular to float64 (condition number {cond:.3g} "
+            f"at the start, above {MAX_CONDITION:g})",
+        )
+
+
 def friction(dtheta: Any, coulomb: Any, viscous: Any, velocity: Any) -> Any:
     """τ_f = F_c tanh(θ̇/v_s) + F_v θ̇ [N m], elementwise (numpy or CasADi)."""
     b = backend(dtheta, coulomb, viscous, velocity)
@@ -328,6 +357,12 @@ def check_variation(value: Any) -> PlantVariation | None:
     if value is None or isinstance(value, PlantVariation):
         return value
     if isinstance(value, dict):
+        unknown = sorted(set(value) - set(PlantVariation.__dataclass_fields__))
+        if unknown:
+            raise InvalidInputError(
+                f"unknown variation field {unknown[0]!r}: choose "
+                f"{', '.join(PlantVariation.__dataclass_fields__)}"
+            )
         return PlantVariation(**value)
     raise InvalidInputError(
         f"variation must be a PlantVariation or a dict of its fields, got {value!r}"

@@ -30,7 +30,19 @@ _FIELDS = ("chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
 _ODD = ("dchi", "jerk", "dtheta")  # the derivatives whose sign a time reversal flips
 
 
+def _seconds(value: Any, what: str) -> float:
+    try:
+        x = float("nan") if isinstance(value, bool) else float(value)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if not np.isfinite(x):
+        raise TrajectoryError(f"{what} must be a finite number of seconds, got {value!r}")
+    return x
+
+
 def _samples(seconds: float, dt: float, what: str) -> int:
+    if seconds / dt + 1 > MAX_SAMPLES:
+        _too_long(seconds / dt + 1)
     k = round(seconds / dt)
     if seconds < 0 or abs(k * dt - seconds) > 1e-9 * max(dt, seconds):
         raise TrajectoryError(
@@ -38,6 +50,12 @@ def _samples(seconds: float, dt: float, what: str) -> int:
             f"dt = {dt!r} s"
         )
     return int(k)
+
+
+def _too_long(n: float) -> None:
+    raise TrajectoryError(
+        f"the longer reference would have {n:.6g} samples, more than MAX_SAMPLES {MAX_SAMPLES}"
+    )
 
 
 def _at_rest(tr: Trajectory, k: int) -> bool:
@@ -48,12 +66,10 @@ def _at_rest(tr: Trajectory, k: int) -> bool:
 
 
 def _build(tr: Trajectory, blocks: dict[str, list[np.ndarray]]) -> Trajectory:
+    n = sum(a.shape[0] for a in blocks["theta"])
+    if n > MAX_SAMPLES:  # before any copy of the pieces
+        _too_long(n)
     arrays = {k: np.concatenate(v) for k, v in blocks.items()}
-    n = arrays["theta"].shape[0]
-    if n > MAX_SAMPLES:
-        raise TrajectoryError(
-            f"the longer reference would have {n} samples, more than MAX_SAMPLES {MAX_SAMPLES}"
-        )
     t = tr.t[0] + np.arange(n) * tr.dt
     return type(tr)(t=t, spec=None, **arrays)
 
@@ -79,9 +95,11 @@ def repeat(tr: Trajectory, cycles: int, *, dwell: float = 0.0) -> Trajectory:
     if isinstance(cycles, bool) or not isinstance(cycles, int | np.integer) or cycles < 1:
         raise TrajectoryError(f"cycles must be a positive integer, got {cycles!r}")
     dt = tr.dt
-    wait = _samples(float(dwell), dt, "dwell")
+    wait = _samples(_seconds(dwell, "dwell"), dt, "dwell")
     if cycles == 1 and wait == 0:
         return tr
+    if len(tr) + (cycles - 1) * (len(tr) - 1 + wait) > MAX_SAMPLES:  # before any copy
+        _too_long(len(tr) + (cycles - 1) * (len(tr) - 1 + wait))
     if not (_at_rest(tr, 0) and _at_rest(tr, -1)):
         raise TrajectoryError(
             "a repeated cycle must start and end at rest (|θ̇|, |θ̈| ≤ "
@@ -115,11 +133,12 @@ def hold(tr: Trajectory, until: float) -> Trajectory:
     """
     end = float(tr.t[-1])
     dt = tr.dt
+    until = _seconds(until, "the time held")
     if not until >= end - 1e-9 * dt:
         raise TrajectoryError(
             f"the simulated time {until!r} s must be at least the reference's end {end!r} s"
         )
-    extra = _samples(float(until) - end if until > end else 0.0, dt, "the time held")
+    extra = _samples(until - end if until > end else 0.0, dt, "the time held")
     if extra == 0:
         return tr
     blocks = {f: [getattr(tr, f), a] for f, a in _rest(tr, -1, extra).items()}

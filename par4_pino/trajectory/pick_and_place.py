@@ -15,7 +15,7 @@ time-first: ``(N, 4)`` for χ = (x, y, z, φ) and its derivatives.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,13 @@ import numpy as np
 from .._checks import check_finite
 from ..errors import InvalidInputError
 from ._limits import MAX_SAMPLES
+
+
+def _number(v: Any) -> float:
+    """float(v) for a real number; TypeError for a bool or a string (not numbers here)."""
+    if isinstance(v, bool | str | bytes):
+        raise TypeError(f"not a number: {v!r}")
+    return float(v)
 
 
 def poly4567(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -63,7 +70,8 @@ class PickAndPlaceSpec:
         for name in ("start", "end"):
             v = getattr(self, name)
             try:
-                ok = len(v) == 3 and all(math.isfinite(float(x)) for x in v)
+                ok = not isinstance(v, str) and len(v) == 3
+                ok = ok and all(math.isfinite(_number(x)) for x in v)
             except (TypeError, ValueError):
                 ok = False
             if not ok:
@@ -72,10 +80,14 @@ class PickAndPlaceSpec:
                 )
             object.__setattr__(self, name, tuple(float(x) for x in v))
         for name in ("lift", "rotation", "phi0", "duration", "dt"):
-            v = float(getattr(self, name))
-            if not math.isfinite(v):
-                raise InvalidInputError(f"trajectory {name} must be finite, got {v!r}")
-            object.__setattr__(self, name, v)
+            v = getattr(self, name)
+            try:
+                x = _number(v)
+            except (TypeError, ValueError):
+                x = math.nan
+            if not math.isfinite(x):
+                raise InvalidInputError(f"trajectory {name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, x)
         if self.duration <= 0:
             raise InvalidInputError(
                 f"trajectory duration must be positive [s], got {self.duration!r}"
@@ -97,6 +109,20 @@ class PickAndPlaceSpec:
                 "(the samples include both ends)"
             )
 
+    def with_fields(self, **changes: Any) -> PickAndPlaceSpec:
+        """This spec with ``changes`` to its fields.
+
+        Raises:
+            InvalidInputError: a name that is not a field, or a bad value.
+        """
+        unknown = sorted(set(changes) - set(self.__dataclass_fields__))
+        if unknown:
+            raise InvalidInputError(
+                f"unknown trajectory field {unknown[0]!r}: choose "
+                f"{', '.join(self.__dataclass_fields__)}"
+            )
+        return replace(self, **changes)
+
     @property
     def n_samples(self) -> int:
         """N = round(T / dt) + 1 samples, both ends included."""
@@ -112,15 +138,15 @@ class PickAndPlaceSpec:
         T = self.duration
         tau = np.clip(t / T, 0.0, 1.0)
         s = np.stack(poly4567(tau))  # (4, N): s, s', s'', s''' w.r.t. tau
-        scale = np.array([1.0, 1 / T, 1 / T**2, 1 / T**3])[:, None]
-        s_t = s * scale  # derivatives w.r.t. time
         first = tau <= 0.5
         arg = np.where(first, 2 * tau, 2 - 2 * tau)
         bs = np.stack(poly4567(arg))
         sign = np.where(first, 1.0, -1.0)
-        b_t = bs * np.stack(
-            [np.ones_like(tau), 2 * sign / T, 4 / T**2 * np.ones_like(tau), 8 * sign / T**3]
-        )
+        with np.errstate(all="ignore"):  # a T so short that T³ underflows: inf, refused later
+            inv = 1.0 / np.float64(T) ** np.arange(4)  # 1, 1/T, 1/T², 1/T³
+            s_t = s * inv[:, None]  # derivatives w.r.t. time
+            b_t = bs * np.stack([np.ones_like(tau), 2 * sign, 4 * np.ones_like(tau), 8 * sign])
+            b_t = b_t * inv[:, None]
         p0, p1 = np.array(self.start), np.array(self.end)
         out = []
         for k in range(4):

@@ -900,6 +900,140 @@ PROBE_API_CASES = [
 ]
 
 
+def _simulate(robot, *args, **kw):
+    from par4_pino import simulate
+
+    return simulate(*args, robot=robot, **kw)
+
+
+def _motion(t, theta, tau):
+    from par4_pino.identification import MotionData
+
+    return MotionData(t, theta, tau)
+
+
+def _states(robot, **kw):
+    from par4_pino.identification import MotionData, estimate_states
+
+    t = np.arange(2000) * 1e-3
+    theta = 0.1 * np.sin(np.outer(t, [1.0, 2.0, 3.0, 4.0]))
+    return estimate_states(MotionData(t, theta, np.zeros_like(theta)), **kw)
+
+
+PROBE_API_CASES += [
+    (
+        "repeat a cycle past MAX_SAMPLES",
+        lambda inp, r, tmp: r.trajectory(dt=1e-3).repeated(10**9),
+        errors.TrajectoryError,
+        "would have 5e+11 samples, more than MAX_SAMPLES",
+    ),
+    (
+        "hold a cycle for 1e300 s",
+        lambda inp, r, tmp: r.trajectory(dt=1e-3).held(1e300),
+        errors.TrajectoryError,
+        "samples, more than MAX_SAMPLES",
+    ),
+    (
+        "dwell of NaN seconds",
+        lambda inp, r, tmp: r.trajectory(dt=1e-3).repeated(2, dwell=np.nan),
+        errors.TrajectoryError,
+        "dwell must be a finite number of seconds, got nan",
+    ),
+    (
+        "hold until a string",
+        lambda inp, r, tmp: r.trajectory(dt=1e-3).held("x"),
+        errors.TrajectoryError,
+        "the time held must be a finite number of seconds, got 'x'",
+    ),
+    (
+        "cycle lift of a string",
+        lambda inp, r, tmp: r.trajectory(lift="abc"),
+        ValueError,
+        "trajectory lift must be a finite number, got 'abc'",
+    ),
+    (
+        "cycle start of a string of three digits",
+        lambda inp, r, tmp: r.trajectory(start="123"),
+        ValueError,
+        "trajectory start must be 3 finite numbers",
+    ),
+    (
+        "cycle with an unknown field",
+        lambda inp, r, tmp: r.trajectory(foo=1),
+        ValueError,
+        "unknown trajectory field 'foo': choose start, end",
+    ),
+    (
+        "cycle of 1e-300 s",
+        lambda inp, r, tmp: r.trajectory(duration=1e-300, dt=1e-300),
+        ValueError,
+        "is not finite",
+    ),
+    (
+        "pick and place on a string",
+        lambda inp, r, tmp: __import__("par4_pino").pick_and_place("x"),
+        TypeError,
+        "robot must be a Robot or None, got str",
+    ),
+    (
+        "simulate on a string robot",
+        lambda inp, r, tmp: __import__("par4_pino").simulate(robot="x"),
+        TypeError,
+        "robot must be a Robot or None, got str",
+    ),
+    (
+        "simulate with settings of a dict",
+        lambda inp, r, tmp: _simulate(r, settings={"torque_limit": 100.0}),
+        TypeError,
+        "settings must be a SimulationSettings or None, got dict",
+    ),
+    (
+        "simulate with an unknown variation field",
+        lambda inp, r, tmp: _simulate(r, variation={"foo": 1.0}),
+        ValueError,
+        "unknown variation field 'foo': choose payload_mass",
+    ),
+    (
+        "simulate a payload float64 cannot carry",
+        lambda inp, r, tmp: _simulate(r, "tfpd", variation={"payload_mass": 1e200}),
+        errors.ParameterError,
+        "make the plant's mass matrix singular to float64",
+    ),
+    (
+        "simulate fuzzy widths of a string",
+        lambda inp, r, tmp: _simulate(r, "tffpd", widths="x"),
+        ValueError,
+        "widths must be real numbers, got 'x'",
+    ),
+    (
+        "a torque limit of True",
+        lambda inp, r, tmp: __import__("par4_pino.simulation").simulation.SimulationSettings(
+            torque_limit=True
+        ),
+        ValueError,
+        "simulation setting torque_limit must be a number, got True",
+    ),
+    (
+        "motion data of strings",
+        lambda inp, r, tmp: _motion(np.arange(3.0), "abc", np.zeros((3, 4))),
+        ValueError,
+        "motion data theta must be real numbers",
+    ),
+    (
+        "a state filter of order 0",
+        lambda inp, r, tmp: _states(r, order=0),
+        ValueError,
+        "filter order must be a positive integer, got 0",
+    ),
+    (
+        "a state filter of a string cut-off",
+        lambda inp, r, tmp: _states(r, cutoff="x"),
+        ValueError,
+        "filter cut-off 'x' Hz must be positive",
+    ),
+]
+
+
 @pytest.mark.parametrize(("call", "error", "fragment"), _cases(PROBE_API_CASES))
 def test_hostile_api_input_probed(call, error, fragment, inputs, silent, robot, tmp_path):
     test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path)
