@@ -12,6 +12,7 @@ The naming and the rules: docs/failure-modes.md, §Outputs (Module notes: ``par4
 from __future__ import annotations
 
 import codecs
+import contextvars
 import errno
 import fcntl
 import hashlib
@@ -119,8 +120,12 @@ def atomic_open(
     if mode not in ("w", "wb"):
         raise InvalidInputError(f"mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path).expanduser()
+    if target.is_symlink():  # write through the link: replace what it points to
+        target = Path(os.path.realpath(target))
     if target.is_dir():
         raise OutputError(target, "it is a directory")
+    if target.exists() and not target.is_file():
+        raise OutputError(target, "it is not a regular file (a device, a pipe or a socket)")
     parent = target.parent
     try:
         if make_parents:
@@ -141,26 +146,69 @@ def atomic_open(
             raise OutputError(target, exc.strerror or str(exc)) from None
         raise
     try:
-        with fh:
-            try:
-                yield fh  # an exception of the caller's propagates unchanged...
-            except OSError as exc:  # ...but a failed write (a full disk) names the target
-                if exc.filename is None and exc.errno in _WRITE_ERRNOS:
-                    raise OutputError(target, exc.strerror or str(exc)) from None
-                raise
-            try:
-                fh.flush()
-                os.fsync(fh.fileno())
-            except OSError as exc:
-                raise OutputError(target, exc.strerror or str(exc)) from None
         try:
-            os.replace(tmp, target)
-        except OSError as exc:
+            with fh:  # its close flushes too, and can fail on a full disk
+                yield fh  # an exception of the caller's propagates unchanged...
+                try:
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                except OSError as exc:
+                    raise OutputError(target, exc.strerror or str(exc)) from None
+        except OSError as exc:  # ...but a failed write (a full disk) names the target
+            if isinstance(exc, OutputError) or not (
+                exc.filename is None and exc.errno in _WRITE_ERRNOS
+            ):
+                raise
             raise OutputError(target, exc.strerror or str(exc)) from None
-        _fsync_dir(parent)
+        pending = _TOGETHER.get()
+        if pending is not None:  # inside atomic_together(): renamed when the block ends
+            pending.append((tmp, target))
+            return
+        _rename(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _rename(tmp: Path, target: Path) -> None:
+    try:
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise OutputError(target, exc.strerror or str(exc)) from None
+    _fsync_dir(target.parent)
+
+
+#: The renames :func:`atomic_together` holds back (None outside it).
+_TOGETHER: contextvars.ContextVar[list | None] = contextvars.ContextVar("together", default=None)
+
+
+@contextmanager
+def atomic_together() -> Iterator[None]:
+    """Files written with :func:`atomic_open` in this block appear together: each is
+    written whole to its temporary, and all are renamed over their targets when the block
+    ends cleanly; on an exception none appears (a result is never left without its run
+    file). Nested blocks join the outer one.
+    """
+    if _TOGETHER.get() is not None:
+        yield
+        return
+    pending: list[tuple[Path, Path]] = []
+    token = _TOGETHER.set(pending)
+    try:
+        yield
+    except BaseException:
+        for tmp, _ in pending:
+            tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        _TOGETHER.reset(token)
+    for k, (tmp, target) in enumerate(pending):
+        try:
+            _rename(tmp, target)
+        except BaseException:
+            for later, _ in pending[k:]:
+                later.unlink(missing_ok=True)
+            raise
 
 
 def atomic_write_text(path: str | Path, text: str, **kwargs) -> Path:
@@ -217,7 +265,7 @@ def staged_output_dir(path: str | os.PathLike) -> Iterator[Path]:
         OutputError: ``path`` is a file, or it or its nearest existing parent is not
             writable (at once, before the work).
     """
-    target = Path(path).expanduser()
+    target = _named(path)
     if target.exists() and not target.is_dir():
         raise OutputError(target, "it exists and is not a directory")
     for parent in target.parents:  # a missing parent is made at the end: can it be?
@@ -266,6 +314,12 @@ def _publish(tmp: Path, target: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------- locks
+def _named(path: str | os.PathLike) -> Path:
+    """``path`` with a last component (``.`` and ``..`` made absolute: they have none)."""
+    p = Path(path).expanduser()
+    return Path(os.path.abspath(p)) if p.name in ("", "..") else p
+
+
 def _lock_path(target: Path) -> Path:
     return target.with_name(f"{target.name}.lock")
 
@@ -282,7 +336,7 @@ def output_lock(path: str | os.PathLike) -> Iterator[Path]:
         OutputLockedError: another process holds the lock (the message gives its pid).
         OutputError: the lock file cannot be created (a missing or unwritable directory).
     """
-    target = Path(path).expanduser()
+    target = _named(path)
     lock = _lock_path(target)
     while True:
         try:

@@ -120,7 +120,8 @@ def build_parser(only: str | None = None) -> Parser:
         )
         if cmd.arguments is not None and (only is None or only == cmd.name):
             cmd.arguments(p)
-        p.set_defaults(_run=cmd.run)
+        files = [a.dest for a in p._actions if a.dest in OUTPUTS and "DIR" not in str(a.metavar)]
+        p.set_defaults(_run=cmd.run, _file_outputs=tuple(files))
     return parser
 
 
@@ -152,6 +153,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        _outputs_are_not_inputs(args)
+    except UsageError as exc:
+        return _error(f"{args.command}: {_one_line(exc)}", 2)
     ctx = Context(args.robot, payload=args.payload)
     ctx.quiet = args.quiet
     with warnings.catch_warnings():
@@ -178,7 +183,40 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _error(_one_line(exc), 1)
         except KeyboardInterrupt:
             return _error("interrupted", 130)
+        except MemoryError:
+            if args.debug:
+                raise
+            return _error(
+                "out of memory: the run needs more than this machine has (ask for fewer "
+                "samples, bats, harmonics or grid points)",
+                1,
+            )
     return 0 if status is None else int(status)
+
+
+#: The arguments that name what a command writes (files, or directories: metavar DIR), as
+#: shown in messages.
+OUTPUTS = {"out": "--out", "html": "--html", "out_file": "FILE"}
+
+
+def _outputs_are_not_inputs(args: argparse.Namespace) -> None:
+    """UsageError if an output names a file that an input argument names too (it would be
+    replaced by the output it is read for)."""
+    inputs = {
+        k: v
+        for k, v in vars(args).items()
+        if k not in OUTPUTS and isinstance(v, str) and os.path.isfile(v)
+    }
+    for key in getattr(args, "_file_outputs", ()):  # a directory output is refused if a file
+        shown, out = OUTPUTS[key], getattr(args, key, None)
+        if not isinstance(out, str) or not os.path.isfile(out):
+            continue
+        for name, path in inputs.items():
+            if os.path.samefile(out, path):
+                raise UsageError(
+                    f"{shown} {out!r} is also the input --{name.replace('_', '-')}: writing "
+                    "would replace it; write elsewhere"
+                )
 
 
 def _broken_pipe() -> int:

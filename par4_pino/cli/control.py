@@ -322,15 +322,14 @@ def simulate_command(args: argparse.Namespace, ctx: Context) -> int:
         check_finite(f"metric {name}", getattr(m, name))  # figures that must exist
     run = _run_settings(args, ctx, result, spec, settings)
     if args.out:
-        from par4_pino._io import atomic_write_text
+        from par4_pino._io import atomic_together, atomic_write_text
         from par4_pino.cli.runconfig import dumps
 
-        result.save(args.out)
         side = Path(f"{args.out}.settings.toml")
-        atomic_write_text(
-            side,
-            dumps(run, "simulate", header=f"the run of {args.out}: par4 simulate --config {side}"),
-        )
+        with atomic_together():  # the result never without its run file
+            result.save(args.out)
+            header = f"the run of {args.out}: par4 simulate --config {side}"
+            atomic_write_text(side, dumps(run, "simulate", header=header))
         ctx.note(f"saved {args.out} and its run file {side}")
     data = {
         "controller": result.controller,
@@ -524,8 +523,11 @@ def _optimize(args, ctx: Context, objective, out: Path, checkpoint: Path) -> int
         raise UsageError(f"{exc}: pass --overwrite to replace it") from None
     if finished:
         ctx.note(f"already complete: {checkpoint} holds all {args.iterations} iterations")
-    save_widths(result, out, objective)
-    _write_optimize_settings(args, ctx, objective, out)
+    from par4_pino._io import atomic_together
+
+    with atomic_together():  # the widths never without their run file
+        save_widths(result, out, objective)
+        _write_optimize_settings(args, ctx, objective, out)
     ctx.note(
         f"wrote {out} (objective {result.f:.6g}, {result.n_evaluations} evaluations, "
         f"{result.wall_time:.1f} s)"

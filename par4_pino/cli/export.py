@@ -51,7 +51,7 @@ def urdf(args: argparse.Namespace, ctx: Context) -> int:
 def _mjcf_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.complete.mjcf import HOME_CHI
 
-    p.add_argument("file", metavar="FILE", help="the MJCF file to write (e.g. par4_pino.xml)")
+    p.add_argument("out_file", metavar="FILE", help="the MJCF file to write (e.g. par4_pino.xml)")
     p.add_argument(
         "--home",
         nargs=4,
@@ -75,6 +75,6 @@ def mjcf(args: argparse.Namespace, ctx: Context) -> int:
     """
     from par4_pino.complete.mjcf import write_mjcf
 
-    path = write_mjcf(args.file, _params(ctx), chi=args.home)
+    path = write_mjcf(args.out_file, _params(ctx), chi=args.home)
     _report(ctx, "the MuJoCo model", [path])
     return 0

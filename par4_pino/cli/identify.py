@@ -10,7 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from par4_pino._io import atomic_open, atomic_write_text, output_lock, parse_text_input
+from par4_pino._io import (
+    atomic_open,
+    atomic_together,
+    atomic_write_text,
+    output_lock,
+    parse_text_input,
+)
 from par4_pino.cli._core import (
     Context,
     UsageError,
@@ -137,15 +143,16 @@ def excite(args: argparse.Namespace, ctx: Context) -> int:
     with output_lock(out):
         design = _design(ctx, args)
         tr = excitation_trajectory(robot, design.spec)
-        with atomic_open(out, "w", newline="") as fh:
-            write_csv(
-                fh,
-                excitation_header(),
-                (tr.t, tr.theta, tr.dtheta, tr.ddtheta),
-                time_step=design.spec.dt,
-            )
         data = {"robot": ctx.robot_info(), **design.to_dict(), "csv": str(out)}
-        atomic_write_text(sidecar, json.dumps(to_plain(data), indent=2) + "\n")
+        with atomic_together():  # the samples never without their coefficients
+            with atomic_open(out, "w", newline="") as fh:
+                write_csv(
+                    fh,
+                    excitation_header(),
+                    (tr.t, tr.theta, tr.dtheta, tr.ddtheta),
+                    time_step=design.spec.dt,
+                )
+            atomic_write_text(sidecar, json.dumps(to_plain(data), indent=2) + "\n")
     ctx.note(f"wrote {len(tr)} samples to {out} and the coefficients to {sidecar}")
     spec, rep = design.spec, design.report
 

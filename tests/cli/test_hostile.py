@@ -65,6 +65,7 @@ FILES: dict[str, bytes] = {
         "alpha_deg = [-15.0, 15.0, -15.0, 15.0]", "alpha_deg = [-15.0, 15.0, -15.0]"
     ).encode(),
     "lifted_base.toml": _robot("[0.280, 0.114, 0.0]", "[0.280, 0.114, 0.1]").encode(),
+    "robot_copy.toml": DEFAULT_TEXT.encode(),
     "w_utf16.json": json.dumps({"widths": [0.1] * 21}).encode("utf-16"),
     "w_latin1.json": json.dumps(
         {"note": "défaut", "widths": [0.1] * 21}, ensure_ascii=False
@@ -1046,3 +1047,57 @@ def test_a_hand_built_trajectory_takes_its_sampling_from_its_times(robot):
     assert h.spec is None
     assert h.dt == pytest.approx(0.01, rel=1e-12) and h.duration == pytest.approx(0.5)
     assert h.repeated(2).t[-1] == pytest.approx(1.0, rel=1e-12)
+
+
+PROBE_CLI_CASES = [
+    ("feedforward --trajectory {robot_copy_toml} --out {robot_copy_toml}", 2, "also the input"),
+    ("--robot {robot_copy_toml} mjcf {robot_copy_toml}", 2, "FILE '"),
+    ("--robot {robot_copy_toml} trajectory --out {robot_copy_toml}", 2, "also the input --robot"),
+    ("simulate --duration 0.1 --sim-time 1e9", 2, "1e+13 samples, more than MAX_SAMPLES"),
+    ("simulate --duration 0.1 --cycles 100000000", 2, "1e+11 samples, more than MAX_SAMPLES"),
+    ("simulate --duration 0.1 --cycles 2 --dwell 1e9", 2, "samples, more than MAX_SAMPLES"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "status", "fragment"), PROBE_CLI_CASES, ids=[c[0][:60] for c in PROBE_CLI_CASES]
+)
+def test_hostile_cli_input_probed(
+    argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys
+):
+    """Each refused with one line, nothing written and the inputs unchanged (an output
+    naming an input used to replace it)."""
+    test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)
+
+
+def test_outputs_never_replace_a_device_or_a_pipe_and_follow_links(tmp_path, monkeypatch, capsys):
+    """--out a FIFO: refused, the FIFO kept; --out a symlink: its target written, the link
+    kept; OUTDIR '.': written into the current directory."""
+    monkeypatch.chdir(tmp_path)
+    os.mkfifo("fifo")
+    assert main(["trajectory", "--duration", "0.01", "--out", "fifo"]) == 1
+    assert "fifo': it is not a regular file" in capsys.readouterr().err
+    assert Path("fifo").is_fifo()
+    Path("real.csv").write_text("old\n")
+    Path("link.csv").symlink_to("real.csv")
+    assert main(["trajectory", "--duration", "0.01", "--out", "link.csv"]) == 0
+    assert Path("link.csv").is_symlink() and Path("real.csv").read_text().startswith("t [s]")
+    (tmp_path / "here").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
+    assert main(["urdf", "."]) == 0
+    assert sorted(p.name for p in Path(".").iterdir()) == [
+        "par4_pino.closures.json",
+        "par4_pino.urdf",
+        "par4_pino_lumped.urdf",
+    ]
+
+
+def test_a_result_and_its_run_file_appear_together(tmp_path, monkeypatch, capsys):
+    """The run file cannot be written (its name is too long, the result's is not): neither
+    appears (the result used to be left without its run file)."""
+    monkeypatch.chdir(tmp_path)
+    name = "d" * (255 - len(".npz.settings.toml") + 1) + ".npz"  # result 242 chars: legal
+    assert len(name) <= 255 < len(name + ".settings.toml")
+    assert main(["--quiet", "simulate", "--duration", "0.01", "--out", name]) == 1
+    assert "File name too long" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
