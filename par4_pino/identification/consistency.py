@@ -174,7 +174,8 @@ def physical_consistency(
     u = ca.SX.sym("u", 10 * n_bodies)
     blocks = [_pi_of_pseudo(_pseudo_from_u(u[10 * b : 10 * b + 10])) for b in range(n_bodies)]
     pi = ca.vertcat(*blocks)
-    R = np.linalg.cholesky(0.5 * (information + information.T)).T  # A = Rᵀ R
+    w, V = np.linalg.eigh(0.5 * (information + information.T))
+    R = (V * np.sqrt(np.clip(w, 0.0, None))).T  # A = Rᵀ R (A positive semi-definite)
     scale = _scales(pi0, params.names)
     res = ca.vertcat(
         ca.DM(R) @ (ca.DM(base.matrix) @ pi - ca.DM(beta)),

@@ -741,7 +741,7 @@ def identify_states(
     equations = tauf.size * states.independent_fraction
     cov = _covariance(info, scores, states.correlation_lag, equations, states.source)
     noisy = bool(np.any(cov))  # else an exact fit: no uncertainty, nothing to test
-    information = np.linalg.inv(cov[:r, :r]) if noisy else info[:r, :r] * np.inf
+    information = _information(cov[:r, :r]) if noisy else info[:r, :r] * np.inf
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     beta, sigma = est[:r], sd[:r]
     fvals, fsig = est[r:], sd[r:]
@@ -833,6 +833,20 @@ def _covariance(
     inv = np.linalg.inv(scaled) / np.outer(d, d)
     C = inv @ _bartlett(scores, lag) @ inv * (equations / max(equations - q, 1.0))
     return 0.5 * (C + C.T)
+
+
+#: Eigenvalues of a covariance below this fraction of its largest are rounding's: the
+#: information (its inverse) takes them at that floor, so it stays positive definite.
+COVARIANCE_RCOND = 1e-12
+
+
+def _information(cov: np.ndarray) -> np.ndarray:
+    """C⁻¹ through C's eigenvalues, floored at :data:`COVARIANCE_RCOND` × the largest: a
+    sandwich whose scores nearly span fewer directions than parameters (long saturated
+    stretches) is nearly singular, and its plain inverse indefinite by rounding."""
+    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    w = np.maximum(w, COVARIANCE_RCOND * w[-1])
+    return (V / w) @ V.T
 
 
 def _bartlett(scores: np.ndarray, lag: int) -> np.ndarray:

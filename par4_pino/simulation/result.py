@@ -70,6 +70,42 @@ class MissingExtraError(Par4Error, ImportError):
         )
 
 
+#: The metadata of a saved result: name -> its type (the first three are required).
+_META = {"controller": dict, "plant": str, "settings": dict, "timing": dict, "versions": dict}
+
+
+def _check_loaded(path: str | Path, arrays: dict[str, Any], meta: Any) -> None:
+    """ResultFormatError unless the arrays and metadata read back are a result's: the
+    metadata's fields and types, real arrays, t (N,) strictly increasing, the others (N, n)
+    with one n (the poses (N, 4)), every number finite."""
+
+    def bad(reason: str) -> ResultFormatError:
+        return ResultFormatError(f"{path}: not a par4_pino simulation result ({reason})")
+
+    if not isinstance(meta, dict):
+        raise bad(f"its metadata is a {type(meta).__name__}, not a table")
+    for name, kind in _META.items():
+        if name in ("controller", "plant", "settings") and name not in meta:
+            raise bad(f"no {name!r} in its metadata")
+        if name in meta and not isinstance(meta[name], kind):
+            raise bad(f"metadata {name!r} is a {type(meta[name]).__name__}")
+    if set(meta) - set(_META):
+        raise bad(f"unknown metadata {sorted(set(meta) - set(_META))[0]!r}")
+    for name, a in arrays.items():
+        if a.dtype.kind not in "iuf":
+            raise bad(f"{name} holds {a.dtype} values, not numbers")
+        if not np.isfinite(a).all():
+            raise bad(f"{name} holds NaN or inf")
+    t = arrays["t"]
+    if t.ndim != 1 or t.size < 2 or not np.all(np.diff(t) > 0):
+        raise bad("t is not two or more strictly increasing times")
+    n = arrays["theta"].shape[-1] if arrays["theta"].ndim == 2 else -1
+    for name, a in arrays.items():
+        want = (t.size, 4 if name in OPTIONAL_ARRAYS else n)
+        if name != "t" and a.shape != want:
+            raise bad(f"{name} has shape {a.shape}, expected {want}")
+
+
 def result_format(path: str | Path) -> str:
     """The suffix of ``path`` if it is one of :data:`FORMATS`, else ResultFormatError."""
     suffix = Path(path).suffix.lower()
@@ -299,6 +335,7 @@ class SimulationResult:
             raise ResultFormatError(
                 f"{path}: not a par4_pino simulation result ({reason})"
             ) from None
+        _check_loaded(path, arrays, meta)
         return cls(**arrays, **meta)
 
     @classmethod
@@ -338,6 +375,7 @@ class SimulationResult:
             names = [f"{c}{k[3:]} [{u}]" for c, u in POSE_COLUMNS]
             if all(n in index for n in names):
                 arrays[k] = data[:, [index[n] for n in names]]
+        _check_loaded(path, arrays, {"controller": {}, "plant": "", "settings": {}})
         dt = float(np.round(arrays["t"][1] - arrays["t"][0], 12))
         controller, plant = _csv_identity(path)
         return cls(

@@ -1049,6 +1049,30 @@ def test_a_hand_built_trajectory_takes_its_sampling_from_its_times(robot):
     assert h.repeated(2).t[-1] == pytest.approx(1.0, rel=1e-12)
 
 
+def _npz(meta, **change) -> bytes:
+    """A result file's bytes: 10 samples of zeros, ``meta`` as its metadata, arrays changed."""
+    import io
+
+    z = np.zeros((10, 4))
+    names = ("theta", "dtheta", "theta_d", "dtheta_d", "tau", "tau_command", "tau_d")
+    arrays = {"t": np.arange(10) * 1e-3, **dict.fromkeys(names, z)}
+    arrays.update(disturbance=z, kp=z, kd=z, **change)
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.array(json.dumps(meta)), **arrays)
+    return buf.getvalue()
+
+
+_META = {"controller": {"name": "tfpd"}, "plant": "simplified", "settings": {}}
+FILES.update(
+    {
+        "r_nometa.npz": _npz({"plant": "simplified", "settings": {}}),
+        "r_listmeta.npz": _npz([1, 2]),
+        "r_strtheta.npz": _npz(_META, theta=np.full((10, 4), "x")),
+        "r_shape.npz": _npz(_META, theta=np.zeros((11, 4))),
+        "r_back.npz": _npz(_META, t=np.arange(10)[::-1] * 1e-3),
+        "r_good.npz": _npz(_META),
+    }
+)
 PROBE_CLI_CASES = [
     ("feedforward --trajectory {robot_copy_toml} --out {robot_copy_toml}", 2, "also the input"),
     ("--robot {robot_copy_toml} mjcf {robot_copy_toml}", 2, "FILE '"),
@@ -1056,6 +1080,12 @@ PROBE_CLI_CASES = [
     ("simulate --duration 0.1 --sim-time 1e9", 2, "1e+13 samples, more than MAX_SAMPLES"),
     ("simulate --duration 0.1 --cycles 100000000", 2, "1e+11 samples, more than MAX_SAMPLES"),
     ("simulate --duration 0.1 --cycles 2 --dwell 1e9", 2, "samples, more than MAX_SAMPLES"),
+    ("plot {r_nometa_npz} --out p", 1, "(no 'controller' in its metadata)"),
+    ("plot {r_listmeta_npz} --out p", 1, "(its metadata is a list, not a table)"),
+    ("plot {r_strtheta_npz} --out p", 1, "(theta holds <U1 values, not numbers)"),
+    ("plot {r_shape_npz} --out p", 1, "(theta has shape (11, 4), expected (10, 4))"),
+    ("plot {r_back_npz} --out p", 1, "(t is not two or more strictly increasing times)"),
+    ("view --result {r_nometa_npz} --html v.html", 1, "(no 'controller' in its metadata)"),
 ]
 
 
@@ -1066,7 +1096,7 @@ def test_hostile_cli_input_probed(
     argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys
 ):
     """Each refused with one line, nothing written and the inputs unchanged (an output
-    naming an input used to replace it)."""
+    naming an input used to replace it; a crafted result file was a traceback)."""
     test_hostile_cli_input(argv, status, fragment, inputs, silent, tmp_path, monkeypatch, capsys)
 
 
@@ -1101,3 +1131,10 @@ def test_a_result_and_its_run_file_appear_together(tmp_path, monkeypatch, capsys
     assert main(["--quiet", "simulate", "--duration", "0.01", "--out", name]) == 1
     assert "File name too long" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_crafted_results_differ_from_a_good_one_only_in_their_defect(inputs):
+    from par4_pino.simulation import SimulationResult
+
+    res = SimulationResult.load(inputs["r_good_npz"])
+    assert res.theta.shape == (10, 4) and res.controller == {"name": "tfpd"}

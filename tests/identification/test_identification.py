@@ -580,3 +580,20 @@ def test_reported_sigma_is_the_spread_over_noise_draws(robot, dynamics, base, de
     ratio = np.std(est, axis=0, ddof=1) / np.median(sig, axis=0)
     assert 0.8 <= np.median(ratio) <= 1.35, np.median(ratio)
     assert np.all((ratio >= 0.6) & (ratio <= 1.8)), ratio
+
+
+@pytest.mark.slow
+def test_saturated_closed_loop_data_are_judged_not_crashed(robot):
+    """The paper's TFPD run from its 0.2 rad error (saturated at first), then held at rest
+    for 0.5 s: frictionless data of our own model whose scores nearly span fewer directions
+    than parameters. The sandwich covariance is then nearly singular and its plain inverse
+    was indefinite (a LinAlgError from the physical check's Cholesky factor). Now the fit is
+    judged: poor, with its reasons, every σ finite."""
+    from par4_pino import simulate
+    from par4_pino.identification import MotionData, estimate_states, identify_states
+
+    res = simulate("tfpd", robot=robot, trajectory=robot.trajectory().held(1.0))
+    states = estimate_states(MotionData(res.t, res.theta, res.tau))
+    fit = identify_states(states, robot)
+    assert not fit.quality.consistent and fit.quality.reasons
+    assert np.all(np.isfinite(fit.sigma)) and np.all(fit.sigma > 0)
