@@ -39,7 +39,13 @@ from ..optimisation import (
     random_search,
 )
 from ..optimisation.backends import OptimisationInputError, objective_identity
-from ..optimisation.run import check_box, fitness_from_values, resolved_backend, versions
+from ..optimisation.run import (
+    check_box,
+    check_evaluations,
+    fitness_from_values,
+    resolved_backend,
+    versions,
+)
 from .figures import png_figure
 
 __all__ = [
@@ -380,6 +386,7 @@ def check_comparison(
         )
     if requested < population:
         raise InvalidInputError(f"budget ({requested}) must be at least population ({population})")
+    check_evaluations(requested, "budget")
     return methods, seeds, population, requested
 
 

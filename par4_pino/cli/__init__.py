@@ -88,11 +88,17 @@ def _command_of(argv: Sequence[str]) -> str | None:
     _load_commands()
     words = iter(argv)
     for word in words:
-        if word in ("--robot", "--payload"):  # the global options that take a value
-            next(words, None)
+        if word.startswith("--") and "=" not in word:
+            named = [o for o in _GLOBAL_OPTIONS if o.startswith(word)]  # argparse's prefixes
+            if len(named) == 1 and named[0] in ("--robot", "--payload"):  # take a value
+                next(words, None)
         elif not word.startswith("-"):
             return word if word in REGISTRY else None
     return None
+
+
+#: The options before the command (``--help`` and ``--version`` too: prefixes are unique).
+_GLOBAL_OPTIONS = ("--robot", "--payload", "--quiet", "--debug", "--version", "--help")
 
 
 def build_parser(only: str | None = None) -> Parser:

@@ -87,9 +87,12 @@ def _limits(args):
 
 def _design(ctx: Context, args, robot=None):
     from par4_pino.identification import design_excitation
+    from par4_pino.identification.excitation import check_harmonics
 
     if args.harmonics < 2 or args.iterations < 0:
         raise UsageError("--harmonics must be at least 2 and --iterations non-negative")
+    with usage_errors():
+        check_harmonics(args.harmonics, args.period, getattr(args, "dt", 1e-3))
     ctx.note(f"designing the exciting trajectory ({args.iterations} SLSQP iterations)")
     with usage_errors():
         return design_excitation(

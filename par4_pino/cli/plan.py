@@ -37,8 +37,10 @@ def _grid(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v < 4:
-        raise argparse.ArgumentTypeError(f"must be at least 4, got {v}")
+    from par4_pino.planning.result import MAX_GRID
+
+    if not 4 <= v <= MAX_GRID:
+        raise argparse.ArgumentTypeError(f"must be in [4, {MAX_GRID}], got {v}")
     return v
 
 
@@ -109,10 +111,11 @@ def plan(args: argparse.Namespace, ctx: Context) -> int:
         raise UsageError(f"--cycle: not paper, adept or an existing CSV file: {cycle!r}")
     if args.method == "ocp" and importlib.util.find_spec("par4_pino.planning.ocp") is None:
         raise UsageError("--method ocp: the OCP (par4_pino/planning/ocp.py) is not installed")
-    from par4_pino.planning import make_path
+    from par4_pino.planning import check_path, make_path
 
     robot = ctx.robot
     path = make_path(cycle, dwell=args.dwell)  # a bad waypoint file fails before any work
+    check_path(robot, path)  # and a path the robot cannot follow
     with output_directory(args.out) as (stage, final):  # DIR appears only on success
         return _plan(args, ctx, robot, cycle, path, stage, final)
 

@@ -373,6 +373,32 @@ def _report(robot, limits, t, chi, theta, dtheta, ddtheta, theta0) -> Excitation
     )
 
 
+def check_harmonics(harmonics: Any, period: Any, dt: Any) -> int:
+    """H, an integer ≥ 2 whose top frequency H/T is below the Nyquist frequency 1/(2Δt).
+
+    Raises:
+        InvalidInputError: naming H, and the frequencies when they are the reason.
+    """
+    if isinstance(harmonics, bool) or not isinstance(harmonics, int | np.integer):
+        raise InvalidInputError(f"harmonics must be an integer, got {harmonics!r}")
+    h = int(harmonics)
+    if h < 2:
+        raise InvalidInputError(
+            f"harmonics must be at least 2 (one is fixed by the rest start), got {h}"
+        )
+    try:
+        top = h / float(period)  # [Hz]; a bad period or dt: FourierExcitation names it
+        nyquist = 0.5 / float(dt)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return h
+    if not top < nyquist:
+        raise InvalidInputError(
+            f"harmonics = {h} put the top frequency H/T = {top:.6g} Hz at or above the "
+            f"Nyquist frequency 1/(2 dt) = {nyquist:.6g} Hz of the samples"
+        )
+    return h
+
+
 def excitation_trajectory(robot: Robot, spec: FourierExcitation) -> Trajectory:
     """The sampled motion as a :class:`~par4_pino.trajectory.Trajectory` (spec = ``spec``).
 
@@ -513,11 +539,7 @@ def design_excitation(
     if theta0 is None:
         theta0 = robot.inverse_kinematics(np.asarray(DEFAULT_CENTRE))
     theta0 = np.asarray(theta0, dtype=float)
-    n, h = theta0.size, int(harmonics)
-    if h < 2:
-        raise InvalidInputError(
-            f"harmonics must be at least 2 (one is fixed by the rest start), got {h}"
-        )
+    n, h = theta0.size, check_harmonics(harmonics, period, dt)
     kw = {"period": period, "dt": dt, "periods": periods}
     rest = FourierExcitation.from_free(theta0, np.zeros(2 * n * (h - 1)), h, **kw)  # checks kw
     t = _period_grid(rest, grid)

@@ -25,6 +25,7 @@ from .run import (
     OptimisationResult,
     Progress,
     check_box,
+    check_evaluations,
     check_int,
     evaluate_population,
     resolved_backend,
@@ -85,6 +86,7 @@ class _Recorder:
 def _common(objective, lower, upper, budget, seed, batch):
     lo, hi = check_box(lower, upper)
     budget = check_int("budget", budget, 1)
+    check_evaluations(budget, "budget")
     seed = check_int("seed", seed, 0)
     batch = check_int("batch", batch, 1)
     if not callable(objective):

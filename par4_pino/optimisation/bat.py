@@ -42,6 +42,7 @@ from .run import (  # noqa: F401 - check_budget, check_box, fitness_from_values:
     _save,
     check_box,
     check_budget,
+    check_evaluations,
     check_int,
     evaluate_population,
     fitness_from_values,
@@ -155,6 +156,7 @@ def bat_optimize(
     d = lo.size
     P = check_int("n_bats", n_bats, 1)
     N = check_int("n_iterations", n_iterations, 0)
+    check_evaluations(P * (N + 1), "n_bats x (n_iterations + 1)")
     alpha = _check_real("alpha", alpha)
     if not 0.0 < alpha < 1.0:
         raise OptimisationInputError(f"alpha must lie in (0, 1), got {alpha!r}")

@@ -211,13 +211,26 @@ def check_int(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
+#: Most evaluations one run may make: every point is kept in the result (``evaluations``,
+#: d floats each), so 2e6 points of the 21 widths hold 0.34 GB; the paper's run makes 1020.
+MAX_EVALUATIONS = 2_000_000
+
+
+def check_evaluations(count: int, what: str) -> None:
+    """OptimisationInputError if a run of ``count`` evaluations exceeds
+    :data:`MAX_EVALUATIONS` (``what`` says how the count arises)."""
+    if count > MAX_EVALUATIONS:
+        raise OptimisationInputError(
+            f"{what} = {count:.6g} evaluations, more than MAX_EVALUATIONS = {MAX_EVALUATIONS} "
+            "(every point is kept in the result)"
+        )
+
+
 def check_budget(*, bats: Any, iterations: Any, seed: Any) -> tuple[int, int, int]:
     """The bat algorithm's population, iterations and seed, checked (before any work)."""
-    return (
-        check_int("bats", bats, 1),
-        check_int("iterations", iterations, 0),
-        check_int("seed", seed, 0),
-    )
+    out = check_int("bats", bats, 1), check_int("iterations", iterations, 0)
+    check_evaluations(out[0] * (out[1] + 1), "bats x (iterations + 1)")
+    return (*out, check_int("seed", seed, 0))
 
 
 def _check_real(name: str, value: Any) -> float:

@@ -373,7 +373,7 @@ class WaypointPath(GeometricPath):
             k = int(np.argmax(step <= 0)) + 1
             raise WaypointError(
                 src,
-                f"time {t[k]!r} s is not after the previous row's {t[k - 1]!r} s "
+                f"time {float(t[k])!r} s is not after the previous row's {float(t[k - 1])!r} s "
                 "(times must increase strictly)",
                 row=k + 1,
             )
@@ -576,10 +576,13 @@ def check_path(robot: Any, path: GeometricPath, n: int = 2000) -> PathCheck:
         if jump.any():
             k = int(np.argmax(jump)) + 1
             problems.append((s[k], "the elbow-out IK branch switches (theta jumps)"))
-    for j, (a, b) in enumerate(path.legs):
+    for j, (a, b) in enumerate(path.legs):  # raised before the problems above: no motion
         leg = (s >= a) & (s <= b)
         if np.all(np.abs(th_s[leg]) <= STILL_LEG):
-            problems.append((a, f"leg {j + 1} (s in [{a:.6g}, {b:.6g}]) does not move the joints"))
+            why = f"leg {j + 1} (s in [{a:.6g}, {b:.6g}]) does not move the joints"
+            if isinstance(path, WaypointPath):
+                raise WaypointError(path.source, why, row=path.row_of(a))
+            raise PathError(why, a)
     if problems:
         where, why = min(problems, key=lambda p: p[0])
         if isinstance(path, WaypointPath):

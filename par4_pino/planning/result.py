@@ -343,6 +343,10 @@ def model_name(model: Any) -> str:
     return model if isinstance(model, str) else str(getattr(model, "name", type(model).__name__))
 
 
+#: Most grid intervals of a plan (the scaled law samples 8 per interval and leg: 8e5).
+MAX_GRID = 100_000
+
+
 def prepare(
     robot: Any, path: GeometricPath, limits: Limits, *, model: Any, grid: Any, check: bool
 ) -> int:
@@ -352,7 +356,7 @@ def prepare(
 
     Raises:
         InvalidTypeError: ``path`` or ``limits`` of the wrong type.
-        InvalidInputError: a grid that is not an integer >= 4.
+        InvalidInputError: a grid that is not an integer in [4, :data:`MAX_GRID`].
         LimitError: limits for another number of joints.
         PathError: see :func:`~par4_pino.planning.paths.check_path`.
     """
@@ -363,6 +367,8 @@ def prepare(
     limits.check_joints(robot.params.n_limbs)
     if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 4:
         raise InvalidInputError(f"grid must be an integer >= 4, got {grid!r}")
+    if grid > MAX_GRID:
+        raise InvalidInputError(f"grid must be at most MAX_GRID = {MAX_GRID}, got {grid!r}")
     if check:
         check_path(robot, path, n=max(2000, 4 * int(grid)))
     robot.model(model)  # load (compile) it outside the timed solve

@@ -131,7 +131,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
         why = "not strictly increasing" if step < 0 else "not uniformly sampled"
         raise TrajectoryFileError(
             p,
-            f"time {why}: t = {t[k + 1]!r} s after t = {t[k]!r} s "
+            f"time {why}: t = {float(t[k + 1])!r} s after t = {float(t[k])!r} s "
             f"(the mean step is {(t[-1] - t[0]) / (t.size - 1):.6g} s)",
             row=k + 3,
             column=CSV_HEADER[0],

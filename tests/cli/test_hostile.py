@@ -1071,6 +1071,7 @@ FILES.update(
         "r_shape.npz": _npz(_META, theta=np.zeros((11, 4))),
         "r_back.npz": _npz(_META, t=np.arange(10)[::-1] * 1e-3),
         "r_good.npz": _npz(_META),
+        "w_still.csv": b"t,x,y,z,phi\n0,-0.1,0,-0.45,0\n1,-0.1,0,-0.45,0\n",
     }
 )
 PROBE_CLI_CASES = [
@@ -1086,6 +1087,12 @@ PROBE_CLI_CASES = [
     ("plot {r_shape_npz} --out p", 1, "(theta has shape (11, 4), expected (10, 4))"),
     ("plot {r_back_npz} --out p", 1, "(t is not two or more strictly increasing times)"),
     ("view --result {r_nometa_npz} --html v.html", 1, "(no 'controller' in its metadata)"),
+    ("optimize --bats 100000000 --iterations 1 --out w.json", 2, "more than MAX_EVALUATIONS"),
+    ("compare-optimizers --budget 100000000 --population 20 --out co", 2, "MAX_EVALUATIONS"),
+    ("excite --harmonics 100000000 --out ex.csv", 2, "at or above the Nyquist frequency"),
+    ("plan --method scaled --grid 100000000 --out px", 2, "must be in [4, 100000], got 1"),
+    ("plan --cycle {w_still_csv} --out px", 1, "leg 1 (s in [0, 1]) does not move the joints"),
+    ("--rob {missing} ik 0 0 -0.45 0", 1, "missing.toml"),
 ]
 
 
