@@ -39,8 +39,10 @@ def _grid(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     from par4_pino.planning.result import MAX_GRID
 
-    if not 4 <= v <= MAX_GRID:
-        raise argparse.ArgumentTypeError(f"must be in [4, {MAX_GRID}], got {v}")
+    if v < 4:
+        raise argparse.ArgumentTypeError(f"must be at least 4, got {v}")
+    if v > MAX_GRID:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_GRID} (MAX_GRID), got {v}")
     return v
 
 

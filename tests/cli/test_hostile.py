@@ -1090,7 +1090,7 @@ PROBE_CLI_CASES = [
     ("optimize --bats 100000000 --iterations 1 --out w.json", 2, "more than MAX_EVALUATIONS"),
     ("compare-optimizers --budget 100000000 --population 20 --out co", 2, "MAX_EVALUATIONS"),
     ("excite --harmonics 100000000 --out ex.csv", 2, "at or above the Nyquist frequency"),
-    ("plan --method scaled --grid 100000000 --out px", 2, "must be in [4, 100000], got 1"),
+    ("plan --method scaled --grid 100000000 --out px", 2, "must be at most 100000 (MAX_GRID)"),
     ("plan --cycle {w_still_csv} --out px", 1, "leg 1 (s in [0, 1]) does not move the joints"),
     ("--rob {missing} ik 0 0 -0.45 0", 1, "missing.toml"),
 ]
