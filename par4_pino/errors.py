@@ -7,6 +7,7 @@ The CLI turns any :class:`Par4Error` into one line on stderr and a non-zero exit
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -422,10 +423,10 @@ class InputFileNotFoundError(Par4Error, FileNotFoundError):
         what: what it should have held (``"trajectory CSV"``).
     """
 
-    def __init__(self, path: str | os.PathLike, what: str):
+    def __init__(self, path: str | os.PathLike, what: str, reason: str = "no such file"):
         self.path = str(path)
         self.what = what
-        super().__init__(f"{what} {self.path}: no such file")
+        super().__init__(f"{what} {self.path}: {reason}")
 
 
 class TrajectoryError(Par4Error, ValueError):
@@ -484,9 +485,15 @@ class UnstableLoopError(Par4Error, RuntimeError):
         self.inputs, self.what, self.cause = dict(inputs), what, cause
         shown = ", ".join(f"{k} = {_short(v)}" for k, v in self.inputs.items())
         why = f" and {cause}" if cause else ""
+        grew = (
+            f"max |e| = {self.error:.6g} rad grew past {what} {self.bound:.4g} rad"
+            if math.isfinite(self.error)
+            else f"the error is not finite (the state overflowed float64: {what} is "
+            f"{self.bound:.4g} rad)"
+        )
         super().__init__(
-            f"the closed loop went unstable at t = {self.time:.6g} s: max |e| = "
-            f"{self.error:.6g} rad grew past {what} {self.bound:.4g} rad{why}; inputs: {shown}"
+            f"the closed loop went unstable at t = {self.time:.6g} s: {grew}{why}; "
+            f"inputs: {shown}"
         )
 
 

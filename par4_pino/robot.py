@@ -515,6 +515,7 @@ class Robot:
         Raises:
             InvalidTypeError (a TypeError): ``trajectory`` is not a :class:`Trajectory` (nor
                 anything with its ``chi``, ``theta``, ``dtheta``, ``ddtheta``).
+            ValueError: its χ does not close the loops at its θ (eq 1), naming the sample.
         """
         if not all(hasattr(trajectory, k) for k in ("chi", "theta", "dtheta", "ddtheta")):
             from .errors import InvalidTypeError
@@ -525,7 +526,8 @@ class Robot:
                 f"Robot.feedforward: expected a Trajectory (from Robot.trajectory()), got {got}"
             )
         tr = trajectory
-        return self.model(model).inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=tr.chi)
+        chi = self._pose(tr.theta, tr.chi)  # a hand-built χ must close the loops at θ
+        return self.model(model).inverse_dynamics(tr.theta, tr.dtheta, tr.ddtheta, chi=chi)
 
     def plan(self, cycle: Any = "paper", method: str = "topp", **options: Any) -> Any:
         """The shortest cycle within the actuator limits: a

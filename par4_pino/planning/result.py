@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import positive_number
+from .._checks import positive_number, real_array
 from ..errors import InvalidInputError, InvalidTypeError
 from ..trajectory import MAX_SAMPLES, Trajectory, poly4567
 from .limits import Limits
@@ -217,7 +217,11 @@ class PlanResult:
 
     def evaluate(self, t) -> dict[str, np.ndarray]:
         """The motion at times t [s]: s, sdot, sddot (N,), chi, dchi, ddchi, theta, dtheta,
-        ddtheta (N, 4), in one batched call of the robot's joint motion."""
+        ddtheta (N, 4), in one batched call of the robot's joint motion (times outside
+        [0, cycle_time] clipped: at rest at the ends)."""
+        t = real_array("t", t)
+        if t.ndim > 1:
+            raise InvalidInputError(f"t must be a number or (N,) times [s], got shape {t.shape}")
         s, sd, sdd = self.law.evaluate(t)
         chi, dchi, ddchi = task_motion(self.path, s, sd, sdd)
         th, dth, ddth, _ = self.robot._eval("joint_motion", chi, dchi, ddchi)

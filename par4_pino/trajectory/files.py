@@ -9,14 +9,16 @@ strictly increasing and uniformly sampled (the closed loop samples at the trajec
 from __future__ import annotations
 
 import csv
+import io
 import math
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open
-from ..errors import InputFileNotFoundError, TrajectoryFileError
+from .._io import atomic_open, read_text_input
+from ..errors import InputFileNotFoundError, InvalidTypeError, TrajectoryFileError
 from ._limits import MAX_SAMPLES
 
 #: A :class:`~par4_pino.trajectory.Trajectory` (not imported: it imports this module).
@@ -80,15 +82,21 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
             value that is not a finite number, fewer than two samples, times not strictly
             increasing or not uniformly sampled.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise InvalidTypeError(f"a trajectory CSV path must be a str or Path, got {path!r}")
     p = Path(path)
     if not p.is_file():
-        raise InputFileNotFoundError(p, "trajectory CSV")
-    with p.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+        why = "a directory, not a file" if p.is_dir() else "no such file"
+        raise InputFileNotFoundError(p, "trajectory CSV", why)
+    text = read_text_input(p, field="trajectory CSV")  # UTF-8 (its BOM dropped), or named
+    rows = list(csv.reader(io.StringIO(text, newline="")))
     if not rows:
         raise TrajectoryFileError(p, "the file is empty (expected a header row and samples)")
     header = [h.strip() for h in rows[0]]
     missing = [h for h in CSV_HEADER if h not in header]
+    if missing and len(header) == 1 and (";" in header[0] or "\t" in header[0]):
+        sep = "semicolons" if ";" in header[0] else "tabs"
+        raise TrajectoryFileError(p, f"the columns are separated by {sep}: use commas", row=1)
     if missing:
         raise TrajectoryFileError(
             p, f"missing column (the columns of par4 trajectory: {', '.join(CSV_HEADER)})",

@@ -192,14 +192,23 @@ class Trajectory:
         t = np.asarray(self.t)
         if t.ndim != 1 or t.size < 1:
             raise TrajectoryError(f"trajectory t must be (N,) sample times [s], got {t.shape}")
+        if t.dtype.kind not in "iuf":
+            raise TrajectoryError(f"trajectory t must be numbers, got dtype {t.dtype}")
+        n = np.shape(self.theta)[-1] if np.ndim(self.theta) == 2 else -1
         for name in ("chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta"):
             a = np.asarray(getattr(self, name))
-            if a.ndim != 2 or a.shape[0] != t.size:
+            k = 4 if name in ("chi", "dchi", "ddchi", "jerk") else n  # χ = (x, y, z, φ)
+            if a.shape != (t.size, k) or k < 1:
                 raise TrajectoryError(
-                    f"trajectory {name} must be time-first ({t.size}, k), got {a.shape}"
+                    f"trajectory {name} must be time-first ({t.size}, {k if k > 0 else 'n'}), "
+                    f"got {a.shape}"
                 )
+            if a.dtype.kind not in "iuf":
+                raise TrajectoryError(f"trajectory {name} must be numbers, got dtype {a.dtype}")
         for name in ("theta", "dtheta", "ddtheta"):  # the finiteness gate of the joint motion
             check_finite(f"trajectory {name}", getattr(self, name), inputs={"chi": self.chi})
+        for name in ("chi", "dchi", "ddchi"):
+            check_finite(f"trajectory {name}", getattr(self, name))
         check_finite("trajectory t", t)
         if t.size > 1 and not np.all(np.diff(t) > 0):
             k = int(np.flatnonzero(~(np.diff(t) > 0))[0])

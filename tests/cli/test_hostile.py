@@ -1035,6 +1035,84 @@ PROBE_API_CASES += [
 ]
 
 
+def _fields(tr, **change):
+    from par4_pino.trajectory import Trajectory
+
+    names = ("t", "chi", "dchi", "ddchi", "jerk", "theta", "dtheta", "ddtheta")
+    return Trajectory(**{**{f: getattr(tr, f) for f in names}, **change})
+
+
+def _paper_plan(robot):
+    from par4_pino.planning import plan
+
+    return plan(robot, "paper", "scaled", model="simplified", grid=50)
+
+
+PROBE_API_CASES += [
+    (
+        "trajectory chi of three columns",
+        lambda inp, r, tmp: _fields(
+            (tr := r.trajectory(dt=1e-3)), chi=tr.chi[:, :3], dchi=tr.dchi[:, :3]
+        ),
+        errors.TrajectoryError,
+        "trajectory chi must be time-first (501, 4), got (501, 3)",
+    ),
+    (
+        "trajectory theta of strings",
+        lambda inp, r, tmp: _fields((tr := r.trajectory(dt=1e-3)), theta=tr.theta.astype(str)),
+        errors.TrajectoryError,
+        "trajectory theta must be numbers",
+    ),
+    (
+        "trajectory chi with a NaN",
+        lambda inp, r, tmp: _fields(
+            (tr := r.trajectory(dt=1e-3)), chi=np.where(tr.t[:, None] > 0.2, np.nan, tr.chi)
+        ),
+        errors.NonFiniteError,
+        "trajectory chi is not finite",
+    ),
+    (
+        "feedforward of a chi that is not theta's",
+        lambda inp, r, tmp: r.feedforward(
+            _fields((tr := r.trajectory(dt=1e-3)), chi=tr.chi[::-1].copy())
+        ),
+        ValueError,
+        "chi does not close limb 1's loop for theta (sample 0)",
+    ),
+    (
+        "plan evaluated at a string",
+        lambda inp, r, tmp: _paper_plan(r).evaluate("x"),
+        ValueError,
+        "t must be real numbers, got 'x'",
+    ),
+    (
+        "plan evaluated at a NaN time",
+        lambda inp, r, tmp: _paper_plan(r).evaluate(np.nan),
+        ValueError,
+        "t must be finite, got nan",
+    ),
+    (
+        "plan evaluated at (2, 3) times",
+        lambda inp, r, tmp: _paper_plan(r).evaluate(np.zeros((2, 3))),
+        ValueError,
+        "t must be a number or (N,) times [s], got shape (2, 3)",
+    ),
+    (
+        "trajectory CSV separated by tabs",
+        lambda inp, r, tmp: __import__("par4_pino").Trajectory.from_csv(inp["tabs_csv"]),
+        ValueError,
+        "the columns are separated by tabs: use commas",
+    ),
+    (
+        "trajectory CSV of None",
+        lambda inp, r, tmp: __import__("par4_pino").Trajectory.from_csv(None),
+        TypeError,
+        "a trajectory CSV path must be a str or Path, got None",
+    ),
+]
+FILES["tabs.csv"] = b"t [s]\tx [m]\n0\t0\n"
+
+
 @pytest.mark.parametrize(("call", "error", "fragment"), _cases(PROBE_API_CASES))
 def test_hostile_api_input_probed(call, error, fragment, inputs, silent, robot, tmp_path):
     test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path)
@@ -1145,3 +1223,10 @@ def test_the_crafted_results_differ_from_a_good_one_only_in_their_defect(inputs)
 
     res = SimulationResult.load(inputs["r_good_npz"])
     assert res.theta.shape == (10, 4) and res.controller == {"name": "tfpd"}
+
+
+def test_an_overflowed_loop_says_so_not_nan_grew_past():
+    err = errors.UnstableLoopError(1e-4, float("nan"), 1.0, {"kp": 20000.0})
+    assert "the error is not finite (the state overflowed float64" in str(err)
+    assert "nan rad grew" not in str(err)
+    assert "max |e| = 2 rad grew past" in str(errors.UnstableLoopError(1e-4, 2.0, 1.0, {}))
