@@ -130,7 +130,7 @@ def atomic_open(
     try:
         if make_parents:
             parent.mkdir(parents=True, exist_ok=True)
-        clean_stale_temporaries(parent, f".{target.name}.")
+        clean_stale_temporaries(parent, temp_stem(target.name))
         fd, tmp_name = tempfile.mkstemp(prefix=temp_prefix(target.name), suffix=".tmp", dir=parent)
     except OSError as exc:
         raise OutputError(target, exc.strerror or str(exc)) from None
@@ -278,7 +278,7 @@ def staged_output_dir(path: str | os.PathLike) -> Iterator[Path]:
         if target.is_dir():  # an existing output: writable? (probe before the work)
             with tempfile.NamedTemporaryFile(dir=target, prefix=".par4-probe."):
                 pass
-        clean_stale_temporaries(where, f".{target.name}.")
+        clean_stale_temporaries(where, temp_stem(target.name))
         tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target.name), suffix=".tmp", dir=where))
         os.chmod(tmp, 0o777 & ~_UMASK)  # mkdtemp's is 0o700: the directory as mkdir makes it
     except OSError as exc:
@@ -377,9 +377,23 @@ def _read_pid(fd: int) -> int | None:
 
 
 # ---------------------------------------------------------------------------------- temporaries
+#: Longest name a temporary keeps of its target's (a long name is cut and hashed): with the
+#: suffixes the temporary's name stays within the 255 bytes of a file name.
+_TEMP_STEM = 160
+
+
+def temp_stem(name: str) -> str:
+    """``.<name>.``, its name cut to :data:`_TEMP_STEM` bytes plus a hash when longer: what
+    our temporaries for ``name`` start with (:func:`clean_stale_temporaries` looks for it)."""
+    if len(name.encode()) > _TEMP_STEM:
+        digest = hashlib.sha256(name.encode()).hexdigest()[:12]
+        name = name.encode()[: _TEMP_STEM - 13].decode(errors="ignore") + "~" + digest
+    return f".{name}."
+
+
 def temp_prefix(name: str) -> str:
     """The prefix of our temporaries for ``name``: ``.<name>.par4.<pid>.<host>.``."""
-    return f".{name}.par4.{os.getpid()}.{_HOST}."
+    return f"{temp_stem(name)}par4.{os.getpid()}.{_HOST}."
 
 
 def _writer_alive(pid: int) -> bool:

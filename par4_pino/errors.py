@@ -492,8 +492,7 @@ class UnstableLoopError(Par4Error, RuntimeError):
             f"{self.bound:.4g} rad)"
         )
         super().__init__(
-            f"the closed loop went unstable at t = {self.time:.6g} s: {grew}{why}; "
-            f"inputs: {shown}"
+            f"the closed loop went unstable at t = {self.time:.6g} s: {grew}{why}; inputs: {shown}"
         )
 
 

@@ -91,6 +91,8 @@ def _design(ctx: Context, args, robot=None):
 
     if args.harmonics < 2 or args.iterations < 0:
         raise UsageError("--harmonics must be at least 2 and --iterations non-negative")
+    if args.design_seed < 0:
+        raise UsageError(f"--design-seed must be a non-negative integer, got {args.design_seed}")
     with usage_errors():
         check_harmonics(args.harmonics, args.period, getattr(args, "dt", 1e-3))
     ctx.note(f"designing the exciting trajectory ({args.iterations} SLSQP iterations)")
@@ -425,7 +427,7 @@ def identify_command(args: argparse.Namespace, ctx: Context) -> int:
     _check_identify_arguments(args)
     robot = ctx.robot
     data = None if args.simulate else read_motion(args.data)  # bad input fails before DIR
-    valid = read_motion(args.validate) if args.validate else None
+    valid = read_motion(args.validate, field="--validate") if args.validate else None
     for d in (data, valid):
         if d is not None:
             _check_data(d, robot, args.cutoff)

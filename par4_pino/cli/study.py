@@ -67,6 +67,8 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.cli._core import usage_errors
     from par4_pino.optimisation.widths import load_widths
 
+    given = [f"--{k}" for k in ("scheduler", "workers") if getattr(args, k) is not None]
+    given += ["--backend"] if args.backend != "batched" else []
     if args.scheduler and args.backend == "batched":  # a scheduler means Dask
         args.backend = "dask"
     check_backend(args)
@@ -75,6 +77,13 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
     with usage_errors():
         if widths is not None and not {"robustness", "generalisation"} & set(names):
             raise InvalidInputError("--widths applies to the robustness and generalisation studies")
+        if given and not any(STUDIES[n].uses_backend for n in names):
+            users = ", ".join(n for n in STUDIES if STUDIES[n].uses_backend)
+            raise InvalidInputError(
+                f"{' and '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to the studies "
+                "that evaluate populations "
+                f"({users}), not to {args.name}"
+            )
     robot = ctx.robot  # a bad --robot file fails here, before any directory is made
     options = {
         "backend": args.backend,

@@ -212,8 +212,9 @@ def _check_uniform(t: np.ndarray, src: str | None) -> None:
         )
 
 
-def read_motion(path: str | Path) -> MotionData:
-    """Read a motion data file (see the module docstring).
+def read_motion(path: str | Path, *, field: str = "data") -> MotionData:
+    """Read a motion data file (see the module docstring); ``field`` is what errors about
+    reading it name (``"data"``, ``"--validate"``).
 
     Raises:
         ParameterError: the file cannot be read or is not UTF-8 text (naming the file).
@@ -221,7 +222,7 @@ def read_motion(path: str | Path) -> MotionData:
             non-uniform sampling, too few samples.
     """
     src = str(path)
-    text = read_text_input(path, field="data")
+    text = read_text_input(path, field=field)
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         raise DataError(src, f"empty: expected the header {','.join(DATA_HEADER)}", line=1)

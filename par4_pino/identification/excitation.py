@@ -190,7 +190,16 @@ class FourierExcitation:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> FourierExcitation:
-        """The motion of :meth:`to_dict`."""
+        """The motion of :meth:`to_dict`.
+
+        Raises:
+            InvalidInputError: ``data`` is not a table, or lacks theta0, a or b.
+        """
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"an excitation is a table of its fields, got {data!r:.60}")
+        missing = [k for k in ("theta0", "a", "b") if k not in data]
+        if missing:
+            raise InvalidInputError(f"missing field {missing[0]!r} (theta0, a and b are needed)")
         keys = ("theta0", "a", "b", "period", "dt", "periods")
         return cls(**{k: data[k] for k in keys if k in data})
 

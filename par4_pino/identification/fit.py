@@ -169,8 +169,10 @@ class IdentifiedModel:
         if covariance is not None:
             covariance = np.asarray(covariance, dtype=float)
             if covariance.shape != (q, q) or not np.isfinite(covariance).all():
+                of = f"{base.rank} base" + (f" + {size} friction" if size else ", no friction")
                 raise InvalidInputError(
-                    f"covariance must be a finite ({q}, {q}) matrix, got {covariance.shape}"
+                    f"covariance must be a finite ({q}, {q}) matrix ({of} parameters), got "
+                    f"{covariance.shape}"
                 )
         self.covariance = covariance
         self.ranges = ranges

@@ -243,12 +243,13 @@ class PlanResult:
         ceil(T/dt)·dt: the robot rests at the end for the remainder (< dt). The jerk is the
         finite difference of χ̈ (the TOPP law's s̈ is piecewise constant)."""
         dt = positive_number("sample dt", dt, "seconds")
-        n = max(1, int(np.ceil(self.cycle_time / dt - 1e-9)))  # both ends, even for dt > T
-        if n + 1 > MAX_SAMPLES:
+        steps = self.cycle_time / dt
+        if steps + 1 > MAX_SAMPLES:
             raise InvalidInputError(
-                f"sampling {self.cycle_time:.6g} s at dt = {dt!r} s would give {n + 1} "
+                f"sampling {self.cycle_time:.6g} s at dt = {dt!r} s would give {steps + 1:.6g} "
                 f"samples, more than MAX_SAMPLES = {MAX_SAMPLES}"
             )
+        n = max(1, int(np.ceil(steps - 1e-9)))  # both ends, even for dt > T
         t = np.arange(n + 1) * dt
         m = self.evaluate(t)
         jerk = np.gradient(m["ddchi"], t, axis=0) if t.size > 1 else np.zeros_like(m["chi"])

@@ -107,7 +107,10 @@ def frame_indices(times: np.ndarray, rate: float) -> np.ndarray:
     t = np.asarray(times, dtype=float)
     if t.size == 1:
         return np.zeros(1, dtype=int)
-    n = int(math.floor((t[-1] - t[0]) * rate + 1e-9))
+    span = (t[-1] - t[0]) * rate
+    if span + 1 >= t.size:  # a grid as fine as the samples or finer: every sample
+        return np.arange(t.size)
+    n = int(math.floor(span + 1e-9))
     grid = t[0] + np.arange(n + 1) / rate
     hi = np.clip(np.searchsorted(t, grid), 1, t.size - 1)
     lo = hi - 1

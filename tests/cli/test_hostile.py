@@ -1104,6 +1104,12 @@ PROBE_API_CASES += [
         "the columns are separated by tabs: use commas",
     ),
     (
+        "plan sampled at 1e-300 s",
+        lambda inp, r, tmp: _paper_plan(r).sample(1e-300),
+        ValueError,
+        "s would give 1.4",
+    ),
+    (
         "trajectory CSV of None",
         lambda inp, r, tmp: __import__("par4_pino").Trajectory.from_csv(None),
         TypeError,
@@ -1171,7 +1177,14 @@ PROBE_CLI_CASES = [
     ("plan --method scaled --grid 100000000 --out px", 2, "must be at most 100000 (MAX_GRID)"),
     ("plan --cycle {w_still_csv} --out px", 1, "leg 1 (s in [0, 1]) does not move the joints"),
     ("--rob {missing} ik 0 0 -0.45 0", 1, "missing.toml"),
+    ("study attribution --scheduler tcp://127.0.0.1:1 --quick --out st", 2, "applies to"),
+    ("excite --design-seed -5 --out e.csv", 2, "--design-seed must be a non-negative integer"),
+    ("identify --validate {missing} {moving_csv} --out o", 1, "parameter '--validate' in"),
+    ("identify --simulate --excitation {empty_json} --out o", 1, "missing field 'theta0'"),
+    ("feedforward --trajectory {tabs_csv}", 1, "separated by tabs: use commas"),
+    ("feedforward --trajectory {adir}", 1, "a directory, not a file"),
 ]
+FILES["empty.json"] = b"{}"
 
 
 @pytest.mark.parametrize(
@@ -1230,3 +1243,19 @@ def test_an_overflowed_loop_says_so_not_nan_grew_past():
     assert "the error is not finite (the state overflowed float64" in str(err)
     assert "nan rad grew" not in str(err)
     assert "max |e| = 2 rad grew past" in str(errors.UnstableLoopError(1e-4, 2.0, 1.0, {}))
+
+
+def test_a_long_legal_output_name_is_written(tmp_path, monkeypatch, capsys):
+    """A 250-byte name is legal; its temporary (name + ~40 bytes) was not: cut and hashed."""
+    monkeypatch.chdir(tmp_path)
+    name = "d" * 246 + ".csv"
+    assert main(["--quiet", "trajectory", "--duration", "0.01", "--out", name]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_a_frame_rate_above_the_sample_rate_shows_every_sample():
+    from par4_pino.viewer.viewer import frame_indices
+
+    t = np.arange(11) * 0.1
+    np.testing.assert_array_equal(frame_indices(t, 1e300), np.arange(11))
+    np.testing.assert_array_equal(frame_indices(t, 5.0), [0, 2, 4, 6, 8, 10])
