@@ -32,7 +32,7 @@ import numpy as np
 
 from par4_pino.errors import OutputError, OutputLockedError, ParameterError
 
-from .errors import InvalidInputError
+from .errors import InvalidInputError, InvalidTypeError
 
 __all__ = [
     "MAX_INPUT_BYTES",
@@ -119,6 +119,7 @@ def atomic_open(
     """
     if mode not in ("w", "wb"):
         raise InvalidInputError(f"mode must be 'w' or 'wb', got {mode!r}")
+    check_path_type(path, "an output file")
     target = Path(path).expanduser()
     if target.is_symlink():  # write through the link: replace what it points to
         target = Path(os.path.realpath(target))
@@ -488,6 +489,12 @@ def to_plain(obj: Any) -> Any:
 
 
 # ---------------------------------------------------------------------------------- inputs
+def check_path_type(path: Any, what: str) -> None:
+    """InvalidTypeError unless ``path`` is a str or an ``os.PathLike`` (naming ``what``)."""
+    if not isinstance(path, str | os.PathLike) or (isinstance(path, str) and not path):
+        raise InvalidTypeError(f"{what}: a path must be a non-empty str or Path, got {path!r}")
+
+
 _BOMS = (
     (codecs.BOM_UTF32_LE, "UTF-32"),
     (codecs.BOM_UTF32_BE, "UTF-32"),
@@ -508,6 +515,7 @@ def read_text_input(path: str | os.PathLike, *, field: str = "<file>") -> str:
             :data:`MAX_INPUT_BYTES`, is UTF-16 or UTF-32 (save it as UTF-8), holds NUL bytes,
             or is not UTF-8 (the offset and line of the first bad byte).
     """
+    check_path_type(path, field)
     src = str(path)
     try:
         with open(path, "rb") as fh:

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import check_finite, real_array
+from ._checks import check_finite, positive_number, real_array
 from ._source import source_key
 from .codegen import FunctionLibrary, compile_functions, symbolic_library
 from .errors import (
@@ -148,14 +148,20 @@ class Robot:
         cache_dir: str | Path | None = None,
         singularity_limit: float = DEFAULT_SINGULARITY_LIMIT,
     ):
+        if params is not None and not isinstance(params, RobotParameters):
+            raise InvalidTypeError(
+                f"Robot params must be RobotParameters (par4_pino.load_robot(FILE)) or None, "
+                f"got {type(params).__name__}: Robot.from_file(FILE) reads a file"
+            )
         self.params = params if params is not None else load_robot()
         self._compiled = compiled
         self._cache_dir = cache_dir
-        self.singularity_limit = float(singularity_limit)
-        if not (np.isfinite(self.singularity_limit) and self.singularity_limit > 1):
+        limit = positive_number("singularity_limit", singularity_limit)
+        if not (np.isfinite(limit) and limit > 1):
             raise InvalidInputError(
                 f"singularity_limit must be a finite number > 1, got {singularity_limit!r}"
             )
+        self.singularity_limit = limit
 
     @classmethod
     def default(cls, **kwargs) -> Robot:
@@ -548,6 +554,8 @@ class Robot:
         """
         from .complete import CompleteModel
 
+        if not isinstance(lumped, bool | np.bool_):
+            raise InvalidTypeError(f"lumped must be True or False, got {lumped!r}")
         models = self.__dict__.setdefault("_complete_models", {})
         key = bool(lumped)
         if key not in models:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import casadi
 
+from par4_pino._io import check_path_type
 from par4_pino.codegen._example import EXAMPLE_FUNCTIONS, model_example
 from par4_pino.codegen._generate import CODEGEN_OPTIONS, check_functions, check_name, generate_c
 from par4_pino.codegen.errors import ExportError, LibraryNameError
@@ -269,6 +270,7 @@ def export_c_library(
     funcs = prefixed_functions(functions, name)
     if example is None:
         example = model_example(name) if set(EXAMPLE_FUNCTIONS) <= set(functions) else ""
+    check_path_type(outdir, "export_c_library outdir")
     out = Path(outdir).expanduser()
     if out.exists() and not out.is_dir():
         raise ExportError(out, "it exists and is not a directory")

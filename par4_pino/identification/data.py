@@ -390,6 +390,14 @@ def estimate_states(
     signal = scipy_module("signal", "the state estimation (zero-phase filtering)")
     dt = data.dt
     check_cutoff(data.source, cutoff, dt)
+    span = len(data) * dt
+    if TRIM_PERIODS / cutoff >= span / 2:
+        raise DataError(
+            data.source,
+            f"filter cut-off {cutoff:g} Hz too low for {span:.6g} s of data: two of its "
+            f"periods ({TRIM_PERIODS / cutoff:.6g} s) are dropped at each end; use a cut-off "
+            f"above {2 * TRIM_PERIODS / span:.3g} Hz or longer data",
+        )
     trim = max(1, int(math.ceil(TRIM_PERIODS / (cutoff * dt))))
     if len(data) - 2 * trim < MIN_SAMPLES:
         raise DataError(

@@ -26,7 +26,7 @@ import numpy as np
 from .._io import atomic_write_text, parse_text_input
 from .._model import chi_keyword
 from .._version import __version__
-from ..errors import ForwardKinematicsError, InvalidInputError, ParameterError
+from ..errors import ForwardKinematicsError, InvalidInputError, InvalidTypeError, ParameterError
 from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
 from .consistency import CONFIDENCE as CONSISTENCY_CONFIDENCE
@@ -698,6 +698,10 @@ def identify_states(
         UnexcitedDataError: the robot is at rest, or the data's regressor is singular or
             its condition number (unit columns) is above :data:`COND_REFUSE`.
     """
+    if not isinstance(states, StateEstimate):
+        raise InvalidTypeError(
+            f"states must be a StateEstimate (estimate_states(data)), got {type(states).__name__}"
+        )
     start = time.perf_counter()
     # what the data alone refuse, before the regressor is built (it compiles on a cold cache)
     check_magnitudes(states.source, states.t, states.theta, states.tau)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import parse_text_input
+from .._io import check_path_type, parse_text_input
 from ..errors import InvalidInputError, ParameterError
 
 DEFAULT_ROBOT_FILE = Path(__file__).with_name("default_robot.toml")
@@ -715,6 +715,8 @@ def load_robot(path: str | Path | None = None) -> RobotParameters:
         ParameterError: if the file is missing, not UTF-8, not TOML, any field is invalid,
             or the robot cannot reach :data:`HOME_POSE` (naming the geometry).
     """
+    if path is not None:
+        check_path_type(path, "robot parameter file")
     p = DEFAULT_ROBOT_FILE if path is None else Path(path)
     data = parse_text_input(p, tomllib.loads, kind="TOML")
     return parameters_from_dict(data, source=str(p))

@@ -11,14 +11,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open, read_text_input
-from ..errors import InputFileNotFoundError, InvalidTypeError, TrajectoryFileError
+from .._io import atomic_open, check_path_type, read_text_input
+from ..errors import InputFileNotFoundError, TrajectoryFileError
 from ._limits import MAX_SAMPLES
 
 #: A :class:`~par4_pino.trajectory.Trajectory` (not imported: it imports this module).
@@ -64,6 +63,7 @@ def uniform_step(t: np.ndarray) -> float | int:
 
 def write_csv(tr: Trajectory, path: str | Path) -> Path:
     """Write ``tr`` to ``path`` (atomically); numbers round-trip (``repr``)."""
+    check_path_type(path, "trajectory CSV")
     data = np.column_stack([tr.t, *(getattr(tr, k) for k in _BLOCKS)]) + 0.0
     path = Path(path)
     with atomic_open(path, "w", newline="") as fh:
@@ -82,8 +82,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
             value that is not a finite number, fewer than two samples, times not strictly
             increasing or not uniformly sampled.
     """
-    if not isinstance(path, str | os.PathLike):
-        raise InvalidTypeError(f"a trajectory CSV path must be a str or Path, got {path!r}")
+    check_path_type(path, "trajectory CSV")
     p = Path(path)
     if not p.is_file():
         why = "a directory, not a file" if p.is_dir() else "no such file"

@@ -1113,10 +1113,66 @@ PROBE_API_CASES += [
         "trajectory CSV of None",
         lambda inp, r, tmp: __import__("par4_pino").Trajectory.from_csv(None),
         TypeError,
-        "a trajectory CSV path must be a str or Path, got None",
+        "trajectory CSV: a path must be a non-empty str or Path, got None",
     ),
 ]
 FILES["tabs.csv"] = b"t [s]\tx [m]\n0\t0\n"
+
+
+def _api(module: str, name: str):
+    return getattr(__import__(module, fromlist=[name]), name)
+
+
+PROBE_API_CASES += [
+    (
+        "a robot of a string",
+        lambda inp, r, tmp: _api("par4_pino", "Robot")("x"),
+        TypeError,
+        "Robot params must be RobotParameters",
+    ),
+    (
+        "a singularity limit of a string",
+        lambda inp, r, tmp: _api("par4_pino", "Robot")(singularity_limit="x"),
+        ValueError,
+        "singularity_limit must be a positive number, got 'x'",
+    ),
+    (
+        "a complete model lumped 'no'",
+        lambda inp, r, tmp: r.complete_model(lumped="no"),
+        TypeError,
+        "lumped must be True or False, got 'no'",
+    ),
+    (
+        "a trajectory written to None",
+        lambda inp, r, tmp: r.trajectory(dt=1e-3).to_csv(None),
+        TypeError,
+        "trajectory CSV: a path must be a non-empty str or Path, got None",
+    ),
+    (
+        "motion data read from None",
+        lambda inp, r, tmp: _api("par4_pino.identification", "read_motion")(None),
+        TypeError,
+        "data: a path must be a non-empty str or Path",
+    ),
+    (
+        "a robot file of 5",
+        lambda inp, r, tmp: _api("par4_pino", "load_robot")(5),
+        TypeError,
+        "robot parameter file: a path must be a non-empty str or Path, got 5",
+    ),
+    (
+        "identify with its arguments swapped",
+        lambda inp, r, tmp: _api("par4_pino.identification", "identify_states")(r, r),
+        TypeError,
+        "states must be a StateEstimate",
+    ),
+    (
+        "a state filter whose trims eat the data",
+        lambda inp, r, tmp: _states(r, cutoff=1e-3),
+        ValueError,
+        "filter cut-off 0.001 Hz too low for 2 s of data",
+    ),
+]
 
 
 @pytest.mark.parametrize(("call", "error", "fragment"), _cases(PROBE_API_CASES))
