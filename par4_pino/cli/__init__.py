@@ -9,11 +9,13 @@ traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from par4_pino._progress import quiet
 from par4_pino._version import __version__
@@ -165,7 +167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(f"{args.command}: {_one_line(exc)}", 2)
     ctx = Context(args.robot, payload=args.payload)
     ctx.quiet = args.quiet
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _sigterm_as_interrupt():
         if not args.debug:
             warnings.showwarning = _warning_line
         try:
@@ -187,6 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.debug:
                 raise
             return _error(_one_line(exc), 1)
+        except Terminated:
+            return _error("terminated", 143)
         except KeyboardInterrupt:
             return _error("interrupted", 130)
         except MemoryError:
@@ -198,6 +202,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                 1,
             )
     return 0 if status is None else int(status)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so that its outputs are cleaned up as after
+    Ctrl-C (temporaries, locks, workers); the exit status is 143."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    def handler(signum, frame):  # noqa: ARG001
+        raise Terminated
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (main() called from a thread)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 #: The arguments that name what a command writes (files, or directories: metavar DIR), as

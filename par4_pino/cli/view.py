@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
-import signal
 import time
-from collections.abc import Iterator
 
 from par4_pino.cli._core import Context, UsageError, command, finite_float
 
@@ -46,24 +43,6 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt while the viewer runs, so that it is cleaned up."""
-
-    def handler(signum, frame):  # noqa: ARG001
-        raise KeyboardInterrupt
-
-    try:
-        old = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def _check(args: argparse.Namespace) -> None:
     if args.seconds is not None and args.html is not None:
         raise UsageError("--seconds applies to the live viewer, not to --html")
@@ -91,32 +70,31 @@ def view(args: argparse.Namespace, ctx: Context) -> int:
     from par4_pino.viewer import RobotViewer, animate_reference, animate_result
 
     live = args.html is None
-    with _sigterm_as_interrupt():
-        try:
-            with RobotViewer(ctx.robot, open=False) as viewer:
-                kwargs = {"fps": args.fps, "speed": args.speed}
-                if result is None:
-                    animate_reference(viewer=viewer, **kwargs)
-                    what = "the reference pick-and-place cycle"
-                else:
-                    animate_result(result, viewer=viewer, **kwargs)
-                    what = f"{result.name} from {args.result}"
-                if not live:
-                    path = viewer.export_html(args.html)
-                    ctx.note(f"wrote {path} (animated {what}; self-contained, opens offline)")
-                    return 0
-                url = viewer.url()
-                ctx.stdout.write(f"{url}\n")
-                ctx.stdout.flush()
-                until = f"for {args.seconds:g} s" if args.seconds else "until Ctrl-C"
-                ctx.note(f"viewer at {url} playing {what}; running {until}")
-                if not args.no_open:
-                    import webbrowser
+    try:
+        with RobotViewer(ctx.robot, open=False) as viewer:
+            kwargs = {"fps": args.fps, "speed": args.speed}
+            if result is None:
+                animate_reference(viewer=viewer, **kwargs)
+                what = "the reference pick-and-place cycle"
+            else:
+                animate_result(result, viewer=viewer, **kwargs)
+                what = f"{result.name} from {args.result}"
+            if not live:
+                path = viewer.export_html(args.html)
+                ctx.note(f"wrote {path} (animated {what}; self-contained, opens offline)")
+                return 0
+            url = viewer.url()
+            ctx.stdout.write(f"{url}\n")
+            ctx.stdout.flush()
+            until = f"for {args.seconds:g} s" if args.seconds else "until Ctrl-C"
+            ctx.note(f"viewer at {url} playing {what}; running {until}")
+            if not args.no_open:
+                import webbrowser
 
-                    webbrowser.open(url, new=2)
-                _wait(viewer, args.seconds)
-        except KeyboardInterrupt:
-            pass
+                webbrowser.open(url, new=2)
+            _wait(viewer, args.seconds)
+    except KeyboardInterrupt:
+        pass
     ctx.note("viewer stopped")
     return 0
 

@@ -1315,3 +1315,25 @@ def test_a_frame_rate_above_the_sample_rate_shows_every_sample():
     t = np.arange(11) * 0.1
     np.testing.assert_array_equal(frame_indices(t, 1e300), np.arange(11))
     np.testing.assert_array_equal(frame_indices(t, 5.0), [0, 2, 4, 6, 8, 10])
+
+
+def test_sigterm_stops_a_command_as_ctrl_c_does_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """SIGTERM while planning: exit 143, one line 'terminated', no output directory, no
+    temporary, no lock; the process's SIGTERM handler is restored afterwards."""
+    import signal
+    import time
+
+    from par4_pino import Robot
+
+    def terminated(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises in this frame
+        raise AssertionError("SIGTERM was not delivered")
+
+    monkeypatch.setattr(Robot, "plan", terminated)
+    monkeypatch.chdir(tmp_path)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["plan", "--out", "p"]) == 143
+    assert capsys.readouterr().err.splitlines()[-1] == "par4: error: terminated"
+    assert list(tmp_path.iterdir()) == []
+    assert signal.getsignal(signal.SIGTERM) is before
