@@ -119,6 +119,7 @@ def build_parser(only: str | None = None) -> Parser:
     common = Parser(add_help=False)
     _global_options(common, argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.commands = {}  # name -> its parser (its errors point to its own --help)
     for cmd in REGISTRY.values():
         p = sub.add_parser(
             cmd.name,
@@ -130,6 +131,7 @@ def build_parser(only: str | None = None) -> Parser:
             cmd.arguments(p)
         files = [a.dest for a in p._actions if a.dest in OUTPUTS and "DIR" not in str(a.metavar)]
         p.set_defaults(_run=cmd.run, _file_outputs=tuple(files))
+        parser.commands[cmd.name] = p
     return parser
 
 
@@ -158,7 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(only=_command_of(argv) or "")
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # said by the command's parser: the hint is its --help
+            parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:

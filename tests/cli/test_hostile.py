@@ -1239,6 +1239,7 @@ PROBE_CLI_CASES = [
     ("identify --simulate --excitation {empty_json} --out o", 1, "missing field 'theta0'"),
     ("feedforward --trajectory {tabs_csv}", 1, "separated by tabs: use commas"),
     ("feedforward --trajectory {adir}", 1, "a directory, not a file"),
+    ("ik --bogus 0 0 -0.45 0", 2, "ik: unrecognized arguments: --bogus (see 'par4 ik --help')"),
 ]
 FILES["empty.json"] = b"{}"
 
