@@ -235,6 +235,8 @@ def output_dir(path: str | os.PathLike) -> Path:
         OutputError: the directory cannot be created or written.
     """
     out = Path(path).expanduser()
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "it exists and is not a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".par4-probe."):

@@ -69,11 +69,13 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         "waypoint CSV with columns t, x, y, z, phi (default paper)",
     )
     add_choice(p, "--method", "method", METHODS, "topp", "the planner")
-    p.add_argument(
+    add_choice(
+        p,
         "--model",
-        default="complete",
-        choices=("simplified", "lumped", "complete"),
-        help="the dynamic model of the torque limits (default complete: the exact closed chain)",
+        "model",
+        ("simplified", "lumped", "complete"),
+        "complete",
+        "the dynamic model of the torque limits (default complete: the exact closed chain)",
     )
     p.add_argument(
         "--margin", type=_margin, default=1.0, help="fraction of every limit used (default 1)"

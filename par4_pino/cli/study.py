@@ -63,6 +63,7 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
     the optimisers' populations go through the optimisation backends; --scheduler ADDR runs
     them on that Dask cluster.
     """
+    from par4_pino._io import output_dir
     from par4_pino.analysis.studies import STUDIES, make_study, run_studies, run_study
     from par4_pino.cli._core import usage_errors
     from par4_pino.optimisation.widths import load_widths
@@ -108,6 +109,7 @@ def study_command(args: argparse.Namespace, ctx: Context) -> int:
         extra = {"widths": widths} if widths is not None else {}
         with usage_errors():
             study = make_study(args.name, robot, quick=args.quick, **extra)
+        output_dir(out)  # a bad DIR fails before the note and the work
         ctx.note(f"study {args.name} into {out}")
         runs = [run_study(study, out, **options)]
     for r in runs:

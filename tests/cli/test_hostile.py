@@ -1240,6 +1240,8 @@ PROBE_CLI_CASES = [
     ("feedforward --trajectory {tabs_csv}", 1, "separated by tabs: use commas"),
     ("feedforward --trajectory {adir}", 1, "a directory, not a file"),
     ("ik --bogus 0 0 -0.45 0", 2, "ik: unrecognized arguments: --bogus (see 'par4 ik --help')"),
+    ("plan --model bogus --out x", 2, "unknown model 'bogus'; choose one of simplified"),
+    ("study attribution --quick --out {robot_copy_toml}", 1, "it exists and is not a directory"),
 ]
 FILES["empty.json"] = b"{}"
 
