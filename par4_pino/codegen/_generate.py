@@ -23,7 +23,26 @@ CODEGEN_OPTIONS: dict[str, object] = {
     "verbose": False,
 }
 
-_IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+#: Longest library name: a C file stem and the prefix of every symbol (with the suffixes of
+#: its files and temporaries, a file name stays within 255 bytes).
+MAX_NAME = 128
+#: The helpers CasADi generates beside every function ``f``: ``f_work``, ``f_n_in``, ...
+CASADI_SUFFIXES = (
+    "_checkout",
+    "_decref",
+    "_default_in",
+    "_incref",
+    "_n_in",
+    "_n_out",
+    "_name_in",
+    "_name_out",
+    "_release",
+    "_sparsity_in",
+    "_sparsity_out",
+    "_work",
+    "_work_bytes",
+)
 
 
 def check_name(name: str) -> str:
@@ -31,8 +50,10 @@ def check_name(name: str) -> str:
     :class:`~par4_pino.codegen.errors.LibraryNameError` (a ValueError)."""
     from par4_pino.codegen.errors import LibraryNameError
 
-    if not isinstance(name, str) or not _IDENTIFIER.match(name):
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
         raise LibraryNameError(name, "use letters, digits and '_', starting with a letter")
+    if len(name) > MAX_NAME:
+        raise LibraryNameError(name, f"at most {MAX_NAME} characters, got {len(name)}")
     return name
 
 
@@ -59,6 +80,13 @@ def check_functions(functions: Mapping[str, casadi.Function]) -> dict[str, casad
                 "name (it becomes the C symbol)"
             )
         out[key] = fn
+    for key in out:  # f and f_work: CasADi's helper of f is the C symbol of f_work
+        for suffix in CASADI_SUFFIXES:
+            if key.endswith(suffix) and key[: -len(suffix)] in out:
+                raise InvalidInputError(
+                    f"function {key!r} has the C name of the helper CasADi generates for "
+                    f"{key[: -len(suffix)]!r} ({suffix}): rename one of them"
+                )
     return out
 
 

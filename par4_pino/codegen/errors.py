@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from par4_pino.errors import Par4Error
+from par4_pino.errors import Par4Error, UnknownNameError
 
 __all__ = ["CodegenError", "CodegenWarning", "ExportError", "ToolchainUnavailableError"]
 
@@ -91,3 +91,10 @@ class LibraryNameError(Par4Error, ValueError):
     def __init__(self, name: object, reason: str):
         self.name, self.reason = name, reason
         super().__init__(f"library name {name!r} is not valid: {reason}")
+
+
+class UnknownFunctionError(UnknownNameError, KeyError):
+    """A name that is not a function of a library (``library["nope"]``): a KeyError too,
+    as a mapping's lookup is."""
+
+    __str__ = Exception.__str__  # the message, not KeyError's repr of it

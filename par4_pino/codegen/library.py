@@ -11,6 +11,7 @@ from pathlib import Path
 import casadi
 
 from par4_pino.codegen._generate import check_functions, check_name
+from par4_pino.codegen.errors import UnknownFunctionError
 from par4_pino.codegen.evaluator import BatchEvaluator
 
 __all__ = ["FunctionLibrary", "symbolic_library"]
@@ -77,9 +78,9 @@ class FunctionLibrary:
     def __getitem__(self, name: str) -> casadi.Function:
         try:
             return self.functions[name]
-        except KeyError:
-            raise KeyError(
-                f"library {self.name!r} has no function {name!r}; it has {sorted(self.functions)}"
+        except (KeyError, TypeError):  # TypeError: an unhashable name
+            raise UnknownFunctionError(
+                f"function of library {self.name!r}", name, sorted(self.functions)
             ) from None
 
     def __contains__(self, name: object) -> bool:
@@ -98,7 +99,7 @@ class FunctionLibrary:
 
     def evaluator(self, name: str) -> BatchEvaluator:
         """Return the (cached) numpy :class:`BatchEvaluator` of function ``name``."""
-        ev = self._evaluators.get(name)
+        ev = self._evaluators.get(name) if isinstance(name, str) else self[name]
         if ev is None:
             fn = self[name]
             block = self.blocks.get(name)

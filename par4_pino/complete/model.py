@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._checks import check_finite
+from .._checks import check_finite, real_array
 from ..errors import InvalidInputError, Par4Error
 from ..kinematics import CHI_TOLERANCE, KinematicModel, solve_fk
 from ..params import RobotParameters
@@ -192,7 +192,7 @@ def _joint_id(model: pin.Model, name: str) -> int:
 
 
 def _as_angles(x, name: str, n: int = 4) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+    a = real_array(name, x, finite=False)
     if a.shape != (n,):
         raise InvalidInputError(f"{name} must have shape ({n},), got {a.shape}")
     if not np.all(np.isfinite(a)):

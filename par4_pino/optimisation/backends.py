@@ -18,6 +18,7 @@ import contextlib
 import importlib
 import logging
 import os
+import pickle
 import signal
 import threading
 from abc import ABC, abstractmethod
@@ -69,6 +70,18 @@ class MissingDependencyError(Par4Error, ImportError):
 
     def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
         return type(self), (self.package, self.extra, self.needed_by, self.detail)
+
+
+class BackendClosedError(Par4Error, RuntimeError):
+    """A backend used after :meth:`Backend.close`."""
+
+
+def _unpicklable(backend: str, fn: Any, exc: BaseException) -> OptimisationInputError:
+    return OptimisationInputError(
+        f"the {backend!r} backend sends the objective {objective_identity(fn)} to other "
+        f"processes, and it cannot be pickled ({exc}): define it at module level, or use the "
+        "batched backend"
+    )
 
 
 class SchedulerError(Par4Error, ConnectionError):
@@ -188,11 +201,17 @@ def check_values(values: Any, n_rows: int, objective: Any) -> np.ndarray:
         ValueError: wrong shape, not convertible to float, or -inf; names the objective.
     """
     try:
-        out = np.asarray(values, dtype=float)
+        raw = np.asarray(values)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(
             f"objective {objective_identity(objective)} returned non-numeric values: {exc}"
         ) from exc
+    if raw.dtype.kind not in "iuf":  # complex, bool, strings, objects: not a loss
+        raise InvalidInputError(
+            f"objective {objective_identity(objective)} returned {raw.dtype} values; "
+            "expected real numbers"
+        )
+    out = raw.astype(float, copy=False)
     if out.shape != (n_rows,):
         raise InvalidInputError(
             f"objective {objective_identity(objective)} returned shape {out.shape} for "
@@ -320,10 +339,20 @@ class ExecutorBackend(Backend):
 
     def _chunks(self, task: Callable, fn: Any, X: np.ndarray) -> np.ndarray:
         if self._closed:
-            raise RuntimeError(f"backend {self.name!r} is closed")
+            raise BackendClosedError(f"backend {self.name!r} is closed")
         n = len(X) if self.n_chunks is None else max(1, min(self.n_chunks, len(X)))
-        futures = [self.executor.submit(task, fn, c) for c in np.array_split(X, n)]
-        return np.concatenate([f.result() for f in futures])  # submission order: row order
+        try:
+            futures = [self.executor.submit(task, fn, c) for c in np.array_split(X, n)]
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:  # Dask pickles here
+            if "pickle" not in str(exc).lower():
+                raise
+            raise _unpicklable(self.name, fn, exc) from None
+        try:
+            return np.concatenate([f.result() for f in futures])  # submission order: row order
+        except (pickle.PicklingError, AttributeError) as exc:
+            if "pickle" not in str(exc).lower():  # the objective's own AttributeError
+                raise
+            raise _unpicklable(self.name, fn, exc) from None
 
     def _evaluate(self, objective: Objective, X: np.ndarray) -> np.ndarray:
         return check_values(self._chunks(evaluate_chunk, objective, X), len(X), objective)

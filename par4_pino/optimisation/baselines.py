@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._versions import versions
+from ..errors import Par4Error
 from .backends import Backend, Objective, OptimisationInputError, objective_identity, require
 from .run import (
     OptimisationResult,
@@ -31,7 +32,28 @@ from .run import (
     resolved_backend,
 )
 
-# What nevergrad is told for a NaN/inf evaluation: it clips losses >= 5e20 itself, with a
+#: scipy's mutation strategies (``differential_evolution(strategy=...)``).
+DE_STRATEGIES = (
+    "best1bin",
+    "best1exp",
+    "rand1bin",
+    "rand1exp",
+    "rand2bin",
+    "rand2exp",
+    "randtobest1bin",
+    "randtobest1exp",
+    "currenttobest1bin",
+    "currenttobest1exp",
+    "best2bin",
+    "best2exp",
+)
+
+
+class _BudgetSpentError(Exception):
+    """Raised inside scipy's loop when the next population would exceed the budget."""
+
+
+# What nevergrad is told for a NaN/inf evaluation (DE too): it clips losses >= 5e20 itself, with a
 # warning; a large finite value keeps CMA's ranking meaningful without the warning.
 _FAILED_LOSS = 1.0e20
 
@@ -203,8 +225,14 @@ def nevergrad_optimize(
     """
     lo, hi, budget, seed, batch, settings = _common(objective, lower, upper, budget, seed, batch)
     ng = require("nevergrad", package="nevergrad", extra="optim", needed_by="nevergrad_optimize")
-    if optimizer not in ng.optimizers.registry:
+    if not isinstance(optimizer, str) or optimizer not in ng.optimizers.registry:
         raise OptimisationInputError(f"unknown nevergrad optimizer {optimizer!r}")
+    if seed >= 2**32:
+        raise OptimisationInputError(f"seed must be below 2**32 for nevergrad, got {seed}")
+    if batch > budget:
+        raise OptimisationInputError(
+            f"batch (nevergrad's workers) must be at most budget {budget}, got {batch}"
+        )
     settings = {
         "algorithm": f"nevergrad.{optimizer}",
         **settings,
@@ -270,6 +298,10 @@ def differential_evolution(
     _de = require(
         "scipy.optimize", package="scipy", extra="optim", needed_by=needed_by
     ).differential_evolution
+    if not isinstance(strategy, str) or strategy not in DE_STRATEGIES:
+        raise OptimisationInputError(
+            f"unknown DE strategy {strategy!r}; choose one of {', '.join(DE_STRATEGIES)}"
+        )
 
     generations = (budget - batch) // batch
     settings = {
@@ -287,20 +319,36 @@ def differential_evolution(
     try:
         with resolved_backend(backend) as be:
             rec = _Recorder(be, objective, lo, hi, bar)
+            total = batch * (1 + generations)
+
+            def energies(xt: np.ndarray) -> np.ndarray:
+                X = np.atleast_2d(xt.T)
+                if rec.n + len(X) > total:  # scipy re-evaluates a population of +inf only
+                    raise _BudgetSpentError
+                fit = rec(X)  # a failed evaluation as a large finite loss: ranked, never redone
+                return np.where(np.isfinite(fit), fit, _FAILED_LOSS)
+
             if generations > 0:
-                _de(
-                    lambda xt: rec(np.atleast_2d(xt.T)),
-                    bounds=list(zip(lo, hi, strict=True)),
-                    strategy=strategy,
-                    maxiter=generations,
-                    init=init,
-                    tol=0.0,
-                    atol=0.0,
-                    polish=False,
-                    updating="deferred",
-                    vectorized=True,
-                    rng=rng,
-                )
+                try:
+                    _de(
+                        energies,
+                        bounds=list(zip(lo, hi, strict=True)),
+                        strategy=strategy,
+                        maxiter=generations,
+                        init=init,
+                        tol=0.0,
+                        atol=-1.0,  # std(energies) <= -1 never: no early stop, even for std 0
+                        polish=False,
+                        updating="deferred",
+                        vectorized=True,
+                        rng=rng,
+                    )
+                except _BudgetSpentError:
+                    pass
+                except RuntimeError as exc:  # scipy wraps what the objective raised
+                    if isinstance(exc.__cause__, Par4Error):
+                        raise exc.__cause__ from None
+                    raise
             else:
                 rec(init)
     finally:

@@ -175,6 +175,12 @@ def bat_optimize(
         raise OptimisationInputError(
             f"f_min must be <= f_max, got f_min={f_min!r} > f_max={f_max!r}"
         )
+    # |v_n| <= n max|f| width by (42): below float64's range, no velocity overflows to NaN
+    if not max(abs(f_min), abs(f_max)) * float(np.max(hi - lo)) * (N + 1) < 1e300:
+        raise OptimisationInputError(
+            f"f_min={f_min!r}, f_max={f_max!r} overflow the velocities of (42) within "
+            f"{N} iterations (|f| x box width x iterations must stay below 1e300)"
+        )
     local_scale = _check_real("local_scale", local_scale)
     if local_scale <= 0.0:
         raise OptimisationInputError(f"local_scale must be > 0, got {local_scale!r}")

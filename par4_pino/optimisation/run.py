@@ -160,6 +160,16 @@ class OptimisationResult:
 # --------------------------------------------------------------------------- validation
 
 
+def _bound(name: str, value: Any) -> np.ndarray:
+    try:
+        a = np.array(value, ndmin=1)
+    except (TypeError, ValueError) as exc:  # ragged lists and the like
+        raise OptimisationInputError(f"{name} bound must be numbers: {exc}") from None
+    if a.dtype.kind not in "iuf":
+        raise OptimisationInputError(f"{name} bound must be real numbers, got {value!r:.80}")
+    return a.astype(float)
+
+
 def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     """Validate a search box.
 
@@ -171,8 +181,7 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
             non-finite, ``upper <= lower`` somewhere, or ``upper - lower`` beyond float64
             (the message names the coordinate).
     """
-    lo = np.array(lower, dtype=float, ndmin=1)
-    hi = np.array(upper, dtype=float, ndmin=1)
+    lo, hi = (_bound(name, v) for name, v in (("lower", lower), ("upper", upper)))
     if lo.ndim != 1 or hi.ndim != 1:
         raise OptimisationInputError(
             f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}"
@@ -269,7 +278,9 @@ def evaluate_population(
     backend: Backend, objective: Objective, X: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """One backend call. Returns ``(raw values, fitness)`` with NaN -> inf in the fitness."""
-    raw = check_values(backend.evaluate(objective, X), len(X), objective)
+    # a copy: an objective that writes into its input must not change the optimiser's state
+    # (the process and Dask backends pass copies anyway: every backend the same result)
+    raw = check_values(backend.evaluate(objective, np.array(X, dtype=float)), len(X), objective)
     return raw, fitness_from_values(raw)
 
 

@@ -24,10 +24,16 @@ from meshcat.animation import Animation
 from numpy.typing import ArrayLike
 from pinocchio.visualize import MeshcatVisualizer
 
-from .._checks import positive_number
-from .._io import atomic_write_text
+from .._checks import positive_number, real_array
+from .._io import atomic_write_text, check_path_type
 from ..complete import AssemblyError, generate_urdf
-from ..errors import ForwardKinematicsError, InterferenceError, InvalidInputError, OutputError
+from ..errors import (
+    ForwardKinematicsError,
+    InterferenceError,
+    InvalidInputError,
+    InvalidTypeError,
+    OutputError,
+)
 from ..params import POSE_DOF
 from ._scene import facing, polyline, text_label, translation, tube
 from ._server import COMMAND_TIMEOUT, MeshcatServer, Window
@@ -119,7 +125,7 @@ def frame_indices(times: np.ndarray, rate: float) -> np.ndarray:
 
 
 def _times(times) -> np.ndarray:
-    t = np.asarray(times, dtype=float)
+    t = real_array("times", times, finite=False)
     if t.ndim != 1 or t.size == 0:
         raise InvalidInputError(f"times must have shape (N,) with N >= 1, got {t.shape}")
     if not np.all(np.isfinite(t)):
@@ -130,7 +136,7 @@ def _times(times) -> np.ndarray:
 
 
 def _series(x, name: str, n: int, width: int) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+    a = real_array(name, x, finite=False)
     if a.shape != (n, width):
         raise InvalidInputError(f"{name} must have shape ({n}, {width}), got {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -178,10 +184,13 @@ class RobotViewer:
         open: bool = False,
         timeout: float = COMMAND_TIMEOUT,
     ):
-        if robot is None:
-            from ..robot import Robot
+        from ..robot import Robot
 
+        if robot is None:
             robot = Robot.default()
+        if not isinstance(robot, Robot):
+            raise InvalidTypeError(f"robot must be a Robot or None, got {type(robot).__name__}")
+        positive_number("timeout", timeout, "seconds")
         self.robot = robot
         self.complete = robot.complete_model()
         model = self.complete.model
@@ -381,7 +390,7 @@ class RobotViewer:
         err = None if error is None else _series(error, "error", n, joints)
         pts = None
         if path is not None:
-            pts = np.asarray(path, dtype=float)
+            pts = real_array("path", path, finite=False)
             if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
                 raise InvalidInputError(f"path must have shape (M, 3) with M >= 2, got {pts.shape}")
             if not np.all(np.isfinite(pts)):
@@ -485,6 +494,7 @@ class RobotViewer:
         Raises:
             ViewerError: if the file cannot be written (naming the path and the reason).
         """
+        check_path_type(path, "export_html")
         target = Path(path)
         try:
             atomic_write_text(target, self.static_html())

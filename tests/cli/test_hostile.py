@@ -1175,6 +1175,122 @@ PROBE_API_CASES += [
 ]
 
 
+def _opt(name: str):
+    return getattr(__import__("par4_pino.optimisation", fromlist=[name]), name)
+
+
+def _sphere(X):
+    return np.sum(np.asarray(X) ** 2, axis=1)
+
+
+PROBE_API_CASES += [
+    (
+        "an objective of complex values",
+        lambda inp, r, tmp: _opt("bat_optimize")(
+            lambda X: X.sum(1) + 1j, [-1, -1], [1, 1], n_bats=5, n_iterations=3
+        ),
+        ValueError,
+        "returned complex128 values; expected real numbers",
+    ),
+    (
+        "bounds of strings",
+        lambda inp, r, tmp: _opt("random_search")(_sphere, ["a", "b"], [1, 1], 10),
+        ValueError,
+        "lower bound must be real numbers",
+    ),
+    (
+        "bat frequencies that overflow the velocities",
+        lambda inp, r, tmp: _opt("bat_optimize")(
+            _sphere, [-1, -1], [1, 1], n_bats=3, n_iterations=8, f_min=-1e308, f_max=1e308
+        ),
+        ValueError,
+        "overflow the velocities of (42)",
+    ),
+    (
+        "DE of an unknown strategy",
+        lambda inp, r, tmp: _opt("differential_evolution")(
+            _sphere, [-1, -1], [1, 1], 20, batch=5, strategy="nope"
+        ),
+        ValueError,
+        "unknown DE strategy 'nope'; choose one of best1bin",
+    ),
+    (
+        "DE of an objective of the wrong shape",
+        lambda inp, r, tmp: _opt("differential_evolution")(
+            lambda X: np.zeros((len(X), 2)), [-1, -1], [1, 1], 20, batch=5
+        ),
+        ValueError,
+        "returned shape (5, 2) for 5 candidates",
+    ),
+    (
+        "nevergrad of an unhashable optimiser",
+        lambda inp, r, tmp: _opt("nevergrad_optimize")(
+            _sphere, [-1, -1], [1, 1], 10, optimizer=["CMA"]
+        ),
+        ValueError,
+        "unknown nevergrad optimizer ['CMA']",
+    ),
+    (
+        "a library's function that is not there",
+        lambda inp, r, tmp: r.library.evaluator("nope"),
+        KeyError,
+        "unknown function of library",
+    ),
+    (
+        "export functions f and f_work",
+        lambda inp, r, tmp: _api("par4_pino.codegen", "export_c_library")(
+            _f_and_f_work(), tmp / "out", name="fw"
+        ),
+        ValueError,
+        "function 'f_work' has the C name of the helper CasADi generates for 'f' (_work)",
+    ),
+    (
+        "a library name with a trailing newline",
+        lambda inp, r, tmp: _api("par4_pino.codegen", "export_c_library")(
+            _f_and_f_work(), tmp / "out", name="a\n"
+        ),
+        ValueError,
+        "library name 'a\\n' is not valid",
+    ),
+    (
+        "a study with a fractional seed",
+        lambda inp, r, tmp: _api("par4_pino.analysis.studies", "make_study")(
+            "robustness", r, seed=2.7
+        ),
+        ValueError,
+        "seed must be a non-negative integer, got 2.7",
+    ),
+    (
+        "a study with widths the tuner refuses",
+        lambda inp, r, tmp: _api("par4_pino.analysis.studies", "make_study")(
+            "robustness", r, widths=[1.0] * 5
+        ),
+        ValueError,
+        "expected 21 numbers",
+    ),
+    (
+        "a viewer animating string times",
+        lambda inp, r, tmp: _viewer_call(r, lambda v: v.animate("abc", np.zeros((3, 4)))),
+        ValueError,
+        "times must be real numbers",
+    ),
+]
+
+
+def _f_and_f_work():
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    return {"f": ca.Function("f", [x], [x * x]), "f_work": ca.Function("f_work", [x], [x])}
+
+
+def _viewer_call(robot, call):
+    from par4_pino.viewer import RobotViewer
+
+    with RobotViewer(robot) as viewer:
+        return call(viewer)
+
+
 @pytest.mark.parametrize(("call", "error", "fragment"), _cases(PROBE_API_CASES))
 def test_hostile_api_input_probed(call, error, fragment, inputs, silent, robot, tmp_path):
     test_hostile_api_input_ux(call, error, fragment, inputs, silent, robot, tmp_path)
@@ -1340,3 +1456,27 @@ def test_sigterm_stops_a_command_as_ctrl_c_does_and_leaves_nothing(tmp_path, mon
     assert capsys.readouterr().err.splitlines()[-1] == "par4: error: terminated"
     assert list(tmp_path.iterdir()) == []
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_de_keeps_its_budget_and_runs_it_all():
+    """A population that fails everywhere (NaN) used to be re-evaluated by scipy past the
+    budget (190 of 100); a constant objective stopped after two generations (std 0 <= 0)."""
+    de = _opt("differential_evolution")
+    failing = de(lambda X: np.full(len(X), np.nan), [-1, -1], [1, 1], 100, batch=10)
+    assert failing.n_evaluations == 100
+    assert de(lambda X: np.zeros(len(X)), [-1, -1], [1, 1], 20, batch=5).n_evaluations == 20
+
+
+def test_an_objective_writing_into_its_input_changes_nothing():
+    """The optimiser's positions are not the objective's to change: the same result as a
+    well-behaved objective, on every backend."""
+
+    def rude(X):
+        v = np.sum(X * X, axis=1)
+        X[:, 0] = 0.5
+        return v
+
+    bat = _opt("bat_optimize")
+    a = bat(rude, [-1, -1], [1, 1], n_bats=4, n_iterations=3)
+    b = bat(_sphere, [-1, -1], [1, 1], n_bats=4, n_iterations=3)
+    assert a.f == b.f and np.array_equal(a.x, b.x)

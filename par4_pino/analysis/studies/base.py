@@ -16,9 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
+import numpy as np
+
+from ..._checks import real_array
 from ..._io import atomic_write_text, output_dir, output_lock, to_plain
 from ..._versions import versions
-from ...errors import InvalidInputError, Par4Error
+from ...errors import InvalidInputError, InvalidTypeError, Par4Error
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...optimisation import Backend
@@ -103,8 +106,14 @@ class Study(ABC):
             cls.uses_backend = uses_backend
 
     def __init__(self, robot: Robot, *, quick: bool = False) -> None:
+        from ...robot import Robot
+
+        if not isinstance(robot, Robot):
+            raise InvalidTypeError(f"a study's robot must be a Robot, got {type(robot).__name__}")
+        if not isinstance(quick, bool):
+            raise InvalidTypeError(f"quick must be True or False, got {quick!r}")
         self.robot = robot
-        self.quick = bool(quick)
+        self.quick = quick
         #: The output directory, set by :func:`run_study` (tasks may checkpoint there too).
         self.out: Path | None = None
 
@@ -165,9 +174,22 @@ class BatWidthsStudy(Study):
         ba_dir: str | Path | None = None,
     ) -> None:
         super().__init__(robot, quick=quick)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
-        self.widths = None if widths is None else [float(w) for w in widths]
+        self.widths = None if widths is None else _checked_widths(robot, widths)
         self.ba_dir = None if ba_dir is None else Path(ba_dir)
+
+
+def _checked_widths(robot: Robot, widths: Any) -> list[float]:
+    """The BA-TFFPD widths as numbers, refused now (not at the study's second task) if the
+    fuzzy tuner would refuse them: the controller is built once to check."""
+    from ...control import make_controller
+
+    w = real_array("widths", widths)
+    groups = robot.params.platform_groups
+    make_controller("tffpd", widths=w, n_joints=robot.params.n_limbs, joint_controller=groups)
+    return [float(x) for x in w.ravel()]
 
 
 @dataclass(frozen=True)
