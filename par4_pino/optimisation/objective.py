@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control.fuzzy import N_WIDTHS
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, InvalidTypeError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import RobotParameters
@@ -94,7 +94,7 @@ class WidthsObjective:
         threads: int = 1,
         controller: str = "tffpd",
     ):
-        from ..params import load_robot
+        from ..params import RobotParameters, load_robot
         from ..trajectory import PickAndPlaceSpec, Trajectory
 
         if robot is not None and robot_file is not None:
@@ -126,7 +126,17 @@ class WidthsObjective:
         #: The robot, by value: what is optimised is what is compared, whatever its source.
         self.robot = robot if robot is not None else load_robot(robot_file)
         self.trajectory = dict(trajectory or {})
+        if robot is not None and not isinstance(robot, RobotParameters):
+            raise InvalidTypeError(
+                f"robot must be RobotParameters (load_robot(FILE)), got {type(robot).__name__}"
+            )
         self.settings = dict(settings or {})
+        from ..simulation import SimulationSettings
+
+        try:  # the options of SimulationSettings, checked now (not at the first run)
+            SimulationSettings(**self.settings)
+        except TypeError as exc:
+            raise InvalidInputError(f"settings: {exc}") from None
         from ..robot import check_model
         from ..simulation import PLANTS, check_plant
 
@@ -141,6 +151,8 @@ class WidthsObjective:
             raise InvalidInputError(
                 f"controller {self.controller!r} has no fuzzy widths to optimise"
             )
+        if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+            raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
         self.threads = int(threads)
         self._loop = None
 

@@ -138,6 +138,13 @@ class OptimisationResult:
                     value = _decode_array(value)
                 elif f.name == "f":
                     value = float(value)
+                    if math.isnan(value):
+                        raise ValueError("f is NaN (a failed best is +inf)")
+                elif f.name in ("n_evaluations", "n_nan"):
+                    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                        raise ValueError(f"{f.name} must be a count, got {value!r}")
+                elif f.name == "wall_time":
+                    value = float(value)
                 kwargs[f.name] = value
         except (OSError, KeyError, TypeError, ValueError) as exc:
             raise InvalidInputError(f"{path}: not an optimisation result ({exc})") from exc
