@@ -288,7 +288,9 @@ class Robot:
         finding its boundary. :meth:`inverse_kinematics` is the same θ, checked."""
         chi = real_array("chi", chi, (POSE_DOF,))
         theta, margin = self._eval("ik", chi)
-        check_finite("reach margin", margin, inputs={"chi": chi})  # float64 overflow
+        if np.isnan(margin).any():  # float64 overflow (inf − inf); −inf is a fair margin
+            nan_only = np.where(np.isnan(margin), np.nan, 0.0)
+            check_finite("reach margin", nan_only, inputs={"chi": chi})
         return Reach(theta=theta, margin=margin)
 
     def assembly_mode(self, chi: np.ndarray) -> str:

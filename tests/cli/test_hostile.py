@@ -1480,3 +1480,9 @@ def test_an_objective_writing_into_its_input_changes_nothing():
     a = bat(rude, [-1, -1], [1, 1], n_bats=4, n_iterations=3)
     b = bat(_sphere, [-1, -1], [1, 1], n_bats=4, n_iterations=3)
     assert a.f == b.f and np.array_equal(a.x, b.x)
+
+
+def test_reach_keeps_minus_infinity_for_a_far_pose(robot):
+    """A pose 1e150 m away is unreachable with margin −inf (a fair answer, no error); only
+    NaN (1e300: inf − inf) is refused."""
+    assert np.all(robot.reach([0.0, 0.0, -1e150, 0.0]).margin == -np.inf)
