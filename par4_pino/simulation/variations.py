@@ -235,6 +235,26 @@ def varied_terms(robot: Robot, plant: str):
 MAX_CONDITION = 1e12
 
 
+def varied_mass_matrix(
+    variation: PlantVariation, robot: Robot, plant: str, chi: Any, theta: Any
+) -> np.ndarray:
+    """M' of :func:`varied_terms` at one pose, numerically (the compiled model and
+    Jacobian: no CasADi expression is built), (n, n) [kg m²]."""
+    from .plants import PLANTS, check_plant
+
+    _plant_model(robot, plant)  # a plant that takes variations
+    p = split_vector(variation.vector(robot.params.n_limbs), robot.params.n_limbs)
+    M = robot.model(PLANTS[check_plant(plant)].model).mass_matrix(theta, chi=chi)
+    J = robot.jacobian(theta, chi)
+    jt, jphi = J[0:3, :], J[3:4, :]
+    return (
+        M
+        + p["payload_mass"] * (jt.T @ jt)
+        + p["payload_inertia"] * (jphi.T @ jphi)
+        + np.diag(np.broadcast_to(p["rotor_inertia"], (robot.params.n_limbs,)))
+    )
+
+
 def check_conditioning(
     variation: PlantVariation, robot: Robot, plant: str, chi: Any, theta: Any
 ) -> None:
@@ -245,10 +265,7 @@ def check_conditioning(
     """
     if variation.payload_mass == 0 and variation.payload_inertia == 0:
         return  # rotor inertias add a positive diagonal: M' no worse conditioned than M
-    v = variation.vector(robot.params.n_limbs)
-    zero = np.zeros(robot.params.n_limbs)
-    M = varied_terms(robot, plant)(ca.DM(chi), ca.DM(theta), ca.DM(zero), ca.DM(v))[0]
-    cond = float(np.linalg.cond(np.array(M)))
+    cond = float(np.linalg.cond(varied_mass_matrix(variation, robot, plant, chi, theta)))
     if not cond <= MAX_CONDITION:
         raise ParameterError(
             "payload_mass" if variation.payload_mass else "payload_inertia",

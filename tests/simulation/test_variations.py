@@ -21,6 +21,7 @@ from par4_pino.simulation.variations import (
     actuate,
     friction,
     measure,
+    varied_mass_matrix,
     varied_terms,
 )
 
@@ -252,3 +253,15 @@ def test_velocity_term_of_eq50_can_be_dropped(robot, short):
         settings=SimulationSettings(velocity_uncertainty=False),
     ).run("compiled")
     np.testing.assert_allclose(r.disturbance, 2.0 * np.sin(r.theta), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("plant", ["simplified", "complete"])
+def test_the_numeric_varied_mass_matrix_is_the_plants(robot, plant):
+    """The conditioning check's M' (compiled model and Jacobian, numpy) against the plant's
+    own CasADi M' of varied_terms, at random states: to 1e-12 relative (both evaluate the
+    same terms in another order)."""
+    terms = varied_terms(robot, plant)
+    for chi, th, dth, _ in zip(*_random_states(robot, 4)):
+        want = np.array(terms(ca.DM(chi), ca.DM(th), ca.DM(dth), ca.DM(FULL.vector(4)))[0])
+        got = varied_mass_matrix(FULL, robot, plant, chi, th)
+        assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
