@@ -301,6 +301,8 @@ class Progress:
     """
 
     def __init__(self, enabled: bool, total: int, initial: int, desc: str, unit: str = "it"):
+        if not isinstance(enabled, bool | np.bool_):
+            raise OptimisationInputError(f"progress must be True or False, got {enabled!r}")
         self._bar = None
         self._t0 = time.perf_counter()
         self._n0 = 0

@@ -396,6 +396,8 @@ class RobotViewer:
             if not np.all(np.isfinite(pts)):
                 raise InvalidInputError("path must be finite")
         positive_number("fps", fps), positive_number("speed", speed)
+        if not isinstance(loop, bool):
+            raise InvalidTypeError(f"loop must be True or False, got {loop!r}")
 
         idx = frame_indices(t, fps / speed)
         anim = Animation(default_framerate=fps)
