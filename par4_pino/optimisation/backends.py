@@ -14,7 +14,6 @@ The contracts, the backends and their errors: docs/paper-notes.md, §Bat algorit
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import contextlib
 import importlib
 import logging
@@ -71,10 +70,6 @@ class MissingDependencyError(Par4Error, ImportError):
 
     def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
         return type(self), (self.package, self.extra, self.needed_by, self.detail)
-
-
-#: Seconds of one wait for a population's chunks (how soon a Ctrl-C is seen).
-WAIT_SLICE = 0.1
 
 
 class BackendClosedError(Par4Error, RuntimeError):
@@ -352,11 +347,6 @@ class ExecutorBackend(Backend):
             if "pickle" not in str(exc).lower():
                 raise
             raise _unpicklable(self.name, fn, exc) from None
-        pending = set(futures)
-        while pending:  # a short wait, again and again: a Ctrl-C is seen within 0.1 s even
-            # when the kernel hands SIGINT to another thread (Dask's, the pool's), where a
-            # blocking result() would see it only once the chunks are done
-            _, pending = concurrent.futures.wait(pending, timeout=WAIT_SLICE)
         try:
             return np.concatenate([f.result() for f in futures])  # submission order: row order
         except (pickle.PicklingError, AttributeError) as exc:

@@ -667,6 +667,9 @@ def test_ctrl_c_during_a_local_dask_run_prints_no_worker_traceback(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group: the terminal's Ctrl-C, for it alone
+        # a terminal's SIGINT: a suite started in the background (nohup CMD &) hands its
+        # children SIGINT ignored, and Python then never installs its handler (exit 0)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         assert proc.stdout.readline().strip() == "ready"
