@@ -78,9 +78,14 @@ def positive_number(
 
 
 def real_array(
-    name: str, value: Any, trailing: tuple[int, ...] | None = None, *, finite: bool = True
+    name: str,
+    value: Any,
+    trailing: tuple[int, ...] | None = None,
+    *,
+    finite: bool = True,
+    error: type[Exception] = InvalidInputError,
 ) -> np.ndarray:
-    """``value`` as a float64 array, checked; else InvalidInputError naming ``name``.
+    """``value`` as a float64 array, checked; else ``error`` naming ``name``.
 
     Args:
         name: the argument, for the message (``"chi"``).
@@ -89,17 +94,18 @@ def real_array(
         trailing: the shape of one sample, ``(4,)``: the array must be that or
             ``(N, *trailing)``; None: any shape.
         finite: refuse NaN and inf entries.
+        error: the exception class, called with the message (a subclass of ValueError).
     """
     try:
         a = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged lists and the like
-        raise InvalidInputError(f"{name} must be an array of numbers: {exc}") from None
+        raise error(f"{name} must be an array of numbers: {exc}") from None
     if a.dtype.kind not in "biuf":
-        raise InvalidInputError(f"{name} must be real numbers, got {value!r:.80}")
+        raise error(f"{name} must be real numbers, got {value!r:.80}")
     a = a.astype(np.float64, copy=False)
     if trailing is not None and a.shape != trailing and a.shape[1:] != trailing:
         want = ", ".join(map(str, trailing))
-        raise InvalidInputError(f"{name} must have shape ({want},) or (N, {want}), got {a.shape}")
+        raise error(f"{name} must have shape ({want},) or (N, {want}), got {a.shape}")
     if finite and not np.isfinite(a).all():
-        raise InvalidInputError(f"{name} must be finite, got {value!r:.80}")
+        raise error(f"{name} must be finite, got {value!r:.80}")
     return a

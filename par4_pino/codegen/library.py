@@ -99,8 +99,8 @@ class FunctionLibrary:
 
     def evaluator(self, name: str) -> BatchEvaluator:
         """Return the (cached) numpy :class:`BatchEvaluator` of function ``name``."""
-        ev = self._evaluators.get(name) if isinstance(name, str) else self[name]
-        if ev is None:
+        ev = self._evaluators.get(name) if isinstance(name, str) else None
+        if ev is None:  # (a name that is not a str: self[name] says so)
             fn = self[name]
             block = self.blocks.get(name)
             ev = BatchEvaluator(

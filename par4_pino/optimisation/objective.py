@@ -123,13 +123,13 @@ class WidthsObjective:
             )
         self.form = form
         self.settle_time = float(settle_time)
-        #: The robot, by value: what is optimised is what is compared, whatever its source.
-        self.robot = robot if robot is not None else load_robot(robot_file)
-        self.trajectory = dict(trajectory or {})
         if robot is not None and not isinstance(robot, RobotParameters):
             raise InvalidTypeError(
                 f"robot must be RobotParameters (load_robot(FILE)), got {type(robot).__name__}"
             )
+        #: The robot, by value: what is optimised is what is compared, whatever its source.
+        self.robot = robot if robot is not None else load_robot(robot_file)
+        self.trajectory = dict(trajectory or {})
         self.settings = dict(settings or {})
         from ..simulation import SimulationSettings
 

@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._checks import real_array
 from .._io import atomic_write_text
 from .._progress import progress_bar
 from .._versions import versions
@@ -167,16 +168,6 @@ class OptimisationResult:
 # --------------------------------------------------------------------------- validation
 
 
-def _bound(name: str, value: Any) -> np.ndarray:
-    try:
-        a = np.array(value, ndmin=1)
-    except (TypeError, ValueError) as exc:  # ragged lists and the like
-        raise OptimisationInputError(f"{name} bound must be numbers: {exc}") from None
-    if a.dtype.kind not in "iuf":
-        raise OptimisationInputError(f"{name} bound must be real numbers, got {value!r:.80}")
-    return a.astype(float)
-
-
 def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     """Validate a search box.
 
@@ -188,7 +179,10 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
             non-finite, ``upper <= lower`` somewhere, or ``upper - lower`` beyond float64
             (the message names the coordinate).
     """
-    lo, hi = (_bound(name, v) for name, v in (("lower", lower), ("upper", upper)))
+    lo, hi = (
+        np.array(real_array(f"{k} bound", v, finite=False, error=OptimisationInputError), ndmin=1)
+        for k, v in (("lower", lower), ("upper", upper))
+    )
     if lo.ndim != 1 or hi.ndim != 1:
         raise OptimisationInputError(
             f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}"
