@@ -50,7 +50,6 @@ __all__ = [
     "find_chromium",
     "headless_screenshot",
     "image_stats",
-    "page_eval",
 ]
 
 #: Switches every run uses (see the module docstring).
@@ -422,26 +421,6 @@ def headless_screenshot(
         time.sleep(settle)
         browser.screenshot(path)
     return Path(path)
-
-
-def page_eval(
-    url: str,
-    js: str,
-    *,
-    ready: str | None = None,
-    timeout: float = 30.0,
-    width: int = 800,
-    height: int = 600,
-) -> Any:
-    """Load ``url`` in a fresh headless Chromium and return the value of the expression ``js``.
-
-    ``ready`` is a JavaScript predicate waited for first; a Promise result is awaited.
-    """
-    with HeadlessChromium(width=width, height=height, timeout=timeout) as browser:
-        browser.navigate(url)
-        if ready:
-            browser.wait_for(ready)
-        return browser.evaluate(js)
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use: python -m ... URL OUT.png

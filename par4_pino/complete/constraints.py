@@ -155,10 +155,6 @@ class LoopClosures:
         self._calc(data)
         return pin.getConstraintsJacobian(self.model, data, self.models, self.datas)
 
-    def jacobian_from_datas(self, data: pin.Data) -> np.ndarray:
-        """Constraint Jacobian at the kinematics of the last ``constraintDynamics`` call."""
-        return pin.getConstraintsJacobian(self.model, data, self.models, self.datas)
-
     # ------------------------------------------------------------------ dynamics
     def dynamics(self, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Constrained forward dynamics: tree acceleration a (nv,) [SI] with K a = a_c*.

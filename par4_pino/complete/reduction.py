@@ -176,7 +176,7 @@ class ReducedDynamics:
         """M_red = SᵀMS (m×m), from m RNEA columns M S e_j = rnea(q, 0, S e_j) − g(q).
 
         Measured on the four-limb robot: 2.5k instructions against 4.1k through ``crba``
-        (which forms the whole nv×nv M); see :meth:`mass_matrix_crba`.
+        (which forms the whole nv×nv M).
         """
         zero = ca.DM.zeros(self.tree.nv)
         g = self.tree.gravity(self.q)
@@ -184,11 +184,6 @@ class ReducedDynamics:
         MS = ca.horzcat(*cols)
         M = self.S.T @ MS
         return 0.5 * (M + M.T)  # symmetric to the last bit
-
-    @cached_property
-    def mass_matrix_crba(self) -> ca.SX:
-        """M_red = Sᵀ crba(q) S (m×m): the same quantity through the tree's mass matrix."""
-        return self.S.T @ (self.tree.mass_matrix(self.q) @ self.S)
 
     @cached_property
     def bias(self) -> ca.SX:

@@ -104,12 +104,6 @@ class InertialParameters:
                 f"{', '.join(PARAMETER_KINDS)}"
             ) from None
 
-    def tree_vector(self, values: np.ndarray) -> np.ndarray:
-        """π of these bodies, (p,), placed in the tree regressor's columns (zeros elsewhere)."""
-        out = np.zeros(self.n_tree)
-        out[self.columns] = values
-        return out
-
     def body_blocks(self, values: np.ndarray) -> np.ndarray:
         """π as one row of ten per body, (n_bodies, 10)."""
         return np.asarray(values, float).reshape(len(self.bodies), 10)

@@ -299,7 +299,6 @@ class Progress:
             raise OptimisationInputError(f"progress must be True or False, got {enabled!r}")
         self._bar = None
         self._t0 = time.perf_counter()
-        self._n0 = 0
         if enabled:
             self._bar = progress_bar(total, initial, desc=desc, unit=unit, stream=sys.stderr)
 

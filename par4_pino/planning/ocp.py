@@ -43,9 +43,6 @@ __all__ = [
 DEFAULT_NODES = 40
 #: IPOPT's tolerance (scaled NLP error).
 IPOPT_TOL = 1e-8
-#: Torque constraints are written as τ/τ_lim ∈ [−1, 1]; a constraint whose multiplier is
-#: below this (per unit of the objective, seconds) is not reported as binding.
-MULTIPLIER_FLOOR = 1e-9
 #: Rounds of constraint refinement between the nodes, and the check's fractions of an
 #: interval (1/10 … 9/10: the 10x finer grid).
 MAX_REFINE = 4

@@ -51,10 +51,6 @@ class GridPiece:
     def duration(self) -> float:
         return float(self._t[-1])
 
-    @property
-    def knot_times(self) -> np.ndarray:
-        return self._t
-
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, ṡ, s̈) at local times t ∈ [0, duration]."""
         k = np.clip(np.searchsorted(self._t, t, side="right") - 1, 0, self.s.size - 2)

@@ -1,4 +1,4 @@
-"""The code is ruff-clean (the project's lint settings are in pyproject.toml)."""
+"""The code and the notebooks are ruff-clean (the project's lint settings are in pyproject.toml)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_ruff_check_is_clean():
     ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
     proc = subprocess.run(
-        [ruff, "check", "par4_pino", "tests", "benchmarks", "docs/_hooks"],
+        [ruff, "check", "par4_pino", "tests", "benchmarks", "docs/_hooks", "notebooks", "scripts"],
         cwd=ROOT,
         capture_output=True,
         text=True,
