@@ -32,7 +32,7 @@ import numpy as np
 
 from par4_pino._checks import check_finite
 from par4_pino._io import format_figure, to_plain
-from par4_pino.errors import InvalidInputError, Par4Error
+from par4_pino.errors import InvalidInputError, Par4Error, ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from par4_pino.params import RobotParameters
@@ -46,6 +46,15 @@ Configure = Callable[[argparse.ArgumentParser], None]
 
 class UsageError(Exception):
     """A bad command line that argparse cannot see (e.g. inconsistent values): exit 2."""
+
+
+class RunConfigError(ParameterError):
+    """A run file (``--config``) is invalid: ``field`` names the key (``gains.kp``)."""
+
+    def __init__(self, field: str, reason: str, source: str | None = None):
+        super().__init__(field, reason, source)
+        where = f" in {source}" if source else ""
+        self.args = (f"run file key '{field}'{where}: {reason}",)
 
 
 class NonFiniteOutputError(Par4Error, ValueError):

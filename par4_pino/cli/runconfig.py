@@ -20,18 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from par4_pino._io import parse_text_input
-from par4_pino.errors import InvalidTypeError, ParameterError
+from par4_pino.cli._core import RunConfigError
+from par4_pino.errors import InvalidTypeError
 
 __all__ = ["FIELDS", "RunConfigError", "dumps", "load_run_config"]
-
-
-class RunConfigError(ParameterError):
-    """A run file (``--config``) is invalid: ``field`` names the key (``gains.kp``)."""
-
-    def __init__(self, field: str, reason: str, source: str | None = None):
-        super().__init__(field, reason, source)
-        where = f" in {source}" if source else ""
-        self.args = (f"run file key '{field}'{where}: {reason}",)
 
 
 #: The commands a key of the run file applies to.

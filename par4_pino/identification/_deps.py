@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
 
-from ..optimisation.backends import MissingDependencyError
+from .._deps import require
 
 __all__ = ["scipy_module", "single_blas_thread"]
 
@@ -18,10 +17,7 @@ def scipy_module(name: str, needed_by: str) -> ModuleType:
     Raises:
         MissingDependencyError: SciPy is not installed (``pip install 'par4_pino[identify]'``).
     """
-    try:
-        return importlib.import_module(f"scipy.{name}")
-    except ImportError as exc:
-        raise MissingDependencyError("scipy", "identify", needed_by, str(exc)) from None
+    return require(f"scipy.{name}", package="scipy", extra="identify", needed_by=needed_by)
 
 
 @contextmanager

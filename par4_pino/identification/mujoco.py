@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._deps import require
 from ..complete.mjcf import generate_mjcf, mujoco_state, mujoco_theta
 from ..complete.model import CompleteModel
 from ..complete.urdf import ACTUATED_JOINTS
 from ..errors import InvalidInputError
-from ..optimisation.backends import MissingDependencyError
 from .data import MotionData
 from .simulate import MeasurementNoise, SimulatedMeasurement
 
@@ -47,11 +47,7 @@ FRICTION_TIME_CONSTANT = 2e-4
 
 
 def _mujoco():
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise MissingDependencyError("mujoco", "test", "MuJoCo data", str(exc)) from None
-    return mujoco
+    return require("mujoco", package="mujoco", extra="test", needed_by="MuJoCo data")
 
 
 def mujoco_measurements(

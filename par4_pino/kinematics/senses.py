@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidInputError, Par4Error
+from ..errors import InvalidInputError, SenseError
 from ..params import RobotParameters
 
 __all__ = [
@@ -36,25 +36,6 @@ INITIAL_ERROR_CONVENTIONS = {
 #: |∂B_z/∂θ| below this fraction of b: the elbow is at the top or bottom of its circle, the
 #: joint has no vertical sense there.
 SENSE_TOLERANCE = 1e-6
-
-
-class SenseError(Par4Error, ValueError):
-    """A joint has no physical sense at θ: its elbow is at the top or bottom of its circle.
-
-    Attributes:
-        limb: 1-based limb.
-        theta: the joint angles [rad], (n,).
-    """
-
-    def __init__(self, limb: int, theta) -> None:
-        self.limb = int(limb)
-        self.theta = tuple(float(t) for t in theta)
-        txt = ", ".join(f"{t:.6g}" for t in self.theta)
-        super().__init__(
-            f"joint {self.limb} has no physical sense at theta = ({txt}): its elbow is at the "
-            "top or bottom of its circle (dB_z/dtheta = 0); use "
-            "initial_error_convention='coordinates'"
-        )
 
 
 def check_convention(name: str) -> str:

@@ -9,19 +9,15 @@ arguments raise :class:`OptimisationInputError` (a ``ValueError``), a missing op
 :class:`SchedulerError` (a ``ConnectionError``); all are ``Par4Error``.
 """
 
-from .backends import (
-    BACKEND_NAMES,
-    Backend,
-    MissingDependencyError,
-    Objective,
-    OptimisationInputError,
-    Pointwise,
-    SchedulerError,
-    make_backend,
-)
+from .backends import BACKEND_NAMES, Backend, Objective, Pointwise, make_backend
 from .baselines import differential_evolution, nevergrad_optimize, random_search
 from .bat import BatResult, OptimisationResult, bat_optimize
-from .checkpoint import CheckpointError
+from .errors import (
+    CheckpointError,
+    MissingDependencyError,
+    OptimisationInputError,
+    SchedulerError,
+)
 
 __all__ = [
     "BACKEND_NAMES",

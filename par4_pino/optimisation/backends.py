@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import importlib
 import logging
 import os
 import pickle
@@ -30,8 +29,10 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._checks import positive_number
+from .._deps import require
 from .._registry import Registry
-from ..errors import InvalidInputError, Par4Error
+from ..errors import InvalidInputError
+from .errors import BackendClosedError, OptimisationInputError, SchedulerError
 
 #: The evaluation backends by name: ``factory(workers, scheduler, timeout) -> Backend``.
 BACKENDS: Registry[Callable[..., Backend]] = Registry("backend")
@@ -42,61 +43,12 @@ BACKEND_NAMES: tuple[str, ...] = ()
 DASK_CONNECT_TIMEOUT = 10.0
 
 
-class OptimisationInputError(Par4Error, ValueError):
-    """A bad argument to a backend, an optimiser or a baseline (the message names it)."""
-
-
-class MissingDependencyError(Par4Error, ImportError):
-    """An optional package is not installed.
-
-    Attributes:
-        package: the missing distribution (``"dask[distributed]"``, ``"nevergrad"``, ...).
-        extra: the par4_pino extra that installs it (``"distributed"``, ``"optim"``).
-        needed_by: what needs it (``"the 'dask' backend"``).
-        detail: the underlying ImportError's message.
-    """
-
-    def __init__(self, package: str, extra: str, needed_by: str, detail: str = ""):
-        self.package = package
-        self.extra = extra
-        self.needed_by = needed_by
-        self.detail = detail
-        why = f" ({detail})" if detail else ""
-        super().__init__(
-            f"{needed_by} needs the optional package {package}, which is not installed{why}: "
-            f"pip install 'par4_pino[{extra}]'",
-            name=package,
-        )
-
-    def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
-        return type(self), (self.package, self.extra, self.needed_by, self.detail)
-
-
-class BackendClosedError(Par4Error, RuntimeError):
-    """A backend used after :meth:`Backend.close`."""
-
-
 def _unpicklable(backend: str, fn: Any, exc: BaseException) -> OptimisationInputError:
     return OptimisationInputError(
         f"the {backend!r} backend sends the objective {objective_identity(fn)} to other "
         f"processes, and it cannot be pickled ({exc}): define it at module level, or use the "
         "batched backend"
     )
-
-
-class SchedulerError(Par4Error, ConnectionError):
-    """The Dask scheduler cannot be used: no connection, no handshake in time, or the server
-    at the address does not speak Dask's protocol.
-
-    Attributes:
-        address: the scheduler address given.
-        reason: what went wrong.
-    """
-
-    def __init__(self, address: str, reason: str):
-        self.address = address
-        self.reason = reason
-        super().__init__(f"Dask scheduler {address}: {reason}")
 
 
 def dask_connect_timeout(timeout: float | None = None) -> float:
@@ -111,21 +63,6 @@ def dask_connect_timeout(timeout: float | None = None) -> float:
         env = os.environ.get("PAR4_DASK_TIMEOUT", "").strip()
         timeout, source = (env, "PAR4_DASK_TIMEOUT") if env else (DASK_CONNECT_TIMEOUT, "")
     return positive_number(source or "timeout", timeout, "seconds", error=OptimisationInputError)
-
-
-def require(module: str, *, package: str, extra: str, needed_by: str) -> ModuleType:
-    """Import an optional module, or raise :class:`MissingDependencyError`.
-
-    Args:
-        module: the module to import (``"distributed"``, ``"scipy.optimize"``).
-        package: the distribution to name in the message.
-        extra: the par4_pino extra that installs it.
-        needed_by: what needs it (``"the 'dask' backend"``).
-    """
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise MissingDependencyError(package, extra, needed_by, str(exc)) from exc
 
 
 def close_all(closers: Iterable[Callable[[], Any]]) -> None:

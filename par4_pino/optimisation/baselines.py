@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from .._deps import require
 from .._versions import versions
 from ..errors import Par4Error
-from .backends import Backend, Objective, OptimisationInputError, objective_identity, require
+from .backends import Backend, Objective, OptimisationInputError, objective_identity
 from .run import (
     OptimisationResult,
     Progress,

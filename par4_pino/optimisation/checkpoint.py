@@ -26,25 +26,11 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_bytes
-from ..errors import InvalidInputError, Par4Error
-from .backends import OptimisationInputError
+from ..errors import InvalidInputError
+from .errors import CheckpointError, OptimisationInputError
 
 FORMAT = "par4_pino.checkpoint/1"
 _META_KEY = "__meta__"
-
-
-class CheckpointError(Par4Error, ValueError):
-    """A checkpoint cannot be used (corrupt, incompatible, or would be overwritten).
-
-    Attributes:
-        path: the checkpoint file.
-        reason: what is wrong with it.
-    """
-
-    def __init__(self, path: str | os.PathLike, reason: str):
-        self.path = str(path)
-        self.reason = reason
-        super().__init__(f"checkpoint {self.path}: {reason}")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,14 @@ and the result object (:mod:`.result`); :func:`plan` is the entry point
 """
 
 from .api import CYCLES, METHODS, make_path, plan
-from .errors import InfeasiblePlanError, LimitError, PathError, WaypointError, WaypointFileError
+from .errors import (
+    InfeasiblePlanError,
+    LimitError,
+    OcpInfeasibleError,
+    PathError,
+    WaypointError,
+    WaypointFileError,
+)
 from .limits import Limits
 from .paths import AdeptCycle, GeometricPath, PaperPath, WaypointPath, check_path
 from .result import PlanResult
@@ -22,6 +29,7 @@ __all__ = [
     "InfeasiblePlanError",
     "LimitError",
     "Limits",
+    "OcpInfeasibleError",
     "PaperPath",
     "PathError",
     "PlanResult",

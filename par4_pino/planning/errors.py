@@ -8,6 +8,7 @@ __all__ = [
     "InfeasiblePlanError",
     "LimitError",
     "MethodUnavailableError",
+    "OcpInfeasibleError",
     "PathError",
     "WaypointError",
     "WaypointFileError",
@@ -76,3 +77,18 @@ class InfeasiblePlanError(Par4Error, RuntimeError):
 
 class MethodUnavailableError(Par4Error, NotImplementedError):
     """A planning method whose module is not installed (the OCP without ``planning/ocp.py``)."""
+
+
+class OcpInfeasibleError(InfeasiblePlanError, ValueError):
+    """The optimal-control problem has no solution: ``constraint`` names the limit that makes
+    it so (``"peak torque"``, ``"speed"``, ``"torque-speed envelope"``, ``"gate"``,
+    ``"rotation"``, ``"workspace"``, ``"cycle time"``), ``joint`` the 1-based joint or None,
+    ``detail`` the numbers.
+    """
+
+    def __init__(self, constraint: str, detail: str, joint: int | None = None):
+        self.constraint = constraint
+        self.joint = joint
+        self.detail = detail
+        who = constraint if joint is None else f"{constraint} of joint {joint}"
+        super().__init__(f"optimal control infeasible: {who}: {detail}")

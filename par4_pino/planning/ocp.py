@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from .._checks import positive_number
 from ..errors import InvalidInputError, InvalidTypeError
-from .errors import InfeasiblePlanError
+from .errors import OcpInfeasibleError
 from .limits import Limits
 from .paths import GeometricPath
 from .result import BINDING_TOLERANCE, GridPiece, PlanResult, RestPiece, TimeLaw, build_result
@@ -53,21 +53,6 @@ REFINE_TOLERANCE = 5e-4
 GATE_TOLERANCE = 1e-7
 #: Clearance under which the gate counts as touched [m].
 GATE_TOUCH = 1e-6
-
-
-class OcpInfeasibleError(InfeasiblePlanError, ValueError):
-    """The optimal-control problem has no solution: ``constraint`` names the limit that makes
-    it so (``"peak torque"``, ``"speed"``, ``"torque-speed envelope"``, ``"gate"``,
-    ``"rotation"``, ``"workspace"``, ``"cycle time"``), ``joint`` the 1-based joint or None,
-    ``detail`` the numbers.
-    """
-
-    def __init__(self, constraint: str, detail: str, joint: int | None = None):
-        self.constraint = constraint
-        self.joint = joint
-        self.detail = detail
-        who = constraint if joint is None else f"{constraint} of joint {joint}"
-        super().__init__(f"optimal control infeasible: {who}: {detail}")
 
 
 # ------------------------------------------------------------------------------------ gate

@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from .._deps import require
 from .._io import atomic_open
 from .._versions import versions
-from ..errors import Par4Error
+from ..errors import MissingDependencyError, Par4Error
 
 ARRAYS = (
     "t",
@@ -60,14 +61,8 @@ class ResultFormatError(Par4Error, ValueError):
     """A result file's format is not one of :data:`FORMATS`, or not a saved result."""
 
 
-class MissingExtraError(Par4Error, ImportError):
-    """An optional dependency is not installed; the message names the extra to install."""
-
-    def __init__(self, what: str, extra: str, module: str):
-        self.extra, self.module = extra, module
-        super().__init__(
-            f"{what} needs {module}: install the '{extra}' extra (pip install 'par4_pino[{extra}]')"
-        )
+#: The name this error had here before :class:`~par4_pino.errors.MissingDependencyError`.
+MissingExtraError = MissingDependencyError
 
 
 #: The metadata of a saved result: name -> its type (the first three are required).
@@ -118,15 +113,9 @@ def result_format(path: str | Path) -> str:
 
 
 def _pandas(what: str, parquet: bool = False):
-    try:
-        import pandas
-    except ImportError:
-        raise MissingExtraError(what, "dataframe", "pandas") from None
+    pandas = require("pandas", package="pandas", extra="dataframe", needed_by=what)
     if parquet:
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
-            raise MissingExtraError(what, "dataframe", "pyarrow") from None
+        require("pyarrow", package="pyarrow", extra="dataframe", needed_by=what)
     return pandas
 
 

@@ -151,9 +151,9 @@ def test_parquet_without_pyarrow_names_the_extra(result, tmp_path):
         pytest.skip("pyarrow is installed")
     except ImportError:
         pass
-    from par4_pino.simulation.result import MissingExtraError
+    from par4_pino.errors import MissingDependencyError
 
-    with pytest.raises(MissingExtraError, match=r"'dataframe' extra") as info:
+    with pytest.raises(MissingDependencyError, match=r"par4_pino\[dataframe\]") as info:
         result.save(tmp_path / "run.parquet")
     assert isinstance(info.value, ImportError)
     assert list(tmp_path.iterdir()) == []

@@ -163,8 +163,8 @@ def test_check_path_names_the_first_bad_s(robot):
     s = info.value.s
     assert 0 < s < 1
     # just before s the path is reachable, at s it is not (grid step 1/2000)
-    _, margin = robot._eval("ik", far(np.array([s - 1e-3, s])))
-    assert (margin[0] >= 0).all() and not (margin[1] >= 0).all()
+    reach = robot.reach(far(np.array([s - 1e-3, s])))
+    assert reach.reachable.tolist() == [True, False]
     lo, hi = robot.params.phi_limits
     spun = PaperPath(PickAndPlaceSpec(rotation=lo - 0.5))  # the sub-platforms would touch
     with pytest.raises(PathError, match="interference limits.*too close") as info:

@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[2] / "par4_pino"
 LAYERS = (
     (
         "errors",
+        "_deps",
         "_version",
         "_versions",
         "_ops",
