@@ -41,10 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         excitation_trajectory,
     )
     from .fit import (  # noqa: F401
-        FitQuality,
         Identification,
-        IdentifiedModel,
-        Prediction,
         coverage,
         identify,
         identify_states,
@@ -52,8 +49,10 @@ if TYPE_CHECKING:  # pragma: no cover - names for type checkers; loaded lazily b
         validate,
     )
     from .friction import FrictionModel  # noqa: F401
+    from .model import IdentifiedModel, Prediction  # noqa: F401
     from .mujoco import mujoco_measurements  # noqa: F401
     from .parameters import InertialParameters  # noqa: F401
+    from .quality import FitQuality, torque_noise  # noqa: F401
     from .regressor import ParametricDynamics, dynamics_of  # noqa: F401
     from .simulate import MeasurementNoise, SimulatedMeasurement, simulate_measurements  # noqa: F401
 
@@ -66,8 +65,10 @@ _MODULES = (
     "excitation",
     "fit",
     "friction",
+    "model",
     "mujoco",
     "parameters",
+    "quality",
     "regressor",
     "simulate",
 )

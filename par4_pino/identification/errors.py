@@ -77,7 +77,7 @@ class ExcitationError(Par4Error, ValueError):
 
 class PoorFitError(Par4Error, ValueError):
     """An identification does not explain its data (see
-    :class:`~par4_pino.identification.fit.FitQuality`): its residual is far above the
+    :class:`~par4_pino.identification.quality.FitQuality`): its residual is far above the
     torque noise, its estimate is not physically consistent within its confidence region, or
     its regressor is ill-conditioned.
 

@@ -24,12 +24,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._io import atomic_write_text, parse_text_input
-from .._model import chi_keyword
 from .._version import __version__
 from ..errors import ForwardKinematicsError, InvalidInputError, InvalidTypeError, ParameterError
 from ._deps import single_blas_thread
 from .base import BaseParameters, base_parameters, random_states
-from .consistency import CONFIDENCE as CONSISTENCY_CONFIDENCE
 from .consistency import PhysicalConsistency, physical_consistency
 from .data import (
     DEFAULT_CUTOFF,
@@ -39,26 +37,22 @@ from .data import (
     check_magnitudes,
     estimate_states,
 )
-from .errors import DataError, PoorFitError, UnexcitedDataError
+from .errors import DataError, UnexcitedDataError
 from .friction import FrictionModel
+from .model import IdentifiedModel
 from .parameters import UNITS
+from .quality import FitQuality, judge_fit, torque_noise
 from .regressor import ParametricDynamics, dynamics_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
 __all__ = [
-    "COND_POOR",
     "COND_REFUSE",
     "FORMAT",
-    "FitQuality",
     "Identification",
-    "IdentifiedModel",
-    "Prediction",
-    "RESIDUAL_FACTOR",
     "coverage",
     "state_ranges",
-    "torque_noise",
     "identify",
     "identify_states",
     "load_identified_model",
@@ -70,180 +64,12 @@ FORMAT = "par4_pino.identification/1"
 #: Relative mismatch of the check torques above which a saved identification is refused
 #: for a robot (another geometry, gravity or regressor).
 CHECK_RTOL = 1e-9
-#: A fit whose residual RMS exceeds this factor times the torque noise estimated from the
-#: data (:func:`torque_noise`) on some joint does not explain its data. Measured on data not
-#: from our model (MuJoCo, 18-bit encoder, 0.02 N m torque noise; tests/
-#: test_identification_friction.py): with the friction fitted 1.3-2.3 (0.5 N m Coulomb) and
-#: 1.6-3.1 (1.5 N m: MuJoCo's dry friction sticks at reversals, which no function of θ̇
-#: fits); without it 17-37; with MuJoCo's default soft friction constraint, whose force is
-#: not a function of θ̇, 6.7-7.0. The factor 5 lies between.
-RESIDUAL_FACTOR = 5.0
-#: Below this residual RMS [N m] a fit explains its data whatever the noise estimate says
-#: (noise-free simulated data, where the estimate is ~0).
-RESIDUAL_FLOOR = 1e-3
-#: Above this condition number of the data's regressor with unit columns the fit is
-#: ill-conditioned (poor, kept only on request); the designed excitation gives 10²-10³.
-COND_POOR = 1e4
 #: Above this one (or singular) the data are refused: they do not excite the parameters.
 COND_REFUSE = 1e8
 #: The robot is at rest when no joint moves by more than REST_MOTION [rad] or faster than
 #: REST_SPEED [rad/s].
 REST_MOTION = 1e-3
 REST_SPEED = 1e-3
-
-
-@dataclass(frozen=True)
-class Prediction:
-    """Torques predicted by an identified model, with their uncertainty.
-
-    Attributes:
-        tau: the predicted torques [N m], (n,) or (N, n).
-        std: their standard deviations from the parameter covariance [N m], same shape
-            (√(y Σ yᵀ) per joint, y the joint's row of the regressor, Σ the estimate's
-            covariance); None where the model carries no covariance.
-    """
-
-    tau: np.ndarray
-    std: np.ndarray | None = None
-
-
-@chi_keyword
-class IdentifiedModel:
-    """The identified closed chain: the :class:`~par4_pino.control.Model` protocol of β̂,
-    with the identified joint friction.
-
-    Every method takes one sample or a batch (time first) of θ (and its rates), like
-    ``Robot.model(name)``; χ = FK(θ) is solved on the robot unless given (``chi=``). The
-    friction (:mod:`~par4_pino.identification.friction`) is part of the velocity-dependent
-    term: ``coriolis_dtheta`` returns Cθ̇ + τ_f(θ̇), so the inverse dynamics
-    Mθ̈ + Cθ̇ + G + τ_f is what the actuator must supply (the feedforward compensates the
-    friction) and the forward dynamics is M⁻¹(τ − Cθ̇ − τ_f − G).
-
-    Args:
-        dynamics: the robot's :class:`ParametricDynamics`.
-        base: the base parameters.
-        beta: their values (r,).
-        name: the model's name (in results and messages).
-        friction: the friction law (None: rigid body only).
-        friction_values: its coefficients (F_c [N m] ×n, F_v [N m s/rad] ×n).
-        covariance: the covariance of (β, F_c, F_v), (r + 2n, r + 2n), for
-            :meth:`predict` with ``with_std`` (None: not known).
-        ranges: the ranges of the data identified (:func:`state_ranges`), to tell where a
-            prediction extrapolates (None: not known).
-
-    Attributes:
-        pi: the equivalent parameter vector (p,) evaluated (β̂ on the independent parameters).
-    """
-
-    def __init__(
-        self,
-        dynamics: ParametricDynamics,
-        base: BaseParameters,
-        beta: np.ndarray,
-        *,
-        name: str = "identified",
-        friction: FrictionModel | None = None,
-        friction_values: np.ndarray | None = None,
-        covariance: np.ndarray | None = None,
-        ranges: dict[str, Any] | None = None,
-    ):
-        beta = np.asarray(beta, dtype=float)
-        if beta.shape != (base.rank,) or not np.isfinite(beta).all():
-            raise InvalidInputError(
-                f"beta must be {base.rank} finite numbers, got shape {beta.shape}"
-            )
-        self.dynamics = dynamics
-        self.base = base
-        self.beta = beta
-        self.name = name
-        self.pi = base.embed(beta)
-        self.friction = friction
-        size = friction.size if friction is not None else 0
-        fv = np.zeros(size) if friction_values is None else np.asarray(friction_values, float)
-        if fv.shape != (size,) or not np.isfinite(fv).all():
-            raise InvalidInputError(
-                f"friction_values must be {size} finite numbers, got {fv.shape}"
-            )
-        self.friction_values = fv
-        q = base.rank + size
-        if covariance is not None:
-            covariance = np.asarray(covariance, dtype=float)
-            if covariance.shape != (q, q) or not np.isfinite(covariance).all():
-                of = f"{base.rank} base" + (f" + {size} friction" if size else ", no friction")
-                raise InvalidInputError(
-                    f"covariance must be a finite ({q}, {q}) matrix ({of} parameters), got "
-                    f"{covariance.shape}"
-                )
-        self.covariance = covariance
-        self.ranges = ranges
-
-    def __repr__(self) -> str:
-        fr = f" + {self.friction.size} friction" if self.friction is not None else ""
-        return f"IdentifiedModel({self.name!r}, {self.base.rank} base parameters{fr})"
-
-    def _friction(self, dtheta) -> Any:
-        if self.friction is None:
-            return 0.0
-        return self.friction.torque(dtheta, self.friction_values)
-
-    def _pose(self, theta, chi):
-        return self.dynamics.robot.forward_kinematics(theta) if chi is None else chi
-
-    def mass_matrix(self, theta, *, chi=None) -> np.ndarray:
-        """M [kg m²], (n, n) or (N, n, n)."""
-        return self.dynamics.mass_matrix(self._pose(theta, chi), theta, self.pi)
-
-    def coriolis_dtheta(self, theta, dtheta, *, chi=None) -> np.ndarray:
-        """C θ̇ + τ_f(θ̇) [N m], (n,) or (N, n): every velocity-dependent torque."""
-        x = self._pose(theta, chi)
-        return self.dynamics.coriolis_dtheta(x, theta, dtheta, self.pi) + self._friction(dtheta)
-
-    def gravity(self, theta, *, chi=None) -> np.ndarray:
-        """G [N m], (n,) or (N, n)."""
-        return self.dynamics.gravity(self._pose(theta, chi), theta, self.pi)
-
-    def terms(self, theta, dtheta, *, chi=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(M, C θ̇ + τ_f, G) in one call (computed-torque control, eq 49)."""
-        M, c, g = self.dynamics.terms(self._pose(theta, chi), theta, dtheta, self.pi)
-        return M, c + self._friction(dtheta), g
-
-    def inverse_dynamics(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
-        """τ = Y₁ β̂ + τ_f(θ̇) [N m], (n,) or (N, n)."""
-        x = self._pose(theta, chi)
-        tau = self.dynamics.inverse_dynamics(x, theta, dtheta, ddtheta, self.pi)
-        return tau + self._friction(dtheta)
-
-    def forward_dynamics(self, theta, dtheta, tau, *, chi=None) -> np.ndarray:
-        """θ̈ = M⁻¹(τ − C θ̇ − τ_f − G) [rad/s²], (n,) or (N, n)."""
-        x = self._pose(theta, chi)
-        tau = np.asarray(tau, dtype=float) - self._friction(dtheta)
-        return self.dynamics.forward_dynamics(x, theta, dtheta, tau, self.pi)
-
-    def regressor(self, theta, dtheta, ddtheta, *, chi=None) -> np.ndarray:
-        """The regressor of (β, F_c, F_v): τ = Y (β, F_c, F_v), (n, q) or (N, n, q)."""
-        x = self._pose(theta, chi)
-        Y = self.base.select(self.dynamics.regressor(x, theta, dtheta, ddtheta))
-        if self.friction is None:
-            return Y
-        return np.concatenate([Y, self.friction.regressor(dtheta)], axis=-1)
-
-    def predict(self, theta, dtheta, ddtheta, *, chi=None, with_std: bool = False) -> Prediction:
-        """The torques along states, with their standard deviations if ``with_std``.
-
-        Raises:
-            ValueError: ``with_std`` for a model without a covariance.
-        """
-        chi = self._pose(theta, chi)
-        tau = self.inverse_dynamics(theta, dtheta, ddtheta, chi=chi)
-        if not with_std:
-            return Prediction(tau)
-        if self.covariance is None:
-            raise InvalidInputError(
-                f"{self.name}: no covariance to give the prediction's uncertainty"
-            )
-        Y = self.regressor(theta, dtheta, ddtheta, chi=chi)
-        var = np.einsum("...jq,qp,...jp->...j", Y, self.covariance, Y)
-        return Prediction(tau, np.sqrt(np.clip(var, 0.0, None)))
 
 
 def base_units(base: BaseParameters) -> tuple[str, ...]:
@@ -283,75 +109,6 @@ def coverage(ranges: dict[str, Any], chi, theta, dtheta) -> dict[str, Any]:
         "speed_beyond": out_speed.max(axis=0).tolist(),
         "phi_beyond": float(out_phi.max()),
     }
-
-
-@dataclass(frozen=True)
-class FitQuality:
-    """Whether a fit explains its data, criterion by criterion.
-
-    Attributes:
-        residual_rms: per-joint RMS of the fit's residual [N m], (n,).
-        noise_level: per-joint torque noise estimated from the data alone [N m], (n,)
-            (:func:`torque_noise`: second differences of the measured torque).
-        residual_ratio: residual_rms / max(noise_level, :data:`RESIDUAL_FLOOR`), (n,).
-        cond_scaled: cond of the data's regressor with unit columns.
-        consistent: the physical-consistency χ² test (None: not run).
-        chi2, chi2_limit: its figures (None: not run).
-        reasons: one line per criterion failed (empty: a good fit).
-    """
-
-    residual_rms: np.ndarray
-    noise_level: np.ndarray
-    residual_ratio: np.ndarray
-    cond_scaled: float
-    consistent: bool | None
-    chi2: float | None
-    chi2_limit: float | None
-    reasons: tuple[str, ...] = ()
-
-    @property
-    def ok(self) -> bool:
-        """No criterion failed."""
-        return not self.reasons
-
-    def require(self, hint: str = "") -> FitQuality:
-        """Itself if the fit is good; else raise :class:`PoorFitError` with the reasons."""
-        if self.reasons:
-            raise PoorFitError(self.reasons, hint)
-        return self
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data, for JSON."""
-        return {
-            "ok": self.ok,
-            "reasons": list(self.reasons),
-            "residual_rms": self.residual_rms.tolist(),
-            "noise_level": self.noise_level.tolist(),
-            "residual_ratio": self.residual_ratio.tolist(),
-            "residual_factor_limit": RESIDUAL_FACTOR,
-            "residual_floor": RESIDUAL_FLOOR,
-            "condition_number_scaled": self.cond_scaled,
-            "condition_limit": COND_POOR,
-            "physically_consistent": self.consistent,
-            "chi2": self.chi2,
-            "chi2_limit": self.chi2_limit,
-            "units": "N m",
-        }
-
-
-def torque_noise(tau: np.ndarray) -> np.ndarray:
-    """The white noise of sampled torques, per joint, from the data alone [N m]:
-    σ² = mean((τ_{k+1} − 2τ_k + τ_{k−1})²) / 6.
-
-    The second difference removes a signal that is smooth at the sample rate (a motion of a
-    few hertz sampled at 1 kHz: its own second difference is ~(2πfΔt)² ≈ 10⁻⁴ of it) and
-    multiplies white noise's variance by 1 + 4 + 1 = 6. What the torque holds above the
-    motion's bandwidth and below the sample rate counts as noise too (as it does for the fit,
-    whose states are filtered).
-    """
-    tau = np.asarray(tau, dtype=float)
-    d2 = tau[2:] - 2.0 * tau[1:-1] + tau[:-2]
-    return np.sqrt(np.mean(d2**2, axis=0) / 6.0)
 
 
 @dataclass(frozen=True)
@@ -773,7 +530,7 @@ def identify_states(
         est = np.concatenate([beta, fvals])
         res = tau - np.einsum("kjr,r->kj", Y, est)
     residual_rms = np.sqrt(np.mean(res**2, axis=0))
-    quality = _quality(residual_rms, torque_noise(tau), cond_scaled, phys)
+    quality = judge_fit(residual_rms, torque_noise(tau), cond_scaled, phys)
     check_states = _check_states(robot)
     check_chi, *check_state = check_states
     model = IdentifiedModel(dynamics, base, beta, friction=fr, friction_values=fvals)
@@ -864,46 +621,6 @@ def _bartlett(scores: np.ndarray, lag: int) -> np.ndarray:
     t = np.arange(-lag, k)
     b = c[np.clip(t + lag + 1, 0, k)] - c[np.clip(t, 0, k)]
     return b.T @ b / (lag + 1.0)
-
-
-def _quality(
-    residual_rms: np.ndarray,
-    noise_level: np.ndarray,
-    cond_scaled: float,
-    phys: PhysicalConsistency | None,
-) -> FitQuality:
-    ratio = residual_rms / np.maximum(noise_level, RESIDUAL_FLOOR)
-    reasons = []
-    bad = np.flatnonzero(ratio > RESIDUAL_FACTOR)
-    if bad.size:
-        joints = ", ".join(
-            f"joint {j + 1}: {residual_rms[j]:.3g} N m, {ratio[j]:.3g}x" for j in bad
-        )
-        reasons.append(
-            f"residual far above the torque noise ({joints}; limit {RESIDUAL_FACTOR:g}x the "
-            "noise estimated from the data)"
-        )
-    if phys is not None and not phys.consistent:
-        reasons.append(
-            f"not physically consistent: chi2 {phys.chi2:.4g} > {phys.chi2_limit:.4g} (the "
-            f"{100 * CONSISTENCY_CONFIDENCE:g} % quantile): no physical body fits within the "
-            "estimate's confidence region"
-        )
-    if not cond_scaled <= COND_POOR:
-        reasons.append(
-            f"ill-conditioned: cond of the regressor with unit columns {cond_scaled:.3g} > "
-            f"{COND_POOR:g} (the data excite some parameters weakly)"
-        )
-    return FitQuality(
-        residual_rms=residual_rms,
-        noise_level=noise_level,
-        residual_ratio=ratio,
-        cond_scaled=cond_scaled,
-        consistent=None if phys is None else bool(phys.consistent),
-        chi2=None if phys is None else float(phys.chi2),
-        chi2_limit=None if phys is None else float(phys.chi2_limit),
-        reasons=tuple(reasons),
-    )
 
 
 def _lstsq(Y: np.ndarray, tau: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
