@@ -317,6 +317,25 @@ class BranchSwitchError(WorkspaceError):
         )
 
 
+class SenseError(Par4Error, ValueError):
+    """A joint has no physical sense at θ: its elbow is at the top or bottom of its circle.
+
+    Attributes:
+        limb: 1-based limb.
+        theta: the joint angles [rad], (n,).
+    """
+
+    def __init__(self, limb: int, theta) -> None:
+        self.limb = int(limb)
+        self.theta = tuple(float(t) for t in theta)
+        txt = ", ".join(f"{t:.6g}" for t in self.theta)
+        super().__init__(
+            f"joint {self.limb} has no physical sense at theta = ({txt}): its elbow is at the "
+            "top or bottom of its circle (dB_z/dtheta = 0); use "
+            "initial_error_convention='coordinates'"
+        )
+
+
 class OutputError(Par4Error, OSError):
     """An output file cannot be written.
 
@@ -429,6 +448,32 @@ class InputFileNotFoundError(Par4Error, FileNotFoundError):
         super().__init__(f"{what} {self.path}: {reason}")
 
 
+class MissingDependencyError(Par4Error, ImportError):
+    """An optional package is not installed.
+
+    Attributes:
+        package: the missing distribution (``"dask[distributed]"``, ``"nevergrad"``, ...).
+        extra: the par4_pino extra that installs it (``"distributed"``, ``"optim"``).
+        needed_by: what needs it (``"the 'dask' backend"``).
+        detail: the underlying ImportError's message.
+    """
+
+    def __init__(self, package: str, extra: str, needed_by: str, detail: str = ""):
+        self.package = package
+        self.extra = extra
+        self.needed_by = needed_by
+        self.detail = detail
+        why = f" ({detail})" if detail else ""
+        super().__init__(
+            f"{needed_by} needs the optional package {package}, which is not installed{why}: "
+            f"pip install 'par4_pino[{extra}]'",
+            name=package,
+        )
+
+    def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
+        return type(self), (self.package, self.extra, self.needed_by, self.detail)
+
+
 class TrajectoryError(Par4Error, ValueError):
     """A trajectory's arrays are inconsistent (shapes, times not increasing or not uniform)."""
 
@@ -526,48 +571,3 @@ def unstable_because(unstable: UnstableLoopError, failure: Par4Error) -> Unstabl
     err.__dict__.update(unstable.__dict__)
     err.args = unstable.args
     return err
-
-
-class MissingDependencyError(Par4Error, ImportError):
-    """An optional package is not installed.
-
-    Attributes:
-        package: the missing distribution (``"dask[distributed]"``, ``"nevergrad"``, ...).
-        extra: the par4_pino extra that installs it (``"distributed"``, ``"optim"``).
-        needed_by: what needs it (``"the 'dask' backend"``).
-        detail: the underlying ImportError's message.
-    """
-
-    def __init__(self, package: str, extra: str, needed_by: str, detail: str = ""):
-        self.package = package
-        self.extra = extra
-        self.needed_by = needed_by
-        self.detail = detail
-        why = f" ({detail})" if detail else ""
-        super().__init__(
-            f"{needed_by} needs the optional package {package}, which is not installed{why}: "
-            f"pip install 'par4_pino[{extra}]'",
-            name=package,
-        )
-
-    def __reduce__(self):  # rebuilt from its evidence (ImportError.name is not in __dict__)
-        return type(self), (self.package, self.extra, self.needed_by, self.detail)
-
-
-class SenseError(Par4Error, ValueError):
-    """A joint has no physical sense at θ: its elbow is at the top or bottom of its circle.
-
-    Attributes:
-        limb: 1-based limb.
-        theta: the joint angles [rad], (n,).
-    """
-
-    def __init__(self, limb: int, theta) -> None:
-        self.limb = int(limb)
-        self.theta = tuple(float(t) for t in theta)
-        txt = ", ".join(f"{t:.6g}" for t in self.theta)
-        super().__init__(
-            f"joint {self.limb} has no physical sense at theta = ({txt}): its elbow is at the "
-            "top or bottom of its circle (dB_z/dtheta = 0); use "
-            "initial_error_convention='coordinates'"
-        )
