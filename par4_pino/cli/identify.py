@@ -44,6 +44,16 @@ def excitation_header() -> list[str]:
     return head
 
 
+class _DesignOption(argparse.Action):
+    """Store the value, and note the option in ``namespace.design_options``: an option that
+    designs the motion means nothing beside ``--excitation FILE``, which gives it."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        given = getattr(namespace, "design_options", ())
+        namespace.design_options = (*given, option_string)
+
+
 def _limit_arguments(p: argparse.ArgumentParser) -> None:
     from par4_pino.identification import ExcitationLimits
 
@@ -59,6 +69,7 @@ def _limit_arguments(p: argparse.ArgumentParser) -> None:
             flag,
             type=finite_float,
             default=getattr(d, name),
+            action=_DesignOption,
             metavar="X",
             help=f"{text}" + (f" [{unit}]" if unit else ""),
         )
@@ -66,10 +77,13 @@ def _limit_arguments(p: argparse.ArgumentParser) -> None:
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("the Fourier motion")
-    g.add_argument("--harmonics", type=int, default=5, help="harmonics per joint")
-    g.add_argument("--period", type=finite_float, default=2.0, help="period T [s]")
-    g.add_argument("--iterations", type=int, default=60, help="SLSQP iterations of the design")
-    g.add_argument("--design-seed", type=int, default=0, help="seed of the design's start")
+    for flag, kind, default, text in (
+        ("--harmonics", int, 5, "harmonics per joint"),
+        ("--period", finite_float, 2.0, "period T [s]"),
+        ("--iterations", int, 60, "SLSQP iterations of the design"),
+        ("--design-seed", int, 0, "seed of the design's start"),
+    ):
+        g.add_argument(flag, type=kind, default=default, action=_DesignOption, help=text)
     _limit_arguments(p)
 
 
@@ -297,6 +311,12 @@ def _check_identify_arguments(args: argparse.Namespace) -> None:
     if not args.simulate and given:
         opts = ", ".join("--" + k.replace("_", "-") for k in given)
         raise UsageError(f"{opts} apply to --simulate only")
+    design = sorted(set(getattr(args, "design_options", ())))
+    if args.excitation is not None and design:
+        raise UsageError(
+            f"{', '.join(design)} {'designs' if len(design) == 1 else 'design'} the motion, "
+            "and --excitation gives it: use one or the other"
+        )
     if not args.cutoff > 0:
         raise UsageError(f"--cutoff must be a positive frequency [Hz], got {args.cutoff:g}")
     if not args.friction_velocity >= 0:

@@ -1353,6 +1353,16 @@ PROBE_CLI_CASES = [
     ("excite --design-seed -5 --out e.csv", 2, "--design-seed must be a non-negative integer"),
     ("identify --validate {missing} {moving_csv} --out o", 1, "parameter '--validate' in"),
     ("identify --simulate --excitation {empty_json} --out o", 1, "missing field 'theta0'"),
+    (
+        "identify --simulate --excitation {empty_json} --harmonics 3 --out o",
+        2,
+        "--harmonics designs the motion, and --excitation gives it",
+    ),
+    (
+        "identify --simulate --excitation {empty_json} --torque-limit 9 --period 2 --out o",
+        2,
+        "--period, --torque-limit design the motion",
+    ),
     ("feedforward --trajectory {tabs_csv}", 1, "separated by tabs: use commas"),
     ("feedforward --trajectory {adir}", 1, "a directory, not a file"),
     ("ik --bogus 0 0 -0.45 0", 2, "ik: unrecognized arguments: --bogus (see 'par4 ik --help')"),
