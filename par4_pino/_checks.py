@@ -92,7 +92,7 @@ def real_array(
         value: real numbers (bool and integer arrays are numbers; strings and complex are
             not).
         trailing: the shape of one sample, ``(4,)``: the array must be that or
-            ``(N, *trailing)``; None: any shape.
+            ``(N, *trailing)`` with N ≥ 1; None: any shape.
         finite: refuse NaN and inf entries.
         error: the exception class, called with the message (a subclass of ValueError).
     """
@@ -106,6 +106,11 @@ def real_array(
     if trailing is not None and a.shape != trailing and a.shape[1:] != trailing:
         want = ", ".join(map(str, trailing))
         raise error(f"{name} must have shape ({want},) or (N, {want}), got {a.shape}")
+    if trailing is not None and a.shape != trailing and a.shape[0] == 0:
+        raise error(
+            f"{name} is an empty batch, shape {a.shape}: give one sample {trailing} or a batch "
+            f"(N, {', '.join(map(str, trailing))}) with N >= 1"
+        )
     if finite and not np.isfinite(a).all():
         raise error(f"{name} must be finite, got {value!r:.80}")
     return a

@@ -848,7 +848,32 @@ PROBE_API_CASES = [
         "forward kinematics from an empty guess",
         lambda inp, r, tmp: r.forward_kinematics(np.zeros(4), guess=np.zeros((0, 4))),
         ValueError,
-        "guess must be one pose (4,) or one per sample of theta",
+        "guess is an empty batch, shape (0, 4)",
+    ),
+    # empty batches: refused by every Robot method, as the dynamics always did
+    (
+        "inverse kinematics of an empty batch",
+        lambda inp, r, tmp: r.inverse_kinematics(np.zeros((0, 4))),
+        ValueError,
+        "chi is an empty batch, shape (0, 4)",
+    ),
+    (
+        "reach of an empty batch",
+        lambda inp, r, tmp: r.reach(np.zeros((0, 4))),
+        ValueError,
+        "chi is an empty batch, shape (0, 4)",
+    ),
+    (
+        "rod residual of an empty batch",
+        lambda inp, r, tmp: r.rod_residual(np.zeros((0, 4)), np.zeros((0, 4))),
+        ValueError,
+        "chi is an empty batch, shape (0, 4)",
+    ),
+    (
+        "joint positions of an empty batch",
+        lambda inp, r, tmp: r.joint_positions(np.zeros((0, 4))),
+        ValueError,
+        "chi is an empty batch, shape (0, 4)",
     ),
     (
         "mass matrix at a ragged chi",
