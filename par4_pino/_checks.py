@@ -112,5 +112,8 @@ def real_array(
             f"(N, {', '.join(map(str, trailing))}) with N >= 1"
         )
     if finite and not np.isfinite(a).all():
-        raise error(f"{name} must be finite, got {value!r:.80}")
+        if a.ndim == 0:
+            raise error(f"{name} must be finite, got {float(a)}")
+        index = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        raise error(f"{name} must be finite, got {float(a[index])} at index {index}")
     return a

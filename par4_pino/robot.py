@@ -277,7 +277,7 @@ class Robot:
                 a pose outside the working assembly mode (``mode`` says which).
             ValueError: non-finite values or a wrong shape.
         """
-        chi = real_array("chi", chi, (POSE_DOF,), finite=False)
+        chi = real_array("chi", chi, (POSE_DOF,))
         theta, margin = self._eval("ik", chi)
         self._check_mode(chi)
         _check_reach(margin, chi)
@@ -302,8 +302,8 @@ class Robot:
 
     def rod_residual(self, chi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The largest rod-length violation max_i |‖C_i − B_i‖ − l| of (χ, θ) [m], () or (N,)."""
-        chi = real_array("chi", chi, (POSE_DOF,), finite=False)
-        theta = real_array("theta", theta, (self.params.n_limbs,), finite=False)
+        chi = real_array("chi", chi, (POSE_DOF,))
+        theta = real_array("theta", theta, (self.params.n_limbs,))
         return np.max(self._rod_violation(chi, theta), axis=-1)
 
     def _check_mode(self, chi, times=None) -> None:
@@ -320,9 +320,10 @@ class Robot:
 
     def joint_positions(self, chi: np.ndarray, theta: np.ndarray | None = None) -> LimbPositions:
         """A_i, B_i, C_i at pose χ (θ from IK unless given)."""
-        chi = real_array("chi", chi, (POSE_DOF,), finite=False)
+        chi = real_array("chi", chi, (POSE_DOF,))
         if theta is None:
             theta = self.inverse_kinematics(chi)
+        theta = real_array("theta", theta, (self.params.n_limbs,))
         a, b, c = self._eval("points", chi, theta)
         return LimbPositions(a=a, b=b, c=c)
 

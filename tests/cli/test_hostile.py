@@ -601,7 +601,7 @@ UX_API_CASES = [
         "ik of nan",
         lambda inp, r, tmp: r.inverse_kinematics(np.array([np.nan, 0.0, -0.45, 0.0])),
         ValueError,
-        "argument 'chi' is not finite",
+        "chi must be finite, got nan at index (0,)",
     ),
     (
         "trajectory of a negative duration",

@@ -563,7 +563,7 @@ def test_api_errors_at_their_source():
     ):
         robot.feedforward(np.zeros((10, 4)))
     assert issubclass(InvalidTypeError, TypeError) and issubclass(InvalidTypeError, Par4Error)
-    with pytest.raises(InvalidInputError, match="'chi' is not finite"):
+    with pytest.raises(InvalidInputError, match=r"chi must be finite, got nan at index \(0,\)"):
         robot.inverse_kinematics(np.array([np.nan, 0.0, -0.45, 0.0]))
     with pytest.raises(InvalidInputError, match="duration must be positive"):
         robot.trajectory(duration=-1)
