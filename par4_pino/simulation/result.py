@@ -246,7 +246,7 @@ class SimulationResult:
         :meth:`columns` (units in the names); the metadata in ``DataFrame.attrs``.
 
         Raises:
-            MissingExtraError: pandas is not installed (the ``dataframe`` extra).
+            MissingDependencyError: pandas is not installed (the ``dataframe`` extra).
         """
         pandas = _pandas("SimulationResult.to_dataframe()")
         frame = pandas.DataFrame(self.columns())
@@ -266,7 +266,7 @@ class SimulationResult:
         schema's ``par4_pino`` key).
 
         Raises:
-            ResultFormatError: another suffix. MissingExtraError: .parquet without pandas and
+            ResultFormatError: another suffix. MissingDependencyError: .parquet without pandas and
             pyarrow. OutputError: the file cannot be written.
         """
         path = Path(path)
