@@ -358,6 +358,22 @@ _RESTORED_NONFINITE = {
 }
 
 
+def _check_best(path, arr, n_bats: int) -> None:
+    """Refuse a best that is not the run's own: the checkpoint holds every evaluation, and a
+    run's best is their first lowest fitness, its history the running minimum per iteration."""
+    fit = fitness_from_values(arr["values"])
+    history = np.minimum.accumulate(fit.reshape(-1, n_bats).min(axis=1))
+    if not np.array_equal(history, arr["history_best"]):
+        raise CheckpointError(path, "history_best is not the running best of its evaluations")
+    k = int(np.argmin(fit))
+    if not (arr["best_f"] == fit[k] and np.array_equal(arr["best_x"], arr["evaluations"][k])):
+        raise CheckpointError(
+            path,
+            f"best_f {float(arr['best_f']):.6g} and best_x are not the best of its "
+            f"evaluations ({fit[k]:.6g})",
+        )
+
+
 def _check_restored(path, name: str, a: np.ndarray) -> None:
     """Refuse an array holding what no run writes (NaN positions, a best of -inf, ...)."""
     allowed = _RESTORED_NONFINITE.get(name)
@@ -413,6 +429,7 @@ def _restore(ckpt, settings: dict[str, Any], obj_digest: str, P: int, d: int, N:
                 path, f"array {name!r} has shape {a.shape} {a.dtype}, expected {shape} float64"
             )
         _check_restored(path, name, a)
+    _check_best(path, arr, P)
     rng = np.random.Generator(np.random.PCG64())
     try:
         rng.bit_generator.state = meta["rng_state"]

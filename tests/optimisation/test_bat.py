@@ -652,6 +652,26 @@ def test_corrupt_checkpoint_raises_and_is_untouched(tmp_path, damage):
     assert ck.read_bytes() == before
 
 
+@pytest.mark.parametrize("edit", ["best_f", "best_x", "history_best"])
+def test_a_checkpoint_whose_best_is_not_its_own_is_refused(tmp_path, edit):
+    """The checkpoint holds every evaluation: a best (or history) that they do not give, as
+    a hand edit would leave, is refused, and an unedited rewrite resumes."""
+    ck = tmp_path / "run.npz"
+    bat_optimize(Sphere(), *box(3), n_bats=4, n_iterations=3, checkpoint=ck)
+    c = read_checkpoint(ck)
+    write_checkpoint(ck, dict(c.arrays), c.meta)  # the same content rewritten: accepted
+    kw = {"n_bats": 4, "n_iterations": 4, "checkpoint": ck, "resume": True}
+    resumed = bat_optimize(Sphere(), *box(3), **kw)
+    assert resumed.same_as(bat_optimize(Sphere(), *box(3), n_bats=4, n_iterations=4))
+    arrays = dict(c.arrays)
+    arrays[edit] = arrays[edit] * 0.5 if edit != "best_x" else arrays[edit] + 1e-9
+    write_checkpoint(ck, arrays, c.meta)
+    before = ck.read_bytes()
+    with pytest.raises(CheckpointError, match=f"{edit if edit != 'best_x' else 'best_f'}"):
+        bat_optimize(Sphere(), *box(3), **kw)
+    assert ck.read_bytes() == before
+
+
 def test_resume_without_file_starts_fresh(tmp_path):
     ck = tmp_path / "new.npz"
     res = bat_optimize(Sphere(), *box(2), n_bats=3, n_iterations=4, checkpoint=ck, resume=True)
