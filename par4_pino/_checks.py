@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import InvalidInputError, NonFiniteError
 
-__all__ = ["check_finite", "positive_number", "real_array"]
+__all__ = ["check_finite", "positive_number", "real_array", "whole_number"]
 
 
 def check_finite(
@@ -75,6 +75,16 @@ def positive_number(
         of = f" of {unit}" if unit else ""
         raise error(f"{name} must be a positive number{of}, got {value!r}")
     return x
+
+
+def whole_number(
+    name: str, value: Any, minimum: int = 0, *, error: type[Exception] = InvalidInputError
+) -> int:
+    """``value`` as an int if it is an integer (Python's or numpy's, not a bool) ≥ ``minimum``;
+    else ``error`` naming ``name`` (called with the message, like :func:`positive_number`'s)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise error(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
 
 
 def real_array(

@@ -156,8 +156,8 @@ class Robot:
         self.params = params if params is not None else load_robot()
         self._compiled = compiled
         self._cache_dir = cache_dir
-        limit = positive_number("singularity_limit", singularity_limit)
-        if not (np.isfinite(limit) and limit > 1):
+        limit = positive_number("singularity_limit", singularity_limit)  # finite, > 0
+        if not limit > 1:
             raise InvalidInputError(
                 f"singularity_limit must be a finite number > 1, got {singularity_limit!r}"
             )
@@ -323,7 +323,8 @@ class Robot:
         chi = real_array("chi", chi, (POSE_DOF,))
         if theta is None:
             theta = self.inverse_kinematics(chi)
-        theta = real_array("theta", theta, (self.params.n_limbs,))
+        else:
+            theta = real_array("theta", theta, (self.params.n_limbs,))
         a, b, c = self._eval("points", chi, theta)
         return LimbPositions(a=a, b=b, c=c)
 

@@ -103,8 +103,8 @@ def _design(ctx: Context, args, robot=None):
     from par4_pino.identification import design_excitation
     from par4_pino.identification.excitation import check_harmonics
 
-    if args.harmonics < 2 or args.iterations < 0:
-        raise UsageError("--harmonics must be at least 2 and --iterations non-negative")
+    if args.iterations < 0:
+        raise UsageError(f"--iterations must be a non-negative integer, got {args.iterations}")
     if args.design_seed < 0:
         raise UsageError(f"--design-seed must be a non-negative integer, got {args.design_seed}")
     with usage_errors():

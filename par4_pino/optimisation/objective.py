@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._checks import whole_number
 from ..control.fuzzy import N_WIDTHS
 from ..errors import InvalidInputError, InvalidTypeError
 
@@ -151,9 +152,7 @@ class WidthsObjective:
             raise InvalidInputError(
                 f"controller {self.controller!r} has no fuzzy widths to optimise"
             )
-        if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
-            raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
-        self.threads = int(threads)
+        self.threads = whole_number("threads", threads, 1)
         self._loop = None
 
     def describe(self) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._checks import real_array
+from .._checks import real_array, whole_number
 from .._io import atomic_write_text
 from .._progress import progress_bar
 from .._versions import versions
@@ -216,9 +216,8 @@ def check_box(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise OptimisationInputError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+    """:func:`~par4_pino._checks.whole_number`, as an OptimisationInputError."""
+    return whole_number(name, value, minimum, error=OptimisationInputError)
 
 
 #: Most evaluations one run may make: every point is kept in the result (``evaluations``,

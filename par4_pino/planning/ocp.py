@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._checks import positive_number
+from .._checks import positive_number, whole_number
 from ..errors import InvalidInputError, InvalidTypeError
 from .errors import OcpInfeasibleError
 from .limits import Limits
@@ -727,8 +727,7 @@ def solve_ocp(
         method = "ocp-energy"
     else:
         method = "ocp" if rms_limit is None else "ocp-sustained"
-    if isinstance(nodes, bool) or not isinstance(nodes, int) or nodes < 4:
-        raise InvalidInputError(f"nodes must be an integer >= 4, got {nodes!r}")
+    nodes = whole_number("nodes", nodes, 4)
     if not isinstance(model, str):
         raise InvalidInputError(f"the OCP needs a model name with a CasADi form, got {model!r}")
     if not isinstance(limits, Limits):

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import positive_number, real_array
+from .._checks import positive_number, real_array, whole_number
 from ..errors import InvalidInputError, InvalidTypeError
 from ..trajectory import MAX_SAMPLES, Trajectory, poly4567
 from .limits import Limits
@@ -366,14 +366,13 @@ def prepare(
     if not isinstance(limits, Limits):
         raise InvalidTypeError(f"limits must be a Limits, got {type(limits).__name__}")
     limits.check_joints(robot.params.n_limbs)
-    if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 4:
-        raise InvalidInputError(f"grid must be an integer >= 4, got {grid!r}")
+    grid = whole_number("grid", grid, 4)
     if grid > MAX_GRID:
         raise InvalidInputError(f"grid must be at most MAX_GRID = {MAX_GRID}, got {grid!r}")
     if check:
-        check_path(robot, path, n=max(2000, 4 * int(grid)))
+        check_path(robot, path, n=max(2000, 4 * grid))
     robot.model(model)  # load (compile) it outside the timed solve
-    return int(grid)
+    return grid
 
 
 def build_result(

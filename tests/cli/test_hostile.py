@@ -1283,7 +1283,7 @@ PROBE_API_CASES += [
             "robustness", r, seed=2.7
         ),
         ValueError,
-        "seed must be a non-negative integer, got 2.7",
+        "seed must be an integer >= 0, got 2.7",
     ),
     (
         "a study with widths the tuner refuses",

@@ -16,9 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
-import numpy as np
-
-from ..._checks import real_array
+from ..._checks import real_array, whole_number
 from ..._io import atomic_write_text, output_dir, output_lock, to_plain
 from ..._versions import versions
 from ...errors import InvalidInputError, InvalidTypeError, Par4Error
@@ -174,9 +172,7 @@ class BatWidthsStudy(Study):
         ba_dir: str | Path | None = None,
     ) -> None:
         super().__init__(robot, quick=quick)
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
-        self.seed = int(seed)
+        self.seed = whole_number("seed", seed, 0)
         self.widths = None if widths is None else _checked_widths(robot, widths)
         self.ba_dir = None if ba_dir is None else Path(ba_dir)
 
